@@ -1,0 +1,5 @@
+import sys
+
+from airspeed_fdi.cli import main
+
+sys.exit(main())

@@ -1,0 +1,147 @@
+"""Configuration of the diagnoser: one frozen dataclass, defaults and units in one place.
+
+Every field carries ``metadata`` with its ``unit``, a ``description`` and, where physical,
+``min``/``max``; the FMU adapter turns each field into an FMI parameter from that metadata, so
+the names here are the FMU's parameter names too.  Defaults reproduce the paper's scheme
+(Hansen & Blanke): gamma_1 = 3000, gamma_2 = 100, hold at gamma_i / 2, one-parameter observer.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from airspeed_fdi.propeller import BANSHEE_DIAMETER_M, BANSHEE_K_T0, BANSHEE_K_T1
+
+ALARM_RULES = ("paper", "two_of_three")
+OBSERVER_MODELS = ("one", "two")
+NULL_SCALES = ("h1", "refit")
+
+
+def _f(default: Any, unit: str, description: str, lo: float | None = None,
+       hi: float | None = None, *, strict_lo: bool = False) -> Any:
+    """A dataclass field with unit/description/bounds metadata."""
+    meta = {"unit": unit, "description": description, "min": lo, "max": hi,
+            "strict_min": strict_lo}
+    return field(default=default, metadata=meta)
+
+
+@dataclass(frozen=True)
+class DiagnoserConfig:
+    """All parameters of :class:`airspeed_fdi.Diagnoser` (SI units, angles in rad)."""
+
+    # --- airframe and propeller (thrust observer, Section VI)
+    mass: float = _f(70.0, "kg", "aircraft mass m", 0.0, strict_lo=True)
+    wing_area: float = _f(2.0, "m2", "reference (wing) area S", 0.0, strict_lo=True)
+    prop_diameter: float = _f(BANSHEE_DIAMETER_M, "m", "propeller diameter d_p", 0.0,
+                              strict_lo=True)
+    k_t0: float = _f(BANSHEE_K_T0, "1", "thrust coefficient k_T0 of (4)")
+    k_t1: float = _f(BANSHEE_K_T1, "1", "thrust coefficient slope k_T1 of (4)")
+    # --- thrust observer (28)-(37)
+    observer_model: str = _f("one", "", "'one' = (29)/(36), 'two' = (28)/(34) uses alpha")
+    observer_gain: float = _f(0.5, "1/s", "observer gain L of (32)", 0.0, strict_lo=True)
+    theta_uu0: float = _f(-0.035, "1", "initial Theta_uu (from earlier fault-free flights)")
+    theta_uualpha0: float = _f(0.0, "1/rad", "initial Theta_uualpha (two-parameter model)")
+    adaptation_gain: float = _f(1.0, "1", "scale on the adaptation law (33); 1 = paper", 0.0)
+    n_max: float = _f(150.0, "1/s", "largest shaft speed, for the bound (64)", 0.0,
+                      strict_lo=True)
+    u_max: float = _f(80.0, "m/s", "largest airspeed, for the bound (64)", 0.0, strict_lo=True)
+    theta_uu_max: float = _f(0.1, "1", "largest |Theta_uu|, for the bound (64)", 0.0)
+    theta_uualpha_max: float = _f(0.5, "1/rad", "largest |Theta_uualpha|, for (64)", 0.0)
+    alpha_max: float = _f(0.3, "rad", "largest angle of attack, for the bound (64)", 0.0)
+    # --- wind EKF (5)-(17)
+    ekf_q_wind_speed: float = _f(1e-4, "m2/s2", "random-walk variance of v_w per sample", 0.0)
+    ekf_q_wind_dir: float = _f(1e-5, "rad2", "random-walk variance of psi_w per sample", 0.0)
+    ekf_q_scale: float = _f(1e-8, "1", "random-walk variance of a per sample", 0.0)
+    ekf_r: float = _f(0.25, "m2/s2", "pitot measurement noise variance R", 0.0, strict_lo=True)
+    wind_speed0: float = _f(0.0, "m/s", "initial wind speed estimate", 0.0)
+    wind_dir0: float = _f(0.0, "rad", "initial wind direction (towards which it blows)")
+    pitot_scale0: float = _f(1.0, "1", "initial pitot scale a of (6)", 0.0, strict_lo=True)
+    ekf_p0_wind_speed: float = _f(25.0, "m2/s2", "initial variance of v_w", 0.0)
+    ekf_p0_wind_dir: float = _f(3.0, "rad2", "initial variance of psi_w", 0.0)
+    ekf_p0_scale: float = _f(1e-3, "1", "initial variance of a", 0.0)
+    # --- change detection (39)-(44)
+    glrt_window: int = _f(25, "", "GLRT window length N in samples", 3)
+    null_scale: str = _f("h1", "", "'h1' = paper's (42), 'refit' = textbook null scale")
+    gamma1: float = _f(3000.0, "1", "alarm threshold on g1 (R1)", 1.0)
+    gamma2: float = _f(100.0, "1", "alarm threshold on g2 (R2)", 1.0)
+    gamma3: float = _f(100.0, "1", "alarm threshold on g3 (R3)", 1.0)
+    hold_fraction: float = _f(0.5, "1", "hold estimators at this fraction of gamma_i", 0.0,
+                              1.0, strict_lo=True)
+    alarm_rule: str = _f("paper", "", "'paper' = g1 and g2; 'two_of_three' = any two")
+    # --- return to normal (47)-(48)
+    slope_window: int = _f(10, "", "samples in the least-squares slope (47)", 3)
+    r4_r_axis: float = _f(2.0, "m/s", "ellipse axis R^t on the residual (48)", 0.0,
+                          strict_lo=True)
+    r4_rdot_axis: float = _f(1.0, "m/s2", "ellipse axis dR^t on its slope (48)", 0.0,
+                             strict_lo=True)
+    reset_confirm_time: float = _f(10.0, "s", "R4 <= 1 and H0 must hold this long", 0.0)
+    # --- input validity
+    v_max: float = _f(150.0, "m/s", "largest credible airspeed / ground speed", 0.0,
+                      strict_lo=True)
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            meta = f.metadata
+            if isinstance(f.default, str):
+                choices = {"alarm_rule": ALARM_RULES, "observer_model": OBSERVER_MODELS,
+                           "null_scale": NULL_SCALES}[f.name]
+                if value not in choices:
+                    raise ValueError(f"DiagnoserConfig.{f.name}: {value!r} is not one of "
+                                     f"{', '.join(choices)}")
+                continue
+            kind = int if isinstance(f.default, int) else float
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"DiagnoserConfig.{f.name}: expected a number, got {value!r}")
+            if kind is int and int(value) != value:
+                raise ValueError(f"DiagnoserConfig.{f.name}: expected an integer, got {value!r}")
+            if not math.isfinite(value):
+                raise ValueError(f"DiagnoserConfig.{f.name}: must be finite, got {value!r}")
+            lo, hi = meta.get("min"), meta.get("max")
+            if lo is not None and (value < lo or (meta.get("strict_min") and value == lo)):
+                rel = ">" if meta.get("strict_min") else ">="
+                raise ValueError(f"DiagnoserConfig.{f.name}: must be {rel} {lo}, got {value!r}")
+            if hi is not None and value > hi:
+                raise ValueError(f"DiagnoserConfig.{f.name}: must be <= {hi}, got {value!r}")
+
+    # ------------------------------------------------------------------ TOML
+    @classmethod
+    def from_dict(cls, values: dict[str, Any], source: str = "config") -> DiagnoserConfig:
+        """Build from a mapping; unknown keys raise ValueError naming the key and source."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - names)
+        if unknown:
+            raise ValueError(f"{source}: unknown DiagnoserConfig key(s): {', '.join(unknown)}")
+        return cls(**values)
+
+    @classmethod
+    def from_toml(cls, path: str | Path, table: str | None = "diagnoser") -> DiagnoserConfig:
+        """Load from a TOML file: keys under ``[diagnoser]`` if present, else top level."""
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text())
+        except (OSError, tomllib.TOMLDecodeError) as exc:
+            raise ValueError(f"{path}: cannot read diagnoser configuration: {exc}") from exc
+        if table and table in data:
+            data = data[table]
+        return cls.from_dict(data, source=str(path))
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def to_toml(self, path: str | Path | None = None) -> str:
+        """The configuration as a ``[diagnoser]`` TOML table (written to ``path`` if given)."""
+        import tomli_w
+
+        text = tomli_w.dumps({"diagnoser": self.to_dict()})
+        if path is not None:
+            Path(path).write_text(text)
+        return text
+
+    def replace(self, **changes: Any) -> DiagnoserConfig:
+        return dataclasses.replace(self, **changes)
