@@ -1,0 +1,137 @@
+"""Decision logic of Sections VIII and IX: hold, alarm, isolation and return to normal.
+
+Per sample the logic takes the three GLRT statistics g1..g3 and the residuals R1, R2 with their
+least-squares slopes, and decides
+
+* **hold** (Section VIII): estimator *i* is put on hold (open loop, no adaptation) while its
+  statistic is at or above ``hold_fraction * gamma_i``, and for as long as an alarm is latched;
+* **alarm**: the paper's rule raises it when both R1 and R2 have decided H1 (``g_i >= gamma_i``)
+  within the same *suspicion episode* (the stretch during which some statistic stays at or
+  above its hold level, so the detectors need not cross their thresholds on the same sample);
+  ``alarm_rule = "two_of_three"`` raises it when any two of R1..R3 have;
+* **isolation** by the column signatures of Table II, frozen at the alarm onset, while R3 is
+  still independent of the faulty reading (Section VII): pitot = {R1, R2}, GPS/wind = {R1, R3},
+  propulsion/thrust model = {R2, R3}, anything else undetermined;
+* **return to normal** (Section IX): the alarm stays latched until R4 (48) <= 1 and H0 of all
+  three GLRTs have held together for ``reset_confirm_time`` seconds.  A residual that crosses
+  zero quickly has a large slope, so R4 > 1 there and the alarm is not reset.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+FAULT_NONE = 0
+FAULT_PITOT = 1
+FAULT_GPS_WIND = 2
+FAULT_PROPULSION = 3
+FAULT_UNDETERMINED = 9
+
+#: Table II signatures: set of residuals that fire -> fault code
+SIGNATURES: dict[frozenset[int], int] = {
+    frozenset({1, 2}): FAULT_PITOT,
+    frozenset({1, 3}): FAULT_GPS_WIND,
+    frozenset({2, 3}): FAULT_PROPULSION,
+}
+
+
+def isolate(fired: frozenset[int] | set[int]) -> int:
+    """Fault code of a set of fired residuals (numbers 1..3) by the signatures of Table II."""
+    if not fired:
+        return FAULT_NONE
+    return SIGNATURES.get(frozenset(fired), FAULT_UNDETERMINED)
+
+
+@dataclass
+class Decision:
+    """Outcome of one sample of :class:`DecisionLogic`."""
+
+    alarm: bool
+    fault_code: int
+    hold_ekf: bool
+    hold_observer: bool
+    normal_restored: bool
+    r4: float
+
+
+class DecisionLogic:
+    """Hold / alarm / isolation / return-to-normal state machine (Sections VIII, IX).
+
+    Args:
+        gammas: alarm thresholds (gamma_1, gamma_2, gamma_3) on g1..g3.
+        hold_fraction: estimators are held at ``hold_fraction * gamma_i`` (paper: 0.5).
+        alarm_rule: ``"paper"`` (R1 and R2) or ``"two_of_three"``.
+        r_axis, rdot_axis: ellipse axes R^t [m/s] and dR^t [m/s^2] of (48).
+        confirm_time: time [s] that R4 <= 1 and H0 must hold together to confirm normal.
+    """
+
+    def __init__(self, gammas: tuple[float, float, float], hold_fraction: float,
+                 alarm_rule: str, r_axis: float, rdot_axis: float,
+                 confirm_time: float) -> None:
+        self.gammas = tuple(float(g) for g in gammas)
+        self.hold_levels = tuple(hold_fraction * g for g in self.gammas)
+        self.alarm_rule = alarm_rule
+        self.r_axis = float(r_axis)
+        self.rdot_axis = float(rdot_axis)
+        self.confirm_time = float(confirm_time)
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the fault-free state."""
+        self.alarm = False
+        self.fault_code = FAULT_NONE
+        self.hold_ekf = False
+        self.hold_observer = False
+        self.normal_restored = False
+        self.fired: set[int] = set()  # residuals that decided H1 in this suspicion episode
+        self.normal_time = 0.0  # how long R4 <= 1 and H0 have held together [s]
+        self.alarm_count = 0
+
+    def r4(self, r1: float, r1_dot: float, r2: float, r2_dot: float) -> float:
+        """(48) R4 = (R/R^t)^2 + (dR/dR^t)^2, the larger of its values on R1 and R2."""
+        a = (r1 / self.r_axis) ** 2 + (r1_dot / self.rdot_axis) ** 2
+        b = (r2 / self.r_axis) ** 2 + (r2_dot / self.rdot_axis) ** 2
+        return a if a > b else b
+
+    def _alarm_due(self) -> bool:
+        if self.alarm_rule == "paper":
+            return 1 in self.fired and 2 in self.fired
+        return len(self.fired) >= 2
+
+    def update(self, g: tuple[float, float, float], r1: float, r1_dot: float, r2: float,
+               r2_dot: float, dt: float) -> Decision:
+        """Advance one sample with statistics ``g`` = (g1, g2, g3), residuals and slopes."""
+        g1, g2, g3 = g
+        gamma1, gamma2, gamma3 = self.gammas
+        r4 = self.r4(r1, r1_dot, r2, r2_dot)
+        if not self.alarm:
+            # Section VIII: hold each estimator at hold_fraction * gamma_i.
+            self.hold_ekf = g1 >= self.hold_levels[0]
+            self.hold_observer = g2 >= self.hold_levels[1]
+            suspicious = self.hold_ekf or self.hold_observer or g3 >= self.hold_levels[2]
+            if suspicious:
+                for i, (gi, gamma) in enumerate(((g1, gamma1), (g2, gamma2), (g3, gamma3)), 1):
+                    if gi >= gamma:
+                        self.fired.add(i)
+            else:
+                self.fired.clear()  # the suspicion episode ended without an alarm
+            if self._alarm_due():
+                self.alarm = True
+                self.alarm_count += 1
+                self.normal_restored = False
+                self.fault_code = isolate(self.fired)
+                self.hold_ekf = self.hold_observer = True
+                self.normal_time = 0.0
+        else:
+            # Section IX: confirm return to normal by R4 <= 1 together with H0 of all GLRTs.
+            h0 = g1 < gamma1 and g2 < gamma2 and g3 < gamma3
+            self.normal_time = self.normal_time + dt if (r4 <= 1.0 and h0) else 0.0
+            if self.normal_time >= self.confirm_time:
+                self.alarm = False
+                self.fault_code = FAULT_NONE
+                self.hold_ekf = self.hold_observer = False
+                self.normal_restored = True
+                self.fired.clear()
+                self.normal_time = 0.0
+        return Decision(self.alarm, self.fault_code, self.hold_ekf, self.hold_observer,
+                        self.normal_restored, r4)
