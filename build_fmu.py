@@ -1,0 +1,201 @@
+"""Build the project's FMUs, complete and validate their modelDescription, write the SSP.
+
+    python build_fmu.py                     # AirspeedDiagnoser.fmu, AirframeSim.fmu -> build/fmus/,
+                                            # and models/AirspeedFDI.ssp
+    python build_fmu.py --dest DIR --ssp P  # elsewhere
+    python build_fmu.py --only Passthrough  # the benchmark's reference FMU
+
+Each FMU is built by ``pythonfmu build`` in its own process (FMI_NOTES trap 2: the builder
+imports the slave module, and a module stays cached in the process that imported it), with
+the ``airspeed_fdi`` package and the slaves' support module copied into ``resources/``.
+The modelDescription.xml is then completed from :mod:`airspeed_fdi.fmi.variables` (units,
+UnitDefinitions, min/max, enumerations, DefaultExperiment) and validated with
+``fmpy.validation``; any problem fails the build (exit code 1) with the list of problems.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+import zipfile
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent
+sys.path.insert(0, str(ROOT))
+
+from airspeed_fdi import __version__  # noqa: E402
+from airspeed_fdi.fmi import variables as tables  # noqa: E402
+from airspeed_fdi.fmi.model_description import complete_model_description  # noqa: E402
+from airspeed_fdi.fmi.ssp import SspComponent, SspConnection, write_ssp  # noqa: E402
+
+FMU_SRC = ROOT / "fmu_src"
+SUPPORT = FMU_SRC / "airspeed_fdi_fmu_support.py"
+PACKAGE = ROOT / "airspeed_fdi"
+DEFAULT_DEST = ROOT / "build" / "fmus"
+DEFAULT_SSP = ROOT / "models" / "AirspeedFDI.ssp"
+STEP_SIZE = 0.1  # [s] the telemetry sample time, the DefaultExperiment step
+
+
+class BuildError(RuntimeError):
+    """Building, completing or validating an FMU failed."""
+
+
+@dataclass(frozen=True)
+class FmuSpec:
+    """How to build one FMU."""
+
+    name: str  #: model identifier = slave class name = .fmu file stem
+    script: Path
+    variables: Callable[[], tuple[tables.FmuVariable, ...]]
+    stop_time: float = 600.0
+    variable_step: bool = True  #: canHandleVariableCommunicationStepSize
+    extra_files: tuple[Path, ...] = field(default=(PACKAGE, SUPPORT))
+
+
+def _airframe_variables() -> tuple[tables.FmuVariable, ...]:
+    from airspeed_fdi.fmi.airframe_variables import airframe_variables
+
+    return airframe_variables()
+
+
+SPECS: dict[str, FmuSpec] = {
+    "AirspeedDiagnoser": FmuSpec("AirspeedDiagnoser", FMU_SRC / "airspeed_diagnoser_slave.py",
+                                 tables.diagnoser_variables),
+    "AirframeSim": FmuSpec("AirframeSim", FMU_SRC / "airframe_sim_slave.py",
+                           _airframe_variables, variable_step=False),
+    "Passthrough": FmuSpec("Passthrough", FMU_SRC / "passthrough_slave.py",
+                           tables.passthrough_variables),
+}
+DEFAULT_FMUS = ("AirspeedDiagnoser", "AirframeSim")
+
+
+def _pythonfmu_build(spec: FmuSpec, workdir: Path) -> Path:
+    """Run ``pythonfmu build`` for ``spec`` in a subprocess; returns the raw .fmu."""
+    cmd = [sys.executable, "-m", "pythonfmu", "build", "-f", str(spec.script),
+           "-d", str(workdir), "--handle-state", "--serialize-state"]
+    if not spec.variable_step:
+        cmd.append("--no-variable-step")
+    cmd += [str(p) for p in spec.extra_files]
+    # the package is taken from this checkout whatever the install state of the environment
+    pythonpath = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p)
+    env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1", PYTHONPATH=pythonpath)
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=workdir, env=env)
+    fmu = workdir / f"{spec.name}.fmu"
+    if proc.returncode != 0 or not fmu.is_file():
+        raise BuildError(f"{spec.name}: pythonfmu build failed (exit {proc.returncode}):\n"
+                         f"{proc.stdout}{proc.stderr}")
+    return fmu
+
+
+def _rewrite(raw: Path, dest: Path, model_description: bytes) -> None:
+    """Copy the archive ``raw`` to ``dest`` with a new modelDescription.xml, no bytecode."""
+    tmp = dest.with_suffix(".fmu.tmp")
+    with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            if item.filename == "modelDescription.xml":
+                continue
+            if "__pycache__/" in item.filename or item.filename.endswith(".pyc"):
+                continue
+            zout.writestr(item, zin.read(item.filename))
+        zout.writestr("modelDescription.xml", model_description)
+    tmp.replace(dest)
+
+
+def validate(fmu: Path) -> list[str]:
+    """fmpy's validation problems for ``fmu`` (empty when valid)."""
+    from fmpy.validation import validate_fmu
+
+    return list(validate_fmu(str(fmu)))
+
+
+def build_one(spec: FmuSpec, dest: Path) -> Path:
+    """Build, complete and validate one FMU into ``dest``; raises BuildError on a problem."""
+    dest.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix=f"build_{spec.name}_") as tmp:
+        raw = _pythonfmu_build(spec, Path(tmp))
+        with zipfile.ZipFile(raw) as zf:
+            xml = zf.read("modelDescription.xml")
+        try:
+            completed = complete_model_description(
+                xml, spec.variables(),
+                default_experiment={"startTime": 0.0, "stopTime": spec.stop_time,
+                                    "stepSize": STEP_SIZE},
+                cosimulation={"canGetAndSetFMUstate": True, "canSerializeFMUstate": True,
+                              "canHandleVariableCommunicationStepSize": spec.variable_step},
+                attributes={"generationTool": f"PythonFMU + airspeed-fdi {__version__} "
+                                              f"build_fmu.py"})
+        except ValueError as exc:
+            raise BuildError(f"{spec.name}: cannot complete modelDescription.xml: {exc}") \
+                from exc
+        out = dest / f"{spec.name}.fmu"
+        _rewrite(raw, out, completed)
+    problems = validate(out)
+    if problems:
+        raise BuildError(f"{spec.name}: fmpy validate found {len(problems)} problem(s):\n  "
+                         + "\n  ".join(problems))
+    return out
+
+
+#: the composed system: every telemetry output of the airframe feeds the diagnoser by name
+def telemetry_connections() -> list[SspConnection]:
+    from airspeed_fdi.signals import INPUT_NAMES
+
+    return [SspConnection("airframe", name, "diagnoser", name) for name in INPUT_NAMES]
+
+
+def write_system_ssp(fmus: dict[str, Path], path: Path) -> Path:
+    """models/AirspeedFDI.ssp: AirframeSim -> AirspeedDiagnoser, open loop (see README)."""
+    components = [SspComponent("airframe", fmus["AirframeSim"], SPECS["AirframeSim"].variables()),
+                  SspComponent("diagnoser", fmus["AirspeedDiagnoser"],
+                               SPECS["AirspeedDiagnoser"].variables())]
+    return write_ssp(path, "AirspeedFDI", components, telemetry_connections(),
+                     stop_time=SPECS["AirframeSim"].stop_time,
+                     description="simulated airframe telemetry feeding the airspeed-sensor "
+                                 "fault diagnoser (open loop)")
+
+
+def build(names: Sequence[str] = DEFAULT_FMUS, dest: Path = DEFAULT_DEST,
+          ssp: Path | None = DEFAULT_SSP, log: Callable[[str], None] = print) -> dict[str, Path]:
+    """Build the FMUs ``names`` into ``dest`` and, when both system FMUs are built, the SSP."""
+    out = {}
+    for name in names:
+        if name not in SPECS:
+            raise BuildError(f"unknown FMU {name!r}; choose from {', '.join(SPECS)}")
+        t0 = time.perf_counter()
+        out[name] = build_one(SPECS[name], Path(dest))
+        log(f"built and validated {out[name]} ({time.perf_counter() - t0:.1f} s)")
+    if ssp is not None and {"AirframeSim", "AirspeedDiagnoser"} <= set(out):
+        log(f"wrote {write_system_ssp(out, Path(ssp))}")
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--dest", type=Path, default=DEFAULT_DEST,
+                        help="output folder for the .fmu files (default build/fmus)")
+    parser.add_argument("--ssp", type=Path, default=DEFAULT_SSP,
+                        help="where to write the SSP (default models/AirspeedFDI.ssp)")
+    parser.add_argument("--no-ssp", action="store_true", help="do not write the SSP")
+    parser.add_argument("--only", nargs="+", choices=sorted(SPECS), default=None,
+                        help="build only these FMUs")
+    parser.add_argument("--clean", action="store_true", help="empty --dest first")
+    args = parser.parse_args(argv)
+    if args.clean and args.dest.exists():
+        shutil.rmtree(args.dest)
+    try:
+        build(args.only or DEFAULT_FMUS, args.dest, None if args.no_ssp else args.ssp)
+    except BuildError as exc:
+        print(f"build_fmu.py: error: {exc}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
