@@ -21,6 +21,12 @@ sub-steps h with rho_J h <= ``RK4_MAX_STEP`` (rho_J: an estimate of the spectral
 observer's Jacobian at the current state); with a moderate adaptation gain, or in hold, this is
 a single step.  ``last_substeps`` reports the count.
 
+Tuning note: in SI units gamma_a = 1 makes Theta a noise integrator (F1 ~ 50 1/s): on
+``airspeed_fdi.synthetic`` at 50 m/s with 0.5 m/s pitot noise, Theta_uu then swings with a
+standard deviation of about 2 (true value -0.035) and R2 has 2.2 m/s standard deviation;
+gamma_a = 1e-3 gives 0.006 and 0.56 m/s, gamma_a = 1e-4 gives 0.0007 and 0.53 m/s.  The
+paper's unit-free Lyapunov weights (55) leave this scaling open.
+
 Timing convention: ``update`` returns R2 = v_pitot - u_hat with u_hat *before* the step, i.e.
 the prediction for this sample made from the previous samples; ``v_thrust`` is that same
 prediction (so R2 = v_pitot - v_thrust, and with the EKF's prior ``v_gps2air`` R3 = R2 - R1

@@ -23,6 +23,12 @@ Conventions shared by both:
 * Sign: (9) is unchanged by (v_w, psi_w) -> (-v_w, psi_w + pi).  If an update drives v_w
   negative, the state is mapped back to v_w >= 0 (and the covariance by the same Jacobian
   diag(-1, 1, 1)), so the reported wind speed is a speed and the direction stays meaningful.
+
+Tuning note (measured with the tests' circle flight and ``airspeed_fdi.synthetic``): the EKF
+can lock onto a spurious wind (e.g. 19 m/s instead of 6.8 m/s, with the pitot scale absorbing
+the difference) when the scale is given room early.  With R = 0.25 m^2/s^2 and
+p0_a = 1e-3 this happened in 8 of 30 seeded circle flights and in 1 of 20 square patterns;
+with R = 1.0 and p0_a = 1e-4 in none of them.
 """
 
 from __future__ import annotations
@@ -165,6 +171,7 @@ class WindEKF:
         self.innovation_var = float("nan")
         self.v_gps2air = float("nan")
         self.last_update_skipped = False
+        self.gated = False  # last innovation was outside the gate (update skipped)
 
     # ------------------------------------------------------------ array views
     @property
@@ -202,7 +209,7 @@ class WindEKF:
 
     # ------------------------------------------------------------ hot path
     def update(self, v_pitot: float, v_gps: float, psi_gps: float, hold: bool = False,
-               gps_valid: bool = True) -> float:
+               gps_valid: bool = True, gate: float = 0.0) -> float:
         """One EKF step; returns the residual R1 (17) = v_pitot - h(x_k|k-1) in m/s.
 
         ``v_pitot`` and ``v_gps`` in m/s, ``psi_gps`` (course over ground) in rad.
@@ -212,6 +219,8 @@ class WindEKF:
         ``last_update_skipped`` True, leaves ``v_gps2air``/``innovation_var`` at their last
         values; the state is kept and (unless ``hold``) the time update (12) P += Q still runs,
         so the uncertainty grows during a GPS outage as the random-walk model (7) says.
+        ``gate > 0``: innovation gate; when ``innov^2 > gate^2 S`` the measurement update is
+        skipped (the time update (12) still runs) and ``gated`` is set True.
         """
         if not gps_valid:
             self.innovation = 0.0
@@ -250,7 +259,11 @@ class WindEKF:
         self.innovation = innov
         self.innovation_var = S
         self.v_gps2air = h
+        self.gated = gate > 0.0 and innov * innov > gate * gate * S
         if hold:
+            return innov
+        if self.gated:  # innovation gate: time update only
+            self._p00, self._p11, self._p22 = p00, p11, p22
             return innov
         k0 = b0 / S  # (14) K = P H' (H P H' + R)^-1
         k1 = b1 / S
