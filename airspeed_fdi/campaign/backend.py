@@ -1,0 +1,119 @@
+"""Where a task's telemetry comes from: the aircraft simulator or the synthetic trace.
+
+``make_flight(task)`` returns a :class:`FlightData`: the telemetry the diagnoser sees, the
+time of fault onset and (icing) of recovery, and the time control was lost, if it was.
+``check_task(task)`` builds the scenario without flying it, so a campaign with an unknown
+scenario key fails before any work is done.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from airspeed_fdi.campaign.tasks import FlightTask
+
+DT = 0.1  #: telemetry sample time [s] (10 Hz, as the paper's)
+
+
+@dataclass
+class FlightData:
+    """One flown task: telemetry and the truth the figures need."""
+
+    telemetry: dict[str, np.ndarray]
+    onset_s: float | None  #: fault onset T_f [s]; None for a fault-free flight
+    fault_end_s: float | None  #: when the fault went away again (icing recovery) [s]
+    loss_of_control_s: float | None  #: when control was lost [s], None if never
+    fault_active: np.ndarray | None  #: truth per sample, if the source gives it
+
+
+def _overrides(task: FlightTask) -> dict[str, Any]:
+    """The scenario overrides of a task, in the plant's dotted-key form."""
+    o: dict[str, Any] = {"seed": task.seed, "duration": task.duration_s,
+                         "turbulence": task.turbulence}
+    if task.wind_speed is not None:
+        o["wind.speed"] = task.wind_speed
+    if task.magnitude is not None:
+        o["fault.magnitude"] = task.magnitude
+    if task.rate is not None:
+        o["fault.rate"] = task.rate
+    if task.onset_s is not None:
+        o["fault.onset"] = task.onset_s
+    o.update(dict(task.extra))
+    return o
+
+
+def plant_scenario(task: FlightTask):
+    """The plant :class:`Scenario` of a task (raises ValueError on an unknown key)."""
+    try:
+        from airspeed_fdi.plant import load_scenario
+    except ImportError as exc:
+        raise ValueError(f"backend 'plant': the aircraft simulator is not available ({exc}); "
+                         "use --backend synthetic") from exc
+    scenario = load_scenario(task.scenario)
+    return scenario.with_overrides(_overrides(task))
+
+
+def _synthetic(task: FlightTask) -> FlightData:
+    from airspeed_fdi.synthetic import synthetic_flight
+
+    if task.kind not in ("h0", "step", "ramp"):
+        raise ValueError(f"backend 'synthetic' has no {task.kind!r} fault (only h0, step, "
+                         "ramp); use the plant backend")
+    if task.extra:
+        raise ValueError(f"backend 'synthetic': unknown scenario key(s) "
+                         f"{', '.join(k for k, _ in task.extra)}")
+    fault = {"h0": "none"}.get(task.kind, task.kind)
+    onset = task.onset_s if task.onset_s is not None else 0.5 * task.duration_s
+    kwargs: dict[str, Any] = {}
+    if task.wind_speed is not None:
+        kwargs["wind_speed"] = task.wind_speed
+    tel = synthetic_flight(duration=task.duration_s, dt=DT, seed=task.seed, fault=fault,
+                           onset=onset, magnitude=task.magnitude or 0.0, rate=task.rate,
+                           **kwargs)
+    truth = tel.pop("fault_value")
+    tel.pop("v_air_true", None)
+    return FlightData(tel, None if fault == "none" else onset, None, None, truth != 0.0)
+
+
+def _first_time(time: np.ndarray, mask: np.ndarray) -> float | None:
+    return float(time[np.argmax(mask)]) if np.any(mask) else None
+
+
+def _plant(task: FlightTask) -> FlightData:
+    from airspeed_fdi.plant import simulate_flight
+
+    flight = simulate_flight(plant_scenario(task))
+    tel = {k: np.asarray(v) for k, v in flight.telemetry.items()}
+    truth = getattr(flight, "truth", {}) or {}
+    t = np.asarray(tel["time"], dtype=float)
+    active = truth.get("fault_active")
+    active = None if active is None else np.asarray(active, dtype=bool)
+    onset = fault_end = None
+    if task.kind != "h0":
+        onset = _first_time(t, active) if active is not None else None
+        if onset is None:
+            onset = task.onset_s
+        if active is not None and onset is not None:
+            after = (t > onset) & ~active
+            fault_end = _first_time(t, after)
+    loc = getattr(flight, "loss_of_control_time", None)
+    loc = None if loc is None or not math.isfinite(float(loc)) else float(loc)
+    return FlightData(tel, onset, fault_end, loc, active)
+
+
+def make_flight(task: FlightTask) -> FlightData:
+    """Fly one task with its backend."""
+    return _synthetic(task) if task.backend == "synthetic" else _plant(task)
+
+
+def check_task(task: FlightTask) -> None:
+    """Raise ValueError if the task's scenario cannot be built (unknown keys, values)."""
+    if task.backend == "synthetic":
+        if task.kind not in ("h0", "step", "ramp") or task.extra:
+            _synthetic(task.__class__(**{**task.__dict__, "duration_s": task.settle_s + 1}))
+        return
+    plant_scenario(task)

@@ -1,0 +1,143 @@
+"""``calibrate``: thresholds gamma_1..3 from fault-free flights, Section VIII (43)-(44).
+
+Fault-free flights across turbulence levels and winds are diagnosed with the alarm and hold
+disabled (gamma = 1e300, so the statistics are those of an estimator that never stops), every
+``DECIMATE``-th sample of g1..g3 is kept, and for each statistic
+
+* each flight gets its Weibull MLE (b_w, k_w) with confidence intervals (Fig. 10),
+* flights are pooled after dividing by their own b_w, the pooled set gets (b_p, k_p),
+* (44) ``gamma = b (-ln P_FA)^(1/k)`` with ``b = b_cond * b_p``, b_cond the largest flight
+  b_w (``worst``, as the paper) or their mean (``mean``), and P_FA the per-sample probability
+  of the requested per-hour rate (``airspeed_fdi.thresholds.design_threshold``).
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import numpy as np
+
+from airspeed_fdi.campaign.spec import CalibrateSpec
+from airspeed_fdi.campaign.tasks import FlightTask, scheme_pairs
+
+SCHEME = "cal"
+NEVER = 1e300  #: a threshold no statistic reaches: no hold, no alarm during calibration
+MIN_SAMPLES = 20  #: flights with fewer fault-free samples are left out of the fits
+
+
+def calibration_config(base: Any) -> Any:
+    """The configuration calibration flights run: the base one with hold and alarm off."""
+    return base.replace(gamma1=NEVER, gamma2=NEVER, gamma3=NEVER)
+
+
+def calibration_tasks(spec: CalibrateSpec, base: Any) -> list[FlightTask]:
+    """The fault-free flights of a calibration campaign."""
+    schemes = scheme_pairs({SCHEME: calibration_config(base)})
+    tasks = []
+    seed = spec.seed0
+    for level in spec.turbulence:
+        for wind in spec.wind_speeds:
+            for _ in range(spec.flights_per_condition):
+                tasks.append(FlightTask(kind="h0", seed=seed, duration_s=spec.duration_s,
+                                        turbulence=level, wind_speed=wind,
+                                        settle_s=spec.settle_s, schemes=schemes,
+                                        backend=spec.backend, keep_stats=True))
+                seed += 1
+    return tasks
+
+
+def _flight_fits(samples: list[np.ndarray], level: float) -> list[dict[str, float]]:
+    from airspeed_fdi.thresholds import weibull_fit_ci
+
+    fits = []
+    for x in samples:
+        f = weibull_fit_ci(x, level)
+        fits.append({"b_w": f.b_w, "k_w": f.k_w, "b_lo": f.b_lo, "b_hi": f.b_hi,
+                     "k_lo": f.k_lo, "k_hi": f.k_hi, "n": int(np.size(x))})
+    return fits
+
+
+def analyse_calibration(results: list[dict[str, Any]], spec: CalibrateSpec,
+                        dt: float = 0.1) -> dict[str, Any]:
+    """Weibull fits and thresholds from calibration results (see module docstring).
+
+    Returns a JSON-ready dict: per statistic ``g1..g3`` the per-flight fits, the pooled fit,
+    the thresholds for both conditions and the chosen ``gamma``; plus ``gammas``.
+    """
+    from airspeed_fdi.thresholds import design_threshold, weibull_fit
+
+    tasks = [FlightTask.from_json(str(r["task"])) for r in results]
+    out: dict[str, Any] = {"false_alarm_per_hour": spec.false_alarm_per_hour,
+                           "condition": spec.condition, "flights": len(results),
+                           "hours": float(sum(float(r["ff_hours"]) for r in results)),
+                           "statistics": {}}
+    gammas = []
+    for i, name in enumerate(("g1", "g2", "g3")):
+        samples, meta = [], []
+        for task, r in zip(tasks, results, strict=True):
+            x = np.asarray(r[f"{SCHEME}.g_dec"][i], dtype=float)
+            x = x[np.isfinite(x) & (x > 0.0)]
+            if x.size >= MIN_SAMPLES and np.ptp(x) > 0.0:
+                samples.append(x)
+                meta.append({"turbulence": task.turbulence, "wind_speed": task.wind_speed,
+                             "seed": task.seed})
+        if not samples:
+            raise ValueError(f"{name}: no calibration flight has {MIN_SAMPLES} or more "
+                             "distinct fault-free samples")
+        fits = _flight_fits(samples, spec.ci_level)
+        for f, m in zip(fits, meta, strict=True):
+            f.update(m)
+        designs = {c: design_threshold(samples, spec.false_alarm_per_hour, dt, c)
+                   for c in ("worst", "mean")}
+        pooled = np.concatenate([x / f["b_w"] for x, f in zip(samples, fits, strict=True)])
+        b_p, k_p = weibull_fit(pooled)
+        by_level = {}
+        for level in sorted({m["turbulence"] for m in meta}):
+            sel = [x for x, m in zip(samples, meta, strict=True) if m["turbulence"] == level]
+            d = design_threshold(sel, spec.false_alarm_per_hour, dt, spec.condition)
+            by_level[level] = {"gamma": d.gamma, "b_w": d.b_w, "k_w": d.k_w}
+        chosen = designs[spec.condition]
+        gammas.append(max(chosen.gamma, 1.0))
+        out["statistics"][name] = {
+            "flights": fits, "pooled_b": b_p, "pooled_k": k_p,
+            "p_sample": chosen.p_sample,
+            "gamma_worst": designs["worst"].gamma, "gamma_mean": designs["mean"].gamma,
+            "b_worst": designs["worst"].b_w, "b_mean": designs["mean"].b_w,
+            "gamma_by_turbulence": by_level, "gamma": gammas[-1],
+        }
+    out["gammas"] = gammas
+    return out
+
+
+def pooled_samples(results: list[dict[str, Any]], i: int) -> list[np.ndarray]:
+    """Per-flight positive samples of statistic ``i`` (0..2), for plots."""
+    out = []
+    for r in results:
+        x = np.asarray(r[f"{SCHEME}.g_dec"][i], dtype=float)
+        x = x[np.isfinite(x) & (x > 0.0)]
+        if x.size >= MIN_SAMPLES and np.ptp(x) > 0.0:
+            out.append(x)
+    return out
+
+
+def thresholds_toml(base: Any, analysis: dict[str, Any], spec: CalibrateSpec) -> str:
+    """The calibrated configuration: ``[diagnoser]`` (what Diagnoser/FMU read) + provenance."""
+    import tomli_w
+
+    g1, g2, g3 = analysis["gammas"]
+    cfg = base.replace(gamma1=float(g1), gamma2=float(g2), gamma3=float(g3),
+                       alarm_rule=spec.alarm_rule)
+    prov = {"false_alarm_per_hour": spec.false_alarm_per_hour, "condition": spec.condition,
+            "flights": analysis["flights"], "hours": analysis["hours"],
+            "b_w": [analysis["statistics"][s][f"b_{spec.condition}"] for s in
+                    ("g1", "g2", "g3")],
+            "k_w": [analysis["statistics"][s]["pooled_k"] for s in ("g1", "g2", "g3")]}
+    header = ("# Thresholds calibrated by `airspeed-fdi calibrate` from fault-free flights,\n"
+              "# Weibull fits (43) and (44); read by DiagnoserConfig.from_toml and as FMU\n"
+              "# start values (the [diagnoser] keys are the FMU's parameter names).\n")
+    return header + tomli_w.dumps({"diagnoser": cfg.to_dict(), "calibration": prov})
+
+
+def to_json(analysis: dict[str, Any]) -> str:
+    return json.dumps(analysis, indent=2, default=float)

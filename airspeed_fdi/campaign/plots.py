@@ -1,0 +1,186 @@
+"""PNG figures of calibrate (Fig. 9, Fig. 10 style) and evaluate (Table III, ROC, delay,
+confusion matrix).  Matplotlib with the Agg backend, one function per figure."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def weibull_params(analysis: dict[str, Any], path: Path) -> Path:
+    """Fig. 10 style: per-flight (b_w, k_w) with confidence intervals, one panel per g_i."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4))
+    for ax, (name, st) in zip(axes, analysis["statistics"].items(), strict=False):
+        levels = sorted({f["turbulence"] for f in st["flights"]})
+        for j, level in enumerate(levels):
+            fl = [f for f in st["flights"] if f["turbulence"] == level]
+            b = np.array([f["b_w"] for f in fl])
+            k = np.array([f["k_w"] for f in fl])
+            xerr = [b - [f["b_lo"] for f in fl], [f["b_hi"] for f in fl] - b]
+            yerr = [k - [f["k_lo"] for f in fl], [f["k_hi"] for f in fl] - k]
+            ax.errorbar(b, k, xerr=xerr, yerr=yerr, fmt="o", ms=4, capsize=2,
+                        color=f"C{j}", label=level)
+        ax.set_xscale("log")
+        ax.set_xlabel("scale b_w")
+        ax.set_ylabel("shape k_w")
+        ax.set_title(f"{name}: gamma = {st['gamma']:.3g}")
+        ax.legend(fontsize=8)
+        ax.grid(True, which="both", alpha=0.3)
+    fig.suptitle(f"Weibull MLE per flight with {100 * analysis.get('ci_level', 0.99):.0f} % "
+                 "intervals (Fig. 10 style)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def probability_plot(samples: list[list[np.ndarray]], analysis: dict[str, Any],
+                     path: Path) -> Path:
+    """Fig. 9 style: Weibull probability plot of b_w-scaled statistics and the pooled fit."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4))
+    for ax, per_flight, (name, st) in zip(axes, samples, analysis["statistics"].items(),
+                                          strict=False):
+        scaled = np.sort(np.concatenate([x / f["b_w"] for x, f in
+                                         zip(per_flight, st["flights"], strict=False)]))
+        n = scaled.size
+        if n == 0:
+            continue
+        step = max(1, n // 4000)
+        xs = scaled[::step]
+        p = (np.arange(n)[::step] + 0.5) / n
+        ax.plot(xs, np.log(-np.log1p(-p)), ".", ms=2, label="scaled statistics")
+        grid = np.geomspace(xs[0], xs[-1], 100)
+        b, k = st["pooled_b"], st["pooled_k"]
+        ax.plot(grid, k * np.log(grid / b), "r-", label=f"Weibull b={b:.2f} k={k:.2f}")
+        for q in (0.9, 0.99, 0.999, 0.9999):
+            ax.axhline(math.log(-math.log(1 - q)), color="0.7", lw=0.5)
+            ax.text(grid[0], math.log(-math.log(1 - q)), f"{q}", fontsize=7, va="bottom")
+        ax.set_xscale("log")
+        ax.set_xlabel(f"{name} / b_w")
+        ax.set_ylabel("ln(-ln(1 - P))")
+        ax.legend(fontsize=8)
+        ax.grid(True, which="both", alpha=0.3)
+    fig.suptitle("Probability plot of fault-free GLRT statistics against the fit (Fig. 9)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def table3(ev: dict[str, Any], path: Path) -> Path:
+    """Smallest step and ramp detected with >= 95 % probability, per method and detector."""
+    plt = _plt()
+    labels, cols = [], []
+    for m, r in ev["methods"].items():
+        for det, row in r["table3"].items():
+            labels.append(f"{m} {det}")
+            cols.append({k: v["smallest"] for k, v in row.items()})
+    kinds = sorted({k for c in cols for k in c}, key=lambda k: (k != "step", k))
+    fig, ax = plt.subplots(figsize=(max(6, 0.6 * len(labels) + 2), 4))
+    width = 0.8 / max(1, len(kinds))
+    x = np.arange(len(labels))
+    for j, kind in enumerate(kinds):
+        vals = [c.get(kind) for c in cols]
+        h = [v if v is not None else 0.0 for v in vals]
+        bars = ax.bar(x + j * width, h, width, label=kind)
+        for bar, v in zip(bars, vals, strict=True):
+            if v is None:
+                bar.set_hatch("//")
+                ax.text(bar.get_x() + width / 2, 0.1, "n/d", ha="center", fontsize=6,
+                        rotation=90)
+    ax.set_xticks(x + width * (len(kinds) - 1) / 2, labels, rotation=60, ha="right",
+                  fontsize=8)
+    ax.set_ylabel("smallest size detected, P >= 0.95 [m/s]")
+    ax.set_title("Table III: smallest detected step / ramp (n/d: none in the grid)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def roc(ev: dict[str, Any], path: Path, step: float) -> Path:
+    """ROC: detection probability of a step against false alarms per hour, each method."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    for m, r in ev["methods"].items():
+        for score, curve in r["roc"].items():
+            if not curve["threshold"]:
+                continue
+            fa = np.maximum(curve["false_alarm_per_hour"], 1e-4)
+            ax.step(fa, curve["p_detect"], where="post",
+                    label=f"{m}" + ("" if score == "comb" else f" {score}"),
+                    ls="-" if score == "comb" else ":")
+    ax.axvline(0.003, color="k", lw=0.5)
+    ax.set_xscale("log")
+    ax.set_xlabel("false alarms per flight hour (1e-4 = none seen)")
+    ax.set_ylabel(f"P(detect {step:g} m/s step)")
+    ax.set_title("ROC: detection vs false-alarm rate")
+    ax.legend(fontsize=7)
+    ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def delay(ev: dict[str, Any], path: Path) -> Path:
+    """Median (and 90 % quantile) detection delay against step size, each method."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    for j, (m, r) in enumerate(ev["methods"].items()):
+        rows = [d for d in r["step_delay"] if d["detected"]]
+        if not rows:
+            continue
+        s = [d["size"] for d in rows]
+        ax.plot(s, [d["median"] for d in rows], "o-", color=f"C{j}", label=f"{m} median")
+        ax.plot(s, [d["p90"] for d in rows], "x:", color=f"C{j}", label=f"{m} 90 %")
+    ax.set_yscale("log")
+    ax.set_xlabel("step size A_s [m/s]")
+    ax.set_ylabel("detection delay [s]")
+    ax.set_title("Delay vs fault size (steps)")
+    ax.legend(fontsize=7)
+    ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def confusion(ev: dict[str, Any], path: Path) -> Path:
+    """Isolation confusion matrix, one panel per method."""
+    plt = _plt()
+    methods = list(ev["methods"])
+    fig, axes = plt.subplots(1, len(methods), figsize=(3.6 * len(methods), 3.4),
+                             squeeze=False)
+    for ax, m in zip(axes[0], methods, strict=True):
+        mat = ev["methods"][m]["confusion"]["matrix"]
+        rows = list(mat)
+        cols = list(next(iter(mat.values())))
+        a = np.array([[mat[r][c] for c in cols] for r in rows], dtype=float)
+        ax.imshow(a, cmap="Blues")
+        for i in range(len(rows)):
+            for j in range(len(cols)):
+                ax.text(j, i, f"{int(a[i, j])}", ha="center", va="center", fontsize=8)
+        ax.set_xticks(range(len(cols)), cols, rotation=45, ha="right", fontsize=7)
+        ax.set_yticks(range(len(rows)), rows, fontsize=7)
+        ax.set_title(m, fontsize=9)
+    fig.suptitle("Isolation: true fault (rows) vs isolated as (columns)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

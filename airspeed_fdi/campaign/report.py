@@ -1,0 +1,170 @@
+"""``report.md``, PNGs and ``results.json`` of an evaluation (and the calibration summary)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from airspeed_fdi.campaign import plots
+
+
+def _f(x: Any, fmt: str = ".3g", none: str = "n/d") -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return none
+    return format(x, fmt)
+
+
+def _json_default(x: Any) -> Any:
+    try:
+        return float(x)
+    except (TypeError, ValueError):
+        return str(x)
+
+
+def write_json(data: dict[str, Any], path: Path) -> Path:
+    text = json.dumps(data, indent=1, default=_json_default, allow_nan=True)
+    path.write_text(text)
+    return path
+
+
+def calibration_report(analysis: dict[str, Any], outdir: Path) -> list[str]:
+    """Markdown lines of a calibration; the figures are written beside it."""
+    lines = [f"# Calibration: {analysis['flights']} fault-free flights, "
+             f"{analysis['hours']:.2f} fault-free hours", "",
+             f"Requested false alarms: {analysis['false_alarm_per_hour']:g} per flight hour, "
+             f"condition **{analysis['condition']}**.", "",
+             "| statistic | pooled k_w | b_w worst | b_w mean | gamma worst | gamma mean | "
+             "chosen gamma |", "|---|---|---|---|---|---|---|"]
+    for name, st in analysis["statistics"].items():
+        lines.append(f"| {name} | {st['pooled_k']:.3f} | {st['b_worst']:.3g} | "
+                     f"{st['b_mean']:.3g} | {st['gamma_worst']:.4g} | {st['gamma_mean']:.4g} | "
+                     f"**{st['gamma']:.4g}** |")
+    lines += ["", "Threshold per turbulence level (same condition):", "",
+              "| statistic | " + " | ".join(next(iter(analysis["statistics"].values()))
+                                          ["gamma_by_turbulence"]) + " |"]
+    lines.append("|---" * (1 + len(next(iter(analysis["statistics"].values()))
+                                  ["gamma_by_turbulence"])) + "|")
+    for name, st in analysis["statistics"].items():
+        lines.append(f"| {name} | " + " | ".join(f"{v['gamma']:.4g}" for v in
+                                                 st["gamma_by_turbulence"].values()) + " |")
+    lines += ["", "![Weibull parameters](fig10_weibull_params.png)", "",
+              "![Probability plot](fig9_probability_plot.png)", ""]
+    return lines
+
+
+def _table3_lines(ev: dict[str, Any]) -> list[str]:
+    lines = ["| method | residual | A_s [m/s] | A_r [m/s] | s_r [m/s^2] |",
+             "|---|---|---|---|---|"]
+    for m, r in ev["methods"].items():
+        for det, row in r["table3"].items():
+            ramps = [(k.split("@")[1], v["smallest"]) for k, v in row.items()
+                     if k.startswith("ramp@")]
+            if not ramps:
+                lines.append(f"| {m} | {det} | {_f(row['step']['smallest'])} | - | - |")
+            for j, (slope, size) in enumerate(ramps):
+                step = _f(row["step"]["smallest"]) if j == 0 else ""
+                lines.append(f"| {m if j == 0 else ''} | {det if j == 0 else ''} | {step} | "
+                             f"{_f(size)} | {slope} |")
+    return lines
+
+
+def evaluation_report(ev: dict[str, Any], outdir: Path, spec: dict[str, Any],
+                      extra: list[str] | None = None) -> Path:
+    """Write report.md, results.json and the PNGs of an evaluation into ``outdir``."""
+    outdir.mkdir(parents=True, exist_ok=True)
+    plots.table3(ev, outdir / "table3.png")
+    plots.roc(ev, outdir / "roc.png", ev.get("roc_step") or 0.0)
+    plots.delay(ev, outdir / "delay_vs_size.png")
+    plots.confusion(ev, outdir / "confusion.png")
+    write_json({"spec": spec, **ev}, outdir / "results.json")
+    L = [f"# Evaluation: {ev['flights']} flights, {ev['flight_hours']:.2f} flight hours "
+         f"({ev['fault_free_hours']:.2f} h fault free)", "",
+         "Methods: " + ", ".join(ev["methods"]) + ". Every method saw the same flights.", "",
+         "## False alarms per flight hour (95 % interval)", "",
+         "| method | " + " | ".join(_levels(ev)) + " |", "|---" * (1 + len(_levels(ev))) + "|"]
+    for m, r in ev["methods"].items():
+        cells = []
+        for level in _levels(ev):
+            fa = r["false_alarms"].get(level)
+            cells.append("-" if fa is None else
+                         f"{fa['per_hour']:.3g} [{fa['ci95'][0]:.2g}, {fa['ci95'][1]:.2g}] "
+                         f"({fa['count']} in {fa['hours']:.1f} h)")
+        L.append(f"| {m} | " + " | ".join(cells) + " |")
+    L += ["", "## Table III: smallest fault detected with >= 95 % probability", "",
+          *_table3_lines(ev), "", "![Table III](table3.png)", ""]
+    if "paper_comparison" in ev:
+        L += ["Paper scheme against the paper's Table III (ratio simulated / paper):", "",
+              "| residual | paper A_s | sim A_s | ratio | paper A_r (s_r) | sim A_r | ratio |",
+              "|---|---|---|---|---|---|---|"]
+        for det, c in ev["paper_comparison"].items():
+            L.append(f"| {det} | {c['paper_step']} | {_f(c['sim_step'])} | "
+                     f"{_f(c['step_ratio'], '.2f')} | {c['paper_ramp']} ({c['slope']}) | "
+                     f"{_f(c['sim_ramp'])} | {_f(c['ramp_ratio'], '.2f')} |")
+        L.append("")
+    L += ["## Detection delay per step size [s] (median / 90 % / max, detected of flown)", "",
+          "| method | " + " | ".join(f"{d['size']:g} m/s" for d in
+                                     next(iter(ev["methods"].values()))["step_delay"]) + " |",
+          "|---" * (1 + len(next(iter(ev["methods"].values()))["step_delay"])) + "|"]
+    for m, r in ev["methods"].items():
+        L.append(f"| {m} | " + " | ".join(
+            f"{_f(d['median'], '.2f')} / {_f(d['p90'], '.2f')} / {_f(d['max'], '.2f')} "
+            f"({d['detected']}/{d['flights']})" for d in r["step_delay"]) + " |")
+    L += ["", "![delay](delay_vs_size.png)", "", "## Isolation", "",
+          "| method | detected | correctly isolated | accuracy |", "|---|---|---|---|"]
+    for m, r in ev["methods"].items():
+        c = r["confusion"]
+        L.append(f"| {m} | {c['detected']} | {c['correct']} | {_f(c['accuracy'], '.3f')} |")
+    L += ["", "Baselines only declare the airspeed sensor bad: every alarm counts as 'pitot'.",
+          "", "![confusion](confusion.png)", "", "## Clogging and icing", "",
+          "| method | clog detected | median delay [s] | min time left before loss of control "
+          "[s] | P_D Gumbel (empirical) | icing detected | false resets | median reset "
+          "delay [s] | never reset |", "|---|---|---|---|---|---|---|---|---|"]
+    for m, r in ev["methods"].items():
+        cl, ic = r["clogging"], r["icing"]
+        med = _median(cl.get("delay_s", []))
+        left = min(cl["time_left_s"]) if cl.get("time_left_s") else None
+        pd = (f"{_f(cl.get('p_detect_gumbel'), '.2f')} ({_f(cl.get('p_detect_empirical'), '.2f')})"
+              if "p_detect_gumbel" in cl else "-")
+        L.append(f"| {m} | {cl.get('detected', 0)}/{cl['flights']} | {_f(med, '.1f')} | "
+                 f"{_f(left, '.1f')} | {pd} | {ic['detected']}/{ic['flights']} | "
+                 f"{ic['false_resets']} | {_f(_median(ic['reset_delay_s']), '.1f')} | "
+                 f"{ic['never_reset']} |")
+    L += ["", "## ROC", "", f"Detection of a {ev.get('roc_step') or 0.0:g} m/s step against "
+          "the false-alarm rate, sweeping each method's threshold (its own score).", "",
+          "![ROC](roc.png)", "", "## Goals", "",
+          "| method | FA/h moderate (95 % upper) | step | ramp (worst slope) | 10 m/s step "
+          "delay median / max [s] | isolation |", "|---|---|---|---|---|---|"]
+    for m, g in ev["goals"].items():
+        L.append(f"| {m} | {_f(g['false_alarm_per_hour_moderate'])} "
+                 f"({_f(g['false_alarm_ci95_upper'])}) | {_f(g['step_smallest'])} | "
+                 f"{_f(g['ramp_smallest_worst_slope'])} | "
+                 f"{_f(g['step10_median_delay_s'], '.2f')} / "
+                 f"{_f(g['step10_max_delay_s'], '.2f')} | "
+                 f"{_f(g['isolation_accuracy'], '.3f')} |")
+    L += ["", "Targets: FA <= 0.003/h (moderate), combined step <= 3 m/s, ramp <= 4 m/s, 10 m/s "
+          "step in < 2 s, isolation >= 99 %.", ""]
+    if extra:
+        L += extra
+    path = outdir / "report.md"
+    path.write_text("\n".join(L) + "\n")
+    return path
+
+
+def _levels(ev: dict[str, Any]) -> list[str]:
+    levels = []
+    for r in ev["methods"].values():
+        for k in r["false_alarms"]:
+            if k not in levels:
+                levels.append(k)
+    order = ["none", "light", "moderate", "severe", "all"]
+    return sorted(levels, key=lambda k: order.index(k) if k in order else 9)
+
+
+def _median(x: list[float]) -> float | None:
+    if not x:
+        return None
+    s = sorted(x)
+    n = len(s)
+    return s[n // 2] if n % 2 else 0.5 * (s[n // 2 - 1] + s[n // 2])
