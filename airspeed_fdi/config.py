@@ -18,6 +18,7 @@ from typing import Any
 from airspeed_fdi.propeller import BANSHEE_DIAMETER_M, BANSHEE_K_T0, BANSHEE_K_T1
 
 ALARM_RULES = ("paper", "two_of_three")
+ISOLATIONS = ("table", "direction")
 OBSERVER_MODELS = ("one", "two")
 NULL_SCALES = ("h1", "refit")
 
@@ -46,25 +47,37 @@ class DiagnoserConfig:
     observer_gain: float = _f(0.5, "1/s", "observer gain L of (32)", 0.0, strict_lo=True)
     theta_uu0: float = _f(-0.035, "1", "initial Theta_uu (from earlier fault-free flights)")
     theta_uualpha0: float = _f(0.0, "1/rad", "initial Theta_uualpha (two-parameter model)")
-    adaptation_gain: float = _f(1.0, "1", "scale on the adaptation law (33); 1 = paper", 0.0)
-    n_max: float = _f(150.0, "1/s", "largest shaft speed, for the bound (64)", 0.0,
+    adaptation_gain: float = _f(
+        1e-5, "1", "scale gamma_a on the adaptation law (33) (the unit factors of the Lyapunov "
+        "matrix (54)); 1 adapts far too fast on 0.5 m/s pitot noise, 1e-3 absorbs ramps", 0.0)
+    n_max: float = _f(150.0, "1/s", "largest shaft speed: bound (64) and input check", 0.0,
                       strict_lo=True)
     u_max: float = _f(80.0, "m/s", "largest airspeed, for the bound (64)", 0.0, strict_lo=True)
     theta_uu_max: float = _f(0.1, "1", "largest |Theta_uu|, for the bound (64)", 0.0)
     theta_uualpha_max: float = _f(0.5, "1/rad", "largest |Theta_uualpha|, for (64)", 0.0)
     alpha_max: float = _f(0.3, "rad", "largest angle of attack, for the bound (64)", 0.0)
+    observer_gate: float = _f(
+        3.0, "m/s", "observer runs open loop for a sample whose |R2| exceeds this, so a step "
+        "is not absorbed before the GLRT sees it; 0 = off (the paper)", 0.0)
     # --- wind EKF (5)-(17)
+    ekf_gate: float = _f(
+        5.0, "1", "EKF skips the measurement update when |R1| > gate sqrt(S) (innovation "
+        "gate); 0 = off (the paper)", 0.0)
+    gate_timeout: float = _f(5.0, "s", "after this long gated without a detection, the "
+                             "gates open again (re-acquisition)", 0.0)
     ekf_q_wind_speed: float = _f(1e-4, "m2/s2", "random-walk variance of v_w per sample", 0.0)
     ekf_q_wind_dir: float = _f(1e-5, "rad2", "random-walk variance of psi_w per sample", 0.0)
-    ekf_q_scale: float = _f(1e-8, "1", "random-walk variance of a per sample", 0.0)
+    ekf_q_scale: float = _f(1e-9, "1", "random-walk variance of a per sample", 0.0)
     ekf_r: float = _f(0.25, "m2/s2", "pitot measurement noise variance R", 0.0, strict_lo=True)
     wind_speed0: float = _f(0.0, "m/s", "initial wind speed estimate", 0.0)
     wind_dir0: float = _f(0.0, "rad", "initial wind direction (towards which it blows)")
     pitot_scale0: float = _f(1.0, "1", "initial pitot scale a of (6)", 0.0, strict_lo=True)
     ekf_p0_wind_speed: float = _f(25.0, "m2/s2", "initial variance of v_w", 0.0)
     ekf_p0_wind_dir: float = _f(3.0, "rad2", "initial variance of psi_w", 0.0)
-    ekf_p0_scale: float = _f(1e-3, "1", "initial variance of a", 0.0)
+    ekf_p0_scale: float = _f(1e-5, "1", "initial variance of a", 0.0)
     # --- change detection (39)-(44)
+    settle_time: float = _f(150.0, "s", "estimators settle this long before detection starts "
+                            "(Section VIII-E: diagnosis starts a while after take-off)", 0.0)
     glrt_window: int = _f(25, "", "GLRT window length N in samples", 3)
     null_scale: str = _f("h1", "", "'h1' = paper's (42), 'refit' = textbook null scale")
     gamma1: float = _f(3000.0, "1", "alarm threshold on g1 (R1)", 1.0)
@@ -73,8 +86,10 @@ class DiagnoserConfig:
     hold_fraction: float = _f(0.5, "1", "hold estimators at this fraction of gamma_i", 0.0,
                               1.0, strict_lo=True)
     alarm_rule: str = _f("paper", "", "'paper' = g1 and g2; 'two_of_three' = any two")
+    isolation: str = _f("direction", "", "'table' = Table II signatures of the fired "
+                        "residuals (paper); 'direction' = signed offsets of R1..R3")
     # --- return to normal (47)-(48)
-    slope_window: int = _f(10, "", "samples in the least-squares slope (47)", 3)
+    slope_window: int = _f(20, "", "samples in the least-squares slope (47)", 3)
     r4_r_axis: float = _f(2.0, "m/s", "ellipse axis R^t on the residual (48)", 0.0,
                           strict_lo=True)
     r4_rdot_axis: float = _f(1.0, "m/s2", "ellipse axis dR^t on its slope (48)", 0.0,
@@ -90,7 +105,7 @@ class DiagnoserConfig:
             meta = f.metadata
             if isinstance(f.default, str):
                 choices = {"alarm_rule": ALARM_RULES, "observer_model": OBSERVER_MODELS,
-                           "null_scale": NULL_SCALES}[f.name]
+                           "null_scale": NULL_SCALES, "isolation": ISOLATIONS}[f.name]
                 if value not in choices:
                     raise ValueError(f"DiagnoserConfig.{f.name}: {value!r} is not one of "
                                      f"{', '.join(choices)}")

@@ -11,7 +11,9 @@ least-squares slopes, and decides
   ``alarm_rule = "two_of_three"`` raises it when any two of R1..R3 have;
 * **isolation** by the column signatures of Table II, frozen at the alarm onset, while R3 is
   still independent of the faulty reading (Section VII): pitot = {R1, R2}, GPS/wind = {R1, R3},
-  propulsion/thrust model = {R2, R3}, anything else undetermined;
+  propulsion/thrust model = {R2, R3}, anything else undetermined; or (``"direction"``) by
+  matching the signed residual offsets with the fault directions of the same table, which
+  tolerates the part of a slow fault that the estimators absorbed before they were held;
 * **return to normal** (Section IX): the alarm stays latched until R4 (48) <= 1 and H0 of all
   three GLRTs have held together for ``reset_confirm_time`` seconds.  A residual that crosses
   zero quickly has a large slope, so R4 > 1 there and the alarm is not reset.
@@ -19,6 +21,7 @@ least-squares slopes, and decides
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 FAULT_NONE = 0
@@ -35,11 +38,42 @@ SIGNATURES: dict[frozenset[int], int] = {
 }
 
 
+#: fault directions in (R1, R2, R3) for an additive error on one airspeed: a pitot error f
+#: moves R1 and R2 by +f; a GPS/wind error e on v_gps2air moves R1 by -e and R3 by +e; a
+#: thrust-model error e on v_thrust moves R2 and R3 by -e (Table II with signs).
+DIRECTIONS: dict[int, tuple[float, float, float]] = {
+    FAULT_PITOT: (1.0, 1.0, 0.0),
+    FAULT_GPS_WIND: (-1.0, 0.0, 1.0),
+    FAULT_PROPULSION: (0.0, -1.0, -1.0),
+}
+ISOLATIONS = ("table", "direction")
+
+
 def isolate(fired: frozenset[int] | set[int]) -> int:
     """Fault code of a set of fired residuals (numbers 1..3) by the signatures of Table II."""
     if not fired:
         return FAULT_NONE
     return SIGNATURES.get(frozenset(fired), FAULT_UNDETERMINED)
+
+
+def isolate_direction(offsets: tuple[float, float, float], min_cos: float = 0.9) -> int:
+    """Fault code from the direction of the residual offsets (x0 of the three GLRT windows).
+
+    The offset vector is matched, up to sign and size, with the fault directions of
+    :data:`DIRECTIONS`; the best match wins when its |cosine| is at least ``min_cos``,
+    otherwise the fault is undetermined.  Unlike the binary Table II test this does not need
+    R3 to stay below its threshold, only to be small next to R1 and R2.
+    """
+    norm = math.sqrt(sum(o * o for o in offsets))
+    if not norm > 0.0:
+        return FAULT_UNDETERMINED
+    best, best_cos = FAULT_UNDETERMINED, min_cos
+    for code, d in DIRECTIONS.items():
+        cos = abs(sum(o * di for o, di in zip(offsets, d, strict=True))) / (
+            norm * math.sqrt(sum(di * di for di in d)))
+        if cos >= best_cos:
+            best, best_cos = code, cos
+    return best
 
 
 @dataclass
@@ -63,17 +97,22 @@ class DecisionLogic:
         alarm_rule: ``"paper"`` (R1 and R2) or ``"two_of_three"``.
         r_axis, rdot_axis: ellipse axes R^t [m/s] and dR^t [m/s^2] of (48).
         confirm_time: time [s] that R4 <= 1 and H0 must hold together to confirm normal.
+        isolation: ``"table"`` (Table II signatures of the fired residuals, the paper) or
+            ``"direction"`` (:func:`isolate_direction` on the GLRT window offsets).
     """
 
     def __init__(self, gammas: tuple[float, float, float], hold_fraction: float,
                  alarm_rule: str, r_axis: float, rdot_axis: float,
-                 confirm_time: float) -> None:
+                 confirm_time: float, isolation: str = "table") -> None:
         self.gammas = tuple(float(g) for g in gammas)
         self.hold_levels = tuple(hold_fraction * g for g in self.gammas)
         self.alarm_rule = alarm_rule
         self.r_axis = float(r_axis)
         self.rdot_axis = float(rdot_axis)
         self.confirm_time = float(confirm_time)
+        if isolation not in ISOLATIONS:
+            raise ValueError(f"isolation: {isolation!r} is not one of {', '.join(ISOLATIONS)}")
+        self.isolation = isolation
         self.reset()
 
     def reset(self) -> None:
@@ -99,8 +138,13 @@ class DecisionLogic:
         return len(self.fired) >= 2
 
     def update(self, g: tuple[float, float, float], r1: float, r1_dot: float, r2: float,
-               r2_dot: float, dt: float) -> Decision:
-        """Advance one sample with statistics ``g`` = (g1, g2, g3), residuals and slopes."""
+               r2_dot: float, dt: float,
+               offsets: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Decision:
+        """Advance one sample with statistics ``g`` = (g1, g2, g3), residuals and slopes.
+
+        ``offsets`` are the windows' location estimates x0 of R1..R3 [m/s], used by the
+        ``"direction"`` isolation.
+        """
         g1, g2, g3 = g
         gamma1, gamma2, gamma3 = self.gammas
         r4 = self.r4(r1, r1_dot, r2, r2_dot)
@@ -119,7 +163,8 @@ class DecisionLogic:
                 self.alarm = True
                 self.alarm_count += 1
                 self.normal_restored = False
-                self.fault_code = isolate(self.fired)
+                self.fault_code = (isolate(self.fired) if self.isolation == "table"
+                                   else isolate_direction(offsets))
                 self.hold_ekf = self.hold_observer = True
                 self.normal_time = 0.0
         else:

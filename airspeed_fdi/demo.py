@@ -10,6 +10,7 @@ import numpy as np
 from airspeed_fdi.config import DiagnoserConfig
 from airspeed_fdi.diagnoser import Diagnoser
 from airspeed_fdi.synthetic import synthetic_flight
+from airspeed_fdi.thresholds import design_threshold
 
 FAULT_NAMES = {0: "none", 1: "pitot", 2: "GPS/wind", 3: "propulsion", 9: "undetermined"}
 
@@ -38,20 +39,45 @@ def summarize(out: dict[str, np.ndarray], onset: float | None) -> list[str]:
     return lines
 
 
+def calibrate(config: DiagnoserConfig, seeds: tuple[int, ...], duration: float,
+              p_hour: float) -> DiagnoserConfig:
+    """Thresholds gamma_1..3 for ``p_hour`` false alarms per hour from fault-free flights.
+
+    The paper's design loop in miniature: the detectors run with no alarm (thresholds at
+    infinity), the settled statistics of each flight are pooled by Weibull scale, and (44)
+    gives the worst-condition threshold.
+    """
+    free = config.replace(gamma1=1e300, gamma2=1e300, gamma3=1e300)
+    stats: dict[str, list[np.ndarray]] = {"g1": [], "g2": [], "g3": []}
+    for seed in seeds:
+        trace = synthetic_flight(duration=duration, seed=seed, config=config)
+        out = Diagnoser(free).run(trace, dt=0.1)
+        settled = out["time"] > config.settle_time + 0.1 * config.glrt_window
+        for name in stats:
+            stats[name].append(out[name][settled])
+    gammas = {f"gamma{i}": design_threshold(stats[f"g{i}"], p_hour, 0.1).gamma
+              for i in (1, 2, 3)}
+    return config.replace(**gammas)
+
+
 def run(args: argparse.Namespace) -> int:
     config = DiagnoserConfig.from_toml(args.config) if args.config else DiagnoserConfig()
+    start = time.perf_counter()
+    if not args.config:
+        config = calibrate(config, seeds=(101, 102, 103), duration=1200.0, p_hour=0.003)
+        print("thresholds from 3 fault-free synthetic flights (1 h), 0.003 false alarms/h:")
+        print(f"  gamma1 = {config.gamma1:.4g}, gamma2 = {config.gamma2:.4g}, "
+              f"gamma3 = {config.gamma3:.4g}")
     trace = synthetic_flight(duration=args.duration, seed=args.seed, fault=args.fault,
                              onset=args.onset, magnitude=args.magnitude, rate=args.rate,
                              config=config)
-    start = time.perf_counter()
     out = Diagnoser(config).run(trace, dt=0.1)
     elapsed = time.perf_counter() - start
     print(f"synthetic flight: {args.duration:.0f} s, pitot fault {args.fault} "
           f"{args.magnitude:g} m/s at {args.onset:g} s (seed {args.seed})")
     for line in summarize(out, args.onset if args.fault != "none" else None):
         print("  " + line)
-    print(f"  diagnosed {len(out['time'])} samples in {elapsed:.2f} s "
-          f"({len(out['time']) / elapsed:,.0f} samples/s)")
+    print(f"  (calibration and diagnosis took {elapsed:.1f} s)")
     return 0
 
 
@@ -63,5 +89,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--onset", type=float, default=400.0, help="fault onset T_f [s]")
     p.add_argument("--duration", type=float, default=700.0, help="flight length [s]")
     p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--config", help="DiagnoserConfig TOML")
+    p.add_argument("--config", help="DiagnoserConfig TOML (default: calibrate on synthetic "
+                   "fault-free flights first)")
     p.set_defaults(func=run)

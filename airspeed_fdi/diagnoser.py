@@ -44,12 +44,16 @@ def residual_r3(v_gps2air: float, v_thrust: float) -> float:
 
 
 def inputs_ok(v_pitot: float, v_gps: float, psi_gps: float, theta: float, n_prop: float,
-              alpha: float, h_p: float, v_max: float) -> bool:
-    """True when one sample of telemetry is finite and physically possible."""
+              alpha: float, h_p: float, v_max: float, n_max: float) -> bool:
+    """True when one sample of telemetry is finite and physically possible.
+
+    Speeds must lie in [0, v_max] m/s, the shaft speed in [0, n_max] rev/s, pitch and angle
+    of attack within +-pi/2 rad and the pressure altitude within :data:`H_P_RANGE`.
+    """
     for value in (v_pitot, v_gps, psi_gps, theta, n_prop, alpha, h_p):
         if not math.isfinite(value):
             return False
-    return (0.0 <= v_pitot <= v_max and 0.0 <= v_gps <= v_max and n_prop >= 0.0
+    return (0.0 <= v_pitot <= v_max and 0.0 <= v_gps <= v_max and 0.0 <= n_prop <= n_max
             and abs(theta) <= HALF_PI and abs(alpha) <= HALF_PI
             and H_P_RANGE[0] <= h_p <= H_P_RANGE[1])
 
@@ -89,9 +93,11 @@ class Diagnoser:
         self.logic = DecisionLogic(
             gammas=(c.gamma1, c.gamma2, c.gamma3), hold_fraction=c.hold_fraction,
             alarm_rule=c.alarm_rule, r_axis=c.r4_r_axis, rdot_axis=c.r4_rdot_axis,
-            confirm_time=c.reset_confirm_time)
+            confirm_time=c.reset_confirm_time, isolation=c.isolation)
         self.time = 0.0
         self._pending_dt = 0.0  # time spanned by rejected samples, integrated later [s]
+        self._gated_time = 0.0  # how long the innovation gates have rejected in a row [s]
+        self._gates_released = False  # gates timed out: open until innovations are inside
         x = self.ekf.x
         self._last: tuple[Any, ...] = (
             0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0, False, 0, False, False,
@@ -120,7 +126,7 @@ class Diagnoser:
         n_prop, alpha, h_p = float(n_prop), float(alpha), float(h_p)
         self.time += dt
         if not inputs_ok(v_pitot, v_gps, psi_gps, theta, n_prop, alpha, h_p,
-                         self.config.v_max):
+                         self.config.v_max, self.config.n_max):
             self._pending_dt += dt
             self._last = (*self._last[:-1], False)
             return self._last
@@ -128,34 +134,68 @@ class Diagnoser:
         logic = self.logic
         rho = isa_density(h_p)
 
-        # R1 (17): innovation of the wind EKF, held (no state change) after detection starts.
-        r1 = self.ekf.update(v_pitot, v_gps, psi_gps, hold=logic.hold_ekf, gps_valid=gps_valid)
-        v_gps2air = self.ekf.v_gps2air
-        # R2 (37): innovation of the thrust observer, open loop while on hold.
+        # R2 (37): innovation of the thrust observer, open loop while on hold.  It runs first:
+        # it refuses (ValueError) a step that would make its state non-finite, and then the
+        # whole sample is rejected with nothing changed.
+        observer_backup = self.observer.__dict__.copy()
         step_dt = dt + self._pending_dt
+        c = self.config
+        gating = not self._gates_released
+        # Innovation gate on the prediction u_hat, before the step (open loop this sample).
+        obs_outside = c.observer_gate > 0.0 and abs(v_pitot - self.observer.u_hat) > \
+            c.observer_gate  # False while u_hat is still NaN (not initialised)
+        hold_obs = logic.hold_observer or (gating and obs_outside)
+        try:
+            while step_dt > MAX_SUBSTEP + dt:  # catch up on rejected samples in bounded steps
+                self.observer.update(v_pitot, theta, n_prop, MAX_SUBSTEP, rho, alpha,
+                                     hold=hold_obs)
+                step_dt -= MAX_SUBSTEP
+            r2 = self.observer.update(v_pitot, theta, n_prop, step_dt, rho, alpha,
+                                      hold=hold_obs)
+        except ValueError:
+            self.observer.__dict__.update(observer_backup)
+            self._pending_dt += dt
+            self._last = (*self._last[:-1], False)
+            return self._last
         self._pending_dt = 0.0
-        while step_dt > MAX_SUBSTEP + dt:  # catch up on rejected samples in bounded steps
-            self.observer.update(v_pitot, theta, n_prop, MAX_SUBSTEP, rho, alpha,
-                                 hold=logic.hold_observer)
-            step_dt -= MAX_SUBSTEP
-        v_thrust = self.observer.v_thrust  # the prediction the innovation compares against
-        r2 = self.observer.update(v_pitot, theta, n_prop, step_dt, rho, alpha,
-                                  hold=logic.hold_observer)
+        v_thrust = self.observer.v_thrust  # the prediction R2 was taken against
+        # R1 (17): innovation of the wind EKF, held (no state change) after detection starts.
+        r1 = self.ekf.update(v_pitot, v_gps, psi_gps, hold=logic.hold_ekf, gps_valid=gps_valid,
+                             gate=c.ekf_gate if gating else 0.0)
+        v_gps2air = self.ekf.v_gps2air
+        ekf_outside = gps_valid and c.ekf_gate > 0.0 and \
+            r1 * r1 > c.ekf_gate * c.ekf_gate * self.ekf.innovation_var
+        # Gates open again after gate_timeout s of continuous rejection without a hold, and
+        # stay open until the innovations are back inside (re-acquisition).
+        if not (obs_outside or ekf_outside):
+            self._gated_time = 0.0
+            self._gates_released = False
+        elif not (logic.hold_ekf or logic.hold_observer or self._gates_released):
+            self._gated_time += dt
+            self._gates_released = self._gated_time >= c.gate_timeout
         # R3 (38): GPS+wind airspeed against thrust airspeed.
         r3 = residual_r3(v_gps2air, v_thrust)
 
         glrt1, glrt2, glrt3 = self.glrts
-        if gps_valid:
-            g1 = glrt1.update(r1)
-            g3 = glrt3.update(r3)
-        else:  # R1 and R3 need GPS: their detectors keep their last statistic
+        if not gps_valid:  # R1 and R3 need GPS
             r1 = r3 = 0.0
-            g1, g3 = glrt1.statistic, glrt3.statistic
-        g2 = glrt2.update(r2)
+        if self.time <= self.config.settle_time:
+            # Estimators settle (Section VIII-E); detectors are not fed their transients.
+            g1, g2, g3 = glrt1.statistic, glrt2.statistic, glrt3.statistic
+        else:
+            if gps_valid:
+                g1 = glrt1.update(r1)
+                g3 = glrt3.update(r3)
+            else:  # the GPS detectors keep their last statistic
+                g1, g3 = glrt1.statistic, glrt3.statistic
+            g2 = glrt2.update(r2)
         # (47) least-squares slopes of R1 and R2 for the return-to-normal test (48).
         r1_dot = self.slopes[0].update(self.time, r1) if gps_valid else 0.0
         r2_dot = self.slopes[1].update(self.time, r2)
-        d = logic.update((g1, g2, g3), r1, r1_dot, r2, r2_dot, dt)
+        # R4 (48) on the windows' robust location of R1, R2 (the GLRT's x0) and their slopes:
+        # a sample-wise R would leave the ellipse on noise alone.
+        d = logic.update((g1, g2, g3), glrt1.x0, r1_dot, glrt2.x0, r2_dot, dt,
+                         (glrt1.x0, glrt2.x0, glrt3.x0))
 
         x = self.ekf.x
         self._last = (
