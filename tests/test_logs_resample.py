@@ -67,6 +67,18 @@ def test_increasing_mask_drops_duplicates_and_backward_jumps():
                                   [1, 1, 0, 0, 1, 0, 1, 0, 1])
 
 
+def test_one_corrupt_far_future_stamp_costs_one_sample():
+    t = np.array([0.0, 0.1, 0.2, 1e9, 0.3, 0.4])
+    np.testing.assert_array_equal(increasing_mask(t), [1, 1, 1, 0, 1, 1])
+
+
+def test_clock_reset_keeps_the_longer_increasing_run():
+    t = np.concatenate([np.arange(5.0), np.arange(10.0) * 0.5])
+    keep = increasing_mask(t)
+    assert keep.sum() == 10
+    assert np.all(np.diff(t[keep]) > 0)
+
+
 def test_clean_timestamps_describes_the_dropped_samples():
     keep, issue = clean_timestamps(np.array([0.0, 0.1, 0.1, 0.05, 0.2]))
     assert keep.tolist() == [True, True, False, False, True]

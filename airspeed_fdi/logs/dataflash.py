@@ -23,7 +23,11 @@ from __future__ import annotations
 import contextlib
 import io
 import math
+import os
 import re
+import sys
+import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -58,6 +62,31 @@ def _dtype(fmt) -> np.dtype:
         names.append(col)
         types.append(f"S{count}" if code == "s" else _NP[code])
     return np.dtype({"names": names, "formats": types})
+
+
+@contextlib.contextmanager
+def captured_output() -> Iterator[io.StringIO]:
+    """Capture what is printed while inside, by Python *and* by C code (pymavlink's indexer
+    writes to the stderr file descriptor); the text is in the yielded buffer afterwards."""
+    text = io.StringIO()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    with tempfile.TemporaryFile() as tmp:
+        saved = [os.dup(1), os.dup(2)]
+        try:
+            os.dup2(tmp.fileno(), 1)
+            os.dup2(tmp.fileno(), 2)
+            with contextlib.redirect_stdout(text), contextlib.redirect_stderr(text):
+                yield text
+        finally:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved:
+                os.close(fd)
+            tmp.seek(0)
+            text.write(tmp.read().decode(errors="replace"))
 
 
 def _open(path: Path):
@@ -144,9 +173,8 @@ def read_dataflash(path: str | Path) -> RawLog:
     if head != DF_MAGIC:
         raise LogError(f"{path}: not a DataFlash log (no FMT record at byte 0)")
     raw = RawLog(format="dataflash")
-    chatter = io.StringIO()
     try:
-        with contextlib.redirect_stdout(chatter), contextlib.redirect_stderr(chatter):
+        with captured_output() as chatter:
             reader = _open(path)
     except Exception as exc:  # pymavlink raises bare Exception for bad FMT records
         raise LogError(f"{path}: cannot index DataFlash records: {exc}") from exc
@@ -188,7 +216,7 @@ def _report_garbage(reader, chatter: str, raw: RawLog, path: Path) -> None:
     used = sum(int(c) * reader.formats[t].len for t, c in enumerate(reader.counts)
                if c and t in reader.formats)
     spare = reader.data_len - used
-    match = re.search(r"bad header 0x[0-9a-f]+ 0x[0-9a-f]+ at (\d+)", chatter)
+    match = re.search(r"bad header 0x[0-9a-f]+(?: 0x[0-9a-f]+)? at (\d+)", chatter)
     if spare <= 0 and not match:
         return
     where = f", first at byte {match.group(1)}" if match else ""

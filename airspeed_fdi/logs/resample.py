@@ -3,12 +3,14 @@
 A ground station sees each telemetry value when it arrives and keeps it until the next one:
 the value at grid time t is the last source sample with time <= t (never a later one), and
 it is dropped (NaN) once it is older than a hold limit.  Timestamps that do not increase
-(duplicates, out-of-order records, clock resets) are dropped before resampling, keeping
-the first sample of each run, so the hold never looks ahead.
+(duplicates, out-of-order records, a corrupt far-future stamp, clock resets) are dropped
+before resampling (see :func:`increasing_mask`): one corrupt stamp costs one sample, not
+the rest of the log.
 """
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,17 +27,49 @@ class TimestampIssue:
 
 
 def increasing_mask(t: np.ndarray) -> np.ndarray:
-    """Mask of the samples whose timestamp exceeds every earlier one (finite times only).
+    """Mask of the timestamps to keep: each one later than all kept before it (greedy, the
+    first of equal ones), unless a longer strictly increasing subsequence exists (a corrupt
+    far-future stamp would make the greedy rule drop everything after it).
 
-    ``t = [0, 1, 1, 0.5, 2]`` -> ``[True, True, False, False, True]``.
+    ``t = [0, 1, 1, 0.5, 2]`` -> ``[True, True, False, False, True]``;
+    ``t = [0, 1, 1e9, 2, 3]`` -> ``[True, True, False, True, True]``.
     """
     t = np.asarray(t, dtype=float)
-    keep = np.isfinite(t)
+    finite = np.isfinite(t)
     if t.size == 0:
-        return keep
-    running = np.maximum.accumulate(np.where(keep, t, -np.inf))
-    previous = np.concatenate(([-np.inf], running[:-1]))
-    return keep & (t > previous)
+        return finite
+    if finite.all() and np.all(np.diff(t) > 0):
+        return finite  # the usual case: nothing to drop
+    running = np.maximum.accumulate(np.where(finite, t, -np.inf))
+    greedy = finite & (t > np.concatenate(([-np.inf], running[:-1])))
+    longest = _longest_increasing(t, finite)
+    return longest if longest.sum() > greedy.sum() else greedy
+
+
+def _longest_increasing(t: np.ndarray, finite: np.ndarray) -> np.ndarray:
+    """Mask of a longest strictly increasing subsequence (patience sorting, O(n log n))."""
+    # patience sorting: tails[j] = index of the smallest last element of an increasing
+    # sequence of length j + 1; ties keep the earlier sample
+    tails: list[int] = []
+    tail_t: list[float] = []
+    prev = np.full(t.size, -1, dtype=np.int64)
+    for i in np.flatnonzero(finite):
+        ti = t[i]
+        j = bisect.bisect_left(tail_t, ti)
+        if j < len(tails) and tail_t[j] == ti:
+            continue  # equal to an existing tail: keep the earlier sample
+        prev[i] = tails[j - 1] if j > 0 else -1
+        if j == len(tails):
+            tails.append(int(i))
+            tail_t.append(ti)
+        else:
+            tails[j], tail_t[j] = int(i), ti
+    keep = np.zeros(t.size, dtype=bool)
+    k = tails[-1] if tails else -1
+    while k >= 0:
+        keep[k] = True
+        k = prev[k]
+    return keep
 
 
 def clean_timestamps(t: np.ndarray) -> tuple[np.ndarray, TimestampIssue | None]:

@@ -51,7 +51,10 @@ FIELDS: dict[str, tuple[str, ...]] = {
     "SERVO_OUTPUT_RAW": ("servo3_raw",),
     "SCALED_PRESSURE": ("press_abs",),
     "AOA_SSA": ("AOA",),
+    "SYS_STATUS": ("onboard_control_sensors_present",),
 }
+#: MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE: the autopilot has an airspeed sensor
+SENSOR_DIFFERENTIAL_PRESSURE = 0x20
 
 
 def looks_like_tlog(head: bytes) -> bool:
@@ -300,6 +303,12 @@ def read_tlog(path: str | Path, engine: str = "fast") -> RawLog:
         s["h_p"] = Stream(d["t"], d["alt"], "VFR_HUD.alt", "altitude AMSL, not pressure")
     if "AOA_SSA" in cols:
         s["alpha"] = Stream(cols["AOA_SSA"]["t"], cols["AOA_SSA"]["AOA"] * DEG, "AOA_SSA.AOA")
+    status = cols.get("SYS_STATUS")
+    if "VFR_HUD" in cols and status is not None and not np.any(
+            status["onboard_control_sensors_present"].astype(np.int64)
+            & SENSOR_DIFFERENTIAL_PRESSURE):
+        raw.warnings.append(f"{path}: SYS_STATUS reports no airspeed sensor: VFR_HUD.airspeed "
+                            "is then the autopilot's estimate, not a pitot reading")
     if not raw.topics or set(raw.topics) <= {"BAD_DATA"}:
         raise LogError(f"{path}: no MAVLink message could be decoded (not a tlog?)")
     return raw

@@ -54,7 +54,8 @@ def _ulog_msg(mtype: str, payload: bytes) -> bytes:
 def write_ulog(path: str | Path, tel: Mapping[str, np.ndarray],
                rates: Mapping[str, float] | None = None) -> Path:
     """A PX4 ULog with airspeed, vehicle_gps_position, vehicle_attitude, rpm,
-    actuator_controls_0, vehicle_air_data (and airflow_aoa) from ``tel``."""
+    actuator_controls_0, vehicle_air_data, airflow_aoa from ``tel`` (a topic whose signal
+    is not in ``tel`` is left out)."""
     time = np.asarray(tel["time"], dtype=float)
     ts = (BOOT_US + np.round(time * 1e6)).astype(np.int64)
     topics: dict[str, list[tuple[str, str]]] = {
@@ -71,10 +72,10 @@ def write_ulog(path: str | Path, tel: Mapping[str, np.ndarray],
                              ("float", "baro_pressure_pa")],
         "airflow_aoa": [("uint64_t", "timestamp"), ("float", "aoa_rad")],
     }
-    if "alpha" not in tel:
-        del topics["airflow_aoa"]
-    if "n_prop" not in tel:
-        del topics["rpm"]
+    needs = {"airspeed": "v_pitot", "rpm": "n_prop", "airflow_aoa": "alpha",
+             "vehicle_gps_position": "v_gps", "actuator_controls_0": "throttle",
+             "vehicle_air_data": "h_p", "vehicle_attitude": "theta"}
+    topics = {k: v for k, v in topics.items() if needs[k] in tel}
     q = _pitch_quaternion(np.asarray(tel["theta"], float), np.asarray(tel["psi_gps"], float))
 
     def payload(topic: str, k: int) -> tuple:
@@ -151,10 +152,9 @@ def write_dataflash(path: str | Path, tel: Mapping[str, np.ndarray],
         "BARO": (156, "QffcfI", "TimeUS,Alt,Press,Temp,CRt,SMS"),
         "AOA": (157, "Qff", "TimeUS,AOA,SSA"),
     }
-    if "alpha" not in tel:
-        del msgs["AOA"]
-    if "n_prop" not in tel:
-        del msgs["RPM"]
+    needs = {"ARSP": "v_pitot", "GPS": "v_gps", "ATT": "theta", "RPM": "n_prop",
+             "CTUN": "throttle", "RCOU": "throttle", "BARO": "h_p", "AOA": "alpha"}
+    msgs = {k: v for k, v in msgs.items() if needs[k] in tel}
     deg = 180.0 / math.pi
 
     def values(name: str, k: int) -> tuple:
@@ -211,10 +211,10 @@ def write_tlog(path: str | Path, tel: Mapping[str, np.ndarray],
     deg = 180.0 / math.pi
     names = ["HEARTBEAT", "VFR_HUD", "GPS_RAW_INT", "ATTITUDE", "RPM", "SERVO_OUTPUT_RAW",
              "SCALED_PRESSURE", "AOA_SSA"]
-    if "alpha" not in tel:
-        names.remove("AOA_SSA")
-    if "n_prop" not in tel:
-        names.remove("RPM")
+    needs = {"VFR_HUD": "v_pitot", "GPS_RAW_INT": "v_gps", "ATTITUDE": "theta",
+             "RPM": "n_prop", "SERVO_OUTPUT_RAW": "throttle", "SCALED_PRESSURE": "h_p",
+             "AOA_SSA": "alpha"}
+    names = [k for k in names if needs.get(k, "time") in tel]
 
     def message(name: str, k: int):
         f = {s: float(np.asarray(tel[s])[k]) for s in tel if s != "gps_valid"}
