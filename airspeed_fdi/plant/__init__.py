@@ -1,0 +1,23 @@
+"""Aircraft simulator of the Banshee flights: ``airspeed_fdi.plant``.
+
+A 3-DOF point mass with a roll loop (airframe), non-linear propeller and engine
+(propulsion), mean wind + Dryden turbulence + gusts (wind), the Banshee-like autopilot that
+holds airspeed with throttle on the pitot reading (autopilot), sampled sensors (sensors) and
+faults (faults), loaded from TOML (scenario) and run by :class:`AircraftSim` /
+:func:`simulate_flight` (flight). Parameters live in ``models/``; equations and the I/O table
+are in ``models/README.md``.
+"""
+
+from airspeed_fdi.plant.flight import AircraftSim, Flight, simulate_flight
+from airspeed_fdi.plant.scenario import (
+                                         MODELS_DIR,
+                                         SCENARIOS_DIR,
+                                         AircraftModel,
+                                         Scenario,
+                                         load_aircraft,
+                                         load_scenario,
+                                         scenario_paths,
+)
+
+__all__ = ["AircraftModel", "AircraftSim", "Flight", "MODELS_DIR", "SCENARIOS_DIR",
+           "Scenario", "load_aircraft", "load_scenario", "scenario_paths", "simulate_flight"]

@@ -1,0 +1,41 @@
+"""Flight envelope: when the simulated flight counts as lost (loss of control)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from airspeed_fdi.plant.params import param
+
+
+@dataclass(frozen=True)
+class EnvelopeParams:
+    """Limits beyond which control is lost (``models/<aircraft>.toml [envelope]``)."""
+
+    v_max: float = param(unit="m/s", description="overspeed: structural/flutter limit",
+                         lo=0.0, strict_lo=True)
+    v_min: float = param(unit="m/s", description="airspeed below which control is lost",
+                         lo=0.0)
+    bank_max: float = param(unit="rad", description="bank beyond which the aircraft departs",
+                            lo=0.0, hi=3.2, strict_lo=True)
+    gamma_max: float = param(unit="rad", description="|flight-path angle| limit (dive/zoom)",
+                             lo=0.0, hi=1.6, strict_lo=True)
+    h_min: float = param(unit="m", description="ground (terrain) altitude")
+
+
+def loss_of_control(v_air: float, alpha_b: float, alpha_stall: float, phi: float,
+                    gamma: float, h: float, env: EnvelopeParams) -> str | None:
+    """The reason control is lost at this state, or None while inside the envelope."""
+    if not all(math.isfinite(x) for x in (v_air, alpha_b, phi, gamma, h)):
+        return "non-finite state"
+    if h <= env.h_min:
+        return "ground impact"
+    if alpha_b >= alpha_stall or v_air <= env.v_min:
+        return "stall"
+    if v_air >= env.v_max:
+        return "overspeed"
+    if abs(phi) >= env.bank_max:
+        return "roll departure"
+    if abs(gamma) >= env.gamma_max:
+        return "pitch departure"
+    return None
