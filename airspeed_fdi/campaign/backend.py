@@ -32,8 +32,8 @@ class FlightData:
 
 def _overrides(task: FlightTask) -> dict[str, Any]:
     """The scenario overrides of a task, in the plant's dotted-key form."""
-    o: dict[str, Any] = {"seed": task.seed, "duration": task.duration_s,
-                         "turbulence": task.turbulence}
+    o: dict[str, Any] = {"seed": task.seed, "duration_s": task.duration_s,
+                         "wind.turbulence": task.turbulence}
     if task.wind_speed is not None:
         o["wind.speed"] = task.wind_speed
     if task.magnitude is not None:
@@ -41,7 +41,7 @@ def _overrides(task: FlightTask) -> dict[str, Any]:
     if task.rate is not None:
         o["fault.rate"] = task.rate
     if task.onset_s is not None:
-        o["fault.onset"] = task.onset_s
+        o["fault.onset_s"] = task.onset_s
     o.update(dict(task.extra))
     return o
 
@@ -49,12 +49,14 @@ def _overrides(task: FlightTask) -> dict[str, Any]:
 def plant_scenario(task: FlightTask):
     """The plant :class:`Scenario` of a task (raises ValueError on an unknown key)."""
     try:
-        from airspeed_fdi.plant import load_scenario
+        from airspeed_fdi.plant.scenario import SCENARIOS_DIR, load_scenario
     except ImportError as exc:
         raise ValueError(f"backend 'plant': the aircraft simulator is not available ({exc}); "
                          "use --backend synthetic") from exc
-    scenario = load_scenario(task.scenario)
-    return scenario.with_overrides(_overrides(task))
+    path = SCENARIOS_DIR / f"{task.scenario}.toml"
+    if not path.exists():
+        raise ValueError(f"backend 'plant': no scenario file {path}")
+    return load_scenario(path).with_overrides(_overrides(task))
 
 
 def _synthetic(task: FlightTask) -> FlightData:

@@ -42,7 +42,8 @@ def calibration_tasks(spec: CalibrateSpec, base: Any) -> list[FlightTask]:
                 tasks.append(FlightTask(kind="h0", seed=seed, duration_s=spec.duration_s,
                                         turbulence=level, wind_speed=wind,
                                         settle_s=spec.settle_s, schemes=schemes,
-                                        backend=spec.backend, keep_stats=True))
+                                        backend=spec.backend, keep_stats=True,
+                                        extra=tuple(sorted(spec.scenario.items()))))
                 seed += 1
     return tasks
 

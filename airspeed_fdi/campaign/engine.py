@@ -113,7 +113,8 @@ def connect(workers: int, scheduler: str | None, timeout_s: float = 10.0):
 
 def run_campaign(tasks: Iterable[FlightTask], outdir: str | Path, fn: TaskFn,
                  workers: int = 2, scheduler: str | None = None, progress: bool = True,
-                 log: Callable[[str], None] | None = None) -> CampaignRun:
+                 log: Callable[[str], None] | None = None,
+                 connect_timeout_s: float = 10.0) -> CampaignRun:
     """Run every task not yet finished in ``outdir``; returns all results (old and new).
 
     Args:
@@ -124,6 +125,7 @@ def run_campaign(tasks: Iterable[FlightTask], outdir: str | Path, fn: TaskFn,
         scheduler: address of an existing Dask scheduler (overrides ``workers``).
         progress: show the tqdm bar on stderr.
         log: where to print warnings (default stderr).
+        connect_timeout_s: how long to wait for ``scheduler`` [s].
     """
     log = log or (lambda msg: print(msg, file=sys.stderr))
     outdir = Path(outdir)
@@ -155,7 +157,7 @@ def run_campaign(tasks: Iterable[FlightTask], outdir: str | Path, fn: TaskFn,
                     _finish(task, result, outdir, run)
                 tick(task)
         elif pending:
-            _run_dask(pending, outdir, fn, workers, scheduler, run, tick)
+            _run_dask(pending, outdir, fn, workers, scheduler, run, tick, connect_timeout_s)
     finally:
         bar.close()
         run.wall_s = time.perf_counter() - start
@@ -164,10 +166,10 @@ def run_campaign(tasks: Iterable[FlightTask], outdir: str | Path, fn: TaskFn,
 
 def _run_dask(pending: list[FlightTask], outdir: Path, fn: TaskFn, workers: int,
               scheduler: str | None, run: CampaignRun,
-              tick: Callable[[FlightTask], None]) -> None:
+              tick: Callable[[FlightTask], None], timeout_s: float) -> None:
     from distributed import as_completed
 
-    client = connect(workers, scheduler)
+    client = connect(workers, scheduler, timeout_s)
     try:
         futures = {}
         for task in pending:

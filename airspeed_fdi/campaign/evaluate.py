@@ -40,7 +40,8 @@ def evaluation_tasks(spec: EvaluateSpec, schemes: dict[str, Any]) -> list[Flight
     def add(**kw: Any) -> None:
         nonlocal seed
         tasks.append(FlightTask(seed=seed, settle_s=spec.settle_s, schemes=pairs,
-                                backend=spec.backend, **kw))
+                                backend=spec.backend,
+                                extra=tuple(sorted(spec.scenario.items())), **kw))
         seed += 1
 
     for level in spec.turbulence:

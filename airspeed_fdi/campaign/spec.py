@@ -8,7 +8,7 @@ are errors naming the file and the key.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +35,8 @@ class CalibrateSpec:
     ci_level: float = 0.99  #: confidence level of the per-flight Weibull fits (Fig. 10)
     backend: str = "plant"
     seed0: int = CALIBRATION_SEED0
+    #: further scenario overrides for every flight, dotted keys (``{"wind.direction": 1.0}``)
+    scenario: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -59,6 +61,8 @@ class EvaluateSpec:
     roc_step: float = 4.0  #: the step size whose ROC curve is drawn [m/s]
     backend: str = "plant"
     seed0: int = EVALUATION_SEED0
+    #: further scenario overrides for every flight, dotted keys (``{"wind.direction": 1.0}``)
+    scenario: dict[str, Any] = field(default_factory=dict)
 
 
 def _coerce(cls: type, values: dict[str, Any], source: str) -> Any:
@@ -69,6 +73,11 @@ def _coerce(cls: type, values: dict[str, Any], source: str) -> Any:
                          f"{', '.join(fields)})")
     out = {}
     for name, value in values.items():
+        if name == "scenario":
+            if not isinstance(value, dict):
+                raise ValueError(f"{source}: 'scenario' must be a table of overrides")
+            out[name] = dict(value)
+            continue
         default = fields[name].default
         if isinstance(default, tuple):
             if isinstance(value, str):
