@@ -46,7 +46,7 @@ def test_evaluate_reports_every_method(calibrated, tmp_path):
     assert rc == 0
     res = json.loads((tmp_path / "results.json").read_text())
     assert set(res["methods"]) == {"paper", "ours", "px4", "ardupilot"}
-    for m, r in res["methods"].items():
+    for r in res["methods"].values():
         assert {"false_alarms", "table3", "step_delay", "confusion", "roc", "icing",
                 "clogging"} <= set(r)
         assert r["false_alarms"]["moderate"]["hours"] > 0

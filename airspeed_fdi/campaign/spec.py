@@ -8,11 +8,10 @@ are errors naming the file and the key.
 from __future__ import annotations
 
 import dataclasses
+import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-
-import tomllib
 
 from airspeed_fdi.campaign.tasks import BACKENDS, TURBULENCE_LEVELS
 
