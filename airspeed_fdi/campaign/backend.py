@@ -14,9 +14,13 @@ from typing import Any
 
 import numpy as np
 
-from airspeed_fdi.campaign.tasks import FlightTask
+from airspeed_fdi.campaign.tasks import SCENARIO_OF_KIND, FlightTask
 
 DT = 0.1  #: telemetry sample time [s] (10 Hz, as the paper's)
+#: task kind -> the plant's fault type (used when a kind has no scenario file of its own)
+PLANT_FAULT_TYPE = {"h0": "none", "step": "pitot_step", "ramp": "pitot_ramp",
+                    "clog": "pitot_clog", "icing": "icing", "gps_bias": "gps_bias",
+                    "thrust_loss": "thrust_loss", "engine_failure": "engine_failure"}
 
 
 @dataclass
@@ -54,9 +58,14 @@ def plant_scenario(task: FlightTask):
         raise ValueError(f"backend 'plant': the aircraft simulator is not available ({exc}); "
                          "use --backend synthetic") from exc
     path = SCENARIOS_DIR / f"{task.scenario}.toml"
-    if not path.exists():
-        raise ValueError(f"backend 'plant': no scenario file {path}")
-    return load_scenario(path).with_overrides(_overrides(task))
+    overrides = _overrides(task)
+    if not path.exists():  # no file for this fault: the fault-free flight with the fault set
+        base = SCENARIOS_DIR / f"{SCENARIO_OF_KIND['h0']}.toml"
+        if not base.exists():
+            raise ValueError(f"backend 'plant': no scenario file {path} (nor {base})")
+        path = base
+        overrides = {"fault.type": PLANT_FAULT_TYPE[task.kind], **overrides}
+    return load_scenario(path).with_overrides(overrides)
 
 
 def _synthetic(task: FlightTask) -> FlightData:

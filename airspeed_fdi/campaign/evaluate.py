@@ -29,6 +29,8 @@ PAPER_TABLE3 = {"R1": (6.5, 7.5, 0.50), "R2": (4.8, 5.0, 0.35)}
 FAULT_CODES = {0: "missed", 1: "pitot", 2: "gps", 3: "propulsion", 9: "undetermined"}
 TRUE_CLASSES = ("pitot", "gps", "propulsion")
 P_REQUIRED = 0.95
+#: sizes of the isolation/clog/icing faults: (magnitude, rate); None = the scenario's own
+OTHER_FAULT_SIZE = {"icing": (8.0, 0.5), "gps_bias": (6.0, None), "thrust_loss": (0.4, None)}
 
 
 def evaluation_tasks(spec: EvaluateSpec, schemes: dict[str, Any]) -> list[FlightTask]:
@@ -58,9 +60,11 @@ def evaluation_tasks(spec: EvaluateSpec, schemes: dict[str, Any]) -> list[Flight
                     turbulence=spec.fault_turbulence, magnitude=size, rate=slope,
                     onset_s=spec.onset_s)
     for kind in spec.other_faults:
+        magnitude, rate = OTHER_FAULT_SIZE.get(kind, (None, None))
         for _ in range(spec.flights_per_fault):
             add(kind=kind, duration_s=spec.other_fault_duration_s,
-                turbulence=spec.fault_turbulence)
+                turbulence=spec.fault_turbulence, onset_s=spec.onset_s,
+                magnitude=magnitude, rate=rate)
     return tasks
 
 

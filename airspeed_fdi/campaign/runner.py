@@ -103,8 +103,9 @@ def diagnose(task: FlightTask, flight: FlightData) -> dict[str, Any]:
                                     out["normal_restored"], ff, h1))
         cross = np.full(3, np.nan)
         if flight.onset_s is not None:
-            for i in range(3):
-                hit = h1 & (n[i] >= 1.0)
+            for i in range(3):  # an up-crossing while the fault is present
+                above = n[i] >= 1.0
+                hit = h1 & above & ~np.concatenate(([False], above[:-1]))
                 if hit.any():
                     cross[i] = t[np.argmax(hit)]
         res[f"{name}.cross"] = cross
