@@ -12,13 +12,13 @@ reported with its line; a short row (e.g. a truncated last line) is dropped and 
 from __future__ import annotations
 
 import csv
+import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import tomllib
 
 from airspeed_fdi.logs.resample import increasing_mask
 from airspeed_fdi.logs.table import LogError, RawLog, Stream

@@ -1,0 +1,78 @@
+"""The paper-style replay figure (Figs. 13-16): airspeeds, residuals, GLRT statistics against
+their thresholds (solid: alarm gamma_i, dashed: hold at gamma_i * hold_fraction), decision."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def plot_replay(result: Any, path: str | Path, title: str | None = None) -> Path:
+    """Draw a :class:`airspeed_fdi.logs.replay.ReplayResult` into a PNG at ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = np.asarray(result.inputs["time"], dtype=float)
+    out, cfg, fault = result.outputs, result.config, result.fault
+    fig, ax = plt.subplots(5, 1, figsize=(10, 11), sharex=True,
+                           gridspec_kw={"height_ratios": [1.3, 1.2, 1.3, 1.3, 0.7]})
+    a = ax[0]
+    a.plot(t, result.inputs["v_pitot"], lw=0.8, label="v_pitot (as diagnosed)")
+    a.plot(t, out["v_gps2air"], lw=0.8, label="v_gps2air (GPS + wind)")
+    a.plot(t, out["v_thrust"], lw=0.8, label="v_thrust (thrust observer)")
+    a.plot(t, result.inputs["v_gps"], lw=0.6, color="0.6", label="v_gps (ground speed)")
+    a.set_ylabel("speed [m/s]")
+    a.legend(loc="lower left", fontsize=7, ncol=2)
+    a = ax[1]
+    for name in ("r1", "r2", "r3"):
+        a.plot(t, out[name], lw=0.7, label=name.upper())
+    if np.any(result.fault_f):
+        a.plot(t, result.fault_f, "k--", lw=0.9, label="injected f")
+    a.set_ylabel("residual [m/s]")
+    a.legend(loc="upper left", fontsize=7, ncol=4)
+    gammas = (cfg.gamma1, cfg.gamma2, cfg.gamma3)
+    for i, a in zip((1, 2), ax[2:4], strict=True):
+        g = np.asarray(out[f"g{i}"], dtype=float)
+        a.semilogy(t, np.maximum(g, 1e-3), lw=0.7, color=f"C{i - 1}", label=f"g{i} (R{i})")
+        a.axhline(gammas[i - 1], color="k", lw=1.0, label=f"gamma{i} = {gammas[i - 1]:.3g}")
+        a.axhline(gammas[i - 1] * cfg.hold_fraction, color="k", ls="--", lw=0.8,
+                  label="hold")
+        if i == 2:
+            g3 = np.asarray(out["g3"], dtype=float)
+            a.semilogy(t, np.maximum(g3, 1e-3), lw=0.6, color="C2", alpha=0.7,
+                       label="g3 (R3)")
+        top = gammas[i - 1] * 1e4  # statistics grow without bound after a fault: clip
+        if i == 2:
+            top = max(top, cfg.gamma3 * 1e4)
+        a.set_ylim(1e-2, top)
+        a.set_ylabel("GLRT statistic (clipped)")
+        a.legend(loc="upper left", fontsize=7, ncol=4)
+    a = ax[4]
+    a.step(t, np.asarray(out["alarm"], float), where="post", color="C3", label="alarm")
+    a.step(t, 0.5 * np.asarray(out["adaptation_hold"], float), where="post", color="C1",
+           label="hold")
+    a.plot(t, np.asarray(out["fault_code"], float) / 10.0, ".", ms=1.5, color="C4",
+           label="fault_code / 10")
+    a.set_ylim(-0.1, 1.1)
+    a.set_xlabel("time [s]")
+    a.legend(loc="upper left", fontsize=7, ncol=3)
+    if fault is not None:
+        for a in ax:
+            a.axvline(fault.onset_s, color="k", ls=":", lw=1.0)
+    s = result.summary
+    if title is None:
+        title = Path(s.get("log", {}).get("path", "")).name
+        if fault is not None:
+            f = s["fault"]
+            title += f" - {fault.label}: " + (f"alarm after {f['delay_s']:.1f} s"
+                                               if f["detected"] else "not detected")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
