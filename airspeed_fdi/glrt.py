@@ -27,7 +27,10 @@ Numerics (shared by the pure-numpy reference here and the numba kernel in
   inter-quartile range of the window (or half its range when the IQR is zero, or ``|x|`` for a
   constant window, or 1 for an all-zero window).  A window in which more than half the samples
   are exactly equal (value ``c``) has no interior maximum (the likelihood grows without bound
-  as ``beta -> 0``); it is reported as ``x0 = c``, ``beta`` = floor ("degenerate");
+  as ``beta -> 0``); it is reported as ``x0 = c``, ``beta`` = floor ("degenerate").  With
+  exactly half equal (even N) the likelihood still rises towards that edge; the edge is
+  reported unless the interior fit is better beyond round-off (a two-valued sample, whose
+  maxima form a half circle through the edge, is reported at the edge too);
 * the statistic is clipped below at 1 (log at 0: ``H0`` is nested in ``H1``, so the
   generalised ratio cannot be below 1) and saturates at ``1e300``.
 """
@@ -49,6 +52,7 @@ MIN_SAMPLES = 3  #: samples needed before CauchyGLRT estimates anything
 
 _MAX_STEP_LOG_BETA = 2.0  # Newton trust region on log(beta) per iteration
 _HALVINGS = 30
+_EDGE_SLACK = 1e-9  # tie tolerance between the interior fit and the edge (c, floor)
 _GRAD_TOL = 1e-2  # gradient test: |dl/dx0| beta + |dl/dlog beta| <= 1e-2 tol N
 
 
@@ -125,7 +129,8 @@ def _newton(z: np.ndarray, p: float, b: float, floor: float, max_iter: int,
     """Safeguarded Newton ascent of (40) in (x0, log beta); scaled units.
 
     Converged when a full, unclipped Newton step is below ``tol`` (in x0 / beta and in
-    log beta), or when the scaled gradient is below ``1e-2 tol N``.
+    log beta), or, where the Hessian is not negative definite, when the scaled gradient is
+    below ``1e-2 tol N``.
     """
     n = z.size
     zmin, zmax = float(z.min()), float(z.max())
@@ -145,10 +150,10 @@ def _newton(z: np.ndarray, p: float, b: float, floor: float, max_iter: int,
         h_pp = 2.0 * float(np.sum((u * u - 1.0) * w2))  # beta^2 d2l/dx0^2
         h_ss = -4.0 * float(np.sum(u * u * w2))  # d2l/ds2
         h_ps = -4.0 * float(np.sum(u * w2))  # beta d2l/dx0 ds
-        if abs(g_p) + abs(g_s) <= _GRAD_TOL * tol * n:
-            return p, b, True, it  # stationary (e.g. on the flat ridge of a 2-point sample)
         det = h_pp * h_ss - h_ps * h_ps
         accepted = False
+        if not (h_pp < 0.0 and det > 0.0) and abs(g_p) + abs(g_s) <= _GRAD_TOL * tol * n:
+            return p, b, True, it  # stationary, singular Hessian: the flat ridge of 2 values
         if h_pp < 0.0 and det > 0.0:
             dp = -b * (h_ss * g_p - h_ps * g_s) / det  # Newton step, back to x0 units
             ds = -(h_pp * g_s - h_ps * g_p) / det
@@ -227,17 +232,30 @@ def _fit_scaled(z: np.ndarray, p0: float | None, b0: float | None, max_iter: int
     total = 0
     warm = p0 is not None and b0 is not None and math.isfinite(p0) and math.isfinite(b0) \
         and b0 > 0.0
+    method = ""
     if warm:
         p, b, ok, it = _newton(z, float(p0), float(b0), floor, max_iter, tol)
         total += it
-        if ok:
-            return p, b, True, total, "newton", floor
-    p, b, ok, it = _newton(z, p_rob, b_rob, floor, max_iter, tol)
-    total += it
-    if ok:
-        return p, b, True, total, ("robust" if warm else "newton"), floor
-    p, b, ok, it = _bounded(z, p_rob, b_rob, floor)
-    return p, max(b, floor), ok, total + it, "bounded", floor
+        method = "newton" if ok else ""
+    if not method:
+        p, b, ok, it = _newton(z, p_rob, b_rob, floor, max_iter, tol)
+        total += it
+        method = ("robust" if warm else "newton") if ok else ""
+    if not method:
+        p, b, ok, it = _bounded(z, p_rob, b_rob, floor)
+        b = max(b, floor)
+        total += it
+        method = "bounded"
+    if 2 * m == z.size and _edge_wins(z, p, b, c, floor):
+        return c, floor, True, total, "degenerate", floor
+    return p, b, ok, total, method, floor
+
+
+def _edge_wins(z: np.ndarray, p: float, b: float, c: float, floor: float) -> bool:
+    """Exactly N/2 samples equal c: the likelihood rises towards (c, beta -> 0); prefer that
+    edge (c, floor) unless the interior fit is clearly (beyond round-off) better."""
+    ll_fit = _loglik(z, p, b)
+    return _loglik(z, c, floor) >= ll_fit - _EDGE_SLACK * (abs(ll_fit) + z.size)
 
 
 # ----------------------------------------------------------------------------- public API
@@ -269,7 +287,13 @@ def cauchy_mle_info(x: object, x0_init: float | None = None, beta_init: float | 
     p0 = None if x0_init is None else float(x0_init) / scale
     b0 = None if beta_init is None else float(beta_init) / scale
     p, b, ok, it, method, _ = _fit_scaled(z, p0, b0, max_iter, tol)
-    return CauchyFit(p * scale, max(b * scale, 5e-324), ok, it, method)
+    return CauchyFit(*_unscale(p, b, scale, arr), ok, it, method)
+
+
+def _unscale(p: float, b: float, scale: float, x: np.ndarray) -> tuple[float, float]:
+    """Back to the unit of x; x0 kept in [min x, max x] and beta > 0 despite underflow."""
+    x0 = min(max(p * scale, float(x.min())), float(x.max()))
+    return x0, max(b * scale, 5e-324)
 
 
 def cauchy_mle(x: object, x0_init: float | None = None, beta_init: float | None = None,
@@ -290,8 +314,8 @@ def _null_beta(z: np.ndarray, b_start: float, floor: float, max_iter: int = 100,
     n = z.size
     z2 = z * z
     if 2 * int(np.count_nonzero(z2 == 0.0)) > n:
-        return floor  # more than half the samples at exactly 0: beta_0 -> 0
-    bmax = max(float(np.sqrt(z2.max())), floor)
+        return floor  # more than half the samples at 0 (z^2 == 0): beta_0 -> 0
+    bmax = max(float(np.abs(z).max()), floor)
     b = min(max(b_start, floor), bmax)
 
     def ll(bb: float) -> float:
@@ -389,19 +413,23 @@ def cauchy_glr(x: object, x0: float | None = None, beta: float | None = None,
 
 
 # ----------------------------------------------------------------------------- streaming
-def _kernel_module():  # noqa: ANN202 - returns a module or None
+def _load_kernel():  # noqa: ANN202 - returns the kernel module or None
+    """The numba kernel, or None without numba or with AIRSPEED_FDI_NO_NUMBA=1 (at import)."""
     if os.environ.get("AIRSPEED_FDI_NO_NUMBA", "") == "1":
         return None
     try:
         from airspeed_fdi import _glrt_kernel
-    except ImportError:
+    except ImportError:  # pragma: no cover
         return None
     return _glrt_kernel if _glrt_kernel.AVAILABLE else None
 
 
+_KERNEL = _load_kernel()
+
+
 def kernel_available() -> bool:
-    """True if the numba kernel is importable and not disabled by AIRSPEED_FDI_NO_NUMBA=1."""
-    return _kernel_module() is not None
+    """True if the numba kernel is in use (numba importable, AIRSPEED_FDI_NO_NUMBA unset)."""
+    return _KERNEL is not None
 
 
 BACKENDS = ("auto", "numba", "reference")
@@ -478,20 +506,25 @@ class CauchyGLRT:
         r = float(r)
         if not math.isfinite(r):
             raise ValueError(f"r: residual sample must be finite, got {r!r}")
-        self._buf[self._head] = r
-        self._head = (self._head + 1) % self.window
-        if self.n < self.window:
-            self.n += 1
-        if self.n < MIN_SAMPLES:
+        head = self._head
+        self._buf[head] = r
+        self._head = head + 1 if head + 1 < self.window else 0
+        n = self.n
+        if n < self.window:
+            n += 1
+            self.n = n
+        if n < MIN_SAMPLES:
             return self.statistic
-        kernel = None if self.backend == "reference" else _kernel_module()
-        if kernel is not None:
-            out = kernel.glrt_update(self._buf, self.n, self.x0, self.beta,
-                                     self.null_scale == "refit")
-            status, x0, beta, beta0, log_lg = out
+        if _KERNEL is not None and self.backend != "reference":
+            status, x0, beta, beta0, log_lg = _KERNEL.glrt_update(
+                self._buf, n, self.x0, self.beta, self.null_scale == "refit")
             if status >= 0:
-                self.method = kernel.METHODS[status]
-                self._store(x0, beta, beta0, log_lg)
+                self.method = _KERNEL.METHODS[status]
+                self.x0 = x0
+                self.beta = beta
+                self.beta0 = beta0
+                self.log_statistic = log_lg
+                self.statistic = SATURATION if log_lg >= LOG_SATURATION else math.exp(log_lg)
                 return self.statistic
         self._update_reference()
         return self.statistic
@@ -506,7 +539,7 @@ class CauchyGLRT:
         p, b, _, _, method, floor = _fit_scaled(z, p0, b0, 100, 1e-10)
         log_lg, b0_null = _log_glr_scaled(z, p, b, self.null_scale, floor)
         self.method = method
-        self._store(p * scale, b * scale, b0_null * scale, _clip_log(log_lg))
+        self._store(*_unscale(p, b, scale, x), b0_null * scale, _clip_log(log_lg))
 
     def _store(self, x0: float, beta: float, beta0: float, log_lg: float) -> None:
         self.x0 = float(x0)

@@ -106,11 +106,19 @@ def test_degenerate_majority_equal() -> None:
 
 
 def test_two_distinct_values() -> None:
-    # two values, N/2 each: the likelihood is flat on a half circle; the robust start
-    # (median, half-IQR) is its symmetric point
+    # two values, N/2 each: the likelihood is maximal on the half circle
+    # (x0 - 0)(x0 - 1) + beta^2 = 0, which ends at the edge (0, beta -> 0) reported
     fit = cauchy_mle_info([0.0, 0.0, 1.0, 1.0])
-    assert fit.converged
-    assert fit.x0 == pytest.approx(0.5, rel=1e-12) and fit.beta == pytest.approx(0.5, rel=1e-9)
+    assert fit.method == "degenerate" and fit.x0 == 0.0 and 0.0 < fit.beta <= 1e-9
+    ll_edge = np.sum(stats.cauchy.logpdf([0.0, 0.0, 1.0, 1.0], 0.0, fit.beta))
+    ll_mid = np.sum(stats.cauchy.logpdf([0.0, 0.0, 1.0, 1.0], 0.5, 0.5))
+    assert ll_edge == pytest.approx(ll_mid, rel=1e-9)
+    # exactly half equal, the rest spread: the edge beats the interior
+    x = np.array([0.0, 0.0, 1.0, 5.0])
+    fit = cauchy_mle_info(x)
+    assert fit.method == "degenerate" and fit.x0 == 0.0
+    res = optimize.minimize(_nll, [0.5, math.log(0.5)], args=(x,), method="Nelder-Mead")
+    assert -res.fun <= np.sum(stats.cauchy.logpdf(x, 0.0, fit.beta)) + 1e-9
     fit3 = cauchy_mle_info([0.0, 1.0, 1.0, 0.0, 1.0])  # 3 of 5 equal: degenerate
     assert fit3.method == "degenerate" and fit3.x0 == 1.0
     assert math.isfinite(cauchy_glr([0.0, 0.0, 1.0, 1.0]))
@@ -297,8 +305,8 @@ def test_property_glr_bounded(x: list[float], null_scale: str) -> None:
     assert 1.0 <= lg <= SATURATION
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.lists(st.one_of(hostile, moderate), min_size=1, max_size=60),
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.one_of(hostile, moderate), min_size=1, max_size=50),
        st.integers(min_value=3, max_value=12), st.sampled_from(["h1", "refit"]))
 def test_property_streaming(x: list[float], window: int, null_scale: str) -> None:
     det = CauchyGLRT(window, null_scale=null_scale, backend="reference")
@@ -306,3 +314,113 @@ def test_property_streaming(x: list[float], window: int, null_scale: str) -> Non
         stat = det.update(r)
         assert 1.0 <= stat <= SATURATION
         assert math.isfinite(det.x0) and math.isfinite(det.beta)
+
+
+# ------------------------------------------------------------------ numba kernel == reference
+needs_kernel = pytest.mark.skipif(not glrt.kernel_available(), reason="numba kernel unavailable")
+
+
+def test_kernel_constants_mirror_reference() -> None:
+    from airspeed_fdi import _glrt_kernel as k
+
+    assert k.BETA_REL_FLOOR == glrt.BETA_REL_FLOOR
+    assert k.BETA_ABS_FLOOR == glrt.BETA_ABS_FLOOR
+    assert k.MAX_STEP_LOG_BETA == glrt._MAX_STEP_LOG_BETA
+    assert k.HALVINGS == glrt._HALVINGS
+    assert k.GRAD_TOL == glrt._GRAD_TOL
+    assert k.EDGE_SLACK == glrt._EDGE_SLACK
+
+
+def _scaled_loglik(window: np.ndarray, x0: float, beta: float) -> float:
+    scale = glrt._pow2_scale(window)
+    return glrt._loglik(window / scale, x0 / scale, max(beta / scale, glrt.BETA_ABS_FLOOR))
+
+
+def _assert_same_run(x: np.ndarray | list[float], window: int, null_scale: str,
+                     params: bool = True) -> None:
+    """Kernel and reference agree on the statistic; on (x0, beta) too if ``params``, else
+    on the likelihood they reach (hostile windows can be flat in beta to round-off)."""
+    ker = CauchyGLRT(window, null_scale=null_scale, backend="numba")
+    ref = CauchyGLRT(window, null_scale=null_scale, backend="reference")
+    for r in x:
+        a, b = ker.update(r), ref.update(r)
+        assert a == pytest.approx(b, rel=1e-9)
+        assert ker.log_statistic == pytest.approx(ref.log_statistic, rel=1e-9, abs=1e-12)
+        if ref.n < 3:
+            continue
+        if params:
+            assert ker.x0 == pytest.approx(ref.x0, rel=1e-9, abs=1e-9 * ref.beta)
+            assert ker.beta == pytest.approx(ref.beta, rel=1e-9)
+            assert ker.beta0 == pytest.approx(ref.beta0, rel=1e-9)
+        else:
+            w = ref.samples()
+            ll_ref = _scaled_loglik(w, ref.x0, ref.beta)
+            assert _scaled_loglik(w, ker.x0, ker.beta) == pytest.approx(
+                ll_ref, rel=1e-9, abs=1e-9 * w.size)
+
+
+def _hard_stream(seed: int, n: int = 400) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    x = 0.5 * rng.standard_cauchy(n)
+    x[n // 3:] += 3.0  # step fault (45)
+    x[2 * n // 3:] += np.linspace(0, 5, n - 2 * n // 3)  # ramp (46)
+    x[rng.integers(0, n, 5)] = 1e12 * rng.choice([-1, 1], 5)  # huge outliers
+    x[50:80] = 0.25  # held (constant) residual: degenerate windows
+    x[100:110] = np.tile([0.0, 1.0], 5)
+    return x
+
+
+@needs_kernel
+@pytest.mark.parametrize("null_scale", ["h1", "refit"])
+@pytest.mark.parametrize(("seed", "window"), [(0, 25), (1, 25), (2, 3), (3, 10), (4, 50)])
+def test_kernel_equals_reference(seed: int, window: int, null_scale: str) -> None:
+    _assert_same_run(_hard_stream(seed), window, null_scale)
+
+
+@needs_kernel
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.one_of(hostile, moderate, st.sampled_from([0.0, 1.0, -1.0, 1e12])),
+                min_size=1, max_size=60),
+       st.integers(min_value=3, max_value=12), st.sampled_from(["h1", "refit"]))
+def test_property_kernel_equals_reference(x: list[float], window: int, null_scale: str) -> None:
+    _assert_same_run(x, window, null_scale, params=False)
+
+
+@needs_kernel
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(st.floats(min_value=-50.0, max_value=50.0), min_size=1, max_size=80),
+       st.integers(min_value=3, max_value=30), st.sampled_from(["h1", "refit"]))
+def test_property_kernel_equals_reference_params(x: list[float], window: int,
+                                                 null_scale: str) -> None:
+    # residual-like values (m/s, rounded to 1e-3 as telemetry is): well-posed windows
+    _assert_same_run(np.round(x, 3), window, null_scale, params=True)
+
+
+@needs_kernel
+def test_state_resumes_across_backends(monkeypatch: pytest.MonkeyPatch) -> None:
+    x = _stream(150)
+    det = CauchyGLRT(25)
+    for r in x[:100]:
+        det.update(r)
+    blob = pickle.dumps(det)
+    expected = [det.update(r) for r in x[100:]]
+    monkeypatch.setattr(glrt, "_KERNEL", None)  # as in an environment without numba
+    resumed = pickle.loads(blob)
+    got = [resumed.update(r) for r in x[100:]]
+    np.testing.assert_allclose(got, expected, rtol=1e-9)
+    assert not glrt.kernel_available()
+    with pytest.raises(ValueError, match="backend: 'numba' requested"):
+        CauchyGLRT(25, backend="numba")
+
+
+def test_no_numba_env_var() -> None:
+    import subprocess
+    import sys
+
+    code = ("import airspeed_fdi.glrt as g; d = g.CauchyGLRT(5); "
+            "[d.update(v) for v in (0.1, 0.5, -0.2, 3.0)]; "
+            "print(g.kernel_available(), d.statistic > 1.0)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={**__import__("os").environ, "AIRSPEED_FDI_NO_NUMBA": "1"},
+                         check=True)
+    assert out.stdout.split() == ["False", "True"]

@@ -1,0 +1,295 @@
+"""numba kernel for :class:`airspeed_fdi.glrt.CauchyGLRT` (one update of the window).
+
+The same mathematics as the numpy reference in :mod:`airspeed_fdi.glrt` (which is the tested
+reference; see its module docstring for the numerics): power-of-two scaling, robust scale and
+floor on beta, degenerate-window rule, safeguarded Newton in (x0, log beta) with EM steps, the
+"h1" and "refit" log GLR (42).  Written as scalar loops so one update of a 25-sample window
+costs a few microseconds.  The L-BFGS-B fallback is not here: when both Newton starts fail the
+kernel returns status -1 and the caller uses the reference path.
+
+``AVAILABLE`` is False when numba cannot be imported; the functions are then undefined.
+"""
+
+from __future__ import annotations
+
+import math
+
+try:
+    import numba
+except ImportError:  # pragma: no cover - exercised only without numba
+    numba = None
+
+AVAILABLE = numba is not None
+#: method names for the status codes 0, 1, 2 returned by :func:`glrt_update`
+METHODS = ("newton", "robust", "degenerate")
+
+# constants mirrored from airspeed_fdi.glrt (asserted equal in the tests)
+BETA_REL_FLOOR = 1e-9
+BETA_ABS_FLOOR = 1e-150
+MAX_STEP_LOG_BETA = 2.0
+HALVINGS = 30
+GRAD_TOL = 1e-2
+EDGE_SLACK = 1e-9
+MAX_ITER = 100
+TOL = 1e-10
+NULL_TOL = 1e-12
+
+if AVAILABLE:
+    import numpy as np
+
+    njit = numba.njit(cache=True, nogil=True)
+
+    @njit
+    def _loglik(z, n, p, b):  # noqa: ANN001, ANN202
+        """(40) log-likelihood up to -N log(pi), scaled units."""
+        acc = 0.0
+        b2 = b * b
+        for i in range(n):
+            d = z[i] - p
+            acc += math.log(b2 + d * d)
+        return n * math.log(b) - acc
+
+    @njit
+    def _percentile_sorted(a, n, q):  # noqa: ANN001, ANN202
+        """numpy's default ('linear') percentile of a sorted array, q in [0, 100]."""
+        pos = (n - 1) * (q / 100.0)
+        lo = int(math.floor(pos))
+        if lo >= n - 1:
+            return a[n - 1]
+        t = pos - lo
+        x, y = a[lo], a[lo + 1]
+        diff = y - x
+        if t >= 0.5:
+            return y - diff * (1.0 - t)
+        return x + diff * t
+
+    @njit
+    def _robust_scale(a, n):  # noqa: ANN001, ANN202
+        """s_ref: half-IQR, else half-range, else |z|, else 1 (sorted, scaled units)."""
+        s = 0.5 * (_percentile_sorted(a, n, 75.0) - _percentile_sorted(a, n, 25.0))
+        if s > 0.0:
+            return s
+        s = 0.5 * (a[n - 1] - a[0])
+        if s > 0.0:
+            return s
+        s = abs(a[0])
+        return s if s > 0.0 else 1.0
+
+    @njit
+    def _newton(z, n, p, b, floor, zmin, zmax):  # noqa: ANN001, ANN202
+        """Safeguarded Newton ascent of (40) in (x0, log beta) -> (p, b, converged)."""
+        bmax = max(zmax - zmin, floor)
+        p = min(max(p, zmin), zmax)
+        b = min(max(b, floor), bmax)
+        ll = _loglik(z, n, p, b)
+        for _ in range(MAX_ITER):
+            # u = (x - x0) / beta, w = 1 / (1 + u^2): derivatives in (x0 / beta, log beta)
+            g_p = 0.0
+            sw = 0.0
+            h_pp = 0.0
+            h_ss = 0.0
+            h_ps = 0.0
+            for i in range(n):
+                u = (z[i] - p) / b
+                w = 1.0 / (1.0 + u * u)
+                w2 = w * w
+                g_p += u * w
+                sw += w
+                h_pp += (u * u - 1.0) * w2
+                h_ss += u * u * w2
+                h_ps += u * w2
+            g_p *= 2.0  # beta dl/dx0
+            g_s = n - 2.0 * sw  # dl/dlog(beta)
+            h_pp *= 2.0
+            h_ss *= -4.0
+            h_ps *= -4.0
+            det = h_pp * h_ss - h_ps * h_ps
+            accepted = False
+            if not (h_pp < 0.0 and det > 0.0) and abs(g_p) + abs(g_s) <= GRAD_TOL * TOL * n:
+                return p, b, True
+            if h_pp < 0.0 and det > 0.0:
+                dp = -b * (h_ss * g_p - h_ps * g_s) / det
+                ds = -(h_pp * g_s - h_ps * g_p) / det
+                full = True
+                if abs(ds) > MAX_STEP_LOG_BETA:
+                    f = MAX_STEP_LOG_BETA / abs(ds)
+                    dp *= f
+                    ds *= f
+                    full = False
+                t = 1.0
+                slack = 1e-12 * (abs(ll) + n)
+                p_new = p
+                b_new = b
+                ll_new = ll
+                clipped = False
+                for _h in range(HALVINGS):
+                    p_try = p + t * dp
+                    b_try = b * math.exp(t * ds)
+                    clipped = not (zmin <= p_try <= zmax and floor <= b_try <= bmax)
+                    p_new = min(max(p_try, zmin), zmax)
+                    b_new = min(max(b_try, floor), bmax)
+                    ll_new = _loglik(z, n, p_new, b_new)
+                    if ll_new >= ll - slack:
+                        accepted = True
+                        break
+                    t *= 0.5
+                if accepted:
+                    step_p = abs(p_new - p)
+                    step_s = abs(math.log(b_new / b))
+                    p = p_new
+                    b = b_new
+                    ll = ll_new
+                    if (full and t == 1.0 and not clipped and step_p <= TOL * b
+                            and step_s <= TOL):
+                        return p, b, True
+            if not accepted:
+                # EM step: x0 = sum w x / sum w, beta^2 = (2/N) sum w (x - x0)^2
+                swz = 0.0
+                sw = 0.0
+                for i in range(n):
+                    u = (z[i] - p) / b
+                    w = 1.0 / (1.0 + u * u)
+                    swz += w * z[i]
+                    sw += w
+                p_em = min(max(swz / sw, zmin), zmax)
+                swd = 0.0
+                for i in range(n):
+                    u = (z[i] - p) / b
+                    w = 1.0 / (1.0 + u * u)
+                    d = z[i] - p_em
+                    swd += w * d * d
+                p = p_em
+                b = min(max(math.sqrt(2.0 / n * swd), floor), bmax)
+                ll = _loglik(z, n, p, b)
+        return p, b, False
+
+    @njit
+    def _null_beta(z, n, b_start, floor):  # noqa: ANN001, ANN202
+        """MLE of beta with x0 = 0 (scaled units), Newton in log beta (concave)."""
+        zeros = 0
+        zabs = 0.0
+        for i in range(n):
+            if z[i] * z[i] == 0.0:  # as the reference: z^2 == 0 counts as a zero
+                zeros += 1
+            zabs = max(zabs, abs(z[i]))
+        if 2 * zeros > n:
+            return floor
+        bmax = max(zabs, floor)
+        b = min(max(b_start, floor), bmax)
+        cur = _loglik(z, n, 0.0, b)
+        for _ in range(MAX_ITER):
+            g = 0.0
+            h = 0.0
+            for i in range(n):
+                u2 = z[i] * z[i] / (b * b)
+                w = 1.0 / (1.0 + u2)
+                g += w
+                h += u2 * w * w
+            g = n - 2.0 * g
+            h *= -4.0
+            if h >= 0.0:
+                break
+            ds = max(min(-g / h, MAX_STEP_LOG_BETA), -MAX_STEP_LOG_BETA)
+            t = 1.0
+            b_new = b
+            new = cur
+            for _h in range(HALVINGS):
+                b_new = min(max(b * math.exp(t * ds), floor), bmax)
+                new = _loglik(z, n, 0.0, b_new)
+                if new >= cur - 1e-12 * (abs(cur) + n):
+                    break
+                t *= 0.5
+            step = abs(math.log(b_new / b))
+            b = b_new
+            cur = new
+            if step <= NULL_TOL:
+                break
+        return b
+
+    @njit
+    def glrt_update(buf, n, x0_prev, beta_prev, refit):  # noqa: ANN001, ANN202
+        """One CauchyGLRT update on ``buf[:n]`` (order irrelevant: (40) is symmetric).
+
+        Returns (status, x0, beta, beta0, log_lg): status 0 = Newton from the given start
+        (warm when ``beta_prev > 0``, else robust), 1 = warm start failed and the robust start
+        succeeded, 2 = degenerate window, -1 = both failed (caller falls back).  x0, beta,
+        beta0 in the unit of the samples; log_lg clipped to [0, ln(1e300)].
+        """
+        m = 0.0
+        xmin = buf[0]
+        xmax = buf[0]
+        for i in range(n):
+            m = max(m, abs(buf[i]))
+            xmin = min(xmin, buf[i])
+            xmax = max(xmax, buf[i])
+        scale = 1.0 if m == 0.0 else math.ldexp(1.0, math.frexp(m)[1] - 1)
+        z = np.empty(n)
+        for i in range(n):
+            z[i] = buf[i] / scale
+        a = np.sort(z)
+        zmin = a[0]
+        zmax = a[n - 1]
+        s_ref = _robust_scale(a, n)
+        floor = max(BETA_REL_FLOOR * s_ref, BETA_ABS_FLOOR)
+        # degenerate rule: more than half the samples equal
+        best_v = a[0]
+        best_m = 1
+        run_v = a[0]
+        run_m = 1
+        for i in range(1, n):
+            if a[i] == run_v:
+                run_m += 1
+            else:
+                run_v = a[i]
+                run_m = 1
+            if run_m > best_m:
+                best_v = run_v
+                best_m = run_m
+        status = -1
+        p = 0.0
+        b = 0.0
+        if 2 * best_m > n:
+            status = 2
+            p = best_v
+            b = floor
+        else:
+            warm = math.isfinite(x0_prev) and math.isfinite(beta_prev) and beta_prev > 0.0
+            if warm:
+                p, b, ok = _newton(z, n, x0_prev / scale, beta_prev / scale, floor, zmin, zmax)
+                if ok:
+                    status = 0
+            if status < 0:
+                if n % 2 == 1:
+                    med = a[n // 2]
+                else:
+                    med = (a[n // 2 - 1] + a[n // 2]) / 2.0
+                p, b, ok = _newton(z, n, med, s_ref, floor, zmin, zmax)
+                if ok:
+                    status = 1 if warm else 0
+        if status < 0:
+            return status, 0.0, 0.0, 0.0, 0.0
+        if 2 * best_m == n:
+            # exactly N/2 equal: prefer the edge (c, floor) unless the fit is clearly better
+            ll_fit = _loglik(z, n, p, b)
+            if _loglik(z, n, best_v, floor) >= ll_fit - EDGE_SLACK * (abs(ll_fit) + n):
+                status = 2
+                p = best_v
+                b = floor
+        b2 = b * b
+        if refit:
+            b0 = _null_beta(z, n, b, floor)
+            # (41) with beta_0 = argmax p(x; 0, beta)
+            acc = n * math.log(b / b0)
+            b02 = b0 * b0
+        else:
+            b0 = b
+            acc = 0.0
+            b02 = b2
+        for i in range(n):
+            d = z[i] - p
+            acc += math.log((b02 + z[i] * z[i]) / (b2 + d * d))  # (42)
+        if not acc > 0.0:
+            acc = 0.0
+        acc = min(acc, math.log(1e300))
+        x0 = min(max(p * scale, xmin), xmax)
+        return status, x0, max(b * scale, 5e-324), b0 * scale, acc
