@@ -425,6 +425,7 @@ def _load_kernel():  # noqa: ANN202 - returns the kernel module or None
 
 
 _KERNEL = _load_kernel()
+_METHODS = ("newton", "robust", "degenerate")  # kernel status codes 0, 1, 2
 
 
 def kernel_available() -> bool:
@@ -476,6 +477,8 @@ class CauchyGLRT:
         self.window = int(window)
         self.null_scale = null_scale
         self.backend = backend
+        self._refit = null_scale == "refit"
+        self._kernel_allowed = backend != "reference"
         self._buf = np.zeros(self.window)
         self.reset()
 
@@ -515,11 +518,11 @@ class CauchyGLRT:
             self.n = n
         if n < MIN_SAMPLES:
             return self.statistic
-        if _KERNEL is not None and self.backend != "reference":
+        if self._kernel_allowed and _KERNEL is not None:
             status, x0, beta, beta0, log_lg = _KERNEL.glrt_update(
-                self._buf, n, self.x0, self.beta, self.null_scale == "refit")
+                self._buf, n, self.x0, self.beta, self._refit)
             if status >= 0:
-                self.method = _KERNEL.METHODS[status]
+                self.method = _METHODS[status]
                 self.x0 = x0
                 self.beta = beta
                 self.beta0 = beta0

@@ -329,6 +329,7 @@ def test_kernel_constants_mirror_reference() -> None:
     assert k.HALVINGS == glrt._HALVINGS
     assert k.GRAD_TOL == glrt._GRAD_TOL
     assert k.EDGE_SLACK == glrt._EDGE_SLACK
+    assert k.METHODS == glrt._METHODS
 
 
 def _scaled_loglik(window: np.ndarray, x0: float, beta: float) -> float:
