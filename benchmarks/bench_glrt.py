@@ -165,7 +165,8 @@ def main(argv: list[str] | None = None) -> int:
           f"{'max rel diff':>15}")
     for name, n, t, d in rows:
         print(f"{name:<24}{n:>9d}{n / t:>13.0f}{1e6 * t / n:>11.2f}{d:>15.2e}")
-    print("(max rel diff: |L_G / L_G,numba - 1|, logs compared where L_G saturates)")
+    ref_name = "numba" if glrt.kernel_available() else "reference"
+    print(f"(max rel diff: |L_G / L_G,{ref_name} - 1|, logs compared where L_G saturates)")
     if "numba_compile_s" in figures:
         print(f"numba: import + first call {figures['numba_compile_s']:.2f} s with an empty "
               f"cache (compile), {figures['numba_cached_s']:.2f} s cached")
