@@ -57,19 +57,15 @@ class FmuSpec:
     stop_time: float = 600.0
     variable_step: bool = True  #: canHandleVariableCommunicationStepSize
     extra_files: tuple[Path, ...] = field(default=(PACKAGE, SUPPORT))
+    bundle_models: bool = False  #: copy the aircraft models (models/*.toml) to resources/
 
-
-def _airframe_variables() -> tuple[tables.FmuVariable, ...]:
-    from airspeed_fdi.fmi.airframe_variables import airframe_variables
-
-    return airframe_variables()
 
 
 SPECS: dict[str, FmuSpec] = {
     "AirspeedDiagnoser": FmuSpec("AirspeedDiagnoser", FMU_SRC / "airspeed_diagnoser_slave.py",
                                  tables.diagnoser_variables),
     "AirframeSim": FmuSpec("AirframeSim", FMU_SRC / "airframe_sim_slave.py",
-                           _airframe_variables, variable_step=False),
+                           tables.airframe_variables, variable_step=False, bundle_models=True),
     "Passthrough": FmuSpec("Passthrough", FMU_SRC / "passthrough_slave.py",
                            tables.passthrough_variables),
 }
@@ -83,6 +79,12 @@ def _pythonfmu_build(spec: FmuSpec, workdir: Path) -> Path:
     if not spec.variable_step:
         cmd.append("--no-variable-step")
     cmd += [str(p) for p in spec.extra_files]
+    if spec.bundle_models:  # resources/models/<aircraft>.toml, where the plant looks for it
+        models = workdir / "bundle" / "models"
+        models.mkdir(parents=True)
+        for toml in sorted((ROOT / "models").glob("*.toml")):
+            shutil.copy2(toml, models)
+        cmd.append(str(models))
     # the package is taken from this checkout whatever the install state of the environment
     pythonpath = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p)
     env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1", PYTHONPATH=pythonpath)

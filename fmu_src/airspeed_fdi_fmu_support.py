@@ -34,18 +34,27 @@ _XML_TYPE = {"Real": "Real", "Integer": "Integer", "Enumeration": "Enumeration",
 def register_variables(slave: Any, variables: Any) -> None:
     """Give ``slave`` one attribute per variable (value = its start) and register each once.
 
-    ``variables`` are :class:`airspeed_fdi.fmi.variables.FmuVariable`; names are plain
-    attributes (``nested=False``), so a dotted name would not bind to a sub-object.
+    ``variables`` are :class:`airspeed_fdi.fmi.variables.FmuVariable`.  The attribute has the
+    variable's full name, also a dotted one (``fault.type``: ``getattr(slave, "fault.type")``);
+    explicit getters and setters keep pythonfmu from binding a dotted name to its last part
+    (FMI_NOTES trap 8).
     """
     for v in variables:
         setattr(slave, v.name, v.start)
         kwargs = dict(causality=Fmi2Causality[v.causality],
                       variability=Fmi2Variability[v.variability],
-                      description=v.description)
+                      description=v.description,
+                      getter=lambda name=v.name: getattr(slave, name),
+                      setter=lambda value, name=v.name: setattr(slave, name, value))
         if v.initial is not None:
             kwargs["initial"] = Fmi2Initial[v.initial]
         slave.register_variable(_FMI_CLASS[v.kind](v.name, **kwargs), nested=False)
     slave._variable_kinds = {v.name: v.kind for v in variables}
+    # value reference -> attribute name, per FMI type, for the fast get/set paths
+    slave._names_by_type = {kind: {} for kind in ("Real", "Integer", "Boolean", "String")}
+    for vr, var in slave.vars.items():
+        kind = slave._variable_kinds[var.name]
+        slave._names_by_type["Integer" if kind == "Enumeration" else kind][vr] = var.name
 
 
 def check_interface(slave: Any) -> None:
@@ -139,30 +148,49 @@ class GuardedSlave:
         return True
 
     # ------------------------------------------------------------------ guarded get/set
+    # Fast paths: one attribute lookup per value reference (pythonfmu's own get/set go
+    # through a lambda and an isinstance test per variable); a value reference of the wrong
+    # type falls back to pythonfmu's method for its error message.
+    def _get(self, kind: str, convert: Any, vrs: list[int], default: Any) -> list[Any]:
+        names = self._names_by_type[kind]
+        try:
+            return [convert(getattr(self, names[vr])) for vr in vrs]
+        except Exception:
+            fallback = getattr(super(), f"get_{kind.lower()}")
+            return self._guard(f"fmi2Get{kind}", fallback, vrs, default=[default] * len(vrs))
+
+    def _set(self, kind: str, vrs: list[int], values: list[Any]) -> None:
+        names = self._names_by_type[kind]
+        try:
+            for vr, value in zip(vrs, values, strict=True):
+                setattr(self, names[vr], value)
+        except Exception:
+            fallback = getattr(super(), f"set_{kind.lower()}")
+            self._guard(f"fmi2Set{kind}", fallback, vrs, values)
+
     def get_real(self, vrs: list[int]) -> list[float]:
-        return self._guard("fmi2GetReal", super().get_real, vrs, default=[0.0] * len(vrs))
+        return self._get("Real", float, vrs, 0.0)
 
     def get_integer(self, vrs: list[int]) -> list[int]:
-        return self._guard("fmi2GetInteger", super().get_integer, vrs, default=[0] * len(vrs))
+        return self._get("Integer", int, vrs, 0)
 
     def get_boolean(self, vrs: list[int]) -> list[bool]:
-        return self._guard("fmi2GetBoolean", super().get_boolean, vrs,
-                           default=[False] * len(vrs))
+        return self._get("Boolean", bool, vrs, False)
 
     def get_string(self, vrs: list[int]) -> list[str]:
-        return self._guard("fmi2GetString", super().get_string, vrs, default=[""] * len(vrs))
+        return self._get("String", str, vrs, "")
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
-        self._guard("fmi2SetReal", super().set_real, vrs, values)
+        self._set("Real", vrs, values)
 
     def set_integer(self, vrs: list[int], values: list[int]) -> None:
-        self._guard("fmi2SetInteger", super().set_integer, vrs, values)
+        self._set("Integer", vrs, values)
 
     def set_boolean(self, vrs: list[int], values: list[bool]) -> None:
-        self._guard("fmi2SetBoolean", super().set_boolean, vrs, values)
+        self._set("Boolean", vrs, values)
 
     def set_string(self, vrs: list[int], values: list[str]) -> None:
-        self._guard("fmi2SetString", super().set_string, vrs, values)
+        self._set("String", vrs, values)
 
     # ------------------------------------------------------------------ FMU state
     def _get_fmu_state(self) -> bytes:

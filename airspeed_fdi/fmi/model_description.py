@@ -14,16 +14,19 @@ import re
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Mapping
 
-from airspeed_fdi.fmi.variables import ENUMERATIONS, FmuVariable
+from airspeed_fdi.fmi.variables import FmuVariable
 
 #: the SI base units of an FMI 2.0 BaseUnit element
 BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
-#: derived units written as base-unit exponents
-DERIVED_UNITS: dict[str, dict[str, int]] = {
-    "N": {"kg": 1, "m": 1, "s": -2},
-    "Pa": {"kg": 1, "m": -1, "s": -2},
-    "J": {"kg": 1, "m": 2, "s": -2},
-    "W": {"kg": 1, "m": 2, "s": -3},
+#: other unit symbols: (base-unit exponents, factor to the SI value)
+DERIVED_UNITS: dict[str, tuple[dict[str, int], float]] = {
+    "N": ({"kg": 1, "m": 1, "s": -2}, 1.0),
+    "Pa": ({"kg": 1, "m": -1, "s": -2}, 1.0),
+    "J": ({"kg": 1, "m": 2, "s": -2}, 1.0),
+    "W": ({"kg": 1, "m": 2, "s": -3}, 1.0),
+    "Hz": ({"s": -1}, 1.0),
+    "min": ({"s": 1}, 60.0),
+    "h": ({"s": 1}, 3600.0),
 }
 #: display units offered for a unit: (name, factor) with display = factor * value
 DISPLAY_UNITS: dict[str, tuple[tuple[str, float], ...]] = {
@@ -43,13 +46,15 @@ class ModelDescriptionError(ValueError):
     """The generated modelDescription.xml does not match the variable table."""
 
 
-def base_unit_exponents(unit: str) -> dict[str, int]:
-    """SI base-unit exponents of a unit string such as ``m/s``, ``m2/s2``, ``1/rad``, ``N.m``.
+def base_unit(unit: str) -> tuple[dict[str, int], float]:
+    """SI base-unit exponents and factor of a unit such as ``m/s``, ``m2/s2``, ``1/h``, ``N.m``.
 
-    Raises ValueError for a symbol that is neither a base unit nor in :data:`DERIVED_UNITS`.
+    ``1/h`` is ``({"s": -1}, 1/3600)``: a value in the unit times the factor is SI.  Raises
+    ValueError for a symbol that is neither a base unit nor in :data:`DERIVED_UNITS`.
     """
     numerator, _, denominator = unit.partition("/")
     exps = dict.fromkeys(BASE_UNITS, 0)
+    factor = 1.0
     for sign, part in ((1, numerator), (-1, denominator)):
         for token in part.split("."):
             if token in ("", "1"):
@@ -61,11 +66,22 @@ def base_unit_exponents(unit: str) -> dict[str, int]:
             if symbol in BASE_UNITS:
                 exps[symbol] += sign * power
             elif symbol in DERIVED_UNITS:
-                for base, e in DERIVED_UNITS[symbol].items():
-                    exps[base] += sign * power * e
+                base, scale = DERIVED_UNITS[symbol]
+                for b, e in base.items():
+                    exps[b] += sign * power * e
+                factor *= scale ** (sign * power)
             else:
                 raise ValueError(f"unit {unit!r}: unknown symbol {symbol!r}")
-    return {k: v for k, v in exps.items() if v}
+    return {k: v for k, v in exps.items() if v}, factor
+
+
+def base_unit_attributes(unit: str) -> dict[str, str]:
+    """The attributes of the FMI/SSP ``BaseUnit`` element of ``unit``."""
+    exps, factor = base_unit(unit)
+    attrs = {k: str(v) for k, v in exps.items()}
+    if factor != 1.0:
+        attrs["factor"] = _number(factor)
+    return attrs
 
 
 def _number(value: float | int) -> str:
@@ -77,21 +93,26 @@ def unit_definitions(units: Iterable[str]) -> ET.Element:
     node = ET.Element("UnitDefinitions")
     for name in sorted(set(units)):
         unit = ET.SubElement(node, "Unit", name=name)
-        ET.SubElement(unit, "BaseUnit", {k: str(v) for k, v in
-                                         base_unit_exponents(name).items()})
+        ET.SubElement(unit, "BaseUnit", base_unit_attributes(name))
         for display, factor in DISPLAY_UNITS.get(name, ()):
             ET.SubElement(unit, "DisplayUnit", name=display, factor=_number(factor))
     return node
 
 
-def type_definitions(enums: Iterable[str]) -> ET.Element:
-    """A ``TypeDefinitions`` element with one enumeration SimpleType per name in ``enums``."""
+def type_definitions(variables: Iterable[FmuVariable]) -> ET.Element:
+    """A ``TypeDefinitions`` element: one enumeration SimpleType per distinct ``enum``."""
     node = ET.Element("TypeDefinitions")
-    for name in sorted(set(enums)):
+    types: dict[str, tuple[str, ...]] = {}
+    for v in variables:
+        if v.kind != "Enumeration":
+            continue
+        if types.setdefault(v.enum, v.items) != v.items:
+            raise ModelDescriptionError(f"enumeration {v.enum}: two different item lists")
+    for name in sorted(types):
         simple = ET.SubElement(node, "SimpleType", name=name)
         enum = ET.SubElement(simple, "Enumeration")
-        for item, value, description in ENUMERATIONS[name]:
-            ET.SubElement(enum, "Item", name=item, value=str(value), description=description)
+        for value, item in enumerate(types[name]):
+            ET.SubElement(enum, "Item", name=item, value=str(value))
     return node
 
 
@@ -170,9 +191,8 @@ def complete_model_description(xml: bytes, variables: Iterable[FmuVariable], *,
 
     units = [v.unit for v in table.values() if v.kind == "Real"]
     _replace_child(root, unit_definitions(units))
-    enums = [v.enum for v in table.values() if v.kind == "Enumeration"]
-    if enums:
-        _replace_child(root, type_definitions(enums))
+    if any(v.kind == "Enumeration" for v in table.values()):
+        _replace_child(root, type_definitions(table.values()))
     _replace_child(root, ET.Element("DefaultExperiment",
                                     {k: _number(float(x)) for k, x in
                                      default_experiment.items()}))

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from airspeed_fdi import __version__
-from airspeed_fdi.fmi.model_description import base_unit_exponents
+from airspeed_fdi.fmi.model_description import base_unit_attributes
 from airspeed_fdi.fmi.variables import FmuVariable
 
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -76,7 +76,7 @@ def system_structure(name: str, components: Sequence[SspComponent],
             if v is None or v.causality != kind:
                 raise ValueError(f"connection {con}: {element}.{connector} is not an {kind}")
     connected = {(c.end_element, c.end_connector) for c in connections}
-    stamp = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+    stamp = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
     root = ET.Element(_ssd("SystemStructureDescription"), version="1.0", name=name,
                       generationTool=f"airspeed-fdi {__version__}",
                       generationDateAndTime=stamp)
@@ -101,8 +101,7 @@ def system_structure(name: str, components: Sequence[SspComponent],
     unit_root = ET.SubElement(root, _ssd("Units"))
     for unit in sorted(units):
         node = ET.SubElement(unit_root, _ssc("Unit"), name=unit)
-        ET.SubElement(node, _ssc("BaseUnit"), {k: str(e) for k, e in
-                                               base_unit_exponents(unit).items()})
+        ET.SubElement(node, _ssc("BaseUnit"), base_unit_attributes(unit))
     ET.SubElement(root, _ssd("DefaultExperiment"), startTime="0.0", stopTime=f"{stop_time:g}")
     ET.indent(root, space="  ")
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"

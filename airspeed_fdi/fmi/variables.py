@@ -25,8 +25,9 @@ CAUSALITIES = ("parameter", "input", "output")
 class FmuVariable:
     """One FMI 2.0 scalar variable.
 
-    ``kind`` "Enumeration" is an FMI Integer whose values are the items of ``enum`` (a key of
-    :data:`ENUMERATIONS`); ``unit`` is "1" for dimensionless reals and "" for non-reals.
+    ``kind`` "Enumeration" is an FMI Integer whose value is the index of one of ``items``
+    (the FMI type is named ``enum``); ``unit`` is "1" for dimensionless reals and "" for
+    non-reals.
     """
 
     name: str
@@ -38,6 +39,7 @@ class FmuVariable:
     min: float | None = None
     max: float | None = None
     enum: str | None = None
+    items: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -46,8 +48,9 @@ class FmuVariable:
             raise ValueError(f"{self.name}: causality {self.causality!r} not in {CAUSALITIES}")
         if self.kind == "Real" and not self.unit:
             raise ValueError(f"{self.name}: a Real needs a unit ('1' if dimensionless)")
-        if (self.kind == "Enumeration") != (self.enum is not None):
-            raise ValueError(f"{self.name}: enum is required exactly for Enumeration variables")
+        if (self.kind == "Enumeration") != (self.enum is not None and bool(self.items)):
+            raise ValueError(f"{self.name}: enum and items are required exactly for "
+                             f"Enumeration variables")
 
     @property
     def variability(self) -> str:
@@ -62,30 +65,11 @@ class FmuVariable:
         return None if self.causality == "input" else "exact"
 
 
-#: enumeration type name -> ((item name, value, description), ...)
-ENUMERATIONS: dict[str, tuple[tuple[str, int, str], ...]] = {}
-
-
-def enum_items(enum: str) -> tuple[str, ...]:
-    """The item names of an enumeration, in value order."""
-    return tuple(name for name, _, _ in sorted(ENUMERATIONS[enum], key=lambda item: item[1]))
-
-
-def enum_value(enum: str, item: str) -> int:
-    """The integer value of ``item`` in ``enum``; ValueError naming the choices otherwise."""
-    for name, value, _ in ENUMERATIONS[enum]:
-        if name == item:
-            return value
-    raise ValueError(f"{enum}: {item!r} is not one of {', '.join(enum_items(enum))}")
-
-
-def enum_name(enum: str, value: int) -> str:
-    """The item name of ``value`` in ``enum``; ValueError naming the choices otherwise."""
-    for name, item_value, _ in ENUMERATIONS[enum]:
-        if item_value == value:
-            return name
-    raise ValueError(f"{enum}: {value!r} is not a value of "
-                     f"{', '.join(f'{n}={v}' for n, v, _ in ENUMERATIONS[enum])}")
+    def item_value(self, item: str) -> int:
+        """The integer value of enumeration item ``item``; ValueError naming the choices."""
+        if item not in self.items:
+            raise ValueError(f"{self.name}: {item!r} is not one of {', '.join(self.items)}")
+        return self.items.index(item)
 
 
 # --------------------------------------------------------------------------- signals
@@ -167,3 +151,86 @@ def passthrough_variables() -> tuple[FmuVariable, ...]:
 
 def by_name(variables: tuple[FmuVariable, ...]) -> dict[str, FmuVariable]:
     return {v.name: v for v in variables}
+
+
+# --------------------------------------------------------------------------- airframe
+#: truth outputs of the simulator (not telemetry: what the diagnoser should find)
+AIRFRAME_TRUTH: tuple[Signal, ...] = (
+    Signal("v_air_true", "m/s", "Real", "true airspeed"),
+    Signal("wind_speed_true", "m/s", "Real", "true mean-plus-turbulent wind speed"),
+    Signal("wind_dir_true", "rad", "Real", "true wind direction (towards which it blows)"),
+    Signal("fault_active", "", "Boolean", "the scenario's fault is acting on this sample"),
+    Signal("loss_of_control", "", "Boolean", "the aircraft has left its flight envelope "
+           "(stall, overspeed, departure, ground); the outputs then hold the last sample"),
+)
+#: scenario tables whose scalar fields become AirframeSim parameters (``table.field``)
+AIRFRAME_TABLES = ("flight", "wind", "autopilot", "fault")
+#: FMI type names of the scenario's choice fields
+AIRFRAME_ENUMS = {"flight.backend": "DynamicsBackend", "wind.turbulence": "TurbulenceLevel",
+                  "autopilot.pattern": "WaypointPattern", "fault.type": "FaultType"}
+
+
+def _scenario_field_variable(table: str, f: dataclasses.Field, default: Any) -> FmuVariable | None:
+    """The parameter for one scenario field, or None when FMI cannot carry it (arrays,
+    optional values)."""
+    meta = f.metadata
+    name = f"{table}.{f.name}"
+    description = meta.get("description", "")
+    kind = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", str(f.type))
+    kind = kind.replace(" ", "")
+    if kind == "str":
+        if not meta.get("choices"):
+            return None
+        return FmuVariable(name, "Enumeration", "parameter",
+                           meta["choices"].index(default), description,
+                           enum=AIRFRAME_ENUMS[name], items=tuple(meta["choices"]))
+    if kind == "bool":
+        return FmuVariable(name, "Boolean", "parameter", bool(default), description)
+    if kind == "int":
+        return FmuVariable(name, "Integer", "parameter", int(default), description,
+                           min=meta.get("min"), max=meta.get("max"))
+    if kind != "float":
+        return None  # tuples (explicit gusts) and optional floats stay in the scenario file
+    unit = meta.get("unit") or "1"
+    if "|" in unit:  # the unit depends on another field (fault magnitude by fault type)
+        description = f"{description} [{unit}, by fault type]"
+        unit = "1"
+    return FmuVariable(name, "Real", "parameter", float(default), description, unit,
+                       meta.get("min"), meta.get("max"))
+
+
+def airframe_parameters() -> tuple[FmuVariable, ...]:
+    """``aircraft`` (a model bundled in the FMU) and every scalar field of the scenario
+    tables [flight] [wind] [autopilot] [fault], named ``table.field`` as scenario overrides."""
+    from airspeed_fdi.plant.scenario import AutopilotSpec, FaultSpec, FlightSpec, WindSpec
+
+    tables = {"flight": FlightSpec, "wind": WindSpec, "autopilot": AutopilotSpec,
+              "fault": FaultSpec}
+    out = [FmuVariable("aircraft", "String", "parameter", "banshee",
+                       "aircraft model: a models/<name>.toml bundled in the FMU")]
+    for table in AIRFRAME_TABLES:
+        cls = tables[table]
+        defaults = cls()
+        for f in dataclasses.fields(cls):
+            v = _scenario_field_variable(table, f, getattr(defaults, f.name))
+            if v is not None:
+                out.append(v)
+    return tuple(out)
+
+
+def airframe_io() -> tuple[FmuVariable, ...]:
+    """AirframeSim's input (speed-hold switch) and outputs (telemetry, then the truth)."""
+    from airspeed_fdi.signals import TELEMETRY_EXTRA
+
+    hold = FmuVariable("speed_hold_enable", "Boolean", "input", True,
+                       "autopilot holds the commanded airspeed on v_pitot; false = fail-safe "
+                       "(fixed throttle and pitch, no airspeed feedback)")
+    extra = tuple(s for s in TELEMETRY_EXTRA if s.name != "time")
+    outputs = tuple(signal_variable(s, "output", True if s.name == "gps_valid" else None)
+                    for s in DIAGNOSER_INPUTS + extra + AIRFRAME_TRUTH)
+    return (hold,) + outputs
+
+
+def airframe_variables() -> tuple[FmuVariable, ...]:
+    """All variables of ``AirframeSim.fmu``: parameters, input, outputs."""
+    return airframe_parameters() + airframe_io()

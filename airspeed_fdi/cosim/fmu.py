@@ -1,0 +1,346 @@
+"""A thin wrapper over fmpy's ``FMU2Slave``: variables by name, the FMU's log, one error type.
+
+:class:`Fmu` mirrors the FMI 2.0 co-simulation calls (``instantiate``, ``setup_experiment``,
+``enter_initialization_mode``, ``do_step`` ...) under snake_case names; every failing call
+raises :class:`FmuError`, which carries the call, its status and the FMU's last log lines.
+An FMU that logs a message at status error while returning fmi2OK (the airspeed-fdi slaves
+do that where pythonfmu cannot return an error, e.g. for an invalid parameter at
+exitInitializationMode) fails the same way.  ``reader``/``writer`` give preallocated
+fast paths for the stepping loop.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import shutil
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (
+    FMU2Slave,
+    calloc,
+    fmi2Boolean,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+    fmi2Integer,
+    fmi2Real,
+    fmi2ValueReference,
+    free,
+)
+
+STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
+ERROR = 3  # fmi2Error
+FATAL = 4  # fmi2Fatal
+_CTYPE = {"Real": fmi2Real, "Integer": fmi2Integer, "Enumeration": fmi2Integer,
+          "Boolean": fmi2Boolean}
+_TYPE_ORDER = ("Real", "Integer", "Boolean")
+
+
+@dataclass(frozen=True)
+class LogRecord:
+    """One message an FMU sent to the logger callback."""
+
+    instance: str
+    status: int
+    category: str
+    message: str
+
+    def __str__(self) -> str:
+        return f"[{STATUS[self.status] if self.status < len(STATUS) else self.status}] " \
+               f"{self.instance}: {self.message}"
+
+
+class FmuError(RuntimeError):
+    """An FMI call failed (status discard, error or fatal, or an error was logged)."""
+
+    def __init__(self, instance: str, call: str, status: int,
+                 log: Sequence[LogRecord] = ()) -> None:
+        self.instance, self.call, self.status, self.log = instance, call, status, list(log)
+        label = STATUS[status] if 0 <= status < len(STATUS) else str(status)
+        text = f"{instance}: {call} failed with status {label}"
+        errors = [r for r in self.log if r.status >= ERROR] or self.log
+        if errors:
+            text += "; FMU log:\n" + "\n".join(f"  {line}" for r in errors[-8:]
+                                               for line in str(r).splitlines())
+        super().__init__(text)
+
+
+def _group(kinds: Sequence[str]) -> dict[str, list[int]]:
+    groups: dict[str, list[int]] = {}
+    for i, kind in enumerate(kinds):
+        groups.setdefault("Integer" if kind == "Enumeration" else kind, []).append(i)
+    return groups
+
+
+class Fmu:
+    """One instance of an FMI 2.0 co-simulation FMU.
+
+    Args:
+        path: the .fmu file.
+        instance_name: defaults to the model identifier.
+        debug_logging: ``loggingOn`` of fmi2Instantiate; pythonfmu forwards no message at all
+            (not even errors) without it, so it is on by default.
+    """
+
+    def __init__(self, path: str | Path, instance_name: str | None = None, *,
+                 debug_logging: bool = True) -> None:
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise FileNotFoundError(f"{self.path}: no such FMU (run `python build_fmu.py`)")
+        self.model_description = md = read_model_description(str(self.path))
+        if md.coSimulation is None:
+            raise ValueError(f"{self.path}: not a co-simulation FMU")
+        self.name = instance_name or md.coSimulation.modelIdentifier
+        self.variables = {v.name: v for v in md.modelVariables}
+        self.log: list[LogRecord] = []
+        self.debug_logging = debug_logging
+        self._unzip_dir = extract(str(self.path))
+        self._slave = FMU2Slave(guid=md.guid, unzipDirectory=self._unzip_dir,
+                                modelIdentifier=md.coSimulation.modelIdentifier,
+                                instanceName=self.name)
+        self._callbacks = self._make_callbacks()
+        self._state = "loaded"  # loaded -> instantiated -> (fatal) -> freed
+
+    # ------------------------------------------------------------------ plumbing
+    def _make_callbacks(self) -> fmi2CallbackFunctions:
+        from fmpy.logging import addLoggerProxy
+
+        def logger(env: Any, instance: bytes, status: int, category: bytes,
+                   message: bytes) -> None:
+            self.log.append(LogRecord((instance or b"").decode(errors="replace"), status,
+                                      (category or b"").decode(errors="replace"),
+                                      (message or b"").decode(errors="replace")))
+
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        addLoggerProxy(ctypes.byref(callbacks))
+        return callbacks
+
+    def _call(self, call: str, fn: Callable[..., Any], *args: Any,
+              check_log: bool = True) -> Any:
+        n_log = len(self.log)
+        try:
+            result = fn(*args)
+        except FMICallException as exc:
+            raise self._failed(call, exc) from None
+        if check_log:
+            logged = [r.status for r in self.log[n_log:] if r.status >= ERROR]
+            if logged:
+                raise FmuError(self.name, call, max(logged), self.log)
+        return result
+
+    def variable(self, name: str) -> Any:
+        try:
+            return self.variables[name]
+        except KeyError:
+            raise KeyError(f"{self.name}: no variable {name!r} in {self.path.name}") from None
+
+    def names(self, causality: str) -> list[str]:
+        """Variable names with this causality, in modelDescription order."""
+        return [v.name for v in self.variables.values() if v.causality == causality]
+
+    # ------------------------------------------------------------------ FMI calls
+    def instantiate(self) -> None:
+        n_log = len(self.log)
+        try:
+            self._slave.instantiate(callbacks=self._callbacks, loggingOn=self.debug_logging)
+        except Exception:
+            raise FmuError(self.name, "fmi2Instantiate", FATAL, self.log[n_log:]) from None
+        self._state = "instantiated"
+
+    def setup_experiment(self, start_time: float = 0.0, stop_time: float | None = None) -> None:
+        self._call("fmi2SetupExperiment", self._slave.setupExperiment, None, start_time,
+                   stop_time)
+
+    def enter_initialization_mode(self) -> None:
+        self._call("fmi2EnterInitializationMode", self._slave.enterInitializationMode)
+
+    def exit_initialization_mode(self) -> None:
+        self._call("fmi2ExitInitializationMode", self._slave.exitInitializationMode)
+
+    def do_step(self, current_time: float, step_size: float) -> None:
+        self._call("fmi2DoStep", self._slave.doStep, current_time, step_size)
+
+    def terminate(self) -> None:
+        self._call("fmi2Terminate", self._slave.terminate)
+
+    def reset(self) -> None:
+        self._call("fmi2Reset", self._slave.reset)
+
+    def get_state(self) -> Any:
+        return self._call("fmi2GetFMUstate", self._slave.getFMUstate)
+
+    def set_state(self, state: Any) -> None:
+        self._call("fmi2SetFMUstate", self._slave.setFMUstate, state)
+
+    def free_state(self, state: Any) -> None:
+        self._call("fmi2FreeFMUstate", self._slave.freeFMUstate, state)
+
+    def serialize_state(self, state: Any) -> bytes:
+        return self._call("fmi2SerializeFMUstate", self._slave.serializeFMUstate, state)
+
+    def deserialize_state(self, data: bytes) -> Any:
+        return self._call("fmi2DeSerializeFMUstate", self._slave.deSerializeFMUstate, data)
+
+    def initialize(self, parameters: Mapping[str, Any] | None = None, start_time: float = 0.0,
+                   stop_time: float | None = None) -> None:
+        """instantiate, setupExperiment, set ``parameters``, enter and exit initialisation."""
+        self.instantiate()
+        self.setup_experiment(start_time, stop_time)
+        if parameters:
+            self.set(parameters)
+        self.enter_initialization_mode()
+        self.exit_initialization_mode()
+
+    def close(self) -> None:
+        """Terminate and free the instance (not after fmi2Fatal) and remove the unzip folder."""
+        if self._state == "instantiated":
+            try:
+                self._slave.terminate()
+            except FMICallException:
+                pass
+            self._slave.freeInstance()
+        # after fmi2Fatal no FMI function may be called: the instance is left as it is
+        self._state = "freed"
+        shutil.rmtree(self._unzip_dir, ignore_errors=True)
+
+    def __enter__(self) -> Fmu:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ values by name
+    def _coerce(self, v: Any, value: Any) -> Any:
+        if v.type == "Enumeration" and isinstance(value, str):
+            items = {item.name: int(item.value) for item in v.declaredType.items}
+            if value not in items:
+                raise ValueError(f"{self.name}.{v.name}: {value!r} is not one of "
+                                 f"{', '.join(items)}")
+            return items[value]
+        if v.type in ("Integer", "Enumeration"):
+            if isinstance(value, bool) or int(value) != value:
+                raise ValueError(f"{self.name}.{v.name}: expected an integer, got {value!r}")
+            return int(value)
+        if v.type == "Boolean":
+            return bool(value)
+        if v.type == "String":
+            return str(value)
+        return float(value)
+
+    def set(self, values: Mapping[str, Any]) -> None:
+        """Set variables by name (an enumeration also takes its item name)."""
+        by_type: dict[str, tuple[list[int], list[Any]]] = {}
+        for name, value in values.items():
+            v = self.variable(name)
+            kind = "Integer" if v.type == "Enumeration" else v.type
+            vrs, vals = by_type.setdefault(kind, ([], []))
+            vrs.append(v.valueReference)
+            vals.append(self._coerce(v, value))
+        setters = {"Real": self._slave.setReal, "Integer": self._slave.setInteger,
+                   "Boolean": self._slave.setBoolean, "String": self._slave.setString}
+        for kind, (vrs, vals) in by_type.items():
+            self._call(f"fmi2Set{kind}", setters[kind], vrs, vals)
+
+    def get(self, names: Iterable[str]) -> dict[str, Any]:
+        """Current values by name (Booleans as bool, strings decoded)."""
+        names = list(names)
+        out: dict[str, Any] = {}
+        getters = {"Real": self._slave.getReal, "Integer": self._slave.getInteger,
+                   "Enumeration": self._slave.getInteger, "Boolean": self._slave.getBoolean,
+                   "String": self._slave.getString}
+        for name in names:
+            v = self.variable(name)
+            value = self._call(f"fmi2Get{v.type}", getters[v.type], [v.valueReference])[0]
+            if v.type == "Boolean":
+                value = bool(value)
+            elif v.type == "String":
+                value = value.decode() if isinstance(value, bytes) else value
+            out[name] = value
+        return out
+
+    # ------------------------------------------------------------------ fast paths
+    # The stepping loop calls the shared library's functions directly (fmpy's wrappers cost
+    # a few microseconds per call) with preallocated arrays; call them after instantiate.
+    def reader(self, names: Sequence[str]) -> Callable[[], list[Any]]:
+        """A function returning the current values of ``names`` (Real/Integer/Boolean/enum)
+        with one FMI call per type; Booleans come back as 0/1 ints.  Fastest when the names
+        are grouped by type (as :meth:`stream_order` sorts them)."""
+        calls = self._prepare(names, "Get")
+        grouped = [i for *_, idx, _ in calls for i in idx] == list(range(len(names)))
+
+        def read() -> list[Any]:
+            out: list[Any] = [] if grouped else [None] * len(names)
+            for fn, component, vrs, n, buf, idx, call in calls:
+                status = fn(component, vrs, n, buf)
+                if status > 1:
+                    raise self._failed(call, status)
+                if grouped:
+                    out += buf[:]
+                else:
+                    for i, value in zip(idx, buf[:], strict=True):
+                        out[i] = value
+            return out
+
+        return read
+
+    def writer(self, names: Sequence[str]) -> Callable[[Sequence[Any]], None]:
+        """A function setting ``names`` from a sequence of values, one FMI call per type."""
+        calls = self._prepare(names, "Set")
+
+        convert = {"fmi2SetReal": float, "fmi2SetInteger": int,
+                   "fmi2SetBoolean": lambda v: 1 if v else 0}
+        calls = [(*c, convert[c[-1]]) for c in calls]
+
+        def write(values: Sequence[Any]) -> None:
+            for fn, component, vrs, n, buf, idx, call, conv in calls:
+                buf[:] = [conv(values[i]) for i in idx]
+                status = fn(component, vrs, n, buf)
+                if status > 1:
+                    raise self._failed(call, status)
+
+        return write
+
+    def stepper(self) -> Callable[[float, float], None]:
+        """A function doing one doStep with minimal overhead (raises FmuError on failure)."""
+        fn, component = self._slave._functions["fmi2DoStep"], self._slave.component
+
+        def step(current_time: float, step_size: float) -> None:
+            status = fn(component, current_time, step_size, 1)
+            if status > 1:
+                raise self._failed("fmi2DoStep", status)
+
+        return step
+
+    def stream_order(self, names: Iterable[str]) -> list[str]:
+        """``names`` grouped by FMI type (Real, Integer/enumeration, Boolean), order kept."""
+        rank = {"Real": 0, "Integer": 1, "Enumeration": 1, "Boolean": 2}
+        return sorted(names, key=lambda n: rank.get(self.variable(n).type, 3))
+
+    def _prepare(self, names: Sequence[str], direction: str) -> list[tuple[Any, ...]]:
+        variables = [self.variable(n) for n in names]
+        calls = []
+        for kind, idx in _group([v.type for v in variables]).items():
+            if kind not in _CTYPE:
+                raise ValueError(f"{self.name}: cannot stream {kind} variables")
+            vrs = (fmi2ValueReference * len(idx))(*(variables[i].valueReference for i in idx))
+            buf = (_CTYPE[kind] * len(idx))()
+            call = f"fmi2{direction}{kind}"
+            calls.append((self._slave._functions[call], self._slave.component, vrs, len(idx),
+                          buf, idx, call))
+        return calls
+
+    def _failed(self, call: str, status: int | FMICallException) -> FmuError:
+        if isinstance(status, FMICallException):
+            status = status.status
+        if status >= FATAL:
+            self._state = "fatal"
+        return FmuError(self.name, call, status, self.log)

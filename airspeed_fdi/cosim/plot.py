@@ -1,0 +1,94 @@
+"""The co-simulation figure, in the style of the paper's Figs. 13-15.
+
+Panels, top to bottom: airspeeds (pitot, truth, GPS+wind, thrust); the three residuals
+(Fig. 13); the GLRT statistics g1 and g2 against the alarm threshold (solid) and the hold
+threshold (dashed) (Figs. 14, 15); alarm, hold and fault code.  A dashed vertical line marks
+the true fault onset, a dotted one the first alarm.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+
+def _first_time(time: np.ndarray, flag: np.ndarray | None) -> float | None:
+    if flag is None:
+        return None
+    idx = np.flatnonzero(np.asarray(flag, dtype=bool))
+    return float(time[idx[0]]) if idx.size else None
+
+
+def plot_cosim(columns: Mapping[str, np.ndarray], path: str | Path, *, title: str = "",
+               gammas: tuple[float, float, float] = (3000.0, 100.0, 100.0),
+               hold_fraction: float = 0.5) -> Path:
+    """Write the figure for result ``columns`` (names as in the result CSV) to ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = np.asarray(columns["time"], dtype=float)
+    onset = _first_time(t, columns.get("fault_active"))
+    alarm_t = _first_time(t, columns.get("alarm"))
+    fig, axes = plt.subplots(5, 1, figsize=(10, 12), sharex=True,
+                             gridspec_kw={"height_ratios": [2, 2, 2, 2, 1.3]})
+    ax = axes[0]
+    for name, style in (("v_air_true", "k-"), ("v_pitot", "C0-"), ("v_gps2air", "C1-"),
+                        ("v_thrust", "C2-")):
+        if name in columns:
+            ax.plot(t, columns[name], style, lw=0.8, label=name)
+    ax.set_ylabel("airspeed [m/s]")
+    ax.legend(loc="upper left", fontsize=8, ncol=4)
+    ax = axes[1]
+    for i, name in enumerate(("r1", "r2", "r3")):
+        if name in columns:
+            ax.plot(t, columns[name], f"C{i}-", lw=0.7, label=name.upper())
+    ax.set_ylabel("residual [m/s]")
+    ax.legend(loc="upper left", fontsize=8, ncol=3)
+    for ax, name, gamma in ((axes[2], "g1", gammas[0]), (axes[3], "g2", gammas[1])):
+        if name in columns:
+            g = np.maximum(np.asarray(columns[name], dtype=float), 1e-3)
+            ax.semilogy(t, g, "C0-", lw=0.7, label=f"GLRT {name}")
+        ax.axhline(gamma, color="k", lw=1.0, label=f"alarm {gamma:g}")
+        ax.axhline(hold_fraction * gamma, color="k", ls="--", lw=1.0,
+                   label=f"hold {hold_fraction * gamma:g}")
+        ax.set_ylabel(f"{name} [-]")
+        ax.legend(loc="upper left", fontsize=8, ncol=3)
+    ax = axes[4]
+    if "alarm" in columns:
+        ax.step(t, np.asarray(columns["alarm"], dtype=float), "C3-", where="post", lw=1.2,
+                label="alarm")
+    if "adaptation_hold" in columns:
+        ax.step(t, 0.5 * np.asarray(columns["adaptation_hold"], dtype=float), "C1-",
+                where="post", lw=0.8, label="hold (x0.5)")
+    if "fault_code" in columns:
+        ax2 = ax.twinx()
+        ax2.step(t, columns["fault_code"], "C0-", where="post", lw=0.8)
+        ax2.set_ylabel("fault code", color="C0")
+        ax2.set_ylim(-0.5, 9.5)
+        ax2.set_yticks([0, 1, 2, 3, 9])
+    ax.set_ylim(-0.1, 1.1)
+    ax.set_ylabel("alarm / hold")
+    ax.set_xlabel("time [s]")
+    ax.legend(loc="upper left", fontsize=8, ncol=2)
+    for ax in axes:
+        if onset is not None:
+            ax.axvline(onset, color="0.3", ls="--", lw=1.0)
+        if alarm_t is not None:
+            ax.axvline(alarm_t, color="C3", ls=":", lw=1.0)
+        ax.grid(True, alpha=0.3)
+    heading = title or "co-simulation"
+    if onset is not None:
+        heading += f" - fault onset {onset:.1f} s"
+    if alarm_t is not None:
+        heading += f", first alarm {alarm_t:.1f} s"
+    axes[0].set_title(heading)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

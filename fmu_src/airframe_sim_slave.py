@@ -1,0 +1,86 @@
+"""AirframeSim.fmu: FMI 2.0 co-simulation adapter over :class:`airspeed_fdi.plant.AircraftSim`.
+
+Its parameters are the scalar fields of a scenario's [flight] [wind] [autopilot] [fault]
+tables, named ``table.field`` (the scenario's override keys), plus ``aircraft``, a model
+bundled in the FMU.  Each doStep advances exactly one telemetry sample: the communication
+step must equal ``flight.sample_time_s`` (another step is refused with fmi2Discard).  The
+outputs carry the telemetry under the diagnoser's input names, the throttle and the truth.
+See fmu_src/README.md.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from airspeed_fdi_fmu_support import GuardedSlave, check_interface, register_variables
+from pythonfmu import DefaultExperiment, Fmi2Slave
+from pythonfmu.enums import Fmi2Status
+
+from airspeed_fdi import __version__
+from airspeed_fdi.fmi.variables import airframe_io, airframe_parameters
+from airspeed_fdi.plant.flight import AircraftSim
+from airspeed_fdi.plant.scenario import Scenario
+
+PARAMETERS = airframe_parameters()
+OUTPUTS = tuple(v.name for v in airframe_io() if v.causality == "output")
+STEP_TOLERANCE = 1e-9  # relative mismatch allowed between the step and the sample time
+
+
+def scenario_from_parameters(values: dict[str, Any]) -> Scenario:
+    """The scenario the parameter values describe (ValueError names a bad parameter)."""
+    data: dict[str, Any] = {"name": "AirframeSim", "aircraft": values["aircraft"]}
+    for v in PARAMETERS:
+        if "." not in v.name:
+            continue
+        table, field = v.name.split(".")
+        value = values[v.name]
+        if v.kind == "Enumeration":
+            if not 0 <= int(value) < len(v.items):
+                raise ValueError(f"parameter {v.name}: {value} is not one of "
+                                 + ", ".join(f"{i}={item}" for i, item in enumerate(v.items)))
+            value = v.items[int(value)]
+        data.setdefault(table, {})[field] = value
+    return Scenario.from_dict(data, source="AirframeSim parameters")
+
+
+class AirframeSim(GuardedSlave, Fmi2Slave):
+    author = "airspeed-fdi"
+    description = ("Fixed-wing UAV (Banshee-class) flight simulation: 6-DOF-reduced dynamics, "
+                   "autopilot, wind and turbulence, sensors and injected faults")
+    version = __version__
+    license = "MIT"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=600.0, step_size=0.1)
+    state_attributes = ("sim",)
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
+        register_variables(self, PARAMETERS + airframe_io())
+        check_interface(self)
+        self.sim: AircraftSim | None = None
+
+    def initialize(self) -> None:
+        scenario = scenario_from_parameters({v.name: getattr(self, v.name) for v in PARAMETERS})
+        self.sim = AircraftSim(scenario)
+        self._publish(self.sim.sample)
+
+    def advance(self, current_time: float, step_size: float) -> None:
+        sim = self.sim
+        if sim is None:
+            raise RuntimeError("doStep before exitInitializationMode")
+        if abs(step_size - sim.sample_time) > STEP_TOLERANCE * sim.sample_time:
+            raise ValueError(f"communication step {step_size!r} s: AirframeSim advances one "
+                             f"telemetry sample per step, flight.sample_time_s = "
+                             f"{sim.sample_time!r} s")
+        if not sim.done:  # after the end of the flight or a loss of control: hold
+            self._publish(sim.step(bool(self.speed_hold_enable)))
+            if sim.loss_of_control_reason is not None:
+                self.log(f"control lost at t = {sim.loss_of_control_time:g} s: "
+                         f"{sim.loss_of_control_reason}; the outputs hold the last sample",
+                         Fmi2Status.warning)
+
+    def _publish(self, sample: dict[str, Any]) -> None:
+        for name in OUTPUTS:
+            if name == "loss_of_control":
+                self.loss_of_control = self.sim.loss_of_control_reason is not None
+            else:
+                setattr(self, name, sample[name])

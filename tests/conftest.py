@@ -1,0 +1,58 @@
+"""Session fixtures: the project's FMUs, built once per test session in a subprocess.
+
+``build_fmu.py`` runs in its own process (FMI_NOTES trap 2: pythonfmu's builder imports the
+slave modules, and a module stays cached in the process that imported it).  The FMUs and
+the SSP go to a session temporary folder, so a test run never touches build/ or models/.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+FMU_NAMES = ("AirspeedDiagnoser", "AirframeSim", "Passthrough")
+
+
+def project_env(**extra: str) -> dict[str, str]:
+    """The environment for a subprocess that imports this checkout's ``airspeed_fdi``."""
+    path = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p)
+    return {**os.environ, "PYTHONPATH": path, "PYTHONDONTWRITEBYTECODE": "1", **extra}
+
+
+@pytest.fixture(scope="session")
+def fmu_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A folder with AirspeedDiagnoser.fmu, AirframeSim.fmu, Passthrough.fmu, AirspeedFDI.ssp."""
+    dest = tmp_path_factory.mktemp("fmus")
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "build_fmu.py"), "--dest", str(dest),
+         "--ssp", str(dest / "AirspeedFDI.ssp"), "--only", *FMU_NAMES],
+        capture_output=True, text=True, env=project_env(), cwd=ROOT, timeout=600)
+    if proc.returncode != 0:
+        pytest.fail(f"build_fmu.py failed (exit {proc.returncode}):\n{proc.stdout}\n"
+                    f"{proc.stderr}")
+    return dest
+
+
+@pytest.fixture(scope="session")
+def diagnoser_fmu(fmu_dir: Path) -> Path:
+    return fmu_dir / "AirspeedDiagnoser.fmu"
+
+
+@pytest.fixture(scope="session")
+def airframe_fmu(fmu_dir: Path) -> Path:
+    return fmu_dir / "AirframeSim.fmu"
+
+
+@pytest.fixture(scope="session")
+def passthrough_fmu(fmu_dir: Path) -> Path:
+    return fmu_dir / "Passthrough.fmu"
+
+
+@pytest.fixture(scope="session")
+def system_ssp(fmu_dir: Path) -> Path:
+    return fmu_dir / "AirspeedFDI.ssp"
