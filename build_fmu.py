@@ -145,19 +145,19 @@ def build_one(spec: FmuSpec, dest: Path) -> Path:
     return out
 
 
-#: the composed system: every telemetry output of the airframe feeds the diagnoser by name
-def telemetry_connections() -> list[SspConnection]:
-    from airspeed_fdi.signals import INPUT_NAMES
-
-    return [SspConnection("airframe", name, "diagnoser", name) for name in INPUT_NAMES]
-
-
 def write_system_ssp(fmus: dict[str, Path], path: Path) -> Path:
-    """models/AirspeedFDI.ssp: AirframeSim -> AirspeedDiagnoser, open loop (see README)."""
-    components = [SspComponent("airframe", fmus["AirframeSim"], SPECS["AirframeSim"].variables()),
-                  SspComponent("diagnoser", fmus["AirspeedDiagnoser"],
+    """models/AirspeedFDI.ssp: AirframeSim -> AirspeedDiagnoser by name, open loop (the
+    alarm feedback needs a Boolean negation the SSP masters do not apply)."""
+    from airspeed_fdi.cosim.system import AIRFRAME, DIAGNOSER, system_connections
+
+    components = [SspComponent(AIRFRAME, fmus["AirframeSim"], SPECS["AirframeSim"].variables()),
+                  SspComponent(DIAGNOSER, fmus["AirspeedDiagnoser"],
                                SPECS["AirspeedDiagnoser"].variables())]
-    return write_ssp(path, "AirspeedFDI", components, telemetry_connections(),
+    connections = []
+    for con in system_connections(feedback=False):
+        (src, src_var), (dst, dst_var) = con.source.split(".", 1), con.target.split(".", 1)
+        connections.append(SspConnection(src, src_var, dst, dst_var))
+    return write_ssp(path, "AirspeedFDI", components, connections,
                      stop_time=SPECS["AirframeSim"].stop_time,
                      description="simulated airframe telemetry feeding the airspeed-sensor "
                                  "fault diagnoser (open loop)")
