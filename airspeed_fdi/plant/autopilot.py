@@ -39,6 +39,8 @@ class ControlGains:
     k_altitude: float = param(unit="rad/m", description="altitude gain k_h", lo=0.0)
     tau_gamma: float = param(unit="s", description="flight-path (pitch) loop time constant",
                              lo=0.0, strict_lo=True)
+    load_factor_max: float = param(unit="1", description="normal load factor limit of the "
+                                   "pitch loop", lo=1.0, strict_lo=True)
     k_phi: float = param(unit="1/s", description="roll loop: aileron per bank error", lo=0.0)
     k_p: float = param(unit="1", description="roll loop: aileron per roll rate", lo=0.0)
     speed_kp: float = param(unit="1/(m/s)", description="throttle per airspeed error", lo=0.0)

@@ -12,7 +12,8 @@ treatment of flight in a moving atmosphere. Along the flight path, (18) of the p
 with eps = atan(w_r / u_r) the vertical angle of the relative flow (gust angle of attack).
 The pitch loop is fast and exact: it sets the body angle of attack alpha_b from the lift
 balance that gives the commanded dgamma/dt = (gamma_c - gamma) / tau_gamma; a vertical gust
-then changes the true angle of attack to alpha_b + eps. Bank follows a roll loop (aileron
+then changes the true angle of attack to alpha_b + eps (the actual normal load factor is
+limited to -n_max/2 .. n_max by the pitch loop). Bank follows a roll loop (aileron
 servo, first-order roll mode) whose gains are scheduled on the MEASURED dynamic pressure, so a
 pitot under-reading raises the loop gain (the mechanism that makes the paper's aircraft leave
 the envelope in a turn).
@@ -32,8 +33,8 @@ N_STATE = 12
 # --- parameter tuple indices (built by airspeed_fdi.plant.flight.pack_params)
 (P_MASS_EMPTY, P_S, P_CLA, P_A0, P_CD0, P_K, P_TAU_R, P_PDA, P_TAU_A, P_AIL_MAX, P_VD,
  P_D, P_KT0, P_KT1, P_KT2, P_KQ0, P_KQ1, P_KQ2, P_JMAX, P_INERTIA, P_QPK, P_NPK, P_NW,
- P_IDLE, P_NMAX, P_F0, P_F1, P_TAU_E, P_BSFC, P_TAU_GAM, P_KPHI, P_KP, P_G) = range(33)
-N_PARAM = 33
+ P_IDLE, P_NMAX, P_F0, P_F1, P_TAU_E, P_BSFC, P_TAU_GAM, P_KPHI, P_KP, P_G, P_NZ_MAX) = range(34)
+N_PARAM = 34
 
 # --- per-sample input indices (held over one sensor sample)
 (U_GAM_C, U_PHI_C, U_THR_C, U_KSCHED, U_KT_SCALE, U_KQ_SCALE, U_ENG_SCALE, U_RHO, U_WN,
@@ -100,6 +101,12 @@ def aero(y, u, p, tu, tv, tw, gn, ge, gd):
     alpha_t = alpha_b + eps
     qs = 0.5 * rho * vrel * vrel * p[P_S]
     cl = p[P_CLA] * (alpha_t - p[P_A0])
+    # the pitch loop limits the actual normal load factor to -n_max/2 .. n_max
+    cl_lim = p[P_NZ_MAX] * mass * p[P_G] / qs
+    if cl > cl_lim or cl < -0.5 * cl_lim:
+        cl = min(max(cl, -0.5 * cl_lim), cl_lim)
+        alpha_t = p[P_A0] + cl / p[P_CLA]
+        alpha_b = alpha_t - eps
     lift = qs * cl
     drag = qs * (p[P_CD0] + p[P_K] * cl * cl)
     sa = math.sin(alpha_b)

@@ -21,10 +21,10 @@ from airspeed_fdi.plant import backend as backends
 from airspeed_fdi.plant import dynamics as dyn
 from airspeed_fdi.plant import isa
 from airspeed_fdi.plant.autopilot import Autopilot, square_waypoints
-from airspeed_fdi.plant.envelope import loss_of_control
+from airspeed_fdi.plant.envelope import RollMonitor, loss_of_control
 from airspeed_fdi.plant.faults import Faults, ramp_profile
 from airspeed_fdi.plant.scenario import AircraftModel, Scenario
-from airspeed_fdi.plant.sensors import N_ALPHA, N_HP, N_NPROP, N_PITOT, N_THETA, Sensors, quantise
+from airspeed_fdi.plant.sensors import N_ALPHA, N_HP, N_NPROP, N_THETA, Sensors, quantise
 from airspeed_fdi.plant.trim import trim_level
 from airspeed_fdi.plant.wind import Turbulence, gust_block, gust_list, mean_wind
 
@@ -35,7 +35,7 @@ TRUTH_KEYS = ("time", "v_air_true", "wind_speed_true", "wind_dir_true", "fault_a
               "east", "altitude", "airspeed_mean_air", "gamma", "heading", "bank",
               "alpha_true", "beta_true", "theta_true", "n_prop_true", "thrust", "drag",
               "advance_ratio", "mass", "v_ground", "course", "throttle_effective",
-              "autopilot_mode")
+              "autopilot_mode", "roll_rate", "roll_rate_rms")
 BOOL_KEYS = ("gps_valid", "fault_active")
 BLOCK_SAMPLES = 600  #: turbulence/gust block length in telemetry samples
 
@@ -55,6 +55,7 @@ def pack_params(model: AircraftModel, g: float = isa.G0) -> tuple[float, ...]:
         dyn.P_IDLE: pr.idle_fraction, dyn.P_NMAX: pr.n_max, dyn.P_F0: pr.friction_0,
         dyn.P_F1: pr.friction_1, dyn.P_TAU_E: pr.throttle_time_constant, dyn.P_BSFC: pr.bsfc,
         dyn.P_TAU_GAM: c.tau_gamma, dyn.P_KPHI: c.k_phi, dyn.P_KP: c.k_p, dyn.P_G: g,
+        dyn.P_NZ_MAX: c.load_factor_max,
     }
     assert len(values) == dyn.N_PARAM
     return tuple(float(values[i]) for i in range(dyn.N_PARAM))
@@ -110,7 +111,9 @@ class AircraftSim:
         self.trim = trim_level(self.params, ap.airspeed_cmd, ap.altitude_cmd,
                                model.airframe.fuel_mass)
         self.turbulence = Turbulence(scenario.wind.turbulence, scenario.wind.turbulence_scale,
-                                     ap.altitude_cmd, ap.airspeed_cmd, self.dt, rng_turb)
+                                     ap.altitude_cmd, ap.airspeed_cmd, self.dt, rng_turb,
+                                     scenario.wind.turbulence_intermittency,
+                                     scenario.wind.patch_length_m)
         self.gusts = gust_list(scenario.wind, fl.duration_s, rng_gust)
         self.faults = Faults(scenario.fault, fl.duration_s, rng_fault)
         self.autopilot = Autopilot(ap, model.control, self.trim.throttle,
@@ -134,6 +137,7 @@ class AircraftSim:
         p_t0 = p_s0 + 0.5 * rho0 * ap.airspeed_cmd**2
         self.sensors = Sensors(model.sensors, self.sample_time, rng_sens, p_t0)
         self.mass_nominal = model.airframe.mass
+        self.roll_monitor = RollMonitor(model.envelope.roll_rms_window_s, self.sample_time)
         self.k_sample = 0
         self.time = 0.0
         self.done = False
@@ -210,9 +214,10 @@ class AircraftSim:
         self.loss_of_control_reason = reason
 
     def _check_envelope(self, s: dict[str, Any]) -> None:
-        reason = loss_of_control(s["v_air_true"], self._alpha_b,
+        reason = loss_of_control(s["v_air_true"], self._alpha_t,
                                  self.scenario.aircraft.airframe.alpha_stall, s["bank"],
-                                 s["gamma"], s["altitude"], self.scenario.aircraft.envelope)
+                                 s["gamma"], s["altitude"], s["roll_rate_rms"],
+                                 self.scenario.aircraft.envelope)
         if reason is not None:
             self._finish(reason)
 
@@ -222,7 +227,7 @@ class AircraftSim:
         k = max(self._kb - 1, 0)
         dist = [d[k] for d in self._dist]
         a = self._aero(y, u, p, *dist)
-        self._alpha_b = float(a[dyn.A_ALPHA_B])
+        self._alpha_t = float(a[dyn.A_ALPHA_T])
         sens, sp = self.sensors, self.sensors.p
         row = sens._next_noise()
         h = y[dyn.X_H]
@@ -231,7 +236,7 @@ class AircraftSim:
         vrel, alpha_t, beta = a[dyn.A_VREL], a[dyn.A_ALPHA_T], a[dyn.A_BETA]
         u_body = vrel * math.cos(alpha_t) * math.cos(beta)  # (6)
         k_in, leak = self.faults.pitot_line(t)
-        healthy, lined = sens.pitot(u_body, rho, p_s, k_in, leak, row[N_PITOT])
+        healthy, lined = sens.pitot(u_body, rho, p_s, k_in, leak, sens.pitot_noise(row))
         healthy = quantise(healthy, sp.pitot_quantum)
         lined = quantise(lined, sp.pitot_quantum)
         v_pitot = self.faults.pitot_additive(t, lined)
@@ -288,12 +293,13 @@ class AircraftSim:
             "advance_ratio": a[dyn.A_J], "mass": a[dyn.A_MASS],
             "v_ground": math.hypot(v_n, v_e), "course": math.atan2(v_e, v_n) % (2 * math.pi),
             "throttle_effective": y[dyn.X_THR], "autopilot_mode": 1.0 if self.speed_hold
-            else 0.0,
+            else 0.0, "roll_rate": y[dyn.X_P],
+            "roll_rate_rms": self.roll_monitor.update(y[dyn.X_P]),
         }
 
     _gps_north = 0.0  #: last GPS position fix (the autopilot navigates on it) [m]
     _gps_east = 0.0
-    _alpha_b = 0.0  #: body angle of attack of the last sample, for the stall check [rad]
+    _alpha_t = 0.0  #: true angle of attack of the last sample, for the stall check [rad]
 
 
 def simulate_flight(scenario: Scenario,

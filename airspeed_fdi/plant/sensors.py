@@ -1,8 +1,13 @@
 """Sensor models sampled at the telemetry rate (10 Hz by default).
 
 pitot        pneumatic line: sensed total pressure p_ts follows p_t = p_s + q_c with lag tau;
-             v_pitot = a_p sqrt(2 (p_ts - p_s) / rho) + noise, quantised; healthy, this is
-             (6) v_pitot = cos(alpha) cos(beta) v_rel because q_c = rho (v_rel cos a cos b)^2/2
+             v_pitot = a_p sqrt(2 (p_ts - p_s) / rho) + e, quantised; healthy, this is
+             (6) v_pitot = cos(alpha) cos(beta) v_rel because q_c = rho (v_rel cos a cos b)^2/2.
+             e = sigma_e n1 + sigma_f exp(lambda z - lambda^2) n2 (n1, n2, z white N(0,1)):
+             electronic noise plus the flow unsteadiness the probe sees at scales the airframe
+             does not (below ~5 m), intermittent as small-scale turbulence is (Kolmogorov's
+             1962 log-normal refinement: Gaussian given a log-normal local intensity, whose
+             mixture is heavy-tailed); E[exp(lambda z - lambda^2)^2] = 1 keeps rms sigma_f
 GPS          ground velocity (north, east) delayed by the latency, updated at 5 Hz and held,
              white noise on each component -> v_gps, psi_gps; outages clear ``gps_valid``
 IMU pitch    theta + constant bias + white noise
@@ -27,7 +32,8 @@ from airspeed_fdi.plant.params import param
 
 # rows of the pre-drawn noise block
 (N_PITOT, N_GPS_N, N_GPS_E, N_THETA, N_NPROP, N_HP, N_ALPHA, N_POS_N, N_POS_E,
- N_OUTAGE) = range(10)
+ N_OUTAGE, N_FLOW, N_FLOW_SCALE) = range(12)
+N_ROWS = 12
 BLOCK_SAMPLES = 600
 
 
@@ -35,7 +41,13 @@ BLOCK_SAMPLES = 600
 class SensorParams:
     """Sensor noise, lags, rates and resolutions (SI units, angles in rad)."""
 
-    pitot_noise: float = param(unit="m/s", description="white noise on v_pitot", lo=0.0)
+    pitot_noise: float = param(unit="m/s", description="electronic white noise on v_pitot",
+                               lo=0.0)
+    pitot_flow_noise: float = param(unit="m/s", description="rms of the intermittent flow "
+                                    "noise at the probe", lo=0.0)
+    pitot_flow_intermittency: float = param(unit="1", description="lambda of the log-normal "
+                                            "intensity of the flow noise (0 = Gaussian)",
+                                            lo=0.0, hi=2.0)
     pitot_lag_s: float = param(unit="s", description="pneumatic lag of the pitot line",
                                lo=0.0, strict_lo=True)
     pitot_quantum: float = param(unit="m/s", description="resolution of v_pitot", lo=0.0)
@@ -98,7 +110,7 @@ class Sensors:
 
     def _next_noise(self) -> list[float]:
         if self._ni >= BLOCK_SAMPLES:
-            block = self.rng.standard_normal((10, BLOCK_SAMPLES))
+            block = self.rng.standard_normal((N_ROWS, BLOCK_SAMPLES))
             block[N_OUTAGE] = self.rng.random(BLOCK_SAMPLES)
             self._noise = block.T.tolist()
             self._ni = 0
@@ -106,9 +118,17 @@ class Sensors:
         self._ni += 1
         return row
 
+    def pitot_noise(self, row: list[float]) -> float:
+        """One sample of the pitot noise e [m/s] (see module docstring)."""
+        sp = self.p
+        lam = sp.pitot_flow_intermittency
+        scale = math.exp(lam * row[N_FLOW_SCALE] - lam * lam)
+        return sp.pitot_noise * row[N_PITOT] + sp.pitot_flow_noise * scale * row[N_FLOW]
+
     def pitot(self, u_body: float, rho: float, p_s: float, k_in: float, k_leak: float,
-              noise: float) -> tuple[float, float]:
-        """(healthy, as-is) pitot readings [m/s] before additive faults and quantisation."""
+              e: float) -> tuple[float, float]:
+        """(healthy, as-is) pitot readings [m/s] with noise ``e``, before additive faults and
+        quantisation."""
         sp = self.p
         p_t = p_s + 0.5 * rho * u_body * abs(u_body)
         k0 = 1.0 / sp.pitot_lag_s
@@ -116,7 +136,6 @@ class Sensors:
         self.p_ts_faulty = pneumatic_update(self.p_ts_faulty, p_t, p_s, k0 * k_in, k_leak,
                                             self.dt)
         rho_adc = isa.density_at_pressure(p_s)
-        e = sp.pitot_noise * noise
         healthy = sp.pitot_scale * math.sqrt(2.0 * max(self.p_ts - p_s, 0.0) / rho_adc) + e
         faulty = sp.pitot_scale * math.sqrt(2.0 * max(self.p_ts_faulty - p_s, 0.0) / rho_adc)
         return healthy, faulty + e

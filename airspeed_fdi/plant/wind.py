@@ -17,6 +17,11 @@ with W20 = 15 / 30 / 45 kt (light / moderate / severe); above 2000 ft L_u = 2 L_
 1750 ft and sigma from the probability-of-exceedance table at 1e-2 / 1e-3 / 1e-5; linear in
 altitude between 1000 and 2000 ft.
 
+Patchiness (optional): real turbulence comes in patches; the three components can be
+multiplied by a common envelope exp(lambda z - lambda^2), z a unit Gauss-Markov process of
+correlation length ``patch_length_m``. E[envelope^2] = 1, so the intensities are kept and the
+spectra change only below V / patch_length; the marginal becomes heavy-tailed.
+
 Mean wind: speed_ref at reference altitude, power-law profile W(h) = W_ref (h / h_ref)^p,
 ``direction`` = the direction TOWARDS which it blows (rad from north, as the diagnoser's psi_w).
 Discrete gusts: 1-cos profiles in north-east-down axes, listed or drawn at a Poisson rate.
@@ -66,6 +71,11 @@ class WindSpec:
                                     lo=0.0, hi=1.0)
     turbulence: str = param("none", "", "Dryden level", choices=TURBULENCE_LEVELS)
     turbulence_scale: float = param(1.0, "1", "multiplier on the Dryden intensities", lo=0.0)
+    turbulence_intermittency: float = param(0.0, "1", "lambda of a log-normal patch envelope "
+                                            "exp(lambda z - lambda^2) on the Dryden output "
+                                            "(0 = stationary Gaussian Dryden)", lo=0.0, hi=2.0)
+    patch_length_m: float = param(2000.0, "m", "correlation length of the patch envelope z",
+                                  lo=1.0)
     gust_rate_per_hour: float = param(0.0, "1/h", "random 1-cos gusts per hour", lo=0.0)
     gust_amplitude: float = param(3.0, "m/s", "peak of random gusts (rms of a normal draw)",
                                   lo=0.0)
@@ -152,8 +162,12 @@ class Turbulence:
     """
 
     def __init__(self, level: str, scale: float, altitude_m: float, airspeed: float,
-                 dt: float, rng: np.random.Generator) -> None:
+                 dt: float, rng: np.random.Generator, intermittency: float = 0.0,
+                 patch_length_m: float = 2000.0) -> None:
         s = dryden_scales(level, altitude_m)
+        self.intermittency = intermittency
+        self.patch_phi = math.exp(-dt * airspeed / patch_length_m)
+        self.patch_z = float(rng.standard_normal())
         self.sigmas = tuple(scale * x for x in s[:3])
         self.lengths = s[3:]
         self.dt = dt
@@ -176,6 +190,14 @@ class Turbulence:
         for i, (b, a) in enumerate(self.filters):
             y, self.zi[i] = lfilter(b, a, noise[i], zi=self.zi[i])
             out.append(y)
+        if self.intermittency > 0.0:
+            phi = self.patch_phi
+            drive = self.rng.standard_normal(n) * math.sqrt(1.0 - phi * phi)
+            z, zf = lfilter([1.0], [1.0, -phi], drive, zi=[phi * self.patch_z])
+            self.patch_z = float(z[-1])
+            lam = self.intermittency
+            env = np.exp(lam * z - lam * lam)
+            out = [y * env for y in out]
         return out[0], out[1], out[2]
 
 
