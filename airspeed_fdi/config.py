@@ -80,6 +80,15 @@ class DiagnoserConfig:
                             "(Section VIII-E: diagnosis starts a while after take-off)", 0.0)
     glrt_window: int = _f(25, "", "GLRT window length N in samples", 3)
     null_scale: str = _f("h1", "", "'h1' = paper's (42), 'refit' = textbook null scale")
+    # (Fig. 8) prewhitening AR(2) of each residual before its GLRT; zeros = none.  Defaults
+    # fitted (least squares) on simulated fault-free Banshee flights in moderate turbulence
+    # (models/scenarios/fault_free.toml); `airspeed-fdi calibrate` re-fits them.
+    r1_ar1: float = _f(0.52, "1", "prewhitening coefficient a_1 of R1", -2.0, 2.0)
+    r1_ar2: float = _f(0.36, "1", "prewhitening coefficient a_2 of R1", -1.0, 1.0)
+    r2_ar1: float = _f(0.48, "1", "prewhitening coefficient a_1 of R2", -2.0, 2.0)
+    r2_ar2: float = _f(0.33, "1", "prewhitening coefficient a_2 of R2", -1.0, 1.0)
+    r3_ar1: float = _f(0.77, "1", "prewhitening coefficient a_1 of R3", -2.0, 2.0)
+    r3_ar2: float = _f(0.22, "1", "prewhitening coefficient a_2 of R3", -1.0, 1.0)
     gamma1: float = _f(3000.0, "1", "alarm threshold on g1 (R1)", 1.0)
     gamma2: float = _f(100.0, "1", "alarm threshold on g2 (R2)", 1.0)
     gamma3: float = _f(100.0, "1", "alarm threshold on g3 (R3)", 1.0)

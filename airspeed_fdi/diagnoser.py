@@ -25,6 +25,7 @@ from airspeed_fdi.propeller import PropellerModel
 from airspeed_fdi.reset import SlopeEstimator
 from airspeed_fdi.signals import BY_NAME, INPUT_NAMES, OUTPUT_NAMES
 from airspeed_fdi.thrust_observer import ThrustObserver
+from airspeed_fdi.whitening import ARWhitener
 from airspeed_fdi.wind_ekf import WindEKF
 
 HALF_PI = 0.5 * math.pi
@@ -89,7 +90,9 @@ class Diagnoser:
             theta_uualpha_max=c.theta_uualpha_max, alpha_max=c.alpha_max)
         window = int(c.glrt_window)
         self.glrts = tuple(CauchyGLRT(window, null_scale=c.null_scale) for _ in range(3))
-        self.slopes = (SlopeEstimator(int(c.slope_window)), SlopeEstimator(int(c.slope_window)))
+        self.whiteners = (ARWhitener((c.r1_ar1, c.r1_ar2)), ARWhitener((c.r2_ar1, c.r2_ar2)),
+                          ARWhitener((c.r3_ar1, c.r3_ar2)))
+        self.slopes = tuple(SlopeEstimator(int(c.slope_window)) for _ in range(3))
         self.logic = DecisionLogic(
             gammas=(c.gamma1, c.gamma2, c.gamma3), hold_fraction=c.hold_fraction,
             alarm_rule=c.alarm_rule, r_axis=c.r4_r_axis, rdot_axis=c.r4_rdot_axis,
@@ -177,31 +180,36 @@ class Diagnoser:
         r3 = residual_r3(v_gps2air, v_thrust)
 
         glrt1, glrt2, glrt3 = self.glrts
+        white1, white2, white3 = self.whiteners
         if not gps_valid:  # R1 and R3 need GPS
             r1 = r3 = 0.0
         if self.time <= self.config.settle_time:
             # Estimators settle (Section VIII-E); detectors are not fed their transients.
             g1, g2, g3 = glrt1.statistic, glrt2.statistic, glrt3.statistic
-        else:
+        else:  # GLRT (42) on the prewhitened residuals (Fig. 8)
             if gps_valid:
-                g1 = glrt1.update(r1)
-                g3 = glrt3.update(r3)
+                g1 = glrt1.update(white1.update(r1))
+                g3 = glrt3.update(white3.update(r3))
             else:  # the GPS detectors keep their last statistic
                 g1, g3 = glrt1.statistic, glrt3.statistic
-            g2 = glrt2.update(r2)
-        # (47) least-squares slopes of R1 and R2 for the return-to-normal test (48).
-        r1_dot = self.slopes[0].update(self.time, r1) if gps_valid else 0.0
-        r2_dot = self.slopes[1].update(self.time, r2)
-        # R4 (48) on the windows' robust location of R1, R2 (the GLRT's x0) and their slopes:
-        # a sample-wise R would leave the ellipse on noise alone.
-        d = logic.update((g1, g2, g3), glrt1.x0, r1_dot, glrt2.x0, r2_dot, dt,
-                         (glrt1.x0, glrt2.x0, glrt3.x0))
+            g2 = glrt2.update(white2.update(r2))
+        # (47) least-squares slopes and levels of R1..R3 over the slope window.
+        s1, s2, s3 = self.slopes
+        r1_dot = s1.update(self.time, r1) if gps_valid else 0.0
+        r2_dot = s2.update(self.time, r2)
+        if gps_valid:
+            s3.update(self.time, r3)
+        # R4 (48) on the least-squares level and slope of R1, R2 (a sample-wise R would leave
+        # the ellipse on noise alone); isolation by the signed levels of the raw residuals
+        # (whitening keeps only 1 - sum a_i of an offset).
+        d = logic.update((g1, g2, g3), s1.level, r1_dot, s2.level, r2_dot, dt,
+                         (s1.level, s2.level, s3.level))
 
-        x = self.ekf.x
+        ekf = self.ekf
         self._last = (
             r1, r2, r3, g1, g2, g3, d.r4, d.alarm, d.fault_code,
             d.hold_ekf or d.hold_observer, d.normal_restored,
-            float(x[0]), float(x[1]), float(x[2]), self.observer.u_hat,
+            ekf.v_w, ekf.psi_w, ekf.a, self.observer.u_hat,
             self.observer.theta_uu, v_gps2air, v_thrust, True)
         return self._last
 

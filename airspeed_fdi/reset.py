@@ -51,6 +51,8 @@ class SlopeEstimator:
         window: samples in a full window (>= 2).
         n: samples currently held.
         slope: last slope (unit of r per unit of t); 0.0 until two distinct times are held.
+        level: value of the least-squares line at the newest time (unit of r): a smoothed
+            residual, used with the slope in R4 (48).
 
     Args:
         window: N >= 2.
@@ -69,6 +71,7 @@ class SlopeEstimator:
         self._head = 0
         self.n = 0
         self.slope = 0.0
+        self.level = 0.0
         self._t_ref = 0.0
         self._since = 0
         self._st = self._stt = self._sr = self._str = 0.0
@@ -126,6 +129,8 @@ class SlopeEstimator:
             self.slope = 0.0
         else:
             self.slope = (n * self._str - self._st * self._sr) / den  # (47)
+        # the fitted line at the newest time: mean(r) + slope (tau_now - mean(tau))
+        self.level = (self._sr + self.slope * (n * (t - self._t_ref) - self._st)) / n
         return self.slope
 
 

@@ -15,8 +15,10 @@ from airspeed_fdi.signals import INPUT_NAMES, OUTPUT_NAMES
 from airspeed_fdi.synthetic import pitot_fault, synthetic_flight
 
 # Thresholds ten times the largest statistic of three fault-free synthetic flight hours
-# (seeds 21-23): a wide margin, so that no test here can flap on a false alarm.
-CALIBRATED = DiagnoserConfig(gamma1=1e8, gamma2=2e9, gamma3=1e30)
+# (seeds 21-23): a wide margin, so that no test here can flap on a false alarm.  The
+# synthetic noise is white, so its fitted prewhitening coefficients are zero.
+WHITE = dict(r1_ar1=0.0, r1_ar2=0.0, r2_ar1=0.0, r2_ar2=0.0, r3_ar1=0.0, r3_ar2=0.0)
+CALIBRATED = DiagnoserConfig(gamma1=1e8, gamma2=2e9, gamma3=1e30, **WHITE)
 ONSET = 400.0
 
 
