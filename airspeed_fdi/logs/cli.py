@@ -14,7 +14,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Read a PX4 ULog, ArduPilot DataFlash .bin, MAVLink .tlog or CSV log, "
                     "resample it causally, optionally add a pitot fault to the logged "
                     "airspeed ((45) step, (46) ramp, or a clog), run the diagnoser and "
-                    "write <out>/<log>[_<fault>].csv, .png and _summary.json/.txt.",
+                    "write <out>/<log>_replay[_<fault>].csv, .png and _summary.json/.txt.",
         epilog="fault specs: step:8@600 (8 m/s from 600 s), ramp:5,0.35@600 (to 5 m/s at "
                "0.35 m/s^2), clog@600 or clog:20@600 (blocked pitot, tau 20 s)")
     p.add_argument("log", type=Path, help="the flight log")
@@ -94,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
         log = log.window(args.start, args.stop)
         if len(log) < 2:
             raise UserError(f"--start/--stop leave {len(log)} samples of {args.log}")
-    stem = args.log.stem + (f"_{fault.slug}" if fault else "")
+    stem = f"{args.log.stem}_replay" + (f"_{fault.slug}" if fault else "")
     args.out.mkdir(parents=True, exist_ok=True)
     try:
         result = replay(log, config, fault, via_fmu=args.via_fmu, fmu_path=args.fmu,

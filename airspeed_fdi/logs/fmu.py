@@ -25,13 +25,19 @@ class FmuUnavailable(RuntimeError):
     """The FMU file is missing or fmpy cannot run it (message says what to do)."""
 
 
-def input_table(telemetry: dict[str, np.ndarray]) -> np.ndarray:
-    """fmpy's structured input array: ``time`` then the FMU inputs (gps_valid Boolean)."""
+def input_table(telemetry: dict[str, np.ndarray], dt: float) -> np.ndarray:
+    """fmpy's structured input array: ``time`` then the FMU inputs (gps_valid Boolean).
+
+    The times are ``t0 + k dt``, computed as fmpy computes its communication points, so
+    each point falls exactly on a sample (fmpy interpolates real inputs linearly: a time a
+    rounding error off would blend in 1e-15 of the next sample).
+    """
     n = len(telemetry["time"])
     dtype = [("time", np.float64)] + [(k, np.bool_ if k == "gps_valid" else np.float64)
                                       for k in INPUT_NAMES]
     u = np.zeros(n, dtype=dtype)
-    u["time"] = telemetry["time"]
+    t0 = float(telemetry["time"][0]) if n else 0.0
+    u["time"] = t0 + np.arange(n) * dt
     for name in INPUT_NAMES:
         if name == "gps_valid":
             u[name] = np.asarray(telemetry[name], dtype=bool)
@@ -57,7 +63,7 @@ def run_fmu(telemetry: dict[str, np.ndarray], dt: float, config: Any,
         import fmpy
     except ImportError as exc:  # pragma: no cover - fmpy is a dependency
         raise FmuUnavailable(f"fmpy is not installed: {exc}") from exc
-    u = input_table(telemetry)
+    u = input_table(telemetry, dt)
     if input_csv is not None:
         write_table_csv(input_csv, {name: u[name] for name in u.dtype.names})
     n = len(u)

@@ -57,7 +57,11 @@ def _first(time: np.ndarray, mask: np.ndarray) -> float | None:
 def summarize(time: np.ndarray, outputs: dict[str, np.ndarray], config: Any,
               fault: FaultSpec | None = None) -> dict[str, Any]:
     """Alarm times, fault code, detection delay after the injected onset, per-residual
-    first crossings, false alarms before the onset, thresholds and peak statistics."""
+    first crossings, false alarms before the onset, thresholds and peak statistics.
+
+    The detection delay is from the onset to the first alarm *raised* at or after it (an
+    alarm still latched from before the onset does not count; it is reported).
+    """
     t = np.asarray(time, dtype=float)
     alarm = np.asarray(outputs["alarm"], dtype=bool)
     code = np.asarray(outputs["fault_code"]).astype(int)
@@ -83,15 +87,18 @@ def summarize(time: np.ndarray, outputs: dict[str, np.ndarray], config: Any,
         for g in ("g1", "g2", "g3")}
     if fault is not None:
         after = t >= onset
-        first_alarm = _first(t, alarm & after)
-        k = np.flatnonzero(alarm & after)
+        k0 = int(np.argmax(after)) if after.any() else t.size
+        active = bool(k0 > 0 and alarm[k0 - 1])  # an alarm raised before the onset holds
+        new = edges[edges >= k0]
+        k = int(new[0]) if new.size else None
         s["fault"] = {
             "kind": fault.kind, "label": fault.label, "onset_s": fault.onset_s,
-            "detected": first_alarm is not None,
-            "alarm_s": first_alarm,
-            "delay_s": None if first_alarm is None else first_alarm - onset,
-            "fault_code": int(code[k[0]]) if k.size else None,
-            "isolated_as": FAULT_NAMES.get(int(code[k[0]]), "?") if k.size else None,
+            "detected": k is not None,
+            "alarm_active_at_onset": active,
+            "alarm_s": None if k is None else float(t[k]),
+            "delay_s": None if k is None else float(t[k]) - onset,
+            "fault_code": None if k is None else int(code[k]),
+            "isolated_as": None if k is None else FAULT_NAMES.get(int(code[k]), "?"),
             # Table III compares R1 and R2 separately: when each GLRT crossed its threshold
             "first_crossing_delay_s": {
                 f"g{i}": (None if (c := _first(t, after & (outputs[f"g{i}"] > gammas[i - 1])))
@@ -118,11 +125,13 @@ def summary_text(s: dict[str, Any]) -> str:
     f = s["fault"]
     if f is not None:
         lines.append(f"injected: {f['label']}")
+        if f["alarm_active_at_onset"]:
+            lines.append("an alarm raised before the onset was still on at the onset")
         if f["detected"]:
             lines.append(f"detected {f['delay_s']:.1f} s after onset, isolated as "
                          f"{f['isolated_as']} (code {f['fault_code']})")
         else:
-            lines.append("not detected")
+            lines.append("not detected (no alarm raised after the onset)")
         cross = ", ".join(f"{g} {'-' if d is None else f'{d:.1f} s'}"
                           for g, d in f["first_crossing_delay_s"].items())
         lines.append(f"first threshold crossing after onset: {cross}")
@@ -191,7 +200,11 @@ def write_result(result: ReplayResult, out_dir: str | Path, stem: str = "replay"
     cols.update({k: v for k, v in result.inputs.items() if k != "time"})
     cols["fault_f"] = result.fault_f
     cols.update({k: result.outputs[k] for k in OUTPUT_NAMES})
-    paths = {"csv": write_table_csv(out_dir / f"{stem}.csv", cols)}
+    target = out_dir / f"{stem}.csv"
+    if result.log is not None and target.resolve() == Path(result.log.report.path).resolve():
+        raise ReplayError(f"{target}: the result would overwrite the log; choose another "
+                          "output directory or name")
+    paths = {"csv": write_table_csv(target, cols)}
     paths["json"] = out_dir / f"{stem}_summary.json"
     paths["json"].write_text(json.dumps(result.summary, indent=2) + "\n")
     paths["txt"] = out_dir / f"{stem}_summary.txt"

@@ -172,10 +172,22 @@ class LogTelemetry:
         tel = {k: v[keep] for k, v in self.telemetry.items()}
         return LogTelemetry(tel, self.report)
 
-    def to_csv(self, path: str | Path, comment: str | None = None) -> Path:
+    def to_csv(self, path: str | Path, comment: str | None = None,
+               only_logged: bool = False) -> Path:
         """Write the table as CSV: header ``time,v_pitot,...``, booleans as 0/1, optional
-        ``#`` comment lines first (readable by :func:`airspeed_fdi.logs.read_log`)."""
-        return write_table_csv(path, self.telemetry, comment)
+        ``#`` comment lines first (readable by :func:`airspeed_fdi.logs.read_log`).
+
+        ``only_logged`` leaves out the columns the log did not have (alpha set to 0, an
+        absent throttle), so that reading the CSV back flags them again.
+        """
+        cols = self.telemetry
+        if only_logged:
+            skip = {n for n, info in self.report.signals.items()
+                    if info.source is None and n != "gps_valid"}
+            if not self.report.alpha_logged:
+                skip.add("alpha")
+            cols = {k: v for k, v in cols.items() if k not in skip}
+        return write_table_csv(path, cols, comment)
 
 
 def write_table_csv(path: str | Path, columns: dict[str, np.ndarray],
@@ -298,6 +310,8 @@ def build_table(raw: RawLog, path: str | Path, rate_hz: float = DEFAULT_RATE_HZ,
     for name in TELEMETRY_NAMES[1:]:
         s = streams.get(name)
         if s is None or s.t.size == 0:
+            if name in infos:  # the topic or column exists but holds no value
+                infos[name].source, infos[name].note = None, f"({infos[name].source} empty)"
             infos.setdefault(name, SignalInfo(source=None))
             continue
         info = infos[name]
