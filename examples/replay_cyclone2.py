@@ -70,6 +70,7 @@ from airspeed_fdi.atmosphere import G0_M_S2, isa_density
 from airspeed_fdi.config import DiagnoserConfig
 from airspeed_fdi.logs import read_log
 from airspeed_fdi.logs.inject import FaultSpec
+from airspeed_fdi.logs.plot import plot_replay
 from airspeed_fdi.logs.replay import replay, summary_text, write_result
 from airspeed_fdi.logs.table import LogTelemetry, RawLog, Stream, build_table
 from airspeed_fdi.thresholds import design_threshold
@@ -222,19 +223,26 @@ SWEEP_FAULTS = [("step", 5.0, 0.0), ("step", -5.0, 0.0), ("step", 8.0, 0.0),
                 ("step", -8.0, 0.0), ("step", 3.0, 0.0), ("ramp", 5.0, 0.35),
                 ("ramp", 7.5, 0.5)]
 SWEEP_ONSETS = (25.0, 35.0, 45.0, 55.0, 65.0)
+FIGURES = ("cyclone2_fault_free", "cyclone2_step+5@35", "cyclone2_ramp+5x0.35@45")
 
 
 def _fmt(x: float | None) -> str:
     return "-" if x is None else f"{x:.1f}"
 
 
-def run_cases(log: LogTelemetry, config: DiagnoserConfig, out: Path) -> list[str]:
-    """Replay, draw and summarise each of CASES; returns a Markdown table."""
+def run_cases(log: LogTelemetry, config: DiagnoserConfig, out: Path,
+              figures: Path | None = None) -> list[str]:
+    """Replay, draw and summarise each of CASES (and draw three of them, smaller, into
+    ``figures``); returns a Markdown table."""
     rows = ["| case | alarm after onset [s] | isolated as | first crossing g1 / g2 / g3 "
             "after onset [s] | alarms before onset |", "|---|---|---|---|---|"]
     for fault in CASES:
         res = replay(log, config, fault)
-        write_result(res, out, "cyclone2_" + (fault.slug if fault else "fault_free"))
+        stem = "cyclone2_" + (fault.slug if fault else "fault_free")
+        write_result(res, out, stem)
+        if figures is not None and stem in FIGURES:
+            figures.mkdir(parents=True, exist_ok=True)
+            plot_replay(res, figures / f"{stem}.png", dpi=72)
         s = res.summary
         print(f"--- {fault.label if fault else 'fault free'}")
         print("\n".join("  " + line for line in summary_text(s).splitlines()))
@@ -275,7 +283,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--update-trace", action="store_true",
                     help=f"rewrite the regression trace {TRACE.relative_to(ROOT)}")
     ap.add_argument("--figures", type=Path, default=None,
-                    help="also copy the figures of three cases into this folder")
+                    help="also draw three cases (72 dpi) into this folder, e.g. docs/logs")
     args = ap.parse_args(argv)
     if not args.data.is_file():
         print(f"replay_cyclone2: {args.data} not found (set CYCLONE2_MAT or --data)",
@@ -297,15 +305,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"thresholds for {P_FALSE_ALARM_PER_HOUR} false alarms/h: gamma1 = "
           f"{config.gamma1:.4g}, gamma2 = {config.gamma2:.4g}, gamma3 = {config.gamma3:.4g}")
     config.to_toml(args.out / "cyclone2_config.toml")
-    cases = run_cases(replayed, config, args.out)
+    cases = run_cases(replayed, config, args.out, args.figures)
     sweep = run_sweep(replayed, config)
     text = "\n".join(cases) + "\n\nDetection delay [s] by onset:\n\n" + "\n".join(sweep)
     (args.out / "results.md").write_text(text + "\n")
     print(text)
-    if args.figures:
-        args.figures.mkdir(parents=True, exist_ok=True)
-        for stem in ("cyclone2_fault_free", "cyclone2_step+5@35", "cyclone2_ramp+5x0.35@45"):
-            shutil.copyfile(args.out / f"{stem}.png", args.figures / f"{stem}.png")
     return 0
 
 

@@ -106,6 +106,15 @@ def test_tlog_fast_engine_agrees_with_pymavlink(files):
     assert fast.topics["VFR_HUD"] == slow.topics["VFR_HUD"] == 600
 
 
+def test_mavlink1_tlog_reads_the_same(truth, tmp_path):
+    v1 = read_log(write_tlog(tmp_path / "v1.tlog", truth, mavlink_version=1))
+    assert v1.report.warnings == []
+    assert not v1.report.alpha_logged  # AOA_SSA (id 11020) does not fit MAVLink 1
+    v2 = read_log(write_tlog(tmp_path / "v2.tlog", truth))
+    for name in set(TELEMETRY_NAMES) - {"alpha"}:
+        np.testing.assert_array_equal(v1.telemetry[name], v2.telemetry[name], err_msg=name)
+
+
 def test_slow_topics_are_held_and_reported_at_their_own_rate(truth, tmp_path):
     path = write_ulog(tmp_path / "rates.ulg", truth,
                       rates={"vehicle_gps_position": 2.0, "vehicle_air_data": 1.0})

@@ -9,7 +9,8 @@ from typing import Any
 import numpy as np
 
 
-def plot_replay(result: Any, path: str | Path, title: str | None = None) -> Path:
+def plot_replay(result: Any, path: str | Path, title: str | None = None,
+                dpi: int = 110) -> Path:
     """Draw a :class:`airspeed_fdi.logs.replay.ReplayResult` into a PNG at ``path``."""
     import matplotlib
 
@@ -73,6 +74,6 @@ def plot_replay(result: Any, path: str | Path, title: str | None = None) -> Path
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     path = Path(path)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path

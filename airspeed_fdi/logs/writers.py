@@ -199,10 +199,15 @@ def write_dataflash(path: str | Path, tel: Mapping[str, np.ndarray],
 
 # ---------------------------------------------------------------------------- tlog
 def write_tlog(path: str | Path, tel: Mapping[str, np.ndarray],
-               rates: Mapping[str, float] | None = None) -> Path:
-    """A MAVLink 2 telemetry log with VFR_HUD, GPS_RAW_INT, ATTITUDE, RPM,
-    SERVO_OUTPUT_RAW, SCALED_PRESSURE (and AOA_SSA)."""
-    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+               rates: Mapping[str, float] | None = None, mavlink_version: int = 2) -> Path:
+    """A MAVLink 2 (or 1) telemetry log with HEARTBEAT, VFR_HUD, GPS_RAW_INT, ATTITUDE, RPM,
+    SERVO_OUTPUT_RAW, SCALED_PRESSURE and AOA_SSA."""
+    if mavlink_version == 2:
+        from pymavlink.dialects.v20 import ardupilotmega as mavlink
+    elif mavlink_version == 1:
+        from pymavlink.dialects.v10 import ardupilotmega as mavlink
+    else:
+        raise ValueError(f"mavlink_version: 1 or 2, got {mavlink_version!r}")
 
     time = np.asarray(tel["time"], dtype=float)
     us = (EPOCH_US + np.round(time * 1e6)).astype(np.int64)
@@ -214,7 +219,8 @@ def write_tlog(path: str | Path, tel: Mapping[str, np.ndarray],
     needs = {"VFR_HUD": "v_pitot", "GPS_RAW_INT": "v_gps", "ATTITUDE": "theta",
              "RPM": "n_prop", "SERVO_OUTPUT_RAW": "throttle", "SCALED_PRESSURE": "h_p",
              "AOA_SSA": "alpha"}
-    names = [k for k in names if needs.get(k, "time") in tel]
+    names = [k for k in names if needs.get(k, "time") in tel
+             and hasattr(mavlink, f"MAVLINK_MSG_ID_{k}")]  # MAVLink 1 has no AOA_SSA
 
     def message(name: str, k: int):
         f = {s: float(np.asarray(tel[s])[k]) for s in tel if s != "gps_valid"}
