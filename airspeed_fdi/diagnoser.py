@@ -127,7 +127,9 @@ class Diagnoser:
         v_pitot, v_gps, psi_gps, theta = float(v_pitot), float(v_gps), float(psi_gps), \
             float(theta)
         n_prop, alpha, h_p = float(n_prop), float(alpha), float(h_p)
-        self.time += dt
+        # Rounded to the nanosecond, so that a master's steps (k+1) dt - k dt, which differ
+        # from dt in the last bits, give the same clock as a fixed dt.
+        self.time = round(self.time + dt, 9)
         if not inputs_ok(v_pitot, v_gps, psi_gps, theta, n_prop, alpha, h_p,
                          self.config.v_max, self.config.n_max):
             self._pending_dt += dt
