@@ -196,10 +196,10 @@ class AircraftSim:
         self._kb += self.nsub
         self.k_sample += 1
         self.time = self.k_sample * self.sample_time
-        if not all(math.isfinite(v) for v in y_new):
+        if not math.isfinite(sum(y_new)):  # a NaN or inf anywhere in the state
             self._finish("non-finite state")
             return {**self.sample, "done": True}
-        self.y = tuple(float(v) for v in y_new)
+        self.y = y_new
         sample = self._measure()
         self.sample = sample
         self._check_envelope(sample)
@@ -330,8 +330,7 @@ def simulate_flight(scenario: Scenario,
 
 def _to_flight(samples: list[dict[str, Any]], scenario: Scenario, sim: AircraftSim) -> Flight:
     def column(key: str) -> np.ndarray:
-        dtype = bool if key in BOOL_KEYS else float
-        return np.fromiter((s[key] for s in samples), dtype=dtype, count=len(samples))
+        return np.array([s[key] for s in samples], dtype=bool if key in BOOL_KEYS else float)
 
     telemetry = {k: column(k) for k in TELEMETRY_KEYS}
     truth = {k: column(k) for k in TRUTH_KEYS}
