@@ -152,6 +152,17 @@ class AircraftSim:
         self._kb = 0
         self._check_envelope(self.sample)
 
+    # ---------------------------------------------------------------- pickling
+    def __getstate__(self) -> dict[str, Any]:
+        """State without the (possibly compiled) dynamics functions: re-resolved on load."""
+        state = self.__dict__.copy()
+        del state["_advance"], state["_aero"]
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._advance, self._aero = backends.functions(self.backend)
+
     # ---------------------------------------------------------------- disturbances
     def _new_block(self) -> None:
         n = BLOCK_SAMPLES * self.nsub
