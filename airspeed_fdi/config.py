@@ -65,6 +65,9 @@ class DiagnoserConfig:
         "gate); 0 = off (the paper)", 0.0)
     gate_timeout: float = _f(5.0, "s", "after this long gated without a detection, the "
                              "gates open again (re-acquisition)", 0.0)
+    # Measured (docs/tuning.md): 1e-2 lets the EKF follow Dryden gusts and lifts step detection
+    # (6.5 m/s: P_D 0.54 -> 0.93, 10 m/s in 2.1 s) but absorbs the slow clog into the wind so
+    # R1 misses it under the paper's alarm rule; kept at 1e-4 (clog detected with any two).
     ekf_q_wind_speed: float = _f(1e-4, "m2/s2", "random-walk variance of v_w per sample", 0.0)
     ekf_q_wind_dir: float = _f(1e-5, "rad2", "random-walk variance of psi_w per sample", 0.0)
     ekf_q_scale: float = _f(1e-9, "1", "random-walk variance of a per sample", 0.0)
@@ -89,6 +92,9 @@ class DiagnoserConfig:
     r2_ar2: float = _f(0.33, "1", "prewhitening coefficient a_2 of R2", -1.0, 1.0)
     r3_ar1: float = _f(0.77, "1", "prewhitening coefficient a_1 of R3", -2.0, 2.0)
     r3_ar2: float = _f(0.22, "1", "prewhitening coefficient a_2 of R3", -1.0, 1.0)
+    # The paper's real-flight thresholds.  On the simulated Banshee (moderate turbulence) the
+    # fault-free statistics reach 1e12-1e20 per hour: calibrate (models/diagnoser_banshee.toml,
+    # docs/tuning.md) before use.
     gamma1: float = _f(3000.0, "1", "alarm threshold on g1 (R1)", 1.0)
     gamma2: float = _f(100.0, "1", "alarm threshold on g2 (R2)", 1.0)
     gamma3: float = _f(100.0, "1", "alarm threshold on g3 (R3)", 1.0)
