@@ -303,3 +303,47 @@ def detection_probability(h1_stats: object, threshold: float, method: str = "gum
         return float(np.mean(x > threshold))
     mu, beta = gumbel_fit(x)
     return float(-math.expm1(-math.exp(-(threshold - mu) / beta)))  # 1 - F(gamma)
+
+
+def block_log_maxima(samples: object, block: int) -> np.ndarray:
+    """Maxima of ln L_G over consecutive blocks of ``block`` samples (full blocks only).
+
+    Fault-free statistics of successive samples are strongly dependent (the GLRT windows
+    overlap and the residuals are coloured), so the per-sample model behind
+    :func:`per_hour_to_per_sample` over-counts the independent chances of an alarm.  Block
+    maxima over about a minute are close to independent; a small floor (1e-3) keeps them
+    positive for the Weibull fit.
+    """
+    if isinstance(block, bool) or not isinstance(block, (int, np.integer)) or block < 1:
+        raise ValueError(f"block: must be a positive integer, got {block!r}")
+    x = np.asarray(samples, dtype=float).ravel()
+    if x.size < 2 * block:
+        raise ValueError(f"samples: need at least two blocks of {block} samples, got {x.size}")
+    if not np.all(np.isfinite(x)) or np.any(x <= 0.0):
+        raise ValueError("samples: statistics must be finite and > 0")
+    full = x[: x.size // block * block].reshape(-1, block)
+    return np.log(full).max(axis=1) + 1e-3
+
+
+def design_threshold_blocks(samples_per_flight: Sequence[object], p_hour: float, dt: float,
+                            block_s: float = 60.0,
+                            condition: str = "worst") -> ThresholdDesign:
+    """Threshold for a per-hour false-alarm probability from block maxima of ln L_G.
+
+    (43)-(44) applied to the maxima of ln g over ``block_s`` seconds (one nearly independent
+    sample per block, pooled over flights by b_w scaling as :func:`design_threshold`):
+    ln gamma = b (-ln p_block)^(1/k) with p_block the per-block probability of ``p_hour``.
+    The returned ``gamma`` is L_G itself (saturated at 1e300); ``b_w``, ``k_w`` describe the
+    ln-maxima.  Measured on the simulated Banshee (docs/tuning.md), the per-sample design
+    gave 1-3 false alarms in 1.8 held-out hours, this one none.
+    """
+    block = int(round(_positive_param(block_s, "block_s") / _dt(dt)))
+    maxima = [block_log_maxima(s, block) for s in samples_per_flight]
+    return design_from_log_maxima(maxima, p_hour, block * dt, condition)
+
+
+def design_from_log_maxima(maxima_per_flight: Sequence[object], p_hour: float,
+                           block_s: float, condition: str = "worst") -> ThresholdDesign:
+    """:func:`design_threshold_blocks` from already computed :func:`block_log_maxima`."""
+    design = design_threshold(maxima_per_flight, p_hour, block_s, condition)
+    return design._replace(gamma=math.exp(min(design.gamma, math.log(1e300))))

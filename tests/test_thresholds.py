@@ -179,3 +179,36 @@ def test_detection_probability() -> None:
 def test_invalid_input(call, match: str) -> None:  # noqa: ANN001
     with pytest.raises(ValueError, match=match):
         call()
+
+
+# ---------------------------------------------------------------- block maxima (dependence)
+from airspeed_fdi.thresholds import block_log_maxima, design_threshold_blocks  # noqa: E402
+
+
+def test_block_log_maxima_closed_form():
+    x = np.exp(np.arange(1.0, 13.0))  # ln x = 1..12
+    np.testing.assert_allclose(block_log_maxima(x, 4), [4.001, 8.001, 12.001])
+    with pytest.raises(ValueError, match="block"):
+        block_log_maxima(x, 0)
+    with pytest.raises(ValueError, match="two blocks"):
+        block_log_maxima(x, 7)
+
+
+def test_block_design_is_far_closer_to_the_per_hour_rate_on_dependent_statistics():
+    """Strongly dependent statistics (AR(1) with pole 0.98, like overlapping GLRT windows on
+    coloured residuals): the per-sample design (44) is exceeded in every held-out hour, the
+    block-maxima design in a few times the requested 10 % (the Weibull tail of the block
+    maxima is only approximate).  Seeded, 400 h, bounds with wide margins."""
+    from scipy.signal import lfilter
+
+    rng = np.random.default_rng(3)
+    dt, hours = 0.1, 400
+    n = int(hours * 3600 / dt)
+    z = lfilter([0.2], [1.0, -0.98], rng.standard_normal(n))
+    g = np.exp(np.abs(z) ** 1.5)
+    calib = [g[: n // 4], g[n // 4: n // 2]]
+    held_max = g[n // 2:].reshape(-1, int(3600 / dt)).max(axis=1)
+    per_sample = np.mean(held_max >= design_threshold(calib, 0.1, dt).gamma)
+    blocks = np.mean(held_max >= design_threshold_blocks(calib, 0.1, dt, block_s=60.0).gamma)
+    assert per_sample > 0.9
+    assert 0.05 < blocks < 0.6

@@ -9,6 +9,11 @@ disabled (gamma = 1e300, so the statistics are those of an estimator that never 
 * (44) ``gamma = b (-ln P_FA)^(1/k)`` with ``b = b_cond * b_p``, b_cond the largest flight
   b_w (``worst``, as the paper) or their mean (``mean``), and P_FA the per-sample probability
   of the requested per-hour rate (``airspeed_fdi.thresholds.design_threshold``).
+
+By default (``design = "blocks"``) the same fit and (44) are applied to the per-minute maxima
+of ln g instead (``design_threshold_blocks``): successive statistics are strongly dependent,
+and the per-sample model then over-counts the chances of an alarm (docs/tuning.md measured
+1-3 held-out false alarms with it on the simulated Banshee, none with the block design).
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from airspeed_fdi.campaign.runner import BLOCK_S
 from airspeed_fdi.campaign.spec import CalibrateSpec
 from airspeed_fdi.campaign.tasks import FlightTask, scheme_pairs
 
@@ -66,7 +72,13 @@ def analyse_calibration(results: list[dict[str, Any]], spec: CalibrateSpec,
     Returns a JSON-ready dict: per statistic ``g1..g3`` the per-flight fits, the pooled fit,
     the thresholds for both conditions and the chosen ``gamma``; plus ``gammas``.
     """
-    from airspeed_fdi.thresholds import design_threshold, weibull_fit
+    from airspeed_fdi.thresholds import design_from_log_maxima, design_threshold, weibull_fit
+
+    def design(samples: list[np.ndarray], maxima: list[np.ndarray], condition: str) -> Any:
+        if spec.design == "blocks" and len(maxima) == len(samples):
+            return design_from_log_maxima(maxima, spec.false_alarm_per_hour, BLOCK_S,
+                                          condition)
+        return design_threshold(samples, spec.false_alarm_per_hour, dt, condition)
 
     tasks = [FlightTask.from_json(str(r["task"])) for r in results]
     out: dict[str, Any] = {"false_alarm_per_hour": spec.false_alarm_per_hour,
@@ -75,12 +87,14 @@ def analyse_calibration(results: list[dict[str, Any]], spec: CalibrateSpec,
                            "statistics": {}}
     gammas = []
     for i, name in enumerate(("g1", "g2", "g3")):
-        samples, meta = [], []
+        samples, maxima, meta = [], [], []
         for task, r in zip(tasks, results, strict=True):
             x = np.asarray(r[f"{SCHEME}.g_dec"][i], dtype=float)
             x = x[np.isfinite(x) & (x > 0.0)]
             if x.size >= MIN_SAMPLES and np.ptp(x) > 0.0:
                 samples.append(x)
+                if f"{SCHEME}.g_bmax" in r and np.ptp(r[f"{SCHEME}.g_bmax"][i]) > 0.0:
+                    maxima.append(np.asarray(r[f"{SCHEME}.g_bmax"][i], dtype=float))
                 meta.append({"turbulence": task.turbulence, "wind_speed": task.wind_speed,
                              "seed": task.seed})
         if not samples:
@@ -89,14 +103,14 @@ def analyse_calibration(results: list[dict[str, Any]], spec: CalibrateSpec,
         fits = _flight_fits(samples, spec.ci_level)
         for f, m in zip(fits, meta, strict=True):
             f.update(m)
-        designs = {c: design_threshold(samples, spec.false_alarm_per_hour, dt, c)
-                   for c in ("worst", "mean")}
+        designs = {c: design(samples, maxima, c) for c in ("worst", "mean")}
         pooled = np.concatenate([x / f["b_w"] for x, f in zip(samples, fits, strict=True)])
         b_p, k_p = weibull_fit(pooled)
         by_level = {}
         for level in sorted({m["turbulence"] for m in meta}):
-            sel = [x for x, m in zip(samples, meta, strict=True) if m["turbulence"] == level]
-            d = design_threshold(sel, spec.false_alarm_per_hour, dt, spec.condition)
+            sel = [k for k, m in enumerate(meta) if m["turbulence"] == level]
+            sel_max = [maxima[k] for k in sel] if len(maxima) == len(samples) else []
+            d = design([samples[k] for k in sel], sel_max, spec.condition)
             by_level[level] = {"gamma": d.gamma, "b_w": d.b_w, "k_w": d.k_w}
         chosen = designs[spec.condition]
         gammas.append(max(chosen.gamma, 1.0))

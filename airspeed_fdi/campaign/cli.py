@@ -110,7 +110,7 @@ def run_calibrate(args: argparse.Namespace) -> int:
     spec = _spec("calibrate", args, {
         "wind_speeds": args.wind, "flights_per_condition": args.flights,
         "duration_s": args.duration, "false_alarm_per_hour": args.false_alarm_rate,
-        "condition": args.condition, "alarm_rule": args.alarm_rule})
+        "condition": args.condition, "alarm_rule": args.alarm_rule, "design": args.design})
     base = _config(args.config)
     tasks = calibrate.calibration_tasks(spec, base)
     results = _run(tasks, args)
@@ -181,6 +181,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    "(paper) or the mean")
     c.add_argument("--alarm-rule", choices=("paper", "two_of_three"),
                    help="alarm rule written with the thresholds")
+    c.add_argument("--design", choices=("blocks", "samples"),
+                   help="Weibull (44) on per-minute maxima of ln g (default, dependence-"
+                   "robust) or on every sample (the paper)")
     c.set_defaults(func=run_calibrate)
 
     e = subparsers.add_parser("evaluate", help="false alarms, Table III, delays, isolation, "

@@ -31,8 +31,11 @@ from airspeed_fdi.campaign.backend import DT, FlightData, make_flight
 from airspeed_fdi.campaign.baselines import BASELINES, run_baselines
 from airspeed_fdi.campaign.stats import episode_maxima, rising_edges, running_max
 from airspeed_fdi.campaign.tasks import FlightTask
+from airspeed_fdi.thresholds import block_log_maxima
 
 DECIMATE = 10  #: keep every 10th fault-free GLRT sample (1 Hz) for the Weibull fits
+BLOCK_S = 60.0  #: block length [s] of the ln-maxima kept for the block design
+BLOCK = int(round(BLOCK_S / DT))  #: samples per block
 COMBINE_S = 10.0  #: window over which the residuals' decisions are combined [s]
 H1_KEEP = 4000  #: at most this many H1 samples of g1/g2 kept (Gumbel fit, Section VIII-B)
 SCORES = ("g1", "g2", "g3", "comb")
@@ -111,6 +114,9 @@ def diagnose(task: FlightTask, flight: FlightData) -> dict[str, Any]:
         res[f"{name}.cross"] = cross
         if task.keep_stats:
             res[f"{name}.g_dec"] = g[:, ff][:, ::DECIMATE]
+            if ff.sum() >= 2 * BLOCK:  # ln-maxima per minute: the dependence-robust design
+                res[f"{name}.g_bmax"] = np.array(
+                    [block_log_maxima(np.maximum(g[i, ff], 1.0), BLOCK) for i in range(3)])
         if task.kind in ("clog", "icing") and h1.any():
             step = max(1, int(np.ceil(h1.sum() / H1_KEEP)))
             res[f"{name}.h1_g1_series"] = out["g1"][h1][::step]

@@ -30,6 +30,9 @@ class CalibrateSpec:
     settle_s: float = 60.0
     false_alarm_per_hour: float = 0.003  #: requested P_FA per flight hour
     condition: str = "worst"  #: "worst" (largest b_w, the paper's choice) or "mean"
+    #: "blocks": (44) on per-minute maxima of ln g (dependence-robust, default); "samples":
+    #: the paper's per-sample Weibull of g with independent samples
+    design: str = "blocks"
     alarm_rule: str = "two_of_three"  #: alarm rule written to the thresholds TOML
     ci_level: float = 0.99  #: confidence level of the per-flight Weibull fits (Fig. 10)
     backend: str = "plant"
@@ -104,6 +107,8 @@ def _validate(spec: Any, source: str) -> None:
     if isinstance(spec, CalibrateSpec):
         if spec.condition not in ("worst", "mean"):
             raise ValueError(f"{source}: condition {spec.condition!r} is not worst or mean")
+        if spec.design not in ("blocks", "samples"):
+            raise ValueError(f"{source}: design {spec.design!r} is not blocks or samples")
         if not 0.0 < spec.false_alarm_per_hour < 1.0:
             raise ValueError(f"{source}: false_alarm_per_hour must be in (0, 1)")
 
