@@ -10,7 +10,7 @@ import numpy as np
 from airspeed_fdi.config import DiagnoserConfig
 from airspeed_fdi.diagnoser import Diagnoser
 from airspeed_fdi.synthetic import synthetic_flight
-from airspeed_fdi.thresholds import design_threshold
+from airspeed_fdi.thresholds import design_threshold_blocks
 
 FAULT_NAMES = {0: "none", 1: "pitot", 2: "GPS/wind", 3: "propulsion", 9: "undetermined"}
 
@@ -44,10 +44,11 @@ def calibrate(config: DiagnoserConfig, seeds: tuple[int, ...], duration: float,
     """Thresholds gamma_1..3 for ``p_hour`` false alarms per hour from fault-free flights.
 
     The paper's design loop in miniature: the detectors run with no alarm (thresholds at
-    infinity), the settled statistics of each flight are pooled by Weibull scale, and (44)
-    gives the worst-condition threshold.
+    infinity), the per-minute maxima of the settled statistics of each flight are pooled by
+    Weibull scale, and (44) gives the worst-condition threshold.
     """
-    free = config.replace(gamma1=1e300, gamma2=1e300, gamma3=1e300)
+    free = config.replace(gamma1=1e300, gamma2=1e300, gamma3=1e300, r1_ar1=0.0, r1_ar2=0.0,
+                          r2_ar1=0.0, r2_ar2=0.0, r3_ar1=0.0, r3_ar2=0.0)
     stats: dict[str, list[np.ndarray]] = {"g1": [], "g2": [], "g3": []}
     for seed in seeds:
         trace = synthetic_flight(duration=duration, seed=seed, config=config)
@@ -55,9 +56,9 @@ def calibrate(config: DiagnoserConfig, seeds: tuple[int, ...], duration: float,
         settled = out["time"] > config.settle_time + 0.1 * config.glrt_window
         for name in stats:
             stats[name].append(out[name][settled])
-    gammas = {f"gamma{i}": design_threshold(stats[f"g{i}"], p_hour, 0.1).gamma
+    gammas = {f"gamma{i}": design_threshold_blocks(stats[f"g{i}"], p_hour, 0.1).gamma
               for i in (1, 2, 3)}
-    return config.replace(**gammas)
+    return free.replace(**gammas)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -65,7 +66,8 @@ def run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     if not args.config:
         config = calibrate(config, seeds=(101, 102, 103), duration=1200.0, p_hour=0.003)
-        print("thresholds from 3 fault-free synthetic flights (1 h), 0.003 false alarms/h:")
+        print("thresholds from 3 fault-free synthetic flights (1 h), 0.003 false alarms/h "
+              "(the synthetic noise is white: no prewhitening):")
         print(f"  gamma1 = {config.gamma1:.4g}, gamma2 = {config.gamma2:.4g}, "
               f"gamma3 = {config.gamma3:.4g}")
     trace = synthetic_flight(duration=args.duration, seed=args.seed, fault=args.fault,
