@@ -34,11 +34,8 @@ def scenario_from_parameters(values: dict[str, Any]) -> Scenario:
             continue
         table, field = v.name.split(".")
         value = values[v.name]
-        if v.kind == "Enumeration":
-            if not 0 <= int(value) < len(v.items):
-                raise ValueError(f"parameter {v.name}: {value} is not one of "
-                                 + ", ".join(f"{i}={item}" for i, item in enumerate(v.items)))
-            value = v.items[int(value)]
+        if v.items:  # a coded choice
+            value = v.item_name(value)
         data.setdefault(table, {})[field] = value
     return Scenario.from_dict(data, source="AirframeSim parameters")
 

@@ -28,6 +28,13 @@ from airspeed_fdi.signals import INPUT_NAMES, OUTPUT_NAMES
 CONFIG_FIELDS = tuple(f.name for f in dataclasses.fields(DiagnoserConfig))
 
 
+def sample_time(step_size: float) -> float:
+    """The communication step as the sample time, rounded to 12 significant digits: a master
+    counting time in integer nanoseconds (libcosim) hands over 1e8 * 1e-9 =
+    0.10000000000000002 s, which would otherwise drift from a master counting in seconds."""
+    return float(f"{step_size:.12g}")
+
+
 def reference_diagnoser(config: DiagnoserConfig) -> Diagnoser:
     """A Diagnoser whose three GLRTs use the numpy reference implementation."""
     diagnoser = Diagnoser(config)
@@ -63,6 +70,6 @@ class AirspeedDiagnoser(GuardedSlave, Fmi2Slave):
         if self.diagnoser is None:
             raise RuntimeError("doStep before exitInitializationMode")
         rec = self.diagnoser.step(*(getattr(self, name) for name in INPUT_NAMES),
-                                  dt=step_size)
+                                  dt=sample_time(step_size))
         for name in OUTPUT_NAMES:
             setattr(self, name, rec[name])

@@ -25,10 +25,7 @@ from typing import Any
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
-_FMI_CLASS = {"Real": Real, "Integer": Integer, "Enumeration": Integer, "Boolean": Boolean,
-              "String": String}
-_XML_TYPE = {"Real": "Real", "Integer": "Integer", "Enumeration": "Enumeration",
-             "Boolean": "Boolean", "String": "String"}
+_FMI_CLASS = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
 
 
 def register_variables(slave: Any, variables: Any) -> None:
@@ -53,8 +50,7 @@ def register_variables(slave: Any, variables: Any) -> None:
     # value reference -> attribute name, per FMI type, for the fast get/set paths
     slave._names_by_type = {kind: {} for kind in ("Real", "Integer", "Boolean", "String")}
     for vr, var in slave.vars.items():
-        kind = slave._variable_kinds[var.name]
-        slave._names_by_type["Integer" if kind == "Enumeration" else kind][vr] = var.name
+        slave._names_by_type[slave._variable_kinds[var.name]][vr] = var.name
 
 
 def check_interface(slave: Any) -> None:
@@ -73,7 +69,7 @@ def check_interface(slave: Any) -> None:
     declared = {}
     for sv in ET.parse(xml).getroot().iter("ScalarVariable"):
         declared[sv.get("name")] = (int(sv.get("valueReference")), sv[0].tag)
-    registered = {v.name: (vr, _XML_TYPE[slave._variable_kinds[v.name]])
+    registered = {v.name: (vr, slave._variable_kinds[v.name])
                   for vr, v in slave.vars.items()}
     if declared != registered:
         diff = sorted(set(declared.items()) ^ set(registered.items()))[:6]

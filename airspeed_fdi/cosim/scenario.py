@@ -38,7 +38,7 @@ class CosimSetup:
 
 
 def airframe_values(scenario: Scenario) -> dict[str, Any]:
-    """AirframeSim parameter values for ``scenario`` (enumerations as item names).
+    """AirframeSim parameter values for ``scenario`` (choices as their integer codes).
 
     Raises ValueError naming a scenario value the FMU cannot carry.
     """
@@ -61,7 +61,8 @@ def airframe_values(scenario: Scenario) -> dict[str, Any]:
             values[v.name] = scenario.aircraft.name
             continue
         table, name = v.name.split(".")
-        values[v.name] = getattr(getattr(scenario, table), name)
+        value = getattr(getattr(scenario, table), name)
+        values[v.name] = v.item_value(value) if v.items else value
     return values
 
 

@@ -1,7 +1,7 @@
 """Complete a pythonfmu modelDescription.xml to the richness of the FMI Reference FMUs.
 
 pythonfmu writes names, causality, variability, initial, start and descriptions, but no
-units, no min/max, no enumeration types and no UnitDefinitions (FMI_NOTES trap 6).
+units, no min/max and no UnitDefinitions (FMI_NOTES trap 6).
 :func:`complete_model_description` adds them from the variable tables of
 :mod:`airspeed_fdi.fmi.variables`, sets the DefaultExperiment and capability flags, and
 refuses a description whose variables do not match the table.
@@ -99,23 +99,6 @@ def unit_definitions(units: Iterable[str]) -> ET.Element:
     return node
 
 
-def type_definitions(variables: Iterable[FmuVariable]) -> ET.Element:
-    """A ``TypeDefinitions`` element: one enumeration SimpleType per distinct ``enum``."""
-    node = ET.Element("TypeDefinitions")
-    types: dict[str, tuple[str, ...]] = {}
-    for v in variables:
-        if v.kind != "Enumeration":
-            continue
-        if types.setdefault(v.enum, v.items) != v.items:
-            raise ModelDescriptionError(f"enumeration {v.enum}: two different item lists")
-    for name in sorted(types):
-        simple = ET.SubElement(node, "SimpleType", name=name)
-        enum = ET.SubElement(simple, "Enumeration")
-        for value, item in enumerate(types[name]):
-            ET.SubElement(enum, "Item", name=item, value=str(value))
-    return node
-
-
 def _replace_child(root: ET.Element, node: ET.Element) -> None:
     """Insert ``node`` into ``root`` at its schema position, replacing a same-named child."""
     old = root.find(node.tag)
@@ -138,13 +121,9 @@ def _complete_variable(sv: ET.Element, v: FmuVariable) -> None:
     if v.description:
         sv.set("description", v.description)
     child = sv[0]
-    expected = "Integer" if v.kind == "Enumeration" else v.kind
-    if child.tag != expected:
+    if child.tag != v.kind:
         raise ModelDescriptionError(f"{v.name}: type {child.tag} in the XML, {v.kind} in "
                                     f"the table")
-    if v.kind == "Enumeration":
-        child.tag = "Enumeration"
-        child.set("declaredType", v.enum)
     if v.kind == "Real":
         child.set("unit", v.unit)
     if v.kind in ("Real", "Integer"):
@@ -191,8 +170,6 @@ def complete_model_description(xml: bytes, variables: Iterable[FmuVariable], *,
 
     units = [v.unit for v in table.values() if v.kind == "Real"]
     _replace_child(root, unit_definitions(units))
-    if any(v.kind == "Enumeration" for v in table.values()):
-        _replace_child(root, type_definitions(table.values()))
     _replace_child(root, ET.Element("DefaultExperiment",
                                     {k: _number(float(x)) for k, x in
                                      default_experiment.items()}))

@@ -57,8 +57,6 @@ def _connector(parent: ET.Element, v: FmuVariable) -> None:
                          description=v.description)
     if v.kind == "Real":
         ET.SubElement(node, _ssc("Real"), unit=v.unit)
-    elif v.kind == "Enumeration":
-        ET.SubElement(node, _ssc("Enumeration"), name=v.enum)
     else:
         ET.SubElement(node, _ssc(v.kind))
 

@@ -17,7 +17,7 @@ from typing import Any
 from airspeed_fdi.config import DiagnoserConfig
 from airspeed_fdi.signals import DIAGNOSER_INPUTS, DIAGNOSER_OUTPUTS, Signal
 
-KINDS = ("Real", "Integer", "Boolean", "String", "Enumeration")
+KINDS = ("Real", "Integer", "Boolean", "String")
 CAUSALITIES = ("parameter", "input", "output")
 
 
@@ -25,9 +25,11 @@ CAUSALITIES = ("parameter", "input", "output")
 class FmuVariable:
     """One FMI 2.0 scalar variable.
 
-    ``kind`` "Enumeration" is an FMI Integer whose value is the index of one of ``items``
-    (the FMI type is named ``enum``); ``unit`` is "1" for dimensionless reals and "" for
-    non-reals.
+    An Integer with ``items`` is a coded choice: its value is the index of one of ``items``
+    (min 0, max len - 1, the codes listed in the description).  FMI 2.0 Enumerations would
+    say the same more richly, but libcosim ignores Enumeration variables and fmpy's SSP
+    master cannot set Strings, so a coded Integer is what all three masters can set.
+    ``unit`` is "1" for dimensionless reals and "" for non-reals.
     """
 
     name: str
@@ -38,7 +40,6 @@ class FmuVariable:
     unit: str = ""
     min: float | None = None
     max: float | None = None
-    enum: str | None = None
     items: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
@@ -48,9 +49,8 @@ class FmuVariable:
             raise ValueError(f"{self.name}: causality {self.causality!r} not in {CAUSALITIES}")
         if self.kind == "Real" and not self.unit:
             raise ValueError(f"{self.name}: a Real needs a unit ('1' if dimensionless)")
-        if (self.kind == "Enumeration") != (self.enum is not None and bool(self.items)):
-            raise ValueError(f"{self.name}: enum and items are required exactly for "
-                             f"Enumeration variables")
+        if self.items and self.kind != "Integer":
+            raise ValueError(f"{self.name}: only an Integer can code a choice of items")
 
     @property
     def variability(self) -> str:
@@ -66,10 +66,17 @@ class FmuVariable:
 
 
     def item_value(self, item: str) -> int:
-        """The integer value of enumeration item ``item``; ValueError naming the choices."""
+        """The code of choice ``item``; ValueError naming the choices."""
         if item not in self.items:
             raise ValueError(f"{self.name}: {item!r} is not one of {', '.join(self.items)}")
         return self.items.index(item)
+
+    def item_name(self, code: int) -> str:
+        """The choice coded ``code``; ValueError naming the codes."""
+        if isinstance(code, bool) or int(code) != code or not 0 <= int(code) < len(self.items):
+            raise ValueError(f"{self.name}: {code!r} is not one of "
+                             + ", ".join(f"{i}={item}" for i, item in enumerate(self.items)))
+        return self.items[int(code)]
 
 
 # --------------------------------------------------------------------------- signals
@@ -165,9 +172,6 @@ AIRFRAME_TRUTH: tuple[Signal, ...] = (
 )
 #: scenario tables whose scalar fields become AirframeSim parameters (``table.field``)
 AIRFRAME_TABLES = ("flight", "wind", "autopilot", "fault")
-#: FMI type names of the scenario's choice fields
-AIRFRAME_ENUMS = {"flight.backend": "DynamicsBackend", "wind.turbulence": "TurbulenceLevel",
-                  "autopilot.pattern": "WaypointPattern", "fault.type": "FaultType"}
 
 
 def _scenario_field_variable(table: str, f: dataclasses.Field, default: Any) -> FmuVariable | None:
@@ -181,9 +185,10 @@ def _scenario_field_variable(table: str, f: dataclasses.Field, default: Any) -> 
     if kind == "str":
         if not meta.get("choices"):
             return None
-        return FmuVariable(name, "Enumeration", "parameter",
-                           meta["choices"].index(default), description,
-                           enum=AIRFRAME_ENUMS[name], items=tuple(meta["choices"]))
+        items = tuple(meta["choices"])
+        codes = ", ".join(f"{i}={item}" for i, item in enumerate(items))
+        return FmuVariable(name, "Integer", "parameter", items.index(default),
+                           f"{description}: {codes}", min=0, max=len(items) - 1, items=items)
     if kind == "bool":
         return FmuVariable(name, "Boolean", "parameter", bool(default), description)
     if kind == "int":
