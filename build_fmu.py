@@ -57,7 +57,10 @@ class FmuSpec:
     stop_time: float = 600.0
     variable_step: bool = True  #: canHandleVariableCommunicationStepSize
     extra_files: tuple[Path, ...] = field(default=(PACKAGE, SUPPORT))
-    bundle_models: bool = False  #: copy the aircraft models (models/*.toml) to resources/
+    #: copy the aircraft models (models/*.toml) to resources/models.  Every FMU carries them:
+    #: the first FMU loaded in a process provides ``airspeed_fdi`` to all the others (one
+    #: package per process, FMI_NOTES trap 2), and the plant looks for its models beside it.
+    bundle_models: bool = True
 
 
 
@@ -65,7 +68,7 @@ SPECS: dict[str, FmuSpec] = {
     "AirspeedDiagnoser": FmuSpec("AirspeedDiagnoser", FMU_SRC / "airspeed_diagnoser_slave.py",
                                  tables.diagnoser_variables),
     "AirframeSim": FmuSpec("AirframeSim", FMU_SRC / "airframe_sim_slave.py",
-                           tables.airframe_variables, variable_step=False, bundle_models=True),
+                           tables.airframe_variables, variable_step=False),
     "Passthrough": FmuSpec("Passthrough", FMU_SRC / "passthrough_slave.py",
                            tables.passthrough_variables),
 }
