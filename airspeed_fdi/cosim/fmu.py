@@ -12,6 +12,7 @@ fast paths for the stepping loop.
 from __future__ import annotations
 
 import ctypes
+import itertools
 import shutil
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -71,6 +72,33 @@ class FmuError(RuntimeError):
         super().__init__(text)
 
 
+# fmpy's native logger proxy (which formats the variadic message) keeps ONE Python logger in
+# a global of its shared library: the last one registered receives the messages of every
+# FMU in the process, and if that callback object is freed the proxy calls freed memory.
+# So there is one logger for the process, created once and never freed, and each Fmu is
+# told apart by the componentEnvironment pointer it passes to fmi2Instantiate.
+_LOGS: dict[int, tuple[str, list[LogRecord]]] = {}
+_KEYS = itertools.count(1)
+
+
+def _dispatch(env: Any, instance: bytes, status: int, category: bytes,
+              message: bytes) -> None:
+    record = LogRecord((instance or b"").decode(errors="replace"), status,
+                       (category or b"").decode(errors="replace"),
+                       (message or b"").decode(errors="replace"))
+    target = _LOGS.get(env or 0)
+    if target is None:  # an FMU not instantiated through Fmu (fmpy.ssp, simulate_fmu)
+        print(record)
+    else:
+        target[1].append(record)
+
+
+_LOGGER = fmi2CallbackLoggerTYPE(_dispatch)
+# libc's calloc and free as plain C function pointers (no Python thunk, never freed)
+_ALLOCATE = ctypes.cast(calloc, fmi2CallbackAllocateMemoryTYPE)
+_FREE = ctypes.cast(free, fmi2CallbackFreeMemoryTYPE)
+
+
 def _group(kinds: Sequence[str]) -> dict[str, list[int]]:
     groups: dict[str, list[int]] = {}
     for i, kind in enumerate(kinds):
@@ -111,16 +139,13 @@ class Fmu:
     def _make_callbacks(self) -> fmi2CallbackFunctions:
         from fmpy.logging import addLoggerProxy
 
-        def logger(env: Any, instance: bytes, status: int, category: bytes,
-                   message: bytes) -> None:
-            self.log.append(LogRecord((instance or b"").decode(errors="replace"), status,
-                                      (category or b"").decode(errors="replace"),
-                                      (message or b"").decode(errors="replace")))
-
+        self._log_key = next(_KEYS)
+        _LOGS[self._log_key] = (self.name, self.log)
         callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(logger)
-        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        callbacks.logger = _LOGGER
+        callbacks.allocateMemory = _ALLOCATE
+        callbacks.freeMemory = _FREE
+        callbacks.componentEnvironment = self._log_key
         addLoggerProxy(ctypes.byref(callbacks))
         return callbacks
 
@@ -210,6 +235,7 @@ class Fmu:
             self._slave.freeInstance()
         # after fmi2Fatal no FMI function may be called: the instance is left as it is
         self._state = "freed"
+        _LOGS.pop(self._log_key, None)
         shutil.rmtree(self._unzip_dir, ignore_errors=True)
 
     def __enter__(self) -> Fmu:

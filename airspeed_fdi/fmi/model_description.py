@@ -126,6 +126,8 @@ def _complete_variable(sv: ET.Element, v: FmuVariable) -> None:
                                     f"the table")
     if v.kind == "Real":
         child.set("unit", v.unit)
+        if child.get("start") is not None:  # pythonfmu writes 16 digits: write all 17
+            child.set("start", _number(float(v.start)))
     if v.kind in ("Real", "Integer"):
         cast = float if v.kind == "Real" else int
         if v.min is not None:

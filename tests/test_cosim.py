@@ -1,0 +1,91 @@
+"""The fixed-step master and the ``airspeed-fdi cosim`` command."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import ROOT
+
+from airspeed_fdi.check import read_csv
+from airspeed_fdi.cli import main
+from airspeed_fdi.cosim.fmu import FmuError
+from airspeed_fdi.cosim.master import Connection, Master
+from airspeed_fdi.cosim.summary import summarize
+from airspeed_fdi.cosim.system import FMU_FILES, system_master
+
+SCENARIO = ROOT / "models" / "scenarios" / "pitot_clog.toml"
+SHORT = ["--set", "flight.duration_s=240", "--set", "fault.onset_s=170"]
+
+
+def test_connection_table_is_checked_against_the_fmus(fmu_dir):
+    fmus = {name: fmu_dir / file for name, file in FMU_FILES.items()}
+    with pytest.raises(ValueError, match="no FMU instance 'engine'"):
+        Master(fmus, [Connection("engine.n", "diagnoser.n_prop")], 0.1)
+    with pytest.raises(ValueError, match="diagnoser.v_pitot is an input, not an output"):
+        Master(fmus, [Connection("diagnoser.v_pitot", "airframe.speed_hold_enable")], 0.1)
+    with pytest.raises(ValueError, match="has no variable 'airspeed'"):
+        Master(fmus, [Connection("airframe.airspeed", "diagnoser.v_pitot")], 0.1)
+    with pytest.raises(ValueError, match="only a Boolean can be negated"):
+        Master(fmus, [Connection("airframe.v_pitot", "diagnoser.v_pitot", negate=True)], 0.1)
+
+
+def test_master_stops_cleanly_on_an_fmu_error_with_its_log(fmu_dir):
+    master = system_master(fmu_dir, step_size=0.05)  # the airframe samples at 0.1 s
+    with pytest.raises(FmuError, match=r"(?s)airframe: fmi2DoStep failed with status discard"
+                                       r".*communication step 0.05 s") as info:
+        master.run(1.0)
+    assert info.value.instance == "airframe" and info.value.status == 2
+
+
+def test_master_result_rows_and_csv(fmu_dir, tmp_path):
+    result = system_master(fmu_dir).run(20.0)
+    cols = result.columns()
+    assert cols["time"].size == 201 and cols["alarm"].dtype == np.bool_
+    assert {"v_pitot", "r1", "fault_code", "v_air_true"} <= set(cols)
+    back = read_csv(result.to_csv(tmp_path / "r.csv"))
+    for name, values in cols.items():
+        assert np.array_equal(back[name], values.astype(float)), name
+    assert result.timing["steps"] > 0.0
+
+
+def test_cosim_command_writes_csv_png_and_summary(fmu_dir, tmp_path, capsys):
+    out = tmp_path / "clog"
+    code = main(["cosim", str(SCENARIO), "--out", str(out), "--fmus", str(fmu_dir), *SHORT])
+    text = capsys.readouterr().out
+    assert code == 0, text
+    for name in ("cosim.csv", "cosim.png", "summary.txt", "summary.json"):
+        assert (out / name).is_file(), name
+    assert (out / "cosim.png").stat().st_size > 50_000
+    cols = read_csv(out / "cosim.csv")
+    assert cols["time"].size == 2401
+    summary = summarize(cols)
+    assert summary.fault_onset == pytest.approx(170.0)
+    assert "fault onset (truth)    170.0 s" in text
+    assert (out / "summary.txt").read_text().splitlines()[1:] == \
+        [line for line in text.splitlines() if line.startswith("  ")]
+
+
+def test_feedback_releases_the_speed_hold_on_alarm(fmu_dir, tmp_path, capsys):
+    out = tmp_path / "fb"
+    assert main(["cosim", str(SCENARIO), "--out", str(out), "--fmus", str(fmu_dir),
+                 "--feedback", *SHORT]) == 0
+    capsys.readouterr()
+    cols = read_csv(out / "cosim.csv")
+    alarm = np.flatnonzero(cols["alarm"])
+    assert alarm.size, "no alarm: the feedback was not exercised"
+    # the alarm at row k releases the hold for the step k -> k+1; from row k+2 the
+    # autopilot's throttle is the fixed fail-safe value
+    assert np.ptp(cols["throttle"][alarm[0] + 2:]) == 0.0
+    assert np.ptp(cols["throttle"][:alarm[0]]) > 0.0
+
+
+@pytest.mark.parametrize("args, message", [
+    (["no/such.toml"], "no/such.toml: no such scenario file"),
+    ([str(SCENARIO), "--set", "fault.colour=red"], "unknown field 'colour'"),
+    ([str(SCENARIO), "--param", "gamma1=-3"], "gamma1: must be >= 1"),
+    ([str(SCENARIO), "--fmus", "/nonexistent"], "run `python build_fmu.py`"),
+])
+def test_cosim_user_errors_exit_2_with_one_line(tmp_path, capsys, args, message):
+    code = main(["cosim", *args, "--out", str(tmp_path / "x")])
+    err = capsys.readouterr().err
+    assert code == 2 and message in err and err.count("\n") == 1, err
