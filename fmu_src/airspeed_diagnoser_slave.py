@@ -5,10 +5,8 @@ GLRT statistics, R4, alarm, fault code, estimates); every field of ``DiagnoserCo
 parameter with the library default as start value.  Each doStep diagnoses the inputs set
 before it, with the communication step as the sample time.  See fmu_src/README.md.
 
-The GLRTs run the library's numpy reference path, not its numba kernel: the FMU then gives
-the same numbers on every host (with or without numba; the two paths differ at 1e-14), needs
-no JIT compilation when instantiated, and avoids a measured fault: numba-compiled code
-called from inside pythonfmu corrupted the heap at process exit in about half of the runs.
+The GLRTs use the library's numba kernel where the host's Python can import numba and its
+numpy reference otherwise (the two agree to about 1e-14 relative).
 """
 
 from __future__ import annotations
@@ -22,7 +20,6 @@ from airspeed_fdi import __version__
 from airspeed_fdi.config import DiagnoserConfig
 from airspeed_fdi.diagnoser import Diagnoser
 from airspeed_fdi.fmi.variables import diagnoser_variables
-from airspeed_fdi.glrt import CauchyGLRT
 from airspeed_fdi.signals import INPUT_NAMES, OUTPUT_NAMES
 
 CONFIG_FIELDS = tuple(f.name for f in dataclasses.fields(DiagnoserConfig))
@@ -33,14 +30,6 @@ def sample_time(step_size: float) -> float:
     counting time in integer nanoseconds (libcosim) hands over 1e8 * 1e-9 =
     0.10000000000000002 s, which would otherwise drift from a master counting in seconds."""
     return float(f"{step_size:.12g}")
-
-
-def reference_diagnoser(config: DiagnoserConfig) -> Diagnoser:
-    """A Diagnoser whose three GLRTs use the numpy reference implementation."""
-    diagnoser = Diagnoser(config)
-    diagnoser.glrts = tuple(CauchyGLRT(int(config.glrt_window), null_scale=config.null_scale,
-                                       backend="reference") for _ in diagnoser.glrts)
-    return diagnoser
 
 
 class AirspeedDiagnoser(GuardedSlave, Fmi2Slave):
@@ -64,7 +53,7 @@ class AirspeedDiagnoser(GuardedSlave, Fmi2Slave):
             config = DiagnoserConfig(**values)
         except ValueError as exc:  # the message names the parameter
             raise ValueError(f"invalid parameter: {exc}") from None
-        self.diagnoser = reference_diagnoser(config)
+        self.diagnoser = Diagnoser(config)
 
     def advance(self, current_time: float, step_size: float) -> None:
         if self.diagnoser is None:

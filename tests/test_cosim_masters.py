@@ -20,7 +20,6 @@ import numpy as np
 import pytest
 from conftest import ROOT, project_env
 
-from airspeed_fdi.cosim.external import run_fmpy_ssp
 from airspeed_fdi.cosim.system import system_master
 from airspeed_fdi.fmi.variables import airframe_parameters
 
@@ -36,17 +35,35 @@ SSP_ATOL = {"r1": 1e-3, "wind_speed": 1e-3, "v_gps2air": 1e-3, "wind_dir": 5e-3,
             "pitot_scale": 1e-5, "theta_uu": 2e-3}
 DISCRETE = ("alarm", "fault_code", "adaptation_hold", "normal_restored", "input_ok")
 
-LIBCOSIM_SCRIPT = """
+EXTERNAL_SCRIPT = """
 import json, os, sys
 import numpy as np
-from airspeed_fdi.cosim.external import run_libcosim
-out = run_libcosim(sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), json.loads(sys.argv[4]))
-np.savez(sys.argv[5], **{f"{i}.{n}": v for i, t in out.items() for n, v in t.items()})
+from airspeed_fdi.cosim import external
+run = {"libcosim": external.run_libcosim, "fmpy.ssp": external.run_fmpy_ssp}[sys.argv[1]]
+out = run(sys.argv[2], int(sys.argv[3]), float(sys.argv[4]), json.loads(sys.argv[5]))
+np.savez(sys.argv[6], **{f"{i}.{n}": v for i, t in out.items() for n, v in t.items()})
 sys.stdout.flush()
-# libcosim + pythonfmu: heap corruption detected by free() in the exit handlers of about a
-# quarter of the processes (after a correct run); leave without running them.
+# These masters free the FMUs their own way, leaving pythonfmu 0.7's interpreter state to
+# the exit handlers, which delete it twice (see airspeed_fdi.cosim.fmu._finalize_pythonfmu):
+# a fraction of such processes abort at exit after a correct run.  Leave without them.
 os._exit(0)
 """
+
+
+def run_external(master: str, ssp, tmp_path) -> dict[str, dict[str, np.ndarray]]:
+    """Run ``master`` on the .ssp in a subprocess; {instance: {output: array}}."""
+    npz = tmp_path / f"{master}.npz"
+    proc = subprocess.run(
+        [sys.executable, "-c", EXTERNAL_SCRIPT, master, str(ssp), str(N_STEPS), str(STEP),
+         json.dumps(PARAMETERS), str(npz)],
+        capture_output=True, text=True, env=project_env(), cwd=ROOT, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out: dict[str, dict[str, np.ndarray]] = {}
+    with np.load(npz) as data:
+        for key in data.files:
+            inst, name = key.split(".", 1)
+            out.setdefault(inst, {})[name] = data[key]
+    return out
 
 
 @pytest.fixture(scope="module")
@@ -63,26 +80,19 @@ def test_our_master_detects_and_isolates_the_pitot_step(ours):
     assert diag["fault_code"][-1] == 1
 
 
-@pytest.mark.slow
 def test_libcosim_matches_our_master_exactly(ours, system_ssp, tmp_path):
-    npz = tmp_path / "libcosim.npz"
-    proc = subprocess.run(
-        [sys.executable, "-c", LIBCOSIM_SCRIPT, str(system_ssp), str(N_STEPS), str(STEP),
-         json.dumps(PARAMETERS), str(npz)],
-        capture_output=True, text=True, env=project_env(), cwd=ROOT, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    got = np.load(npz)
+    got = run_external("libcosim", system_ssp, tmp_path)
     for inst, table in ours.outputs.items():
         for name, values in table.items():
-            theirs = got[f"{inst}.{name}"]
+            theirs = got[inst][name]
             assert theirs.shape == (N_STEPS,), (inst, name)
             assert np.array_equal(values[1:].astype(float), theirs.astype(float)), \
                 f"{inst}.{name}: max |difference| " \
                 f"{np.max(np.abs(values[1:].astype(float) - theirs.astype(float)))}"
 
 
-def test_fmpy_ssp_matches_our_master_within_the_stated_tolerance(ours, system_ssp):
-    got = run_fmpy_ssp(system_ssp, N_STEPS, STEP, PARAMETERS)
+def test_fmpy_ssp_matches_our_master_within_the_stated_tolerance(ours, system_ssp, tmp_path):
+    got = run_external("fmpy.ssp", system_ssp, tmp_path)
     assert got["time"]["time"].size == N_STEPS  # (n - 1/2) h keeps fmpy's float loop exact
     for name, values in ours.outputs["airframe"].items():
         assert np.array_equal(values[1:], got["airframe"][name]), name

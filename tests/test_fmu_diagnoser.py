@@ -2,8 +2,7 @@
 
 Slave tier: the class in fmu_src/ called directly gives the library's records exactly.
 Integration tier: the built .fmu (session fixture) through fmpy gives them exactly too, and
-its FMU state, instances, reset and error paths behave as FMI 2.0 asks.  "The library" is
-the Diagnoser with the numpy reference GLRTs, which is what the FMU runs (see the slave).
+its FMU state, instances, reset and error paths behave as FMI 2.0 asks.
 """
 
 from __future__ import annotations
@@ -19,6 +18,7 @@ import pytest
 from airspeed_fdi.config import DiagnoserConfig
 from airspeed_fdi.cosim.fmu import Fmu, FmuError
 from airspeed_fdi.cosim.trace import simulate_trace
+from airspeed_fdi.diagnoser import Diagnoser
 from airspeed_fdi.signals import INPUT_NAMES, OUTPUT_NAMES
 from airspeed_fdi.synthetic import synthetic_flight
 
@@ -33,10 +33,6 @@ def _slave_module():
     finally:
         sys.path.remove(str(ROOT / "fmu_src"))
     return airspeed_diagnoser_slave
-
-
-def Diagnoser(config: DiagnoserConfig):  # noqa: N802 - the library object the FMU wraps
-    return _slave_module().reference_diagnoser(config)
 
 
 @pytest.fixture(scope="module")
@@ -63,18 +59,6 @@ def _assert_records_equal(fmu_out: dict[str, np.ndarray], lib: dict[str, np.ndar
 
 
 # ---------------------------------------------------------------- slave tier (no FMI)
-def test_reference_diagnoser_matches_the_default_library_to_rounding(trace):
-    from airspeed_fdi.diagnoser import Diagnoser as LibraryDiagnoser
-
-    ref = Diagnoser(DiagnoserConfig()).run(trace, dt=DT)
-    lib = LibraryDiagnoser(DiagnoserConfig()).run(trace, dt=DT)
-    for name in OUTPUT_NAMES:
-        if lib[name].dtype == np.float64:
-            assert np.allclose(ref[name], lib[name], rtol=1e-12, atol=1e-12), name
-        else:
-            assert np.array_equal(ref[name], lib[name]), name
-
-
 def _slave_class():
     return _slave_module().AirspeedDiagnoser
 

@@ -99,6 +99,24 @@ _ALLOCATE = ctypes.cast(calloc, fmi2CallbackAllocateMemoryTYPE)
 _FREE = ctypes.cast(free, fmi2CallbackFreeMemoryTYPE)
 
 
+def _finalize_pythonfmu(dll: Any) -> None:
+    """Release pythonfmu's interpreter state while its library is still loaded.
+
+    pythonfmu 0.7 keeps it in a static shared_ptr that the C++ runtime destroys at process
+    exit, after which the library's destructor function resets the same pointer again: a
+    double delete that corrupts the heap (valgrind: invalid read in
+    finalizePythonInterpreter) and aborts a fraction of the processes at exit.  Resetting
+    it here, once this Fmu's private copy of the library has no instance left, makes both
+    exit-time steps no-ops; a later fmi2Instantiate creates a new state.
+    """
+    try:
+        finalize = dll.finalizePythonInterpreter
+    except AttributeError:  # not a pythonfmu FMU
+        return
+    finalize.restype = None
+    finalize()
+
+
 def _group(kinds: Sequence[str]) -> dict[str, list[int]]:
     groups: dict[str, list[int]] = {}
     for i, kind in enumerate(kinds):
@@ -232,7 +250,9 @@ class Fmu:
                 self._slave.terminate()
             except FMICallException:
                 pass
-            self._slave.freeInstance()
+            self._slave.fmi2FreeInstance(self._slave.component)
+            _finalize_pythonfmu(self._slave.dll)
+            self._slave.freeLibrary()
         # after fmi2Fatal no FMI function may be called: the instance is left as it is
         self._state = "freed"
         _LOGS.pop(self._log_key, None)

@@ -85,7 +85,8 @@ static void *symbol(void *lib, const char *name) {
         if (s_ > fmi2Warning || errors_logged) {                                      \
             fprintf(stderr, "fmi2_host: %s failed (status %d, %d error(s) logged)\n",  \
                     #call, (int)s_, errors_logged);                                   \
-            return 1;                                                                 \
+            rc = 1;                                                                   \
+            goto done;                                                                \
         }                                                                             \
     } while (0)
 
@@ -124,22 +125,26 @@ int main(int argc, char **argv) {
     GetBoolean get_boolean = (GetBoolean)symbol(lib, "fmi2GetBoolean");
     DoStep do_step = (DoStep)symbol(lib, "fmi2DoStep");
     FreeInstance free_instance = (FreeInstance)symbol(lib, "fmi2FreeInstance");
-
-    fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
-    fmi2Component c = instantiate("host", fmi2CoSimulation, argv[3], argv[2], &callbacks, 0, 1);
-    if (!c) {
-        fprintf(stderr, "fmi2_host: fmi2Instantiate returned NULL\n");
-        return 1;
-    }
-    CHECK(setup(c, 0, 0.0, 0.0, 0, 0.0));
-    CHECK(enter(c));
-    CHECK(exit_init(c));
+    /* pythonfmu 0.7 only: releases its interpreter state before exit (see README) */
+    void (*finalize_python)(void) = (void (*)(void))dlsym(lib, "finalizePythonInterpreter");
 
     FILE *in = fopen(argv[4], "r"), *out = fopen(argv[5], "w");
     if (!in || !out) {
         fprintf(stderr, "fmi2_host: cannot open %s or %s\n", argv[4], argv[5]);
         return 2;
     }
+    int rc = 0;
+    fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
+    fmi2Component c = instantiate("host", fmi2CoSimulation, argv[3], argv[2], &callbacks, 0, 1);
+    if (!c) {
+        fprintf(stderr, "fmi2_host: fmi2Instantiate returned NULL\n");
+        rc = 1;
+        goto done;
+    }
+    CHECK(setup(c, 0, 0.0, 0.0, 0, 0.0));
+    CHECK(enter(c));
+    CHECK(exit_init(c));
+
     fmi2Real *r_in = calloc((size_t)nr + 1, sizeof *r_in);
     fmi2Boolean *b_in = calloc((size_t)nb + 1, sizeof *b_in);
     fmi2Real *r_out = calloc((size_t)ro + 1, sizeof *r_out);
@@ -148,11 +153,15 @@ int main(int argc, char **argv) {
     double t, t_next, h = 0.1;
     int have = fscanf(in, "%lf", &t) == 1, steps = 0;
     while (have) {
-        for (int i = 0; i < nr; i++) {
-            if (fscanf(in, "%lf", &r_in[i]) != 1) return 2;
+        for (int i = 0; i < nr && rc == 0; i++) {
+            if (fscanf(in, "%lf", &r_in[i]) != 1) rc = 2;
         }
-        for (int i = 0; i < nb; i++) {
-            if (fscanf(in, "%d", &b_in[i]) != 1) return 2;
+        for (int i = 0; i < nb && rc == 0; i++) {
+            if (fscanf(in, "%d", &b_in[i]) != 1) rc = 2;
+        }
+        if (rc) {
+            fprintf(stderr, "fmi2_host: malformed input row %d\n", steps + 1);
+            goto done;
         }
         have = fscanf(in, "%lf", &t_next) == 1;
         if (have) h = t_next - t;  /* the last row repeats the previous step */
@@ -170,10 +179,12 @@ int main(int argc, char **argv) {
         t = t_next;
         steps++;
     }
+    CHECK(terminate(c));
+    fprintf(stderr, "fmi2_host: %d steps\n", steps);
+done:
     fclose(in);
     fclose(out);
-    CHECK(terminate(c));
-    free_instance(c);
-    fprintf(stderr, "fmi2_host: %d steps\n", steps);
-    return 0;
+    if (c) free_instance(c);
+    if (finalize_python) finalize_python();
+    return rc;
 }
