@@ -32,18 +32,22 @@ TRACE = ROOT / "tests" / "reference" / "pitot_step_in.csv"
 
 
 def fmu_steps_per_second(path: Path, rows: list[list[float]]) -> float:
-    """set 8 inputs, doStep, get all 19 outputs, per row; steps/s of that loop."""
-    with Fmu(path) as fmu:
-        fmu.initialize()
-        write = fmu.writer(list(INPUT_NAMES))
-        read = fmu.reader(fmu.stream_order(OUTPUT_NAMES))
-        step = fmu.stepper()
-        t0 = time.perf_counter()
-        for k, row in enumerate(rows):
-            write(row)
-            step(0.1 * k, 0.1)
-            read()
-        return len(rows) / (time.perf_counter() - t0)
+    """set 8 inputs, doStep, get all 19 outputs, per row; steps/s of that loop, measured on
+    a second pass (the first loads numba's compiled GLRT kernel)."""
+    rates = []
+    for _ in range(2):
+        with Fmu(path) as fmu:
+            fmu.initialize()
+            write = fmu.writer(list(INPUT_NAMES))
+            read = fmu.reader(fmu.stream_order(OUTPUT_NAMES))
+            step = fmu.stepper()
+            t0 = time.perf_counter()
+            for k, row in enumerate(rows):
+                write(row)
+                step(0.1 * k, 0.1)
+                read()
+            rates.append(len(rows) / (time.perf_counter() - t0))
+    return rates[-1]
 
 
 def library_steps_per_second(rows: list[list[float]], backend: str) -> float:
@@ -52,10 +56,18 @@ def library_steps_per_second(rows: list[list[float]], backend: str) -> float:
     from airspeed_fdi.diagnoser import Diagnoser
     from airspeed_fdi.glrt import CauchyGLRT
 
-    d = Diagnoser(DiagnoserConfig())
-    if backend == "reference":  # what the FMU runs (see fmu_src/airspeed_diagnoser_slave.py)
-        d.glrts = tuple(CauchyGLRT(d.config.glrt_window, null_scale=d.config.null_scale,
-                                   backend="reference") for _ in d.glrts)
+    def make() -> Diagnoser:
+        d = Diagnoser(DiagnoserConfig())
+        if backend == "reference":  # what the FMU runs in a Python without numba
+            c = d.config
+            d.glrts = tuple(CauchyGLRT(c.glrt_window, null_scale=c.null_scale,
+                                       backend="reference") for _ in d.glrts)
+        return d
+
+    d = make()
+    for row in rows[:2000]:  # warm: load the compiled kernel
+        d.step(*row, dt=0.1)
+    d = make()
     t0 = time.perf_counter()
     for row in rows:
         d.step(*row, dt=0.1)
@@ -114,7 +126,7 @@ def main() -> int:
     print(f"  {'passthrough FMU':<38} {figures['passthrough_fmu_steps_per_s']:>10.0f} steps/s")
     print(f"  {'diagnoser FMU':<38} {figures['diagnoser_fmu_steps_per_s']:>10.0f} steps/s "
           f"({figures['ratio_diagnoser_to_passthrough']:.2f} x passthrough; goal >= 0.5)")
-    print(f"  {'diagnoser library, reference GLRT':<38} "
+    print(f"  {'diagnoser library, numpy GLRT (no numba)':<38} "
           f"{figures['diagnoser_library_reference_glrt_steps_per_s']:>10.0f} steps/s")
     print(f"  {'diagnoser library, numba GLRT':<38} "
           f"{figures['diagnoser_library_numba_glrt_steps_per_s']:>10.0f} steps/s")

@@ -12,6 +12,7 @@ numpy reference otherwise (the two agree to about 1e-14 relative).
 from __future__ import annotations
 
 import dataclasses
+import operator
 
 from airspeed_fdi_fmu_support import GuardedSlave, check_interface, register_variables
 from pythonfmu import DefaultExperiment, Fmi2Slave
@@ -20,9 +21,10 @@ from airspeed_fdi import __version__
 from airspeed_fdi.config import DiagnoserConfig
 from airspeed_fdi.diagnoser import Diagnoser
 from airspeed_fdi.fmi.variables import diagnoser_variables
-from airspeed_fdi.signals import INPUT_NAMES, OUTPUT_NAMES
+from airspeed_fdi.signals import INPUT_NAMES
 
 CONFIG_FIELDS = tuple(f.name for f in dataclasses.fields(DiagnoserConfig))
+_INPUTS = operator.attrgetter(*INPUT_NAMES)
 
 
 def sample_time(step_size: float) -> float:
@@ -58,7 +60,5 @@ class AirspeedDiagnoser(GuardedSlave, Fmi2Slave):
     def advance(self, current_time: float, step_size: float) -> None:
         if self.diagnoser is None:
             raise RuntimeError("doStep before exitInitializationMode")
-        rec = self.diagnoser.step(*(getattr(self, name) for name in INPUT_NAMES),
-                                  dt=sample_time(step_size))
-        for name in OUTPUT_NAMES:
-            setattr(self, name, rec[name])
+        rec = self.diagnoser.step(*_INPUTS(self), dt=sample_time(step_size))
+        self.__dict__.update(rec)  # the record's keys are the output names (OUTPUT_NAMES)
