@@ -133,3 +133,12 @@ def test_build_fails_loudly_when_validation_finds_a_problem(tmp_path, monkeypatc
     assert code == 1
     assert "Passthrough: fmpy validate found 1 problem(s)" in err
     assert "Variable 'x' has no unit." in err
+
+
+def test_fmu_readme_names_every_input_output_and_airframe_parameter():
+    from airspeed_fdi.fmi.variables import airframe_io, airframe_parameters, diagnoser_io
+
+    text = (ROOT / "fmu_src" / "README.md").read_text()
+    for v in diagnoser_io() + airframe_io() + airframe_parameters():
+        assert f"`{v.name}`" in text or f" {v.name} " in text or f"`{v.name} " in text \
+            or f" {v.name}`" in text, v.name
