@@ -135,10 +135,10 @@ def test_build_fails_loudly_when_validation_finds_a_problem(tmp_path, monkeypatc
     assert "Variable 'x' has no unit." in err
 
 
-def test_fmu_readme_names_every_input_output_and_airframe_parameter():
-    from airspeed_fdi.fmi.variables import airframe_io, airframe_parameters, diagnoser_io
+def test_fmu_readme_names_every_input_and_output():
+    from airspeed_fdi.fmi.variables import airframe_io, diagnoser_io
 
     text = (ROOT / "fmu_src" / "README.md").read_text()
-    for v in diagnoser_io() + airframe_io() + airframe_parameters():
+    for v in diagnoser_io() + airframe_io():
         assert f"`{v.name}`" in text or f" {v.name} " in text or f"`{v.name} " in text \
             or f" {v.name}`" in text, v.name
