@@ -89,3 +89,24 @@ def test_cosim_user_errors_exit_2_with_one_line(tmp_path, capsys, args, message)
     code = main(["cosim", *args, "--out", str(tmp_path / "x")])
     err = capsys.readouterr().err
     assert code == 2 and message in err and err.count("\n") == 1, err
+
+
+def _columns(alarm_spans, onset=50.0, loss=None, n=1001):
+    t = 0.1 * np.arange(n)
+    alarm = np.zeros(n, bool)
+    for a, b in alarm_spans:
+        alarm[(t >= a) & (t < b)] = True
+    return {"time": t, "alarm": alarm, "fault_code": np.where(alarm, 1, 0),
+            "fault_active": t >= onset if onset is not None else np.zeros(n, bool),
+            "loss_of_control": t >= loss if loss is not None else np.zeros(n, bool)}
+
+
+def test_summary_separates_false_alarms_from_the_detection():
+    s = summarize(_columns([(10.0, 12.0), (53.0, 100.1)], loss=80.0))
+    assert (s.first_alarm, s.false_alarms) == (10.0, 1)
+    assert s.detection == pytest.approx(53.0) and s.detection_delay == pytest.approx(3.0)
+    assert s.fault_code_at_detection == 1 and s.time_left == pytest.approx(27.0)
+    on = summarize(_columns([(45.0, 100.1)]))
+    assert on.detection is None and on.alarm_on_at_onset == pytest.approx(45.0)
+    quiet = summarize(_columns([], onset=None))
+    assert (quiet.fault_onset, quiet.first_alarm, quiet.false_alarms) == (None, None, 0)

@@ -30,6 +30,8 @@ def plot_cosim(columns: Mapping[str, np.ndarray], path: str | Path, *, title: st
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    # row 0 holds the outputs before the first step (the diagnoser's start values): not drawn
+    columns = {k: np.asarray(v)[1:] for k, v in columns.items()}
     t = np.asarray(columns["time"], dtype=float)
     onset = _first_time(t, columns.get("fault_active"))
     alarm_t = _first_time(t, columns.get("alarm"))
@@ -50,7 +52,7 @@ def plot_cosim(columns: Mapping[str, np.ndarray], path: str | Path, *, title: st
     ax.legend(loc="upper left", fontsize=8, ncol=3)
     for ax, name, gamma in ((axes[2], "g1", gammas[0]), (axes[3], "g2", gammas[1])):
         if name in columns:
-            g = np.maximum(np.asarray(columns[name], dtype=float), 1e-3)
+            g = np.clip(np.asarray(columns[name], dtype=float), 1e-3, 1e200)
             ax.semilogy(t, g, "C0-", lw=0.7, label=f"GLRT {name}")
         ax.axhline(gamma, color="k", lw=1.0, label=f"alarm {gamma:g}")
         ax.axhline(hold_fraction * gamma, color="k", ls="--", lw=1.0,

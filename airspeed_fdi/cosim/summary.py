@@ -14,52 +14,59 @@ FAULT_CODES = {0: "none", 1: "pitot", 2: "GPS/wind", 3: "propulsion/thrust model
 
 @dataclass(frozen=True)
 class Summary:
-    """Times in seconds of flight; None where the event did not happen."""
+    """Times in seconds of flight; None where the event did not happen.  Times are those of
+    the communication points where the FMU outputs show the event (the diagnoser's record of
+    the sample taken at t_k is output at t_k+1)."""
 
     duration: float
     fault_onset: float | None
-    first_alarm: float | None
-    detection_delay: float | None  #: first alarm - onset
-    fault_code_at_alarm: int | None
+    first_alarm: float | None  #: first alarm of the flight, false or not
+    false_alarms: int  #: alarms raised before the onset (all of them without a fault)
+    detection: float | None  #: first alarm raised at or after the onset
+    alarm_on_at_onset: float | None  #: when the alarm still on at the onset was raised
+    detection_delay: float | None  #: detection - onset
+    fault_code_at_detection: int | None
     fault_code_final: int
-    false_alarm: bool  #: an alarm before the onset (or without a fault)
     loss_of_control: float | None
-    time_left: float | None  #: loss of control - first alarm
+    time_left: float | None  #: loss of control - detection
 
     def to_dict(self) -> dict[str, object]:
         return asdict(self)
-
-
-def _first(time: np.ndarray, flags: np.ndarray | None) -> int | None:
-    if flags is None:
-        return None
-    idx = np.flatnonzero(np.asarray(flags, dtype=bool))
-    return int(idx[0]) if idx.size else None
 
 
 def summarize(columns: Mapping[str, np.ndarray]) -> Summary:
     """The summary of result ``columns`` (``time``, ``alarm``, ``fault_code``,
     ``fault_active``, ``loss_of_control``)."""
     t = np.asarray(columns["time"], dtype=float)
-    k_onset = _first(t, columns.get("fault_active"))
-    k_alarm = _first(t, columns.get("alarm"))
-    k_loss = _first(t, columns.get("loss_of_control"))
+    alarm = np.asarray(columns["alarm"], dtype=bool)
     codes = np.asarray(columns["fault_code"]).astype(int)
+    fault = np.asarray(columns.get("fault_active", np.zeros(t.size)), dtype=bool)
+    loss = np.asarray(columns.get("loss_of_control", np.zeros(t.size)), dtype=bool)
+    rising = np.flatnonzero(alarm & ~np.concatenate(([False], alarm[:-1])))
+    k_onset = int(np.flatnonzero(fault)[0]) if fault.any() else None
     onset = float(t[k_onset]) if k_onset is not None else None
-    alarm = float(t[k_alarm]) if k_alarm is not None else None
-    loss = float(t[k_loss]) if k_loss is not None else None
-    code_at_alarm = None
-    if k_alarm is not None:  # the isolation settles within a few samples of the alarm
-        after = codes[k_alarm:k_alarm + 50]
-        nonzero = after[after != 0]
-        code_at_alarm = int(nonzero[0]) if nonzero.size else int(after[0])
+    false_alarms = int(np.sum(t[rising] < onset)) if onset is not None else int(rising.size)
+    detection = code = on_at_onset = None
+    if k_onset is not None:
+        if alarm[k_onset]:
+            on_at_onset = float(t[rising[rising <= k_onset][-1]])
+        after = rising[rising > k_onset] if alarm[k_onset] else rising[rising >= k_onset]
+        if after.size:
+            k = int(after[0])
+            detection = float(t[k])
+            window = codes[k:k + 50]  # the isolation settles within a few samples
+            code = int(window[window != 0][0]) if np.any(window != 0) else int(window[0])
+    k_loss = int(np.flatnonzero(loss)[0]) if loss.any() else None
+    loss_t = float(t[k_loss]) if k_loss is not None else None
     return Summary(
-        duration=float(t[-1] - t[0]), fault_onset=onset, first_alarm=alarm,
-        detection_delay=(alarm - onset) if alarm is not None and onset is not None else None,
-        fault_code_at_alarm=code_at_alarm, fault_code_final=int(codes[-1]),
-        false_alarm=alarm is not None and (onset is None or alarm < onset),
-        loss_of_control=loss,
-        time_left=(loss - alarm) if loss is not None and alarm is not None else None)
+        duration=float(t[-1] - t[0]), fault_onset=onset,
+        first_alarm=float(t[rising[0]]) if rising.size else None, false_alarms=false_alarms,
+        detection=detection, alarm_on_at_onset=on_at_onset,
+        detection_delay=detection - onset if detection is not None else None,
+        fault_code_at_detection=code, fault_code_final=int(codes[-1]),
+        loss_of_control=loss_t,
+        time_left=loss_t - detection if loss_t is not None and detection is not None
+        else None)
 
 
 def _s(value: float | None) -> str:
@@ -77,10 +84,15 @@ def format_summary(s: Summary, title: str = "") -> str:
         ("fault onset (truth)", _s(s.fault_onset) if s.fault_onset is not None
          else "no fault"),
         ("first alarm", _s(s.first_alarm) if s.first_alarm is not None else "no alarm"),
+        ("false alarms", f"{s.false_alarms}" + (" (before the onset)"
+                                                if s.fault_onset is not None else "")),
+        ("alarm after onset", _s(s.detection) if s.detection is not None
+         else ("none" if s.fault_onset is not None else "-")),
+        *([("alarm on at onset", f"yes, raised at {s.alarm_on_at_onset:.1f} s")]
+          if s.alarm_on_at_onset is not None else []),
         ("delay after onset", _s(s.detection_delay)),
-        ("fault code at alarm", _code(s.fault_code_at_alarm)),
+        ("fault code at alarm", _code(s.fault_code_at_detection)),
         ("fault code at end", _code(s.fault_code_final)),
-        ("false alarm", "yes" if s.false_alarm else "no"),
         ("loss of control", _s(s.loss_of_control) if s.loss_of_control is not None
          else "none"),
         ("time left after alarm", _s(s.time_left)),
