@@ -103,6 +103,8 @@ class DiagnoserConfig:
     alarm_rule: str = _f("paper", "", "'paper' = g1 and g2; 'two_of_three' = any two")
     isolation: str = _f("direction", "", "'table' = Table II signatures of the fired "
                         "residuals (paper); 'direction' = signed offsets of R1..R3")
+    isolation_time: float = _f(10.0, "s", "fault code re-evaluated this long after the alarm "
+                               "onset, then frozen (0 = at the onset, the paper)", 0.0)
     # --- return to normal (47)-(48)
     slope_window: int = _f(20, "", "samples in the least-squares slope (47)", 3)
     r4_r_axis: float = _f(2.0, "m/s", "ellipse axis R^t on the residual (48)", 0.0,

@@ -98,12 +98,17 @@ class DecisionLogic:
         r_axis, rdot_axis: ellipse axes R^t [m/s] and dR^t [m/s^2] of (48).
         confirm_time: time [s] that R4 <= 1 and H0 must hold together to confirm normal.
         isolation: ``"table"`` (Table II signatures of the fired residuals, the paper) or
-            ``"direction"`` (:func:`isolate_direction` on the GLRT window offsets).
+            ``"direction"`` (:func:`isolate_direction` on the residual offsets).
+        isolation_time: for this long [s] after the alarm onset the fault code is re-evaluated
+            every sample, then frozen: with the estimators on hold the residuals keep growing
+            along the fault's direction, while the part of a slow fault the estimators
+            absorbed before the hold stays constant (0 = frozen at the onset, the paper).
     """
 
     def __init__(self, gammas: tuple[float, float, float], hold_fraction: float,
                  alarm_rule: str, r_axis: float, rdot_axis: float,
-                 confirm_time: float, isolation: str = "table") -> None:
+                 confirm_time: float, isolation: str = "table",
+                 isolation_time: float = 0.0) -> None:
         self.gammas = tuple(float(g) for g in gammas)
         self.hold_levels = tuple(hold_fraction * g for g in self.gammas)
         self.alarm_rule = alarm_rule
@@ -113,6 +118,7 @@ class DecisionLogic:
         if isolation not in ISOLATIONS:
             raise ValueError(f"isolation: {isolation!r} is not one of {', '.join(ISOLATIONS)}")
         self.isolation = isolation
+        self.isolation_time = float(isolation_time)
         self.reset()
 
     def reset(self) -> None:
@@ -124,6 +130,7 @@ class DecisionLogic:
         self.normal_restored = False
         self.fired: set[int] = set()  # residuals that decided H1 in this suspicion episode
         self.normal_time = 0.0  # how long R4 <= 1 and H0 have held together [s]
+        self.alarm_time = 0.0  # time since the alarm onset [s]
         self.alarm_count = 0
 
     def r4(self, r1: float, r1_dot: float, r2: float, r2_dot: float) -> float:
@@ -131,6 +138,9 @@ class DecisionLogic:
         a = (r1 / self.r_axis) ** 2 + (r1_dot / self.rdot_axis) ** 2
         b = (r2 / self.r_axis) ** 2 + (r2_dot / self.rdot_axis) ** 2
         return a if a > b else b
+
+    def _isolate(self, offsets: tuple[float, float, float]) -> int:
+        return isolate(self.fired) if self.isolation == "table" else isolate_direction(offsets)
 
     def _alarm_due(self) -> bool:
         if self.alarm_rule == "paper":
@@ -163,11 +173,17 @@ class DecisionLogic:
                 self.alarm = True
                 self.alarm_count += 1
                 self.normal_restored = False
-                self.fault_code = (isolate(self.fired) if self.isolation == "table"
-                                   else isolate_direction(offsets))
+                self.fault_code = self._isolate(offsets)
                 self.hold_ekf = self.hold_observer = True
                 self.normal_time = 0.0
+                self.alarm_time = 0.0
         else:
+            self.alarm_time += dt
+            if self.alarm_time <= self.isolation_time:
+                for i, (gi, gamma) in enumerate(((g1, gamma1), (g2, gamma2), (g3, gamma3)), 1):
+                    if gi >= gamma:
+                        self.fired.add(i)
+                self.fault_code = self._isolate(offsets)
             # Section IX: confirm return to normal by R4 <= 1 together with H0 of all GLRTs.
             h0 = g1 < gamma1 and g2 < gamma2 and g3 < gamma3
             self.normal_time = self.normal_time + dt if (r4 <= 1.0 and h0) else 0.0

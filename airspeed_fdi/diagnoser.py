@@ -96,7 +96,8 @@ class Diagnoser:
         self.logic = DecisionLogic(
             gammas=(c.gamma1, c.gamma2, c.gamma3), hold_fraction=c.hold_fraction,
             alarm_rule=c.alarm_rule, r_axis=c.r4_r_axis, rdot_axis=c.r4_rdot_axis,
-            confirm_time=c.reset_confirm_time, isolation=c.isolation)
+            confirm_time=c.reset_confirm_time, isolation=c.isolation,
+            isolation_time=c.isolation_time)
         self.time = 0.0
         self._pending_dt = 0.0  # time spanned by rejected samples, integrated later [s]
         self._gated_time = 0.0  # how long the innovation gates have rejected in a row [s]
@@ -168,6 +169,8 @@ class Diagnoser:
         r1 = self.ekf.update(v_pitot, v_gps, psi_gps, hold=logic.hold_ekf, gps_valid=gps_valid,
                              gate=c.ekf_gate if gating else 0.0)
         v_gps2air = self.ekf.v_gps2air
+        if not math.isfinite(v_gps2air):  # no GPS sample yet: nothing to compare
+            v_gps2air = v_thrust
         ekf_outside = gps_valid and c.ekf_gate > 0.0 and \
             r1 * r1 > c.ekf_gate * c.ekf_gate * self.ekf.innovation_var
         # Gates open again after gate_timeout s of continuous rejection without a hold, and

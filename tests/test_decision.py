@@ -94,3 +94,19 @@ def test_interrupted_normal_stretch_restarts_the_confirmation_clock():
     lg.update((4000.0, 1.0, 1.0), 0.1, 0.0, 0.1, 0.0, 0.1)  # H1 again on g1
     for _ in range(19):
         assert lg.update((1.0, 1.0, 1.0), 0.1, 0.0, 0.1, 0.0, 0.1).alarm
+
+
+def test_isolation_is_refined_for_isolation_time_after_the_alarm_then_frozen():
+    """A slow fault partly absorbed before the hold: at the onset the offsets look like a
+    propulsion fault; as the held estimators let R1 and R2 grow, the pitot direction wins."""
+    lg = DecisionLogic(GAMMAS, 0.5, "two_of_three", 2.0, 1.0, 2.0, isolation="direction",
+                       isolation_time=0.95)
+    d = lg.update((1.0, 500.0, 500.0), 0, 0, 0, 0, 0.1, offsets=(-1.0, -6.0, -5.0))
+    assert d.alarm and d.fault_code == FAULT_PROPULSION
+    for k in range(1, 10):
+        d = lg.update((5000.0, 500.0, 500.0), 0, 0, 0, 0, 0.1,
+                      offsets=(-1.0 - 3 * k, -6.0 - 3 * k, -5.0))
+    assert d.fault_code == FAULT_PITOT
+    for _ in range(20):  # past isolation_time: frozen whatever the offsets do
+        d = lg.update((5000.0, 500.0, 500.0), 0, 0, 0, 0, 0.1, offsets=(0.0, -9.0, -9.0))
+    assert d.fault_code == FAULT_PITOT

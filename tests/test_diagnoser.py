@@ -214,3 +214,9 @@ def test_hostile_streams_never_raise_and_outputs_stay_finite(rows):
         assert all(math.isfinite(v) for v in rec.values())
     rec = d.step(*(trace[n][-1] for n in INPUT_NAMES), 0.1)
     assert rec["input_ok"] and all(math.isfinite(v) for v in rec.values())
+
+
+def test_first_sample_without_gps_gives_finite_outputs():
+    rec = Diagnoser().step(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, False, 0.1)
+    assert rec["input_ok"] and all(math.isfinite(v) for v in rec.values())
+    assert rec["r3"] == 0.0

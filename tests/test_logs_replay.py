@@ -114,10 +114,8 @@ def test_fmu_input_table_has_fmpy_layout(flight_log):
 
 
 def test_fmu_replay_gives_the_library_records(flight_log, diagnoser_fmu, tmp_path):
-    """Exactly, when the library is fed fmpy's step sizes: fmpy steps from t0 + k dt to
-    t0 + (k + 1) dt, so the FMU sees dt_k = (k + 1) dt - k dt, which differs from dt in
-    the last bit, and the diagnoser adds up its clock from dt (a decision at a time limit
-    may then fall one sample apart from Diagnoser.run with a constant dt)."""
+    """Exactly: fmpy steps from t0 + k dt to t0 + (k + 1) dt, and the diagnoser FMU rounds
+    that communication step to 12 digits, so it equals the library fed a constant dt."""
     from airspeed_fdi.diagnoser import Diagnoser
     from airspeed_fdi.logs.inject import inject
     from airspeed_fdi.signals import INPUT_NAMES
@@ -129,7 +127,7 @@ def test_fmu_replay_gives_the_library_records(flight_log, diagnoser_fmu, tmp_pat
     tel, _ = inject(short.telemetry, fault)
     diagnoser = Diagnoser(CONFIG)
     records = [diagnoser.step(*(tel[name][k] for name in INPUT_NAMES),
-                              dt=(k + 1) * short.dt - k * short.dt) for k in range(len(short))]
+                              dt=short.dt) for k in range(len(short))]
     for name in OUTPUT_NAMES:
         want = np.array([r[name] for r in records])
         np.testing.assert_array_equal(fmu.outputs[name], want, err_msg=name)
