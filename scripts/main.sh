@@ -1,6 +1,10 @@
 #!/usr/bin/env bash
-# Set up the environment and run the main job end to end.
+# Set up the environment and run the main job end to end: build and validate both FMUs, then
+# co-simulate the pitot-clog scenario (the paper's incident) through them with the diagnoser
+# configuration tuned and calibrated for the simulated Banshee.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
-.venv/bin/airspeed-fdi demo
+.venv/bin/python build_fmu.py
+.venv/bin/airspeed-fdi cosim models/scenarios/pitot_clog.toml --out out/pitot_clog \
+    --diagnoser models/diagnoser_banshee.toml
