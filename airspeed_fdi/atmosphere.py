@@ -89,3 +89,21 @@ def isa_density(h_p: ArrayLike) -> float | np.ndarray:
         return (P11_PA * math.exp(-(h - H_TROPOPAUSE_M) / _H_SCALE_M)
                 / (R_AIR_J_KG_K * T11_K))
     return isa_pressure(h_p) / (R_AIR_J_KG_K * isa_temperature(h_p))
+
+
+def isa_pressure_altitude(p_pa: ArrayLike) -> float | np.ndarray:
+    """ISA pressure altitude [m] of static pressure ``p_pa`` [Pa], troposphere.
+
+    The inverse of :func:`isa_pressure` below 11 km: h = T0/L (1 - (p/p0)^(R L/g0)).  Works on
+    floats and arrays; a non-positive or non-finite pressure gives NaN (callers that clamp do
+    so before calling).
+    """
+    if isinstance(p_pa, (float, int)):
+        p = float(p_pa)
+        if not (p > 0.0 and math.isfinite(p)):
+            return math.nan
+        return T0_K / LAPSE_K_M * (1.0 - (p / P0_PA) ** (1.0 / _EXP))
+    p = np.asarray(p_pa, dtype=float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        h = T0_K / LAPSE_K_M * (1.0 - np.power(p / P0_PA, 1.0 / _EXP))
+    return np.where((p > 0.0) & np.isfinite(p), h, np.nan)

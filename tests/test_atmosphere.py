@@ -85,3 +85,13 @@ def test_out_of_range_raises(bad: float) -> None:
             f(bad)
     with pytest.raises(ValueError, match="h_p"):
         isa_density(np.array([0.0, bad]))
+
+
+def test_pressure_altitude_inverts_isa_pressure_float_and_array():
+    from airspeed_fdi.atmosphere import isa_pressure, isa_pressure_altitude
+
+    h = np.array([-400.0, 0.0, 300.0, 5000.0, 10999.0])
+    np.testing.assert_allclose(isa_pressure_altitude(isa_pressure(h)), h, atol=1e-6)
+    assert isa_pressure_altitude(float(isa_pressure(1234.5))) == pytest.approx(1234.5, abs=1e-6)
+    assert math.isnan(isa_pressure_altitude(0.0))
+    assert np.isnan(isa_pressure_altitude(np.array([-1.0, np.inf]))).all()

@@ -11,11 +11,10 @@ import math
 
 import numpy as np
 
-from airspeed_fdi.atmosphere import G0_M_S2, LAPSE_K_M, P0_PA, R_AIR_J_KG_K, T0_K
+from airspeed_fdi.atmosphere import isa_pressure_altitude as pressure_altitude  # noqa: F401
 
 KNOT_M_S = 1852.0 / 3600.0
 FOOT_M = 0.3048
-_BARO_EXP = G0_M_S2 / (R_AIR_J_KG_K * LAPSE_K_M)  #: 5.2559
 
 #: unit name -> (quantity, scale to SI, offset)
 UNITS: dict[str, tuple[str, float, float]] = {
@@ -72,14 +71,6 @@ def unit_scale(signal: str, unit: str) -> tuple[float, float]:
         raise ValueError(f"unit {unit!r} measures {quantity}, but {signal} is a {want} "
                          f"(e.g. {DEFAULT_UNIT[signal]!r})")
     return scale, offset
-
-
-def pressure_altitude(p_pa: np.ndarray) -> np.ndarray:
-    """ISA pressure altitude [m] of static pressure ``p_pa`` [Pa] (troposphere, the inverse
-    of :func:`airspeed_fdi.atmosphere.isa_pressure`): h = T0/L (1 - (p/p0)^(1/5.2559))."""
-    p = np.asarray(p_pa, dtype=float)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return T0_K / LAPSE_K_M * (1.0 - np.power(p / P0_PA, 1.0 / _BARO_EXP))
 
 
 def pitch_from_quaternion(w: np.ndarray, x: np.ndarray, y: np.ndarray,

@@ -1,16 +1,21 @@
-"""International Standard Atmosphere, troposphere only (0-11 km), as plain-float functions.
+"""International Standard Atmosphere for the plant: clamped plain-float troposphere (0-11 km).
 
-ICAO Doc 7488: T = T0 - L h, p = p0 (T/T0)^(g/(R L)), rho = p / (R T).
+ICAO Doc 7488: T = T0 - L h, p = p0 (T/T0)^(g/(R L)), rho = p / (R T).  The constants and the
+pressure-altitude inverse are :mod:`airspeed_fdi.atmosphere`'s; the functions here clamp
+their argument instead of refusing it, as a simulated flight that leaves the range must not
+stop mid-step.
 """
 
 from __future__ import annotations
 
-G0 = 9.80665  #: standard gravity [m/s2]
-R_AIR = 287.05287  #: specific gas constant of dry air [J/(kg K)]
-T0 = 288.15  #: sea-level temperature [K]
-P0 = 101325.0  #: sea-level pressure [Pa]
+from airspeed_fdi.atmosphere import G0_M_S2 as G0  #: standard gravity [m/s2]
+from airspeed_fdi.atmosphere import LAPSE_K_M as LAPSE  #: temperature lapse rate [K/m]
+from airspeed_fdi.atmosphere import P0_PA as P0  #: sea-level pressure [Pa]
+from airspeed_fdi.atmosphere import R_AIR_J_KG_K as R_AIR  #: gas constant of dry air
+from airspeed_fdi.atmosphere import T0_K as T0  #: sea-level temperature [K]
+from airspeed_fdi.atmosphere import isa_pressure_altitude
+
 RHO0 = P0 / (R_AIR * T0)  #: sea-level density, 1.225 [kg/m3]
-LAPSE = 0.0065  #: temperature lapse rate [K/m]
 EXP_P = G0 / (R_AIR * LAPSE)  #: 5.2559, pressure exponent
 EXP_RHO = EXP_P - 1.0  #: 4.2559, density exponent
 
@@ -29,7 +34,7 @@ def pressure(h_m: float) -> float:
 
 def pressure_altitude(p_pa: float) -> float:
     """Pressure altitude [m] of static pressure ``p_pa`` [Pa] (inverse of :func:`pressure`)."""
-    return T0 / LAPSE * (1.0 - (max(p_pa, 1.0) / P0) ** (1.0 / EXP_P))
+    return isa_pressure_altitude(max(p_pa, 1.0))
 
 
 def density_at_pressure(p_pa: float) -> float:
