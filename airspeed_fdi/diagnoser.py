@@ -141,10 +141,12 @@ class Diagnoser:
         rho = isa_density(h_p)
 
         # R2 (37): innovation of the thrust observer, open loop while on hold.  It runs first:
-        # it refuses (ValueError) a step that would make its state non-finite, and then the
-        # whole sample is rejected with nothing changed.
-        observer_backup = self.observer.__dict__.copy()
+        # it refuses (ValueError, state untouched) a step that would make its state
+        # non-finite, and then the whole sample is rejected with nothing changed; only a
+        # catch-up over several sub-steps needs a copy to roll back to.
         step_dt = dt + self._pending_dt
+        observer_backup = (self.observer.__dict__.copy() if step_dt > MAX_SUBSTEP + dt
+                           else None)
         c = self.config
         gating = not self._gates_released
         # Innovation gate on the prediction u_hat, before the step (open loop this sample).
@@ -159,7 +161,8 @@ class Diagnoser:
             r2 = self.observer.update(v_pitot, theta, n_prop, step_dt, rho, alpha,
                                       hold=hold_obs)
         except ValueError:
-            self.observer.__dict__.update(observer_backup)
+            if observer_backup is not None:
+                self.observer.__dict__.update(observer_backup)
             self._pending_dt += dt
             self._last = (*self._last[:-1], False)
             return self._last
