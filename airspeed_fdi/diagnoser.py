@@ -105,7 +105,8 @@ class Diagnoser:
         x = self.ekf.x
         self._last: tuple[Any, ...] = (
             0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0, False, 0, False, False,
-            float(x[0]), float(x[1]), float(x[2]), 0.0, float(c.theta_uu0), 0.0, 0.0, False)
+            float(x[0]), float(x[1]), float(x[2]), 0.0, float(c.theta_uu0), 0.0, 0.0,
+            False, False, False, False)
 
     # ------------------------------------------------------------------ streaming
     def step(self, v_pitot: float, v_gps: float, psi_gps: float, theta: float,
@@ -218,7 +219,8 @@ class Diagnoser:
             r1, r2, r3, g1, g2, g3, d.r4, d.alarm, d.fault_code,
             d.hold_ekf or d.hold_observer, d.normal_restored,
             ekf.v_w, ekf.psi_w, ekf.a, self.observer.u_hat,
-            self.observer.theta_uu, v_gps2air, v_thrust, True)
+            self.observer.theta_uu, v_gps2air, v_thrust,
+            g1 >= c.gamma1, g2 >= c.gamma2, g3 >= c.gamma3, True)
         return self._last
 
     # ------------------------------------------------------------------ whole trace

@@ -48,6 +48,9 @@ DIAGNOSER_OUTPUTS: tuple[Signal, ...] = (
     Signal("theta_uu", "1", "Real", "adapted aerodynamic parameter Theta_uu"),
     Signal("v_gps2air", "m/s", "Real", "airspeed from GPS ground speed and estimated wind"),
     Signal("v_thrust", "m/s", "Real", "airspeed expected from the propeller thrust"),
+    Signal("d1", "", "Boolean", "R1's own decision: g1 >= gamma1 (H1)"),
+    Signal("d2", "", "Boolean", "R2's own decision: g2 >= gamma2 (H1)"),
+    Signal("d3", "", "Boolean", "R3's own decision: g3 >= gamma3 (H1)"),
     Signal("input_ok", "", "Boolean", "this sample's inputs were finite and physical"),
 )
 

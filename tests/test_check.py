@@ -11,6 +11,7 @@ import pytest
 
 from airspeed_fdi.check import compare, compare_discrete, compare_real, read_csv, write_csv
 from airspeed_fdi.cli import main
+from airspeed_fdi.signals import OUTPUT_NAMES
 
 REFERENCE = Path(__file__).resolve().parent / "reference"
 CASES = ("fault_free", "pitot_step", "pitot_clog", "gps_bias", "thrust_loss")
@@ -95,7 +96,7 @@ def test_fmu_matches_reference_trace(diagnoser_fmu, case, capsys):
                  "--reference", str(REFERENCE / f"{case}_ref.csv")])
     out = capsys.readouterr().out
     assert code == 0, out
-    assert out.startswith(f"PASS {case}_ref.csv: 19 variables x 3002 points")
+    assert out.startswith(f"PASS {case}_ref.csv: {len(OUTPUT_NAMES)} variables x 3002 points")
 
 
 def test_reference_traces_are_minutes_long_at_10_hz():

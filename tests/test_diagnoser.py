@@ -70,6 +70,10 @@ def test_pitot_step_is_detected_fast_and_isolated(magnitude):
     first = t[np.argmax(alarm)]
     assert ONSET < first < ONSET + 5.0
     assert out["fault_code"][np.argmax(alarm)] == 1
+    # each residual's own decision is exposed: g_i >= gamma_i
+    np.testing.assert_array_equal(out["d1"], out["g1"] >= CALIBRATED.gamma1)
+    assert out["d1"][t > first].any() and out["d2"][t > first].any()
+    assert not out["d1"][t < ONSET].any()
     # latched while the fault persists, estimators on hold
     assert alarm[t > first].all() and out["adaptation_hold"][t > first].all()
 
