@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from airspeed_fdi.cli import UserError
+from airspeed_fdi.figures import pyplot, save
 
 DEFAULT_RTOL = 1e-6
 DEFAULT_ATOL = 1e-9
@@ -174,10 +175,7 @@ def plot_violations(actual: Mapping[str, np.ndarray], reference: Mapping[str, np
                     violations: Sequence[Violation], path: str | Path, rtol: float,
                     atol: float, title: str = "") -> Path:
     """Reference tube, simulated values and violations of (at most six) failing variables."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     shown = list(violations)[:6]
     t = np.asarray(reference["time"], dtype=float)
@@ -199,12 +197,7 @@ def plot_violations(actual: Mapping[str, np.ndarray], reference: Mapping[str, np
     axes[-1, 0].set_xlabel("time [s]")
     if title:
         fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save(fig, path, dpi=100)
 
 
 # ------------------------------------------------------------------ command

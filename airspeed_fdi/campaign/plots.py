@@ -9,19 +9,12 @@ from typing import Any
 
 import numpy as np
 
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+from airspeed_fdi.figures import pyplot, save
 
 
 def weibull_params(analysis: dict[str, Any], path: Path) -> Path:
     """Fig. 10 style: per-flight (b_w, k_w) with confidence intervals, one panel per g_i."""
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(13, 4))
     for ax, (name, st) in zip(axes, analysis["statistics"].items(), strict=False):
         levels = sorted({f["turbulence"] for f in st["flights"]})
@@ -41,16 +34,13 @@ def weibull_params(analysis: dict[str, Any], path: Path) -> Path:
         ax.grid(True, which="both", alpha=0.3)
     fig.suptitle(f"Weibull MLE per flight with {100 * analysis.get('ci_level', 0.99):.0f} % "
                  "intervals (Fig. 10 style)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path)
 
 
 def probability_plot(samples: list[list[np.ndarray]], analysis: dict[str, Any],
                      path: Path) -> Path:
     """Fig. 9 style: Weibull probability plot of b_w-scaled statistics and the pooled fit."""
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(13, 4))
     for ax, per_flight, (name, st) in zip(axes, samples, analysis["statistics"].items(),
                                           strict=False):
@@ -75,15 +65,12 @@ def probability_plot(samples: list[list[np.ndarray]], analysis: dict[str, Any],
         ax.legend(fontsize=8)
         ax.grid(True, which="both", alpha=0.3)
     fig.suptitle("Probability plot of fault-free GLRT statistics against the fit (Fig. 9)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path)
 
 
 def table3(ev: dict[str, Any], path: Path) -> Path:
     """Smallest step and ramp detected with >= 95 % probability, per method and detector."""
-    plt = _plt()
+    plt = pyplot()
     labels, cols = [], []
     for m, r in ev["methods"].items():
         for det, row in r["table3"].items():
@@ -107,15 +94,12 @@ def table3(ev: dict[str, Any], path: Path) -> Path:
     ax.set_ylabel("smallest size detected, P >= 0.95 [m/s]")
     ax.set_title("Table III: smallest detected step / ramp (n/d: none in the grid)")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path)
 
 
 def roc(ev: dict[str, Any], path: Path, step: float) -> Path:
     """ROC: detection probability of a step against false alarms per hour, each method."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 4.5))
     for m, r in ev["methods"].items():
         for score, curve in r["roc"].items():
@@ -132,15 +116,12 @@ def roc(ev: dict[str, Any], path: Path, step: float) -> Path:
     ax.set_title("ROC: detection vs false-alarm rate")
     ax.legend(fontsize=7)
     ax.grid(True, which="both", alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path)
 
 
 def delay(ev: dict[str, Any], path: Path) -> Path:
     """Median (and 90 % quantile) detection delay against step size, each method."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 4.5))
     for j, (m, r) in enumerate(ev["methods"].items()):
         rows = [d for d in r["step_delay"] if d["detected"]]
@@ -155,15 +136,12 @@ def delay(ev: dict[str, Any], path: Path) -> Path:
     ax.set_title("Delay vs fault size (steps)")
     ax.legend(fontsize=7)
     ax.grid(True, which="both", alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path)
 
 
 def confusion(ev: dict[str, Any], path: Path) -> Path:
     """Isolation confusion matrix, one panel per method."""
-    plt = _plt()
+    plt = pyplot()
     methods = list(ev["methods"])
     fig, axes = plt.subplots(1, len(methods), figsize=(3.6 * len(methods), 3.4),
                              squeeze=False)
@@ -180,7 +158,4 @@ def confusion(ev: dict[str, Any], path: Path) -> Path:
         ax.set_yticks(range(len(rows)), rows, fontsize=7)
         ax.set_title(m, fontsize=9)
     fig.suptitle("Isolation: true fault (rows) vs isolated as (columns)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path)

@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from airspeed_fdi.figures import pyplot, save
+
 
 def _first_time(time: np.ndarray, flag: np.ndarray | None) -> float | None:
     if flag is None:
@@ -25,10 +27,7 @@ def plot_cosim(columns: Mapping[str, np.ndarray], path: str | Path, *, title: st
                gammas: tuple[float, float, float] = (3000.0, 100.0, 100.0),
                hold_fraction: float = 0.5) -> Path:
     """Write the figure for result ``columns`` (names as in the result CSV) to ``path``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     # row 0 holds the outputs before the first step (the diagnoser's start values): not drawn
     columns = {k: np.asarray(v)[1:] for k, v in columns.items()}
@@ -88,9 +87,4 @@ def plot_cosim(columns: Mapping[str, np.ndarray], path: str | Path, *, title: st
     if alarm_t is not None:
         heading += f", first alarm {alarm_t:.1f} s"
     axes[0].set_title(heading)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path)

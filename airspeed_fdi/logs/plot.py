@@ -8,14 +8,13 @@ from typing import Any
 
 import numpy as np
 
+from airspeed_fdi.figures import pyplot, save
+
 
 def plot_replay(result: Any, path: str | Path, title: str | None = None,
                 dpi: int = 110) -> Path:
     """Draw a :class:`airspeed_fdi.logs.replay.ReplayResult` into a PNG at ``path``."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     t = np.asarray(result.inputs["time"], dtype=float)
     out, cfg, fault = result.outputs, result.config, result.fault
@@ -72,8 +71,4 @@ def plot_replay(result: Any, path: str | Path, title: str | None = None,
             title += f" - {fault.label}: " + (f"alarm after {f['delay_s']:.1f} s"
                                                if f["detected"] else "not detected")
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=dpi)
-    plt.close(fig)
-    return path
+    return save(fig, path, dpi=dpi)

@@ -6,16 +6,14 @@ from pathlib import Path
 
 import numpy as np
 
+from airspeed_fdi.figures import pyplot, save
 from airspeed_fdi.plant.flight import Flight
 
 
 def plot_flight(flight: Flight, path: str | Path, title: str | None = None) -> Path:
     """Write a PNG of ``flight`` to ``path``: track; true, pitot and GPS+wind airspeed;
     throttle; propeller speed; wind speed and direction. Returns the path."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     tel, tr = flight.telemetry, flight.truth
     t = tel["time"]
@@ -62,9 +60,4 @@ def plot_flight(flight: Flight, path: str | Path, title: str | None = None) -> P
         if flight.scenario.fault.type != "none":
             a.axvline(onset, color="k", ls=":", lw=0.8)
     fig.suptitle(title or f"{flight.scenario.name}: {flight.scenario.description}")
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path)
