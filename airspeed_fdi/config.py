@@ -9,12 +9,12 @@ the names here are the FMU's parameter names too.  Defaults reproduce the paper'
 from __future__ import annotations
 
 import dataclasses
-import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from airspeed_fdi.params import check_value, param
 from airspeed_fdi.propeller import BANSHEE_DIAMETER_M, BANSHEE_K_T0, BANSHEE_K_T1
 
 ALARM_RULES = ("paper", "two_of_three")
@@ -23,123 +23,101 @@ OBSERVER_MODELS = ("one", "two")
 NULL_SCALES = ("h1", "refit")
 
 
-def _f(default: Any, unit: str, description: str, lo: float | None = None,
-       hi: float | None = None, *, strict_lo: bool = False) -> Any:
-    """A dataclass field with unit/description/bounds metadata."""
-    meta = {"unit": unit, "description": description, "min": lo, "max": hi,
-            "strict_min": strict_lo}
-    return field(default=default, metadata=meta)
-
-
 @dataclass(frozen=True)
 class DiagnoserConfig:
     """All parameters of :class:`airspeed_fdi.Diagnoser` (SI units, angles in rad)."""
 
     # --- airframe and propeller (thrust observer, Section VI)
-    mass: float = _f(70.0, "kg", "aircraft mass m", 0.0, strict_lo=True)
-    wing_area: float = _f(2.0, "m2", "reference (wing) area S", 0.0, strict_lo=True)
-    prop_diameter: float = _f(BANSHEE_DIAMETER_M, "m", "propeller diameter d_p", 0.0,
+    mass: float = param(70.0, "kg", "aircraft mass m", 0.0, strict_lo=True)
+    wing_area: float = param(2.0, "m2", "reference (wing) area S", 0.0, strict_lo=True)
+    prop_diameter: float = param(BANSHEE_DIAMETER_M, "m", "propeller diameter d_p", 0.0,
                               strict_lo=True)
-    k_t0: float = _f(BANSHEE_K_T0, "1", "thrust coefficient k_T0 of (4)")
-    k_t1: float = _f(BANSHEE_K_T1, "1", "thrust coefficient slope k_T1 of (4)")
+    k_t0: float = param(BANSHEE_K_T0, "1", "thrust coefficient k_T0 of (4)")
+    k_t1: float = param(BANSHEE_K_T1, "1", "thrust coefficient slope k_T1 of (4)")
     # --- thrust observer (28)-(37)
-    observer_model: str = _f("one", "", "'one' = (29)/(36), 'two' = (28)/(34) uses alpha")
-    observer_gain: float = _f(0.5, "1/s", "observer gain L of (32)", 0.0, strict_lo=True)
-    theta_uu0: float = _f(-0.035, "1", "initial Theta_uu (from earlier fault-free flights)")
-    theta_uualpha0: float = _f(0.0, "1/rad", "initial Theta_uualpha (two-parameter model)")
-    adaptation_gain: float = _f(
+    observer_model: str = param("one", "", "'one' = (29)/(36), 'two' = (28)/(34) uses alpha",
+                        choices=OBSERVER_MODELS)
+    observer_gain: float = param(0.5, "1/s", "observer gain L of (32)", 0.0, strict_lo=True)
+    theta_uu0: float = param(-0.035, "1", "initial Theta_uu (from earlier fault-free flights)")
+    theta_uualpha0: float = param(0.0, "1/rad", "initial Theta_uualpha (two-parameter model)")
+    adaptation_gain: float = param(
         1e-5, "1", "scale gamma_a on the adaptation law (33) (the unit factors of the Lyapunov "
         "matrix (54)); 1 adapts far too fast on 0.5 m/s pitot noise, 1e-3 absorbs ramps", 0.0)
-    n_max: float = _f(150.0, "1/s", "largest shaft speed: bound (64) and input check", 0.0,
+    n_max: float = param(150.0, "1/s", "largest shaft speed: bound (64) and input check", 0.0,
                       strict_lo=True)
-    u_max: float = _f(80.0, "m/s", "largest airspeed, for the bound (64)", 0.0, strict_lo=True)
-    theta_uu_max: float = _f(0.1, "1", "largest |Theta_uu|, for the bound (64)", 0.0)
-    theta_uualpha_max: float = _f(0.5, "1/rad", "largest |Theta_uualpha|, for (64)", 0.0)
-    alpha_max: float = _f(0.3, "rad", "largest angle of attack, for the bound (64)", 0.0)
-    observer_gate: float = _f(
+    u_max: float = param(80.0, "m/s", "largest airspeed, for the bound (64)", 0.0, strict_lo=True)
+    theta_uu_max: float = param(0.1, "1", "largest |Theta_uu|, for the bound (64)", 0.0)
+    theta_uualpha_max: float = param(0.5, "1/rad", "largest |Theta_uualpha|, for (64)", 0.0)
+    alpha_max: float = param(0.3, "rad", "largest angle of attack, for the bound (64)", 0.0)
+    observer_gate: float = param(
         3.0, "m/s", "observer runs open loop for a sample whose |R2| exceeds this, so a step "
         "is not absorbed before the GLRT sees it; 0 = off (the paper)", 0.0)
     # --- wind EKF (5)-(17)
-    ekf_gate: float = _f(
+    ekf_gate: float = param(
         5.0, "1", "EKF skips the measurement update when |R1| > gate sqrt(S) (innovation "
         "gate); 0 = off (the paper)", 0.0)
-    gate_timeout: float = _f(5.0, "s", "after this long gated without a detection, the "
+    gate_timeout: float = param(5.0, "s", "after this long gated without a detection, the "
                              "gates open again (re-acquisition)", 0.0)
     # Measured (docs/tuning.md): 1e-2 lets the EKF follow Dryden gusts and lifts step detection
     # (6.5 m/s: P_D 0.54 -> 0.93, 10 m/s in 2.1 s) but absorbs the slow clog into the wind so
     # R1 misses it under the paper's alarm rule; kept at 1e-4 (clog detected with any two).
-    ekf_q_wind_speed: float = _f(1e-4, "m2/s2", "random-walk variance of v_w per sample", 0.0)
-    ekf_q_wind_dir: float = _f(1e-5, "rad2", "random-walk variance of psi_w per sample", 0.0)
-    ekf_q_scale: float = _f(1e-9, "1", "random-walk variance of a per sample", 0.0)
-    ekf_r: float = _f(0.25, "m2/s2", "pitot measurement noise variance R", 0.0, strict_lo=True)
-    wind_speed0: float = _f(0.0, "m/s", "initial wind speed estimate", 0.0)
-    wind_dir0: float = _f(0.0, "rad", "initial wind direction (towards which it blows)")
-    pitot_scale0: float = _f(1.0, "1", "initial pitot scale a of (6)", 0.0, strict_lo=True)
-    ekf_p0_wind_speed: float = _f(25.0, "m2/s2", "initial variance of v_w", 0.0)
-    ekf_p0_wind_dir: float = _f(3.0, "rad2", "initial variance of psi_w", 0.0)
-    ekf_p0_scale: float = _f(1e-5, "1", "initial variance of a", 0.0)
+    ekf_q_wind_speed: float = param(1e-4, "m2/s2", "random-walk variance of v_w per sample", 0.0)
+    ekf_q_wind_dir: float = param(1e-5, "rad2", "random-walk variance of psi_w per sample", 0.0)
+    ekf_q_scale: float = param(1e-9, "1", "random-walk variance of a per sample", 0.0)
+    ekf_r: float = param(0.25, "m2/s2", "pitot measurement noise variance R", 0.0, strict_lo=True)
+    wind_speed0: float = param(0.0, "m/s", "initial wind speed estimate", 0.0)
+    wind_dir0: float = param(0.0, "rad", "initial wind direction (towards which it blows)")
+    pitot_scale0: float = param(1.0, "1", "initial pitot scale a of (6)", 0.0, strict_lo=True)
+    ekf_p0_wind_speed: float = param(25.0, "m2/s2", "initial variance of v_w", 0.0)
+    ekf_p0_wind_dir: float = param(3.0, "rad2", "initial variance of psi_w", 0.0)
+    ekf_p0_scale: float = param(1e-5, "1", "initial variance of a", 0.0)
     # --- change detection (39)-(44)
-    settle_time: float = _f(150.0, "s", "estimators settle this long before detection starts "
+    settle_time: float = param(150.0, "s", "estimators settle this long before detection starts "
                             "(Section VIII-E: diagnosis starts a while after take-off)", 0.0)
-    glrt_window: int = _f(25, "", "GLRT window length N in samples", 3)
-    null_scale: str = _f("h1", "", "'h1' = paper's (42), 'refit' = textbook null scale")
+    glrt_window: int = param(25, "", "GLRT window length N in samples", 3)
+    null_scale: str = param("h1", "", "'h1' = paper's (42), 'refit' = textbook null scale",
+                        choices=NULL_SCALES)
     # (Fig. 8) prewhitening AR(2) of each residual before its GLRT; zeros = none.  Defaults
     # fitted (least squares) on simulated fault-free Banshee flights in moderate turbulence
     # (models/scenarios/fault_free.toml); `airspeed-fdi calibrate` re-fits them.
-    r1_ar1: float = _f(0.52, "1", "prewhitening coefficient a_1 of R1", -2.0, 2.0)
-    r1_ar2: float = _f(0.36, "1", "prewhitening coefficient a_2 of R1", -1.0, 1.0)
-    r2_ar1: float = _f(0.48, "1", "prewhitening coefficient a_1 of R2", -2.0, 2.0)
-    r2_ar2: float = _f(0.33, "1", "prewhitening coefficient a_2 of R2", -1.0, 1.0)
-    r3_ar1: float = _f(0.77, "1", "prewhitening coefficient a_1 of R3", -2.0, 2.0)
-    r3_ar2: float = _f(0.22, "1", "prewhitening coefficient a_2 of R3", -1.0, 1.0)
+    r1_ar1: float = param(0.52, "1", "prewhitening coefficient a_1 of R1", -2.0, 2.0)
+    r1_ar2: float = param(0.36, "1", "prewhitening coefficient a_2 of R1", -1.0, 1.0)
+    r2_ar1: float = param(0.48, "1", "prewhitening coefficient a_1 of R2", -2.0, 2.0)
+    r2_ar2: float = param(0.33, "1", "prewhitening coefficient a_2 of R2", -1.0, 1.0)
+    r3_ar1: float = param(0.77, "1", "prewhitening coefficient a_1 of R3", -2.0, 2.0)
+    r3_ar2: float = param(0.22, "1", "prewhitening coefficient a_2 of R3", -1.0, 1.0)
     # The paper's real-flight thresholds.  On the simulated Banshee (moderate turbulence) the
     # fault-free statistics reach 1e12-1e20 per hour: calibrate (models/diagnoser_banshee.toml,
     # docs/tuning.md) before use.
-    gamma1: float = _f(3000.0, "1", "alarm threshold on g1 (R1)", 1.0)
-    gamma2: float = _f(100.0, "1", "alarm threshold on g2 (R2)", 1.0)
-    gamma3: float = _f(100.0, "1", "alarm threshold on g3 (R3)", 1.0)
-    hold_fraction: float = _f(0.5, "1", "hold estimators at this fraction of gamma_i", 0.0,
+    gamma1: float = param(3000.0, "1", "alarm threshold on g1 (R1)", 1.0)
+    gamma2: float = param(100.0, "1", "alarm threshold on g2 (R2)", 1.0)
+    gamma3: float = param(100.0, "1", "alarm threshold on g3 (R3)", 1.0)
+    hold_fraction: float = param(0.5, "1", "hold estimators at this fraction of gamma_i", 0.0,
                               1.0, strict_lo=True)
-    alarm_rule: str = _f("paper", "", "'paper' = g1 and g2; 'two_of_three' = any two")
-    isolation: str = _f("direction", "", "'table' = Table II signatures of the fired "
-                        "residuals (paper); 'direction' = signed offsets of R1..R3")
-    isolation_time: float = _f(10.0, "s", "fault code re-evaluated this long after the alarm "
+    alarm_rule: str = param("paper", "", "'paper' = g1 and g2; 'two_of_three' = any two",
+                        choices=ALARM_RULES)
+    isolation: str = param("direction", "", "'table' = Table II signatures of the fired "
+                        "residuals (paper); 'direction' = signed offsets of R1..R3",
+                        choices=ISOLATIONS)
+    isolation_time: float = param(10.0, "s", "fault code re-evaluated this long after the alarm "
                                "onset, then frozen (0 = at the onset, the paper)", 0.0)
     # --- return to normal (47)-(48)
-    slope_window: int = _f(20, "", "samples in the least-squares slope (47)", 3)
-    r4_r_axis: float = _f(2.0, "m/s", "ellipse axis R^t on the residual (48)", 0.0,
+    slope_window: int = param(20, "", "samples in the least-squares slope (47)", 3)
+    r4_r_axis: float = param(2.0, "m/s", "ellipse axis R^t on the residual (48)", 0.0,
                           strict_lo=True)
-    r4_rdot_axis: float = _f(1.0, "m/s2", "ellipse axis dR^t on its slope (48)", 0.0,
+    r4_rdot_axis: float = param(1.0, "m/s2", "ellipse axis dR^t on its slope (48)", 0.0,
                              strict_lo=True)
-    reset_confirm_time: float = _f(10.0, "s", "R4 <= 1 and H0 must hold this long", 0.0)
+    reset_confirm_time: float = param(10.0, "s", "R4 <= 1 and H0 must hold this long", 0.0)
     # --- input validity
-    v_max: float = _f(150.0, "m/s", "largest credible airspeed / ground speed", 0.0,
+    v_max: float = param(150.0, "m/s", "largest credible airspeed / ground speed", 0.0,
                       strict_lo=True)
 
     def __post_init__(self) -> None:
+        # one check for every field from its metadata (type, finite, bounds, choices),
+        # raising ValueError naming DiagnoserConfig.<field>; ints and floats are normalised
         for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            meta = f.metadata
-            if isinstance(f.default, str):
-                choices = {"alarm_rule": ALARM_RULES, "observer_model": OBSERVER_MODELS,
-                           "null_scale": NULL_SCALES, "isolation": ISOLATIONS}[f.name]
-                if value not in choices:
-                    raise ValueError(f"DiagnoserConfig.{f.name}: {value!r} is not one of "
-                                     f"{', '.join(choices)}")
-                continue
-            kind = int if isinstance(f.default, int) else float
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f"DiagnoserConfig.{f.name}: expected a number, got {value!r}")
-            if kind is int and int(value) != value:
-                raise ValueError(f"DiagnoserConfig.{f.name}: expected an integer, got {value!r}")
-            if not math.isfinite(value):
-                raise ValueError(f"DiagnoserConfig.{f.name}: must be finite, got {value!r}")
-            lo, hi = meta.get("min"), meta.get("max")
-            if lo is not None and (value < lo or (meta.get("strict_min") and value == lo)):
-                rel = ">" if meta.get("strict_min") else ">="
-                raise ValueError(f"DiagnoserConfig.{f.name}: must be {rel} {lo}, got {value!r}")
-            if hi is not None and value > hi:
-                raise ValueError(f"DiagnoserConfig.{f.name}: must be <= {hi}, got {value!r}")
+            object.__setattr__(self, f.name,
+                               check_value("DiagnoserConfig", f, getattr(self, f.name), ""))
 
     # ------------------------------------------------------------------ TOML
     @classmethod

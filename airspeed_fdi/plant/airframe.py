@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from airspeed_fdi.plant.params import param
+from airspeed_fdi.params import param
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from airspeed_fdi.plant.params import param
+from airspeed_fdi.params import param
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from airspeed_fdi.plant.params import param
+from airspeed_fdi.params import param
 
 FAULT_TYPES = ("none", "pitot_step", "pitot_ramp", "pitot_clog", "icing", "pitot_spikes",
                "gps_bias", "gps_course", "thrust_loss", "prop_damage", "engine_failure")

@@ -19,12 +19,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from airspeed_fdi.params import build, check_value, param, to_table
 from airspeed_fdi.plant.airframe import AirframeParams
 from airspeed_fdi.plant.autopilot import AutopilotSpec, ControlGains
 from airspeed_fdi.plant.backend import BACKENDS
 from airspeed_fdi.plant.envelope import EnvelopeParams
 from airspeed_fdi.plant.faults import FaultSpec
-from airspeed_fdi.plant.params import build, check_value, param, to_table
 from airspeed_fdi.plant.propulsion import PropulsionParams
 from airspeed_fdi.plant.sensors import SensorParams
 from airspeed_fdi.plant.wind import GustSpec, WindSpec

@@ -27,8 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from airspeed_fdi.params import param
 from airspeed_fdi.plant import isa
-from airspeed_fdi.plant.params import param
 
 # rows of the pre-drawn noise block
 (N_PITOT, N_GPS_N, N_GPS_E, N_THETA, N_NPROP, N_HP, N_ALPHA, N_POS_N, N_POS_E,

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import lfilter
 
-from airspeed_fdi.plant.params import param
+from airspeed_fdi.params import param
 
 FT = 0.3048  #: metres per foot
 KT = 0.514444  #: m/s per knot

@@ -1,10 +1,11 @@
-"""Frozen parameter tables: one field helper and one validating builder.
+"""Frozen parameter tables: one field helper, one value check and one validating builder.
 
-Every table of the aircraft model (``models/banshee.toml``) and of a scenario is a frozen
-dataclass whose fields carry ``unit``, ``description`` and bounds in their metadata.
-:func:`build` turns a TOML table into such a dataclass and raises ``ValueError`` naming the
-table, the field and the file for anything wrong (unknown key, missing key, wrong type,
-out of bounds, not one of the choices).
+The diagnoser's configuration, every table of the aircraft model (``models/banshee.toml``)
+and of a scenario are frozen dataclasses whose fields carry ``unit``, ``description`` and
+bounds in their metadata (the FMU parameters are generated from it).  :func:`check_value`
+validates one value against its field; :func:`build` turns a TOML table into such a
+dataclass and raises ``ValueError`` naming the table, the field and the file for anything
+wrong (unknown key, missing key, wrong type, out of bounds, not one of the choices).
 """
 
 from __future__ import annotations
@@ -17,8 +18,8 @@ from typing import Any, TypeVar
 T = TypeVar("T")
 
 
-def param(default: Any = MISSING, unit: str = "", description: str = "", *,
-          lo: float | None = None, hi: float | None = None, strict_lo: bool = False,
+def param(default: Any = MISSING, unit: str = "", description: str = "",
+          lo: float | None = None, hi: float | None = None, *, strict_lo: bool = False,
           choices: tuple[str, ...] | None = None) -> Any:
     """A dataclass field with unit/description/bounds metadata (no default = required)."""
     meta = {"unit": unit, "description": description, "min": lo, "max": hi,
@@ -41,9 +42,11 @@ def _kind(f: dataclasses.Field) -> str:
 
 
 def check_value(cls_name: str, f: dataclasses.Field, value: Any, where: str) -> Any:
-    """Validate and normalise one value for field ``f``; ``where`` names table and file."""
+    """Validate and normalise one value for field ``f``; ``where`` names table and file
+    (may be empty), ``cls_name`` the dataclass (may be empty)."""
     meta, kind = f.metadata, _kind(f)
-    name = f"{where} {cls_name}.{f.name}" if cls_name else f"{where} {f.name}"
+    name = " ".join(part for part in (where, f"{cls_name}.{f.name}" if cls_name else f.name)
+                    if part)
     if kind == "str":
         if not isinstance(value, str):
             raise ValueError(f"{name}: expected a string, got {value!r}")
