@@ -12,11 +12,13 @@ repeated; the time it spans is integrated by the observer at the next good sampl
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
+from airspeed_fdi import _diagnoser_state, glrt
 from airspeed_fdi.atmosphere import isa_density
 from airspeed_fdi.config import DiagnoserConfig
 from airspeed_fdi.decision import DecisionLogic
@@ -37,6 +39,28 @@ MAX_SUBSTEP = 0.5
 _OUTPUT_DTYPES = {
     "Real": np.float64, "Boolean": np.bool_, "Integer": np.int64,
 }
+ENGINES = ("auto", "compiled", "reference")
+_INF = math.inf
+
+
+def _load_kernel():  # noqa: ANN202 - the kernel module or None
+    """The compiled whole-diagnoser kernel, or None without numba or with
+    AIRSPEED_FDI_NO_NUMBA=1 (at import)."""
+    if os.environ.get("AIRSPEED_FDI_NO_NUMBA", "") == "1":
+        return None
+    try:
+        from airspeed_fdi import _diagnoser_kernel
+    except ImportError:  # pragma: no cover
+        return None
+    return _diagnoser_kernel if _diagnoser_kernel.AVAILABLE else None
+
+
+_KERNEL = _load_kernel()
+
+
+def kernel_available() -> bool:
+    """True if the compiled diagnoser kernel is in use (numba importable, not disabled)."""
+    return _KERNEL is not None and glrt._KERNEL is not None
 
 
 def residual_r3(v_gps2air: float, v_thrust: float) -> float:
@@ -65,48 +89,141 @@ class Diagnoser:
     Args:
         config: all parameters; defaults reproduce the paper's scheme.
 
+        engine: ``"auto"`` (the compiled kernel when numba is available, else the objects),
+            ``"compiled"`` (ValueError if unavailable) or ``"reference"`` (always the objects).
+
     ``step`` takes one telemetry sample and returns a record (dict) with the names of
     :data:`airspeed_fdi.signals.OUTPUT_NAMES`; ``run`` does a whole trace.  The object pickles
     and deep-copies with its full state (EKF x and P, observer, GLRT windows, latches).
+
+    The state lives in the component objects (``ekf``, ``observer``, ``whiteners``,
+    ``glrts``, ``slopes``, ``logic``: the reference implementation) or, while the compiled
+    kernel runs, in flat arrays (:mod:`airspeed_fdi._diagnoser_state`); the two convert
+    exactly and whichever is current is used.  Reading a component brings the objects up to
+    date (and the next compiled step re-reads them, so they may be changed); ``run`` and
+    ``step`` continue one flight in any mix.  Where the kernel cannot finish a sample as the
+    objects would (the GLRT's scipy fallback, an input the objects refuse), that sample goes
+    through the objects.
     """
 
-    def __init__(self, config: DiagnoserConfig | None = None) -> None:
+    def __init__(self, config: DiagnoserConfig | None = None, engine: str = "auto") -> None:
+        if engine not in ENGINES:
+            raise ValueError(f"engine: {engine!r} is not one of {', '.join(ENGINES)}")
+        if engine == "compiled" and not kernel_available():
+            raise ValueError("engine: 'compiled' requested but numba is not importable "
+                             "(or AIRSPEED_FDI_NO_NUMBA=1)")
         self.config = config if config is not None else DiagnoserConfig()
+        self.engine = engine
         self.reset()
 
     def reset(self) -> None:
         """Return every estimator, detector and latch to its initial state."""
         c = self.config
         self.propeller = PropellerModel(diameter=c.prop_diameter, k_t0=c.k_t0, k_t1=c.k_t1)
-        self.ekf = WindEKF(
+        self._ekf = WindEKF(
             q=(c.ekf_q_wind_speed, c.ekf_q_wind_dir, c.ekf_q_scale), r=c.ekf_r,
             x0=(c.wind_speed0, c.wind_dir0, c.pitot_scale0),
             p0=(c.ekf_p0_wind_speed, c.ekf_p0_wind_dir, c.ekf_p0_scale))
-        self.observer = ThrustObserver(
+        self._observer = ThrustObserver(
             mass=c.mass, wing_area=c.wing_area, propeller=self.propeller,
             gain=c.observer_gain, model=c.observer_model, theta_uu0=c.theta_uu0,
             theta_uualpha0=c.theta_uualpha0, adaptation_gain=c.adaptation_gain,
             n_max=c.n_max, u_max=c.u_max, theta_uu_max=c.theta_uu_max,
             theta_uualpha_max=c.theta_uualpha_max, alpha_max=c.alpha_max)
         window = int(c.glrt_window)
-        self.glrts = tuple(CauchyGLRT(window, null_scale=c.null_scale) for _ in range(3))
-        self.whiteners = (ARWhitener((c.r1_ar1, c.r1_ar2)), ARWhitener((c.r2_ar1, c.r2_ar2)),
+        self._glrts = tuple(CauchyGLRT(window, null_scale=c.null_scale) for _ in range(3))
+        self._whiteners = (ARWhitener((c.r1_ar1, c.r1_ar2)), ARWhitener((c.r2_ar1, c.r2_ar2)),
                           ARWhitener((c.r3_ar1, c.r3_ar2)))
-        self.slopes = tuple(SlopeEstimator(int(c.slope_window)) for _ in range(3))
-        self.logic = DecisionLogic(
+        self._slopes = tuple(SlopeEstimator(int(c.slope_window)) for _ in range(3))
+        self._logic = DecisionLogic(
             gammas=(c.gamma1, c.gamma2, c.gamma3), hold_fraction=c.hold_fraction,
             alarm_rule=c.alarm_rule, r_axis=c.r4_r_axis, rdot_axis=c.r4_rdot_axis,
             confirm_time=c.reset_confirm_time, isolation=c.isolation,
             isolation_time=c.isolation_time)
-        self.time = 0.0
+        self._time = 0.0
         self._pending_dt = 0.0  # time spanned by rejected samples, integrated later [s]
         self._gated_time = 0.0  # how long the innovation gates have rejected in a row [s]
         self._gates_released = False  # gates timed out: open until innovations are inside
-        x = self.ekf.x
+        x = self._ekf.x
         self._last: tuple[Any, ...] = (
             0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0, False, 0, False, False,
             float(x[0]), float(x[1]), float(x[2]), 0.0, float(c.theta_uu0), 0.0, 0.0,
             False, False, False, False)
+        self._objects_current = True  # the objects hold the state
+        self._arrays: tuple[np.ndarray, ...] | None = None  # (P, L, F, S) if current
+        self._kernel_blocked = False  # the objects cannot be packed (e.g. a numpy GLRT)
+
+    # ------------------------------------------------------------------ state
+    def _objects(self) -> None:
+        """Bring the objects up to date from the arrays (exact copies)."""
+        if not self._objects_current:
+            _, lay, F, S = self._arrays
+            _diagnoser_state.unpack(self, lay, F, S)
+            self._objects_current = True
+
+    def _touch(self) -> None:
+        """The objects are about to be read or changed: they become the only current state."""
+        self._objects()
+        self._arrays = None
+
+    def _compiled(self) -> tuple[np.ndarray, ...] | None:
+        """The current state arrays when the kernel is to be used, else None."""
+        arrays = self._arrays
+        if arrays is not None:
+            return arrays
+        if self.engine == "reference" or self._kernel_blocked or not kernel_available():
+            return None
+        try:
+            arrays = _diagnoser_state.pack(self)
+        except _diagnoser_state.Incompatible:
+            self._kernel_blocked = True
+            return None
+        self._arrays = arrays
+        return arrays
+
+    def __getstate__(self) -> dict[str, Any]:
+        self._objects()
+        state = self.__dict__.copy()
+        state["_arrays"] = None  # the objects pickle; the arrays are rebuilt on demand
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+
+
+    def _component(name: str, doc: str) -> property:  # noqa: N805 - class-body helper
+        attr = "_" + name
+
+        def get(self: Diagnoser) -> Any:
+            self._touch()
+            return getattr(self, attr)
+
+        def put(self: Diagnoser, value: Any) -> None:
+            self._touch()
+            setattr(self, attr, value)
+            self._kernel_blocked = False
+
+        return property(get, put, doc=doc)
+
+    ekf = _component("ekf", "The wind EKF (5)-(17) giving R1.")
+    observer = _component("observer", "The thrust observer (32)-(37) giving R2.")
+    whiteners = _component("whiteners", "The AR prewhitening filters of R1, R2, R3 (Fig. 8).")
+    glrts = _component("glrts", "The Cauchy GLRTs (42) on R1, R2, R3.")
+    slopes = _component("slopes", "The least-squares slopes (47) of R1, R2, R3.")
+    logic = _component("logic", "The hold/alarm/isolation/return-to-normal logic.")
+    del _component
+
+    @property
+    def time(self) -> float:
+        """The diagnoser's clock [s]: the sum of the sample times so far (to 1 ns)."""
+        if self._objects_current:
+            return self._time
+        return float(self._arrays[2][_diagnoser_state.T_TIME])
+
+    @time.setter
+    def time(self, value: float) -> None:
+        self._touch()
+        self._time = float(value)
 
     # ------------------------------------------------------------------ streaming
     def step(self, v_pitot: float, v_gps: float, psi_gps: float, theta: float,
@@ -117,8 +234,42 @@ class Diagnoser:
         Returns a dict with the :data:`OUTPUT_NAMES` keys.  Raises ValueError when ``dt`` is
         not a positive finite number of seconds.
         """
+        arrays = self._arrays if self._arrays is not None else self._compiled()
+        if arrays is not None:
+            if not (dt > 0.0 and dt < _INF):
+                raise ValueError(f"dt: the sample time must be a positive number of seconds, "
+                                 f"got {dt!r}")
+            status, record = _KERNEL.step_record(
+                *arrays, float(v_pitot), float(v_gps), float(psi_gps), float(theta),
+                float(n_prop), float(alpha), float(h_p), bool(gps_valid), float(dt))
+            if status == _KERNEL.OK:
+                self._objects_current = False
+                return dict(zip(OUTPUT_NAMES, record, strict=True))
+        self._touch()  # the reference path (also for a sample the kernel handed back)
         return dict(zip(OUTPUT_NAMES, self._step(
             v_pitot, v_gps, psi_gps, theta, n_prop, alpha, h_p, gps_valid, dt), strict=True))
+
+    def step_values(self, v_pitot: float, v_gps: float, psi_gps: float, theta: float,
+                    n_prop: float, alpha: float, h_p: float, gps_valid: bool,
+                    dt: float) -> tuple[Any, ...]:
+        """:meth:`step` returning the record as a tuple in :data:`OUTPUT_NAMES` order.
+
+        The same values and types as ``step``, without building a dict (for callers such as
+        an FMU that copy the outputs away at once).
+        """
+        arrays = self._arrays if self._arrays is not None else self._compiled()
+        if arrays is not None:
+            if not (dt > 0.0 and dt < _INF):
+                raise ValueError(f"dt: the sample time must be a positive number of seconds, "
+                                 f"got {dt!r}")
+            status, record = _KERNEL.step_record(
+                *arrays, float(v_pitot), float(v_gps), float(psi_gps), float(theta),
+                float(n_prop), float(alpha), float(h_p), bool(gps_valid), float(dt))
+            if status == _KERNEL.OK:
+                self._objects_current = False
+                return record
+        self._touch()
+        return self._step(v_pitot, v_gps, psi_gps, theta, n_prop, alpha, h_p, gps_valid, dt)
 
     def _step(self, v_pitot: float, v_gps: float, psi_gps: float, theta: float,
               n_prop: float, alpha: float, h_p: float, gps_valid: bool,
@@ -131,14 +282,14 @@ class Diagnoser:
         n_prop, alpha, h_p = float(n_prop), float(alpha), float(h_p)
         # Rounded to the nanosecond, so that a master's steps (k+1) dt - k dt, which differ
         # from dt in the last bits, give the same clock as a fixed dt.
-        self.time = round(self.time + dt, 9)
+        self._time = round(self._time + dt, 9)
         if not inputs_ok(v_pitot, v_gps, psi_gps, theta, n_prop, alpha, h_p,
                          self.config.v_max, self.config.n_max):
             self._pending_dt += dt
             self._last = (*self._last[:-1], False)
             return self._last
         gps_valid = bool(gps_valid)
-        logic = self.logic
+        logic = self._logic
         rho = isa_density(h_p)
 
         # R2 (37): innovation of the thrust observer, open loop while on hold.  It runs first:
@@ -146,37 +297,37 @@ class Diagnoser:
         # non-finite, and then the whole sample is rejected with nothing changed; only a
         # catch-up over several sub-steps needs a copy to roll back to.
         step_dt = dt + self._pending_dt
-        observer_backup = (self.observer.__dict__.copy() if step_dt > MAX_SUBSTEP + dt
+        observer_backup = (self._observer.__dict__.copy() if step_dt > MAX_SUBSTEP + dt
                            else None)
         c = self.config
         gating = not self._gates_released
         # Innovation gate on the prediction u_hat, before the step (open loop this sample).
-        obs_outside = c.observer_gate > 0.0 and abs(v_pitot - self.observer.u_hat) > \
+        obs_outside = c.observer_gate > 0.0 and abs(v_pitot - self._observer.u_hat) > \
             c.observer_gate  # False while u_hat is still NaN (not initialised)
         hold_obs = logic.hold_observer or (gating and obs_outside)
         try:
             while step_dt > MAX_SUBSTEP + dt:  # catch up on rejected samples in bounded steps
-                self.observer.update(v_pitot, theta, n_prop, MAX_SUBSTEP, rho, alpha,
+                self._observer.update(v_pitot, theta, n_prop, MAX_SUBSTEP, rho, alpha,
                                      hold=hold_obs)
                 step_dt -= MAX_SUBSTEP
-            r2 = self.observer.update(v_pitot, theta, n_prop, step_dt, rho, alpha,
+            r2 = self._observer.update(v_pitot, theta, n_prop, step_dt, rho, alpha,
                                       hold=hold_obs)
         except ValueError:
             if observer_backup is not None:
-                self.observer.__dict__.update(observer_backup)
+                self._observer.__dict__.update(observer_backup)
             self._pending_dt += dt
             self._last = (*self._last[:-1], False)
             return self._last
         self._pending_dt = 0.0
-        v_thrust = self.observer.v_thrust  # the prediction R2 was taken against
+        v_thrust = self._observer.v_thrust  # the prediction R2 was taken against
         # R1 (17): innovation of the wind EKF, held (no state change) after detection starts.
-        r1 = self.ekf.update(v_pitot, v_gps, psi_gps, hold=logic.hold_ekf, gps_valid=gps_valid,
+        r1 = self._ekf.update(v_pitot, v_gps, psi_gps, hold=logic.hold_ekf, gps_valid=gps_valid,
                              gate=c.ekf_gate if gating else 0.0)
-        v_gps2air = self.ekf.v_gps2air
+        v_gps2air = self._ekf.v_gps2air
         if not math.isfinite(v_gps2air):  # no GPS sample yet: nothing to compare
             v_gps2air = v_thrust
         ekf_outside = gps_valid and c.ekf_gate > 0.0 and \
-            r1 * r1 > c.ekf_gate * c.ekf_gate * self.ekf.innovation_var
+            r1 * r1 > c.ekf_gate * c.ekf_gate * self._ekf.innovation_var
         # Gates open again after gate_timeout s of continuous rejection without a hold, and
         # stay open until the innovations are back inside (re-acquisition).
         if not (obs_outside or ekf_outside):
@@ -188,11 +339,11 @@ class Diagnoser:
         # R3 (38): GPS+wind airspeed against thrust airspeed.
         r3 = residual_r3(v_gps2air, v_thrust)
 
-        glrt1, glrt2, glrt3 = self.glrts
-        white1, white2, white3 = self.whiteners
+        glrt1, glrt2, glrt3 = self._glrts
+        white1, white2, white3 = self._whiteners
         if not gps_valid:  # R1 and R3 need GPS
             r1 = r3 = 0.0
-        if self.time <= self.config.settle_time:
+        if self._time <= self.config.settle_time:
             # Estimators settle (Section VIII-E); detectors are not fed their transients.
             g1, g2, g3 = glrt1.statistic, glrt2.statistic, glrt3.statistic
         else:  # GLRT (42) on the prewhitened residuals (Fig. 8)
@@ -203,23 +354,23 @@ class Diagnoser:
                 g1, g3 = glrt1.statistic, glrt3.statistic
             g2 = glrt2.update(white2.update(r2))
         # (47) least-squares slopes and levels of R1..R3 over the slope window.
-        s1, s2, s3 = self.slopes
-        r1_dot = s1.update(self.time, r1) if gps_valid else 0.0
-        r2_dot = s2.update(self.time, r2)
+        s1, s2, s3 = self._slopes
+        r1_dot = s1.update(self._time, r1) if gps_valid else 0.0
+        r2_dot = s2.update(self._time, r2)
         if gps_valid:
-            s3.update(self.time, r3)
+            s3.update(self._time, r3)
         # R4 (48) on the least-squares level and slope of R1, R2 (a sample-wise R would leave
         # the ellipse on noise alone); isolation by the signed levels of the raw residuals
         # (whitening keeps only 1 - sum a_i of an offset).
         d = logic.update((g1, g2, g3), s1.level, r1_dot, s2.level, r2_dot, dt,
                          (s1.level, s2.level, s3.level))
 
-        ekf = self.ekf
+        ekf = self._ekf
         self._last = (
             r1, r2, r3, g1, g2, g3, d.r4, d.alarm, d.fault_code,
             d.hold_ekf or d.hold_observer, d.normal_restored,
-            ekf.v_w, ekf.psi_w, ekf.a, self.observer.u_hat,
-            self.observer.theta_uu, v_gps2air, v_thrust,
+            ekf.v_w, ekf.psi_w, ekf.a, self._observer.u_hat,
+            self._observer.theta_uu, v_gps2air, v_thrust,
             g1 >= c.gamma1, g2 >= c.gamma2, g3 >= c.gamma3, True)
         return self._last
 
@@ -229,21 +380,54 @@ class Diagnoser:
 
         ``alpha`` defaults to 0 and ``gps_valid`` to True when absent; a ``time`` column, if
         present, is copied to the result.  Returns arrays named as :data:`OUTPUT_NAMES`.
-        The diagnoser's state carries over, so consecutive calls continue one flight.
+        The diagnoser's state carries over, so consecutive calls continue one flight.  With
+        the compiled kernel the whole trace runs in one compiled loop; the results are those
+        of ``step`` sample by sample.
         """
-        columns = _input_columns(telemetry)
-        records = [self._step(*row, dt) for row in zip(*columns, strict=True)]
+        columns, gps = _input_columns(telemetry)
+        n = gps.size
+        arrays = self._compiled() if n else None
+        if arrays is None:
+            self._touch()
+            rows = zip(*(c.tolist() for c in columns), gps.tolist(), strict=True)
+            records = np.array([self._step(*row, dt) for row in rows], dtype=float)
+        else:
+            if not (dt > 0.0 and dt < _INF):
+                raise ValueError(f"dt: the sample time must be a positive number of seconds, "
+                                 f"got {dt!r}")
+            records = self._run_compiled(arrays, np.stack(columns), gps, float(dt))
         out: dict[str, np.ndarray] = {}
         if "time" in telemetry:
             out["time"] = np.asarray(telemetry["time"], dtype=float)
+        records = records.reshape(n, len(OUTPUT_NAMES))
         for j, name in enumerate(OUTPUT_NAMES):
-            dtype = _OUTPUT_DTYPES[BY_NAME[name].kind]
-            out[name] = np.array([rec[j] for rec in records], dtype=dtype)
+            out[name] = records[:, j].astype(_OUTPUT_DTYPES[BY_NAME[name].kind])
         return out
 
+    def _run_compiled(self, arrays: tuple[np.ndarray, ...], X: np.ndarray, gps: np.ndarray,
+                      dt: float) -> np.ndarray:
+        """The trace through the kernel; a sample it hands back goes through the objects."""
+        n = gps.size
+        records = np.empty((n, len(OUTPUT_NAMES)))
+        k = 0
+        while True:
+            k = _KERNEL.run_trace(*arrays, X, gps, dt, k, records)
+            self._objects_current = False
+            if k >= n:
+                return records
+            self._touch()
+            records[k] = self._step(*X[:, k].tolist(), bool(gps[k]), dt)
+            k += 1
+            arrays = self._compiled()
+            if arrays is None:  # cannot happen for objects the kernel packed before
+                rows = zip(*(c.tolist() for c in X[:, k:]), gps[k:].tolist(), strict=True)
+                records[k:] = [self._step(*row, dt) for row in rows]
+                return records
 
-def _input_columns(telemetry: Mapping[str, Any]) -> list[list[Any]]:
-    """The input columns of a telemetry mapping as lists, checked for presence and length."""
+
+def _input_columns(telemetry: Mapping[str, Any]) -> tuple[list[np.ndarray], np.ndarray]:
+    """The input columns of a telemetry mapping, checked for presence and length: the seven
+    real inputs as float64 arrays (INPUT_NAMES order) and gps_valid as a bool array."""
     optional = {"alpha": 0.0, "gps_valid": True}
     lengths = {}
     for name in INPUT_NAMES:
@@ -261,7 +445,8 @@ def _input_columns(telemetry: Mapping[str, Any]) -> list[list[Any]]:
         if name in telemetry:
             col = np.asarray(telemetry[name])
             col = col.astype(bool) if name == "gps_valid" else col.astype(float)
-            columns.append(col.tolist())
         else:
-            columns.append([optional[name]] * n)
-    return columns
+            col = np.full(n, optional[name], dtype=bool if name == "gps_valid" else float)
+        columns.append(np.ascontiguousarray(col))
+    gps = columns.pop(INPUT_NAMES.index("gps_valid"))
+    return columns, gps
