@@ -409,9 +409,10 @@ if AVAILABLE:
         return e
 
     @njit
-    def glrt_update(f, s, window, refit, r):  # noqa: ANN001, ANN202
+    def glrt_update(f, s, window, refit, r, z, a):  # noqa: ANN001, ANN202
         """:meth:`CauchyGLRT.update` (39)-(42) on the GLRT segment -> (L_G, ok); ok False
-        where the reference would raise or fall back to scipy (then bail)."""
+        where the reference would raise or fall back to scipy (then bail).  ``z``, ``a``:
+        scratch of ``window`` floats each."""
         if not math.isfinite(r):
             return 0.0, False
         buf = f[G_BUF:G_BUF + window]
@@ -424,8 +425,8 @@ if AVAILABLE:
             s[GS_N] = n
         if n < MIN_SAMPLES:
             return f[G_STAT], True
-        status, x0, beta, beta0, log_lg = _glrt_kernel.glrt_update(
-            buf, n, f[G_X0], f[G_BETA], refit)
+        status, x0, beta, beta0, log_lg = _glrt_kernel.glrt_update_into(
+            buf, n, f[G_X0], f[G_BETA], refit, z, a)
         if status < 0:
             return 0.0, False
         s[GS_METHOD] = status
@@ -611,11 +612,12 @@ if AVAILABLE:
         return OK
 
     @njit
-    def diagnoser_step(P, L, F, S, v_pitot, v_gps, psi_gps, theta, n_prop, alpha, h_p,  # noqa: ANN001, ANN202, C901
+    def diagnoser_step(P, L, F, S, W, v_pitot, v_gps, psi_gps, theta, n_prop, alpha, h_p,  # noqa: ANN001, ANN202, C901
                        gps_valid, dt):
         """:meth:`Diagnoser._step` on the state arrays; the record goes to ``F[T_LAST:]``.
 
-        Returns OK, or BAIL with the arrays partly written (the caller restores them).
+        ``W``: scratch of 2 N floats for the GLRT.  Returns OK, or BAIL with the arrays partly
+        written (the caller restores them).
         """
         t, ok = round_ns(F[T_TIME] + dt)
         if not ok:
@@ -694,25 +696,26 @@ if AVAILABLE:
         g0f, g0s = F[fg:fg + gsize], S[sg:sg + GLRT_S]
         g1f, g1s = F[fg + gsize:fg + 2 * gsize], S[sg + GLRT_S:sg + 2 * GLRT_S]
         g2f, g2s = F[fg + 2 * gsize:fg + 3 * gsize], S[sg + 2 * GLRT_S:sg + 3 * GLRT_S]
+        z, a = W[:window], W[window:2 * window]
         if F[T_TIME] <= P[PT_SETTLE]:
             # Estimators settle (Section VIII-E); detectors are not fed their transients.
             g1, g2, g3 = g0f[G_STAT], g1f[G_STAT], g2f[G_STAT]
         else:  # GLRT (42) on the prewhitened residuals (Fig. 8)
             if gps_valid:
                 e = whiten(F[fw:fw + order], S[sw:sw + WH_S], P[pw:pw + order], r1)
-                g1, ok = glrt_update(g0f, g0s, window, L[L_REFIT0] != 0, e)
+                g1, ok = glrt_update(g0f, g0s, window, L[L_REFIT0] != 0, e, z, a)
                 if not ok:
                     return BAIL
                 e = whiten(F[fw + 2 * order:fw + 3 * order], S[sw + 2 * WH_S:sw + 3 * WH_S],
                            P[pw + 2 * order:pw + 3 * order], r3)
-                g3, ok = glrt_update(g2f, g2s, window, L[L_REFIT0 + 2] != 0, e)
+                g3, ok = glrt_update(g2f, g2s, window, L[L_REFIT0 + 2] != 0, e, z, a)
                 if not ok:
                     return BAIL
             else:  # the GPS detectors keep their last statistic
                 g1, g3 = g0f[G_STAT], g2f[G_STAT]
             e = whiten(F[fw + order:fw + 2 * order], S[sw + WH_S:sw + 2 * WH_S],
                        P[pw + order:pw + 2 * order], r2)
-            g2, ok = glrt_update(g1f, g1s, window, L[L_REFIT0 + 1] != 0, e)
+            g2, ok = glrt_update(g1f, g1s, window, L[L_REFIT0 + 1] != 0, e, z, a)
             if not ok:
                 return BAIL
         # (47) least-squares slopes and levels of R1..R3 over the slope window.
@@ -762,7 +765,8 @@ if AVAILABLE:
         On BAIL the arrays are as before the call and the record is meaningless."""
         F0 = F.copy()
         S0 = S.copy()
-        status = diagnoser_step(P, L, F, S, v_pitot, v_gps, psi_gps, theta, n_prop, alpha,
+        W = np.empty(2 * L[L_N])
+        status = diagnoser_step(P, L, F, S, W, v_pitot, v_gps, psi_gps, theta, n_prop, alpha,
                                 h_p, gps_valid, dt)
         if status != OK:
             F[:] = F0
@@ -781,10 +785,11 @@ if AVAILABLE:
         n = X.shape[1]
         F0 = np.empty_like(F)
         S0 = np.empty_like(S)
+        W = np.empty(2 * L[L_N])
         for k in range(start, n):
             F0[:] = F
             S0[:] = S
-            status = diagnoser_step(P, L, F, S, X[0, k], X[1, k], X[2, k], X[3, k], X[4, k],
+            status = diagnoser_step(P, L, F, S, W, X[0, k], X[1, k], X[2, k], X[3, k], X[4, k],
                                     X[5, k], X[6, k], gps[k], dt)
             if status != OK:
                 F[:] = F0

@@ -215,6 +215,23 @@ if AVAILABLE:
         succeeded, 2 = degenerate window, -1 = both failed (caller falls back).  x0, beta,
         beta0 in the unit of the samples; log_lg clipped to [0, ln(1e300)].
         """
+        return glrt_update_into(buf, n, x0_prev, beta_prev, refit, np.empty(n), np.empty(n))
+
+    @njit
+    def _sort_into(z, n, a):  # noqa: ANN001, ANN202
+        """``a[:n]`` = ``z[:n]`` sorted ascending (insertion sort: N is small, no allocation)."""
+        for i in range(n):
+            v = z[i]
+            j = i
+            while j > 0 and a[j - 1] > v:
+                a[j] = a[j - 1]
+                j -= 1
+            a[j] = v
+
+    @njit
+    def glrt_update_into(buf, n, x0_prev, beta_prev, refit, z, a):  # noqa: ANN001, ANN202
+        """:func:`glrt_update` with caller-provided scratch arrays ``z``, ``a`` of >= n floats
+        (the scaled window and its sorted copy): no allocation per update."""
         m = 0.0
         xmin = buf[0]
         xmax = buf[0]
@@ -223,10 +240,9 @@ if AVAILABLE:
             xmin = min(xmin, buf[i])
             xmax = max(xmax, buf[i])
         scale = 1.0 if m == 0.0 else math.ldexp(1.0, math.frexp(m)[1] - 1)
-        z = np.empty(n)
         for i in range(n):
             z[i] = buf[i] / scale
-        a = np.sort(z)
+        _sort_into(z, n, a)
         zmin = a[0]
         zmax = a[n - 1]
         s_ref = _robust_scale(a, n)
