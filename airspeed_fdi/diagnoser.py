@@ -280,6 +280,7 @@ class Diagnoser:
         v_pitot, v_gps, psi_gps, theta = float(v_pitot), float(v_gps), float(psi_gps), \
             float(theta)
         n_prop, alpha, h_p = float(n_prop), float(alpha), float(h_p)
+        dt = float(dt)  # a numpy dt would make the clock numpy's, rounded differently
         # Rounded to the nanosecond, so that a master's steps (k+1) dt - k dt, which differ
         # from dt in the last bits, give the same clock as a fixed dt.
         self._time = round(self._time + dt, 9)
