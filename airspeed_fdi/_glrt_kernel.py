@@ -33,6 +33,8 @@ EDGE_SLACK = 1e-9
 MAX_ITER = 100
 TOL = 1e-10
 NULL_TOL = 1e-12
+LN2_HI = 6.93147180369123816490e-01  # ln 2 split so that e * LN2_HI is exact (|e| < 2^20)
+LN2_LO = 1.90821492927058770002e-10
 
 if AVAILABLE:
     import numpy as np
@@ -48,6 +50,31 @@ if AVAILABLE:
             d = z[i] - p
             acc += math.log(b2 + d * d)
         return n * math.log(b) - acc
+
+    @njit
+    def _loglik_fast(z, n, p, b):  # noqa: ANN001, ANN202
+        """(40) as :func:`_loglik`, with one log of the product of the terms (kept in range
+        by frexp) instead of N logs: agrees to about 1e-15 relative.  Used only where the
+        value is compared with another under a slack of 1e-12 (line searches), so the
+        estimates, which do not depend on it, come out as with :func:`_loglik`."""
+        b2 = b * b
+        prod = 1.0
+        expo = 0
+        for i in range(n):
+            d = z[i] - p
+            t = b2 + d * d
+            if t < 1e-100:  # a tiny scale: take the term's exponent out first
+                m, e = math.frexp(t)
+                t = m
+                expo += e
+            prod *= t
+            if not 1e-100 <= prod <= 1e100:
+                m, e = math.frexp(prod)
+                prod = m
+                expo += e
+        m, e = math.frexp(prod)
+        expo += e
+        return n * math.log(b) - (math.log(m) + (expo * LN2_HI + expo * LN2_LO))
 
     @njit
     def _percentile_sorted(a, n, q):  # noqa: ANN001, ANN202
@@ -81,7 +108,7 @@ if AVAILABLE:
         bmax = max(zmax - zmin, floor)
         p = min(max(p, zmin), zmax)
         b = min(max(b, floor), bmax)
-        ll = _loglik(z, n, p, b)
+        ll = _loglik_fast(z, n, p, b)
         for _ in range(MAX_ITER):
             # u = (x - x0) / beta, w = 1 / (1 + u^2): derivatives in (x0 / beta, log beta)
             g_p = 0.0
@@ -128,7 +155,7 @@ if AVAILABLE:
                     clipped = not (zmin <= p_try <= zmax and floor <= b_try <= bmax)
                     p_new = min(max(p_try, zmin), zmax)
                     b_new = min(max(b_try, floor), bmax)
-                    ll_new = _loglik(z, n, p_new, b_new)
+                    ll_new = _loglik_fast(z, n, p_new, b_new)
                     if ll_new >= ll - slack:
                         accepted = True
                         break
@@ -160,7 +187,7 @@ if AVAILABLE:
                     swd += w * d * d
                 p = p_em
                 b = min(max(math.sqrt(2.0 / n * swd), floor), bmax)
-                ll = _loglik(z, n, p, b)
+                ll = _loglik_fast(z, n, p, b)
         return p, b, False
 
     @njit
@@ -176,7 +203,7 @@ if AVAILABLE:
             return floor
         bmax = max(zabs, floor)
         b = min(max(b_start, floor), bmax)
-        cur = _loglik(z, n, 0.0, b)
+        cur = _loglik_fast(z, n, 0.0, b)
         for _ in range(MAX_ITER):
             g = 0.0
             h = 0.0
@@ -195,7 +222,7 @@ if AVAILABLE:
             new = cur
             for _h in range(HALVINGS):
                 b_new = min(max(b * math.exp(t * ds), floor), bmax)
-                new = _loglik(z, n, 0.0, b_new)
+                new = _loglik_fast(z, n, 0.0, b_new)
                 if new >= cur - 1e-12 * (abs(cur) + n):
                     break
                 t *= 0.5
