@@ -606,6 +606,12 @@ if AVAILABLE:
 
     # -------------------------------------------------------------- the composition
     @njit
+    def _copy(src, dst):  # noqa: ANN001, ANN202
+        """dst[:] = src as a plain loop (numba's slice assignment is several times slower)."""
+        for i in range(src.size):
+            dst[i] = src[i]
+
+    @njit
     def _reject(F):  # noqa: ANN001, ANN202
         """A rejected sample: the previous record with input_ok False."""
         F[T_LAST + N_OUT - 1] = 0.0
@@ -763,14 +769,16 @@ if AVAILABLE:
         """One sample, all or nothing -> (status, record as the streaming tuple).
 
         On BAIL the arrays are as before the call and the record is meaningless."""
-        F0 = F.copy()
-        S0 = S.copy()
+        F0 = np.empty_like(F)
+        S0 = np.empty_like(S)
+        _copy(F, F0)
+        _copy(S, S0)
         W = np.empty(2 * L[L_N])
         status = diagnoser_step(P, L, F, S, W, v_pitot, v_gps, psi_gps, theta, n_prop, alpha,
                                 h_p, gps_valid, dt)
         if status != OK:
-            F[:] = F0
-            S[:] = S0
+            _copy(F0, F)
+            _copy(S0, S)
         o = F[T_LAST:T_LAST + N_OUT]
         # kinds as airspeed_fdi.signals.OUTPUT_NAMES (asserted in the tests)
         return status, (o[0], o[1], o[2], o[3], o[4], o[5], o[6], o[7] != 0.0, int(o[8]),
@@ -787,13 +795,13 @@ if AVAILABLE:
         S0 = np.empty_like(S)
         W = np.empty(2 * L[L_N])
         for k in range(start, n):
-            F0[:] = F
-            S0[:] = S
+            _copy(F, F0)
+            _copy(S, S0)
             status = diagnoser_step(P, L, F, S, W, X[0, k], X[1, k], X[2, k], X[3, k], X[4, k],
                                     X[5, k], X[6, k], gps[k], dt)
             if status != OK:
-                F[:] = F0
-                S[:] = S0
+                _copy(F0, F)
+                _copy(S0, S)
                 return k
-            out[k, :] = F[T_LAST:T_LAST + N_OUT]
+            _copy(F[T_LAST:T_LAST + N_OUT], out[k])
         return n
