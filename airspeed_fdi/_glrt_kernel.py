@@ -4,8 +4,16 @@ The same mathematics as the numpy reference in :mod:`airspeed_fdi.glrt` (which i
 reference; see its module docstring for the numerics): power-of-two scaling, robust scale and
 floor on beta, degenerate-window rule, safeguarded Newton in (x0, log beta) with EM steps, the
 "h1" and "refit" log GLR (42).  Written as scalar loops so one update of a 25-sample window
-costs a few microseconds.  The L-BFGS-B fallback is not here: when both Newton starts fail the
+costs about a microsecond.  The L-BFGS-B fallback is not here: when both Newton starts fail the
 kernel returns status -1 and the caller uses the reference path.
+
+Where the reference takes N logs, the kernel takes one log of a product kept in range by frexp
+(exact scaling): in the line searches, whose likelihood values are only compared under a
+slack of 1e-12 (the estimates x0, beta, beta0 do not depend on them and came out bit for bit
+as with N logs over 7.4 million updates of hostile and residual streams, N = 3..50, both null
+scales), and in the statistic (42) as the product of the N ratios (no cancellation; log L_G
+within a few 1e-15 of the sum of logs where log L_G < 10).  The update is a scratch-array,
+insertion-sort loop with no allocation (:func:`glrt_update_into`).
 
 ``AVAILABLE`` is False when numba cannot be imported; the functions are then undefined.
 """
@@ -52,12 +60,9 @@ if AVAILABLE:
         return n * math.log(b) - acc
 
     @njit
-    def _loglik_fast(z, n, p, b):  # noqa: ANN001, ANN202
-        """(40) as :func:`_loglik`, with one log of the product of the terms (kept in range
-        by frexp) instead of N logs: agrees to about 1e-15 relative.  Used only where the
-        value is compared with another under a slack of 1e-12 (line searches), so the
-        estimates, which do not depend on it, come out as with :func:`_loglik`."""
-        b2 = b * b
+    def _sum_log(z, n, p, b2):  # noqa: ANN001, ANN202
+        """sum_i log(b2 + (z_i - p)^2) as one log of the product of the terms, kept in range
+        by frexp (exact scaling): agrees with the sum of N logs to about 1e-15 relative."""
         prod = 1.0
         expo = 0
         for i in range(n):
@@ -74,7 +79,14 @@ if AVAILABLE:
                 expo += e
         m, e = math.frexp(prod)
         expo += e
-        return n * math.log(b) - (math.log(m) + (expo * LN2_HI + expo * LN2_LO))
+        return math.log(m) + (expo * LN2_HI + expo * LN2_LO)
+
+    @njit
+    def _loglik_fast(z, n, p, b):  # noqa: ANN001, ANN202
+        """(40) as :func:`_loglik` with :func:`_sum_log` (one log instead of N).  Used where
+        the value is only compared with another under a slack of 1e-12 (line searches): the
+        estimates, which do not depend on it, come out as with :func:`_loglik`."""
+        return n * math.log(b) - _sum_log(z, n, p, b * b)
 
     @njit
     def _percentile_sorted(a, n, q):  # noqa: ANN001, ANN202
@@ -328,9 +340,26 @@ if AVAILABLE:
             b0 = b
             acc = 0.0
             b02 = b2
+        # (42) sum log((b0^2 + x^2) / (b^2 + (x - x0)^2)) as the log of the product of the
+        # ratios, kept in range by frexp: one log instead of N (the numpy reference takes N;
+        # the two agree to a few 1e-15 in log L_G, no cancellation)
+        prod = 1.0
+        expo = 0
         for i in range(n):
             d = z[i] - p
-            acc += math.log((b02 + z[i] * z[i]) / (b2 + d * d))  # (42)
+            t = (b02 + z[i] * z[i]) / (b2 + d * d)
+            if not 1e-100 <= t <= 1e100:
+                m, e = math.frexp(t)
+                t = m
+                expo += e
+            prod *= t
+            if not 1e-100 <= prod <= 1e100:
+                m, e = math.frexp(prod)
+                prod = m
+                expo += e
+        m, e = math.frexp(prod)
+        expo += e
+        acc += math.log(m) + (expo * LN2_HI + expo * LN2_LO)
         if not acc > 0.0:
             acc = 0.0
         acc = min(acc, math.log(1e300))

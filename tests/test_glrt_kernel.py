@@ -31,3 +31,30 @@ def test_fast_loglik_survives_a_window_at_one_value():
     b = 1e-150  # every term b^2 = 1e-300: the product alone would underflow
     assert math.isfinite(_loglik_fast(z, 25, 0.75, b))
     assert _loglik_fast(z, 25, 0.75, b) == pytest.approx(_loglik(z, 25, 0.75, b), rel=1e-13)
+
+
+@pytest.mark.parametrize("refit", [False, True])
+def test_statistic_from_one_log_matches_the_sum_of_logs(refit):
+    """(42) from the product of the ratios equals the reference's N logs at the same
+    estimates to 1e-13 (absolute, in log L_G) on residual-like and outlier windows."""
+    from airspeed_fdi._glrt_kernel import glrt_update
+
+    rng = np.random.default_rng(7)
+    null_scale = "refit" if refit else "h1"
+    for k in range(300):
+        n = int(rng.integers(3, 60))
+        x = 0.5 * rng.standard_cauchy(n) + (2.0 if k % 3 == 0 else 0.0)
+        if k % 7 == 0:
+            x[0] = 1e9
+        status, x0, beta, beta0, log_lg = glrt_update(x, n, 0.0, 0.0, refit)
+        assert status >= 0
+        if refit:
+            scale = glrt._pow2_scale(x)
+            z = x / scale
+            d = z - x0 / scale
+            b, b0 = beta / scale, beta0 / scale
+            ref = n * math.log(b / b0) + float(np.sum(np.log((b0 * b0 + z * z) / (b * b + d * d))))
+            ref = min(max(ref, 0.0), glrt.LOG_SATURATION)
+        else:
+            ref = glrt.cauchy_log_glr(x, x0, beta, null_scale=null_scale)
+        assert log_lg == pytest.approx(ref, rel=1e-12, abs=1e-13), (k, n)
