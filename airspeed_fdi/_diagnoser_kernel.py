@@ -181,6 +181,9 @@ _NS_LIMIT = 4.0e15  # clock values up to 4e6 s (1111 h) in nanoseconds stay exac
 if AVAILABLE:
     import numpy as np
 
+    from airspeed_fdi import _numba_cache
+
+    _numba_cache.install()  # cache by the content of all the kernels' sources
     njit = numba.njit(cache=True, nogil=True)
 
     # -------------------------------------------------------------- small helpers

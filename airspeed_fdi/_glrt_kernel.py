@@ -47,6 +47,9 @@ LN2_LO = 1.90821492927058770002e-10
 if AVAILABLE:
     import numpy as np
 
+    from airspeed_fdi import _numba_cache
+
+    _numba_cache.install()  # cache by the content of all the kernels' sources
     njit = numba.njit(cache=True, nogil=True)
 
     @njit

@@ -292,3 +292,34 @@ def test_without_numba_run_falls_back_to_the_streaming_loop():
     assert proc.returncode == 0, proc.stderr
     here = Diagnoser(engine="reference").run(synthetic_flight(duration=20.0, seed=3), dt=0.1)
     assert float(proc.stdout.strip()) == here["u_hat"][-1]
+
+
+@needs_kernel
+def test_a_copy_of_the_package_elsewhere_loads_the_compiled_kernels(tmp_path):
+    """An FMU unpacks its own copy of the package: the kernels' cache is keyed on their
+    sources' content, so the copy loads the compiled code instead of compiling again."""
+    import shutil
+
+    from airspeed_fdi import _diagnoser_kernel
+
+    Diagnoser(CALIBRATED.replace(settle_time=1.0)).run(synthetic_flight(duration=5.0), dt=0.1)
+    assert "airspeed_fdi-" in _diagnoser_kernel.run_trace._cache._cache_path
+    shutil.copytree(os.path.join(ROOT, "airspeed_fdi"), tmp_path / "airspeed_fdi",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    code = (
+        "from airspeed_fdi import Diagnoser, DiagnoserConfig, _diagnoser_kernel as k\n"
+        "from airspeed_fdi.synthetic import synthetic_flight\n"
+        "assert k.__file__.startswith(%r), k.__file__\n"
+        "Diagnoser(DiagnoserConfig(settle_time=1.0, gamma1=1e8, gamma2=2e9, gamma3=1e30,\n"
+        "          r1_ar1=0.0, r1_ar2=0.0, r2_ar1=0.0, r2_ar2=0.0, r3_ar1=0.0, r3_ar2=0.0)\n"
+        "          ).run(synthetic_flight(duration=5.0), dt=0.1)\n"
+        "s = k.run_trace.stats\n"
+        "print(sum(s.cache_hits.values()), sum(s.cache_misses.values()))\n"
+    ) % str(tmp_path)
+    env = {**os.environ, "PYTHONPATH": str(tmp_path)}
+    env.pop("AIRSPEED_FDI_NO_NUMBA", None)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env=env, timeout=600, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    hits, misses = (int(v) for v in proc.stdout.split())
+    assert hits >= 1 and misses == 0
