@@ -309,13 +309,13 @@ def test_a_copy_of_the_package_elsewhere_loads_the_compiled_kernels(tmp_path):
     code = (
         "from airspeed_fdi import Diagnoser, DiagnoserConfig, _diagnoser_kernel as k\n"
         "from airspeed_fdi.synthetic import synthetic_flight\n"
-        "assert k.__file__.startswith(%r), k.__file__\n"
+        f"assert k.__file__.startswith({str(tmp_path)!r}), k.__file__\n"
         "Diagnoser(DiagnoserConfig(settle_time=1.0, gamma1=1e8, gamma2=2e9, gamma3=1e30,\n"
         "          r1_ar1=0.0, r1_ar2=0.0, r2_ar1=0.0, r2_ar2=0.0, r3_ar1=0.0, r3_ar2=0.0)\n"
         "          ).run(synthetic_flight(duration=5.0), dt=0.1)\n"
         "s = k.run_trace.stats\n"
         "print(sum(s.cache_hits.values()), sum(s.cache_misses.values()))\n"
-    ) % str(tmp_path)
+    )
     env = {**os.environ, "PYTHONPATH": str(tmp_path)}
     env.pop("AIRSPEED_FDI_NO_NUMBA", None)
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
