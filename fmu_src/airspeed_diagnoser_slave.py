@@ -21,7 +21,7 @@ from airspeed_fdi import __version__
 from airspeed_fdi.config import DiagnoserConfig
 from airspeed_fdi.diagnoser import Diagnoser
 from airspeed_fdi.fmi.variables import diagnoser_variables
-from airspeed_fdi.signals import INPUT_NAMES
+from airspeed_fdi.signals import INPUT_NAMES, OUTPUT_NAMES
 
 CONFIG_FIELDS = tuple(f.name for f in dataclasses.fields(DiagnoserConfig))
 _INPUTS = operator.attrgetter(*INPUT_NAMES)
@@ -60,5 +60,5 @@ class AirspeedDiagnoser(GuardedSlave, Fmi2Slave):
     def advance(self, current_time: float, step_size: float) -> None:
         if self.diagnoser is None:
             raise RuntimeError("doStep before exitInitializationMode")
-        rec = self.diagnoser.step(*_INPUTS(self), dt=sample_time(step_size))
-        self.__dict__.update(rec)  # the record's keys are the output names (OUTPUT_NAMES)
+        values = self.diagnoser.step_values(*_INPUTS(self), dt=sample_time(step_size))
+        self.__dict__.update(zip(OUTPUT_NAMES, values, strict=True))  # the outputs by name
