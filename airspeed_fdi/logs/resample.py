@@ -11,6 +11,7 @@ the rest of the log.
 from __future__ import annotations
 
 import bisect
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -147,3 +148,47 @@ def find_gaps(t_src: np.ndarray, max_age: float, t_start: float,
         start = float(t[-1] + max_age)
         gaps.append((start, t_stop - start))
     return gaps
+
+
+class CausalHold:
+    """:func:`resample_zoh` one sample at a time, for a live stream.
+
+    ``push`` source samples as they arrive (a time that does not increase is refused and
+    counted, the greedy rule of :func:`increasing_mask`); ``sample(t)`` gives what
+    ``resample_zoh`` gives at grid time ``t``: the last sample with ``t_src <= t +
+    TIME_SLACK_S``, NaN when there is none or it is older than ``max_age`` [s].  The two
+    newest samples are kept, so a grid time just before the newest sample is still answered
+    causally.
+    """
+
+    __slots__ = ("max_age", "t", "x", "t_prev", "x_prev", "n_rejected")
+
+    def __init__(self, max_age: float = math.inf) -> None:
+        self.max_age = max_age
+        self.t = self.t_prev = -math.inf  # newest / previous source time [s]
+        self.x = self.x_prev = math.nan
+        self.n_rejected = 0  #: samples refused for a time that did not increase
+
+    def push(self, t: float, x: float) -> bool:
+        """Add a source sample at time ``t`` [s]; False (and counted) if ``t`` is not later
+        than the newest one or not finite."""
+        if not (t > self.t and math.isfinite(t)):
+            self.n_rejected += 1
+            return False
+        self.t_prev, self.x_prev = self.t, self.x
+        self.t, self.x = t, float(x)
+        return True
+
+    def sample(self, t: float) -> tuple[float, float]:
+        """``(x, age)`` at time ``t`` [s], as :func:`resample_zoh` (age inf before any
+        sample)."""
+        if self.t <= t + TIME_SLACK_S:
+            t_k, x = self.t, self.x
+        elif self.t_prev <= t + TIME_SLACK_S:
+            t_k, x = self.t_prev, self.x_prev
+        else:
+            return math.nan, math.inf
+        if t_k == -math.inf:
+            return math.nan, math.inf
+        age = max(t - t_k, 0.0)
+        return (math.nan if age > self.max_age else x), age

@@ -207,14 +207,55 @@ def write_table_csv(path: str | Path, columns: dict[str, np.ndarray],
             cols.append(col.astype(str))
         else:
             cols.append(np.char.mod("%.9g", col.astype(float)))
-    with path.open("w", newline="") as f:
+    with TableCsvWriter(path, names, comment) as writer:
+        writer.write_cells(zip(*cols, strict=True))
+    return path
+
+
+def csv_cell(value: Any) -> str:
+    """One value as :func:`write_table_csv` writes it: booleans 0/1, integers as they are,
+    floats with 9 significant digits."""
+    if isinstance(value, bool | np.bool_):
+        return "1" if value else "0"
+    if isinstance(value, int | np.integer):
+        return str(int(value))
+    return f"{float(value):.9g}"  # as np.char.mod("%.9g", ...)
+
+
+class TableCsvWriter:
+    """A CSV table written row by row (the format of :func:`write_table_csv`), for results
+    that arrive live: the header and ``#`` comments at once, then :meth:`write_row`."""
+
+    def __init__(self, path: str | Path, names: list[str], comment: str | None = None) -> None:
+        self.path = Path(path)
+        self.names = list(names)
+        self._file = self.path.open("w", newline="")
         if comment:
             for line in comment.splitlines():
-                f.write(f"# {line}\n")
-        writer = csv.writer(f)
-        writer.writerow(names)
-        writer.writerows(zip(*cols, strict=True))
-    return path
+                self._file.write(f"# {line}\n")
+        self._writer = csv.writer(self._file)
+        self._writer.writerow(self.names)
+
+    def write_cells(self, rows: Any) -> None:
+        """Rows of already formatted cells."""
+        self._writer.writerows(rows)
+
+    def write_row(self, values: Any) -> None:
+        """One row of values in the order of ``names`` (formatted by :func:`csv_cell`)."""
+        self._writer.writerow([csv_cell(v) for v in values])
+
+    def flush(self) -> None:
+        self._file.flush()
+
+    def close(self) -> None:
+        if not self._file.closed:
+            self._file.close()
+
+    def __enter__(self) -> TableCsvWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
 
 def _median_rate(t: np.ndarray) -> float:

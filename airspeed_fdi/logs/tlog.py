@@ -30,7 +30,10 @@ import math
 import re
 import struct
 from collections import defaultdict
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -55,6 +58,75 @@ FIELDS: dict[str, tuple[str, ...]] = {
 }
 #: MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE: the autopilot has an airspeed sensor
 SENSOR_DIFFERENTIAL_PRESSURE = 0x20
+
+
+def _cm_s(vel):
+    return np.where(vel == UINT16_MAX, np.nan, vel * 0.01)
+
+
+def _cdeg(cog):
+    return np.where(cog == UINT16_MAX, np.nan, cog * 0.01 * DEG)
+
+
+@dataclass(frozen=True)
+class SignalSource:
+    """One telemetry signal from one MAVLink message: ``convert`` maps the values of
+    ``fields`` (numpy arrays of a whole log, or one message's numbers) to the signal in SI
+    units.  The offline reader (:func:`read_tlog`) and the live monitor use the same table."""
+
+    message: str
+    fields: tuple[str, ...]
+    convert: Callable[..., Any]
+    source: str  #: what the table's report names as the origin
+    note: str = ""
+
+    def value(self, columns: Mapping[str, Any]) -> Any:
+        """The signal from ``columns`` (field name -> array or number)."""
+        return self.convert(*(columns[f] for f in self.fields))
+
+    def value_of(self, msg: Any) -> float:
+        """The signal from one decoded pymavlink message."""
+        return float(self.convert(*(field_value(msg, f) for f in self.fields)))
+
+
+#: signal -> where it comes from, in order of preference (the table in the module docstring)
+SIGNAL_SOURCES: dict[str, tuple[SignalSource, ...]] = {
+    "v_pitot": (SignalSource("VFR_HUD", ("airspeed",), lambda v: v, "VFR_HUD.airspeed"),),
+    "v_gps": (
+        SignalSource("GPS_RAW_INT", ("vel",), _cm_s, "GPS_RAW_INT.vel"),
+        SignalSource("GLOBAL_POSITION_INT", ("vx", "vy"),
+                     lambda vx, vy: np.hypot(vx, vy) * 0.01, "GLOBAL_POSITION_INT.vx,vy",
+                     "fused velocity, not raw GPS")),
+    "psi_gps": (
+        SignalSource("GPS_RAW_INT", ("cog",), _cdeg, "GPS_RAW_INT.cog"),
+        SignalSource("GLOBAL_POSITION_INT", ("vx", "vy"), lambda vx, vy: np.arctan2(vy, vx),
+                     "GLOBAL_POSITION_INT.vx,vy")),
+    "gps_valid": (SignalSource("GPS_RAW_INT", ("fix_type",),
+                               lambda fix: (np.asarray(fix) >= 3).astype(float),
+                               "GPS_RAW_INT.fix_type>=3"),),
+    "theta": (SignalSource("ATTITUDE", ("pitch",), lambda p: p, "ATTITUDE.pitch"),),
+    "n_prop": (
+        SignalSource("RPM", ("rpm1",), lambda r: r / 60.0, "RPM.rpm1"),
+        SignalSource("ESC_TELEMETRY_1_TO_4", ("rpm",), lambda r: r / 60.0,
+                     "ESC_TELEMETRY_1_TO_4.rpm[0]")),
+    "throttle": (
+        SignalSource("VFR_HUD", ("throttle",), lambda d: d * 0.01, "VFR_HUD.throttle"),
+        SignalSource("SERVO_OUTPUT_RAW", ("servo3_raw",), lambda pwm: (pwm - 1000.0) * 1e-3,
+                     "SERVO_OUTPUT_RAW.servo3_raw", "PWM 1000-2000 us")),
+    "h_p": (
+        SignalSource("SCALED_PRESSURE", ("press_abs",),
+                     lambda hpa: pressure_altitude(hpa * 100.0), "SCALED_PRESSURE.press_abs",
+                     "ISA pressure altitude"),
+        SignalSource("VFR_HUD", ("alt",), lambda h: h, "VFR_HUD.alt",
+                     "altitude AMSL, not pressure")),
+    "alpha": (SignalSource("AOA_SSA", ("AOA",), lambda a: a * DEG, "AOA_SSA.AOA"),),
+}
+
+
+def field_value(msg: Any, name: str) -> Any:
+    """A field of a decoded pymavlink message; an array field gives its first element."""
+    value = getattr(msg, name)
+    return value[0] if isinstance(value, list) else value
 
 
 def looks_like_tlog(head: bytes) -> bool:
@@ -240,8 +312,7 @@ def _collect(path: Path, raw: RawLog) -> dict[str, dict[str, list[float]]]:
                 c = cols[mtype]
                 c["t"].append(m._timestamp)
                 for name in FIELDS[mtype]:
-                    value = getattr(m, name)
-                    c[name].append(value[0] if isinstance(value, list) else value)
+                    c[name].append(field_value(m, name))
             end = conn.f.tell()
     finally:
         conn.close()
@@ -263,46 +334,11 @@ def read_tlog(path: str | Path, engine: str = "fast") -> RawLog:
     else:
         raise ValueError(f"engine: {engine!r} is not 'fast' or 'pymavlink'")
     s = raw.streams
-    if "VFR_HUD" in cols:
-        d = cols["VFR_HUD"]
-        s["v_pitot"] = Stream(d["t"], d["airspeed"], "VFR_HUD.airspeed")
-    if "GPS_RAW_INT" in cols:
-        d = cols["GPS_RAW_INT"]
-        vel = np.where(d["vel"] == UINT16_MAX, np.nan, d["vel"] * 0.01)
-        cog = np.where(d["cog"] == UINT16_MAX, np.nan, d["cog"] * 0.01 * DEG)
-        s["v_gps"] = Stream(d["t"], vel, "GPS_RAW_INT.vel")
-        s["psi_gps"] = Stream(d["t"], cog, "GPS_RAW_INT.cog")
-        s["gps_valid"] = Stream(d["t"], (d["fix_type"] >= 3).astype(float),
-                                "GPS_RAW_INT.fix_type>=3")
-    elif "GLOBAL_POSITION_INT" in cols:
-        d = cols["GLOBAL_POSITION_INT"]
-        s["v_gps"] = Stream(d["t"], np.hypot(d["vx"], d["vy"]) * 0.01,
-                            "GLOBAL_POSITION_INT.vx,vy", "fused velocity, not raw GPS")
-        s["psi_gps"] = Stream(d["t"], np.arctan2(d["vy"], d["vx"]),
-                              "GLOBAL_POSITION_INT.vx,vy")
-    if "ATTITUDE" in cols:
-        s["theta"] = Stream(cols["ATTITUDE"]["t"], cols["ATTITUDE"]["pitch"], "ATTITUDE.pitch")
-    if "RPM" in cols:
-        s["n_prop"] = Stream(cols["RPM"]["t"], cols["RPM"]["rpm1"] / 60.0, "RPM.rpm1")
-    elif "ESC_TELEMETRY_1_TO_4" in cols:
-        d = cols["ESC_TELEMETRY_1_TO_4"]
-        s["n_prop"] = Stream(d["t"], d["rpm"] / 60.0, "ESC_TELEMETRY_1_TO_4.rpm[0]")
-    if "VFR_HUD" in cols:
-        d = cols["VFR_HUD"]
-        s["throttle"] = Stream(d["t"], d["throttle"] * 0.01, "VFR_HUD.throttle")
-    elif "SERVO_OUTPUT_RAW" in cols:
-        d = cols["SERVO_OUTPUT_RAW"]
-        s["throttle"] = Stream(d["t"], (d["servo3_raw"] - 1000.0) * 1e-3,
-                               "SERVO_OUTPUT_RAW.servo3_raw", "PWM 1000-2000 us")
-    if "SCALED_PRESSURE" in cols:
-        d = cols["SCALED_PRESSURE"]
-        s["h_p"] = Stream(d["t"], pressure_altitude(d["press_abs"] * 100.0),
-                          "SCALED_PRESSURE.press_abs", "ISA pressure altitude")
-    elif "VFR_HUD" in cols:
-        d = cols["VFR_HUD"]
-        s["h_p"] = Stream(d["t"], d["alt"], "VFR_HUD.alt", "altitude AMSL, not pressure")
-    if "AOA_SSA" in cols:
-        s["alpha"] = Stream(cols["AOA_SSA"]["t"], cols["AOA_SSA"]["AOA"] * DEG, "AOA_SSA.AOA")
+    for signal, sources in SIGNAL_SOURCES.items():
+        src = next((src for src in sources if src.message in cols), None)
+        if src is not None:
+            d = cols[src.message]
+            s[signal] = Stream(d["t"], src.value(d), src.source, src.note)
     status = cols.get("SYS_STATUS")
     if "VFR_HUD" in cols and status is not None and not np.any(
             status["onboard_control_sensors_present"].astype(np.int64)
