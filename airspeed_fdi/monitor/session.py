@@ -201,6 +201,9 @@ class Monitor:
         refreshed every ``refresh_s`` [s].  Returns the summary."""
         t_end = None if duration is None else time.monotonic() + duration
         next_view = 0.0
+        where = self.link.local_address
+        self.event(f"monitoring {self.link.connection}"
+                   + (f" (bound to {where[0]}:{where[1]})" if where else ""))
         try:
             while not self._stop:
                 self.poll(0.05)
@@ -254,7 +257,8 @@ class Monitor:
                     for src in srcs)
         return {"messages": c.messages, "malformed": c.malformed, "unsigned": c.unsigned,
                 "bad_signature": c.bad_signature, "other_system": c.other_system,
-                "link_errors": c.errors, "out_of_order": clock.n_out_of_order,
+                "link_errors": c.errors, "before_lock": c.before_lock,
+                "out_of_order": clock.n_out_of_order,
                 "time_jumps": clock.n_jumps, "clock_reanchored": clock.n_reanchored,
                 "repeated_time": holds, "implausible": sum(self.table.n_implausible.values()),
                 "bad_value": self.table.n_bad_value}

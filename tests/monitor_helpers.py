@@ -1,0 +1,104 @@
+"""Helpers of the monitor tests: a tlog with a pitot fault, its messages, a UDP sender on
+127.0.0.1 and a monitor run in a thread, all bounded in time."""
+
+from __future__ import annotations
+
+import os
+import socket
+import threading
+import time
+from pathlib import Path
+
+os.environ["MAVLINK20"] = "1"  # as the monitor's link does (see airspeed_fdi.monitor.link)
+
+from pymavlink import mavutil  # noqa: E402
+
+from airspeed_fdi.logs.writers import write_tlog  # noqa: E402
+from airspeed_fdi.signals import TELEMETRY_NAMES  # noqa: E402
+from airspeed_fdi.synthetic import synthetic_flight  # noqa: E402
+
+THREAD_TIMEOUT_S = 60.0  #: no monitor thread outlives this
+
+
+def flight(duration: float = 240.0, fault: str = "step", onset: float = 200.0,
+           magnitude: float = 5.0, seed: int = 5, alpha: bool = False,
+           rpm: bool = True) -> dict:
+    """Synthetic telemetry at 20 m/s (10 Hz) with a pitot step from ``onset`` [s]."""
+    tr = synthetic_flight(duration=duration, seed=seed, airspeed=20.0, fault=fault,
+                          onset=onset, magnitude=magnitude)
+    skip = set() if alpha else {"alpha"}
+    if not rpm:
+        skip.add("n_prop")
+    return {k: tr[k] for k in TELEMETRY_NAMES if k not in skip}
+
+
+def make_tlog(path: Path, **kw) -> Path:
+    return write_tlog(path, flight(**kw))
+
+
+def tlog_messages(path: Path) -> list:
+    """The decoded messages of a tlog, in order."""
+    conn = mavutil.mavlink_connection(str(path))
+    out = []
+    while (m := conn.recv_msg()) is not None:
+        out.append(m)
+    conn.close()
+    return out
+
+
+def send(port: int, buffers, every: int = 40, pause_s: float = 0.004) -> int:
+    """Send each buffer as one datagram to 127.0.0.1:port, pausing ``pause_s`` every
+    ``every`` datagrams (about 10x faster than the 140 messages/s of the stream, slow
+    enough for the receive buffer); returns how many were sent."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    n = 0
+    try:
+        for buf in buffers:
+            sock.sendto(bytes(buf), ("127.0.0.1", port))
+            n += 1
+            if n % every == 0:
+                time.sleep(pause_s)
+    finally:
+        sock.close()
+    return n
+
+
+def packer(signing_key: bytes | None = None, sysid: int = 1):
+    """A MAVLink 2 packer (optionally signing) re-encoding decoded messages."""
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=1)
+    if signing_key is not None:
+        mav.signing.secret_key = signing_key
+        mav.signing.sign_outgoing = True
+        mav.signing.link_id = 1
+        mav.signing.timestamp = int((time.time() - 1420070400) * 1e5)
+
+    def pack(msg) -> bytes:
+        return bytes(msg.pack(mav))
+
+    return pack
+
+
+class MonitorThread:
+    """A :class:`Monitor` on ``udpin:127.0.0.1:0`` running in a thread until it has had no
+    message for ``max_idle`` s (or THREAD_TIMEOUT_S)."""
+
+    def __init__(self, max_idle: float = 1.0, **kw) -> None:
+        from airspeed_fdi.monitor import Link, Monitor
+
+        link_kw = {k: kw.pop(k) for k in ("key", "sysid") if k in kw}
+        self.link = Link("udpin:127.0.0.1:0", **link_kw)
+        self.port = self.link.local_address[1]
+        self.monitor = Monitor(self.link, **kw)
+        self.summary = None
+        self._thread = threading.Thread(target=self._run, args=(max_idle,), daemon=True)
+        self._thread.start()
+
+    def _run(self, max_idle: float) -> None:
+        self.summary = self.monitor.run(duration=THREAD_TIMEOUT_S, max_idle=max_idle)
+
+    def join(self) -> dict:
+        self._thread.join(THREAD_TIMEOUT_S + 10)
+        assert not self._thread.is_alive(), "monitor thread did not stop"
+        return self.summary
