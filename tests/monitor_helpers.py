@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import copy
 import os
 import socket
 import threading
@@ -75,7 +76,7 @@ def packer(signing_key: bytes | None = None, sysid: int = 1):
         mav.signing.timestamp = int((time.time() - 1420070400) * 1e5)
 
     def pack(msg) -> bytes:
-        return bytes(msg.pack(mav))
+        return bytes(copy.copy(msg).pack(mav))  # a copy: pack() rewrites msg's buffer
 
     return pack
 

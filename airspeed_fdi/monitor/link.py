@@ -102,6 +102,7 @@ class Link:
         self.counts = LinkCounts()
         self.conn: Any = None
         self.last_error = ""
+        self.last_data_wall: float | None = None  #: UNIX time anything was last received
         self._sig_base = (0, 0)
         self.open()
 
@@ -128,6 +129,9 @@ class Link:
             with contextlib.suppress(OSError):  # room for bursts (capped by rmem_max)
                 port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
         self.conn = conn
+        # a UDP socket hands over whole datagrams: parse them one by one
+        self._datagrams = type(conn).__name__ == "mavudp"
+        self._empty_length = conn.mav.expected_length  # the parser's state with no data
 
     @property
     def local_address(self) -> tuple[str, int] | None:
@@ -151,6 +155,9 @@ class Link:
         try:
             if not conn.select(timeout):
                 return
+            if self._datagrams:
+                yield from self._receive_datagrams(conn)
+                return
             for _ in range(MAX_BATCH):
                 m = conn.recv_msg()
                 if m is None:
@@ -172,9 +179,28 @@ class Link:
         except LinkError as exc:
             self.last_error = str(exc)
 
+    def _receive_datagrams(self, conn: Any) -> Iterator[tuple[float, Any]]:
+        """UDP: parse each datagram on its own, so that a malformed datagram (a partial
+        header at its end) cannot swallow the start of the next one."""
+        mav = conn.mav
+        n = 0
+        while n < MAX_BATCH:
+            data = conn.recv()
+            if not data:
+                return
+            if mav.buf_len() > 0:  # an incomplete message left by the previous datagram
+                self.counts.malformed += 1
+                mav.buf, mav.buf_index = bytearray(), 0
+                mav.expected_length = self._empty_length
+            for m in mav.parse_buffer(data) or ():
+                n += 1
+                if self._take(m):
+                    yield time.perf_counter(), m
+
     def _take(self, m: Any) -> bool:
         """Count ``m``; True if it is the vehicle's and passed on."""
         c = self.counts
+        self.last_data_wall = time.time()
         if m.get_type() == "BAD_DATA":
             if "signature" not in str(getattr(m, "reason", "")).lower():
                 c.malformed += 1  # signature refusals are counted from pymavlink's counters

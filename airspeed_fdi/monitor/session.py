@@ -159,8 +159,10 @@ class Monitor:
         else:
             state = "ok"
         if state != self.link_state:
+            if state in ("lost", "stalled") and self._outage_start is None:
+                self._outage_start = self.last_message_wall if state == "lost" else \
+                    (self.last_progress_wall or self.first_message_wall)
             if state == "lost":
-                self._outage_start = self.last_message_wall
                 self.event(f"LINK LOST: no message for {now - self.last_message_wall:.1f} s")
             elif state == "stalled":
                 self.event("STREAM STALLED: messages arrive but the stream clock "
@@ -213,8 +215,9 @@ class Monitor:
                     next_view = now + refresh_s
                 if t_end is not None and now >= t_end:
                     break
-                if max_idle is not None and self.last_message_wall is not None and \
-                        time.time() - self.last_message_wall > max_idle:
+                last = self.link.last_data_wall
+                if max_idle is not None and last is not None and \
+                        time.time() - last > max_idle:
                     self.event(f"no message for {max_idle:g} s (--max-idle): stopping")
                     break
         except KeyboardInterrupt:
