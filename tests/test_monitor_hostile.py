@@ -149,3 +149,34 @@ def test_lost_link_stalled_stream_and_stream_gap_are_flagged(short, tmp_path):
     assert not link_ok[late].any() and link_ok[~late].all()
     assert stale[(t > 20.35) & (t < 24.85)].all()
     assert not stale[t < 20.25].any() and not stale[t > 24.85].any()
+
+
+def test_tcp_link_dropped_by_the_vehicle_is_reopened(short):
+    import socket
+    import threading
+
+    from airspeed_fdi.monitor import Link, Monitor
+
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(1)
+    srv.settimeout(10)
+    cut = len(short) // 2
+
+    def serve():  # the vehicle: half the stream, hang up, take the reconnect, the rest
+        try:
+            for part in (short[:cut], short[cut:]):
+                conn, _ = srv.accept()
+                conn.sendall(b"".join(m.get_msgbuf() for m in part))
+                time.sleep(0.3)
+                conn.close()
+        finally:
+            srv.close()
+
+    server = threading.Thread(target=serve, daemon=True)
+    server.start()
+    mon = Monitor(Link(f"tcp:127.0.0.1:{srv.getsockname()[1]}"), stale_s=0.5)
+    s = mon.run(duration=3.0)
+    server.join(10)
+    assert s["rows"] == 600 and s["counts"]["malformed"] <= 2
+    assert s["link"]["state"] == "lost"  # the vehicle hung up for good at the end

@@ -9,7 +9,9 @@ bytes that fail framing or CRC come back as BAD_DATA and are counted, never rais
 With a signing key (MAVLink 2 signing, 32 bytes), messages that are unsigned or whose
 signature or timestamp does not check are dropped by pymavlink and counted here, apart.
 Only one vehicle is followed: the system id given, else the first that sends telemetry
-the monitor uses; other systems' messages are counted and ignored.
+the monitor uses; other systems' messages are counted and ignored.  The monitor sends
+nothing, except on ``udpout:``, where a GCS heartbeat each second tells the far end where
+to send.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import hashlib
 import io
 import os
 import re
+import sys
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -132,6 +135,8 @@ class Link:
         # a UDP socket hands over whole datagrams: parse them one by one
         self._datagrams = type(conn).__name__ == "mavudp"
         self._empty_length = conn.mav.expected_length  # the parser's state with no data
+        self._announce = self.connection.startswith("udpout:")
+        self._last_heartbeat = -1e9
 
     @property
     def local_address(self) -> tuple[str, int] | None:
@@ -153,17 +158,23 @@ class Link:
         if self.key is not None and conn.mav.signing.secret_key is None:
             raise RuntimeError("signing was switched off under the link")  # never silently
         try:
+            if self._announce:
+                self._heartbeat(conn)
             if not conn.select(timeout):
                 return
             if self._datagrams:
                 yield from self._receive_datagrams(conn)
                 return
+            chatter = io.StringIO()  # pymavlink prints its TCP reconnects: keep the view
             for _ in range(MAX_BATCH):
-                m = conn.recv_msg()
+                with contextlib.redirect_stdout(chatter):
+                    m = conn.recv_msg()
                 if m is None:
                     break
                 if self._take(m):
                     yield time.perf_counter(), m
+            if chatter.getvalue():
+                self.last_error = chatter.getvalue().strip().splitlines()[-1]
         except (OSError, ValueError, EOFError) as exc:
             self.counts.errors += 1
             self.last_error = str(exc)
@@ -171,6 +182,16 @@ class Link:
             self._reopen(timeout)
         finally:
             self._count_signing()
+
+    def _heartbeat(self, conn: Any) -> None:
+        """udpout: a GCS heartbeat each second, so that the far end learns where to send
+        (the only thing the monitor ever sends)."""
+        now = time.monotonic()
+        if now - self._last_heartbeat >= 1.0:
+            self._last_heartbeat = now
+            mav = conn.mav
+            mod = sys.modules[type(mav).__module__]
+            mav.heartbeat_send(mod.MAV_TYPE_GCS, mod.MAV_AUTOPILOT_INVALID, 0, 0, 0)
 
     def _reopen(self, timeout: float) -> None:
         time.sleep(min(timeout, 0.2))

@@ -2,7 +2,8 @@
 
 :class:`Monitor` runs the loop: it receives the vehicle's messages, resamples them
 (:class:`LiveTable`), diagnoses each final row with :meth:`airspeed_fdi.Diagnoser.step`,
-writes it to the CSV (replay's columns, then ``link_ok``, ``stale``, ``wall_time``), raises
+writes it to the CSV (replay's columns, then ``link_ok``, ``stale``, ``wall_time``; flushed
+every :data:`FLUSH_S` s and at each alarm change), raises
 alarm events (and the ``--on-alarm`` hook) on each rising edge, and watches the link: no
 message for ``stale_s`` seconds is a lost link, messages without the stream clock moving is
 a stalled stream; both are shown and recorded, never fatal.  The state it keeps is what the
@@ -34,6 +35,7 @@ from airspeed_fdi.signals import INPUT_NAMES, OUTPUT_NAMES
 REPLAY_COLUMNS = ("time", *INPUT_NAMES, "throttle", "fault_f", *OUTPUT_NAMES)
 CSV_COLUMNS = (*REPLAY_COLUMNS, "link_ok", "stale", "wall_time")
 LATENCY_SAMPLES = 100_000  #: per-message processing times kept for the summary
+FLUSH_S = 0.5  #: the CSV is flushed at least this often [s] (and at each alarm change)
 
 
 class Monitor:
@@ -85,6 +87,7 @@ class Monitor:
         self._outage_start: float | None = None
         self._nprop_state = self.nprop.state
         self._stop = False
+        self._next_flush = 0.0
         self.closed = False
 
     # ------------------------------------------------------------------ events
@@ -128,7 +131,9 @@ class Monitor:
             self.writer.write_row(
                 [t, *(row[n] for n in INPUT_NAMES), row["throttle"], 0.0,
                  *(rec[n] for n in OUTPUT_NAMES), link_ok, stale, wall])
-            self.writer.flush()
+            if wall >= self._next_flush or rec["alarm"] != was:
+                self.writer.flush()
+                self._next_flush = wall + FLUSH_S
         self.last_row, self.last_record = row, rec
         self.n_rows += 1
 
@@ -273,6 +278,7 @@ class Monitor:
         def q(p: float) -> float | None:
             return None if not lat else 1e6 * lat[min(len(lat) - 1, int(p * len(lat)))]
 
+        open_outage = [] if self._outage_start is None else [time.time() - self._outage_start]
         hook = None if self.hook is None else {
             "started": self.hook.n_started, "failed": self.hook.n_failed,
             "skipped": self.hook.n_skipped}
@@ -284,7 +290,7 @@ class Monitor:
             "counts": self.counts(), "nprop": self.nprop.message or self.nprop.state,
             "link": {"state": self.link_state, "outages": len(self.outages)
                      + (self._outage_start is not None),
-                     "longest_outage_s": max(self.outages, default=0.0)},
+                     "longest_outage_s": max(self.outages + open_outage, default=0.0)},
             "latency_us": {"median": q(0.5), "p99": q(0.99),
                            "max": None if not lat else 1e6 * lat[-1]},
             "on_alarm": hook,
