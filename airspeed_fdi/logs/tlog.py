@@ -20,6 +20,9 @@ as corrupt; a value that does not increase is dropped by the table builder.
 | throttle | ``VFR_HUD.throttle`` [%], ``SERVO_OUTPUT_RAW.servo3_raw`` [PWM] |
 | h_p | ISA altitude of ``SCALED_PRESSURE.press_abs`` [hPa], else ``VFR_HUD.alt`` (AMSL) |
 | alpha | ``AOA_SSA.AOA`` [deg] |
+
+The table is :data:`SIGNAL_SOURCES`; the live monitor (:mod:`airspeed_fdi.monitor.live`)
+maps messages to signals with the same entries, one message at a time.
 """
 
 from __future__ import annotations

@@ -167,8 +167,14 @@ class Link:
                 return
             chatter = io.StringIO()  # pymavlink prints its TCP reconnects: keep the view
             for _ in range(MAX_BATCH):
-                with contextlib.redirect_stdout(chatter):
-                    m = conn.recv_msg()
+                try:
+                    with contextlib.redirect_stdout(chatter):
+                        m = conn.recv_msg()
+                except (OSError, EOFError):
+                    raise
+                except Exception:  # a parser failure on junk, counted
+                    self.counts.malformed += 1
+                    continue
                 if m is None:
                     break
                 if self._take(m):
@@ -211,12 +217,21 @@ class Link:
                 return
             if mav.buf_len() > 0:  # an incomplete message left by the previous datagram
                 self.counts.malformed += 1
-                mav.buf, mav.buf_index = bytearray(), 0
-                mav.expected_length = self._empty_length
-            for m in mav.parse_buffer(data) or ():
+                self._reset_parser(mav)
+            try:
+                msgs = mav.parse_buffer(data) or ()
+            except Exception:  # any parser failure on junk is junk, counted
+                self.counts.malformed += 1
+                self._reset_parser(mav)
+                continue
+            for m in msgs:
                 n += 1
                 if self._take(m):
                     yield time.perf_counter(), m
+
+    def _reset_parser(self, mav: Any) -> None:
+        mav.buf, mav.buf_index = bytearray(), 0
+        mav.expected_length = self._empty_length
 
     def _take(self, m: Any) -> bool:
         """Count ``m``; True if it is the vehicle's and passed on."""

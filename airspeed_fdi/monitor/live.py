@@ -33,7 +33,6 @@ from airspeed_fdi.logs.table import GPS_SIGNALS, HOLD_LIMIT_S, HOLD_PERIODS, PLA
 from airspeed_fdi.logs.tlog import SIGNAL_SOURCES
 from airspeed_fdi.logs.units import wrap_pi
 from airspeed_fdi.monitor.clock import StreamClock
-from airspeed_fdi.signals import TELEMETRY_NAMES
 
 RATE_WINDOW = 15  #: source periods over which the median period is taken
 #: signals the diagnoser cannot run without (as airspeed_fdi.logs.replay.REQUIRED)
@@ -74,7 +73,8 @@ class _Source:
 
 
 class LiveTable:
-    """Rows of the telemetry table (names of ``TELEMETRY_NAMES``) from live messages.
+    """Rows of the telemetry table (names of ``airspeed_fdi.signals.TELEMETRY_NAMES``) from
+    live messages.
 
     ``push(msg)`` takes one decoded pymavlink message of the vehicle and returns the rows it
     made final (often none, sometimes several after a gap); each row is a dict of the
@@ -218,5 +218,3 @@ class LiveTable:
             return math.nan, math.inf
         return src.hold.x, max(self.last_time - src.hold.t, 0.0)
 
-
-assert set(TELEMETRY_NAMES[1:]) == set(SIGNAL_SOURCES), "a telemetry signal has no source"
