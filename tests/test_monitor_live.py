@@ -157,3 +157,51 @@ def test_causal_hold_refuses_time_that_does_not_increase():
     assert hold.push(1.0, 5.0) and not hold.push(1.0, 6.0) and not hold.push(0.5, 7.0)
     assert not hold.push(math.nan, 1.0)
     assert hold.n_rejected == 3 and hold.sample(2.0) == (5.0, 1.0)
+
+
+def _encoded(rows: int, with_gpi: bool = True, airspeed=lambda k: 20.0):
+    """ATTITUDE, VFR_HUD, GLOBAL_POSITION_INT, ESC_TELEMETRY_1_TO_4 at 10 Hz, decoded."""
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    out = []
+    for k in range(rows):
+        ms = 10_000 + 100 * k
+        msgs = [mav.vfr_hud_encode(airspeed(k), 21.0, 0, 55, 300.0, 0.0),
+                mav.esc_telemetry_1_to_4_encode([30] * 4, [1200] * 4, [500] * 4, [10] * 4,
+                                                [6000, 1, 2, 3], [k % 255] * 4),
+                mav.attitude_encode(ms, 0.0, 0.05, 1.0, 0.0, 0.0, 0.0)]
+        if with_gpi:
+            msgs.append(mav.global_position_int_encode(ms, 0, 0, 300_000, 100_000, 300, 400,
+                                                       0, 0))
+        for m in msgs:
+            out.append(mav.decode(bytearray(m.pack(mav))))
+    return out
+
+
+def test_global_position_and_esc_telemetry_feed_gps_and_n_prop():
+    rows, table = _live_rows(_encoded(30))
+    r = rows[10]
+    assert r["v_gps"] == pytest.approx(5.0) and r["psi_gps"] == pytest.approx(
+        math.atan2(4.0, 3.0))
+    assert r["gps_valid"] and r["n_prop"] == pytest.approx(100.0)  # 6000 rpm = 100 rev/s
+    assert r["h_p"] == pytest.approx(300.0) and r["throttle"] == pytest.approx(0.55)
+    assert table.source_of("v_gps") == "GLOBAL_POSITION_INT.vx,vy"
+    assert table.source_of("n_prop") == "ESC_TELEMETRY_1_TO_4.rpm[0]"
+    assert not r["_stale"]
+
+
+def test_implausible_values_are_dropped_and_counted():
+    msgs = _encoded(30, airspeed=lambda k: 2.0e4 if k in (10, 11) else 20.0)
+    rows, table = _live_rows(msgs)
+    assert table.n_implausible == {"v_pitot": 2}
+    v = [r["v_pitot"] for r in rows]
+    assert math.isnan(v[10]) and math.isnan(v[11]) and v[12] == 20.0
+    assert rows[10]["_stale"] == ["v_pitot"]
+
+
+def test_without_gps_the_rows_say_so():
+    rows, _ = _live_rows(_encoded(20, with_gpi=False))
+    assert not any(r["gps_valid"] for r in rows)
+    assert all(r["v_gps"] == 0.0 for r in rows)
+    assert all(set(r["_stale"]) == {"v_gps", "psi_gps"} for r in rows)

@@ -185,7 +185,7 @@ class LiveTable:
         gps_fresh = True
         for signal in GPS_SIGNALS:
             x, age, limit = self._value(signal, g)
-            gps_fresh = gps_fresh and age <= limit
+            gps_fresh = gps_fresh and signal in self.best and age <= limit
             row[signal] = x if math.isfinite(x) else 0.0  # hold the last fix, flag it stale
         for signal in ("v_pitot", "theta", "n_prop", "h_p", "throttle"):
             x, age, limit = self._value(signal, g)
@@ -200,8 +200,7 @@ class LiveTable:
             fix_ok = age <= limit and x > 0.5
         else:
             fix_ok = True
-        row["gps_valid"] = bool(gps_fresh and fix_ok and "v_gps" in self.best
-                                and "psi_gps" in self.best)
+        row["gps_valid"] = bool(gps_fresh and fix_ok)
         row["_stale"] = [s for s in REQUIRED if not math.isfinite(row[s])
                          or (s in GPS_SIGNALS and not gps_fresh)]
         return row
