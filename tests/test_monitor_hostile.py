@@ -180,3 +180,18 @@ def test_tcp_link_dropped_by_the_vehicle_is_reopened(short):
     server.join(10)
     assert s["rows"] == 600 and s["counts"]["malformed"] <= 2
     assert s["link"]["state"] == "lost"  # the vehicle hung up for good at the end
+
+
+def test_mavlink1_stream_is_read(tmp_path):
+    from monitor_helpers import flight
+
+    from airspeed_fdi.logs.writers import write_tlog
+
+    path = write_tlog(tmp_path / "v1.tlog", flight(duration=30.0, fault="none"),
+                      mavlink_version=1)
+    bufs = [m.get_msgbuf() for m in tlog_messages(path)]
+    assert all(b[0] == 0xFE for b in bufs)
+    mt = MonitorThread()
+    send(mt.port, bufs)
+    s = mt.join()
+    assert s["rows"] == 300 and s["stale_rows"] == 0 and s["counts"]["malformed"] == 0

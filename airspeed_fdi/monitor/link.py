@@ -121,10 +121,9 @@ class Link:
                                                   retries=0)
         except Exception as exc:  # pymavlink raises OSError, ValueError, serial errors
             raise LinkError(f"connection {self.connection!r}: cannot open: {exc}") from None
+        conn.first_byte = False  # no protocol auto-switch: it would drop the signing set-up
         if self.key is not None:
-            # pymavlink drops what fails; the callback sees every refusal (unsigned or bad)
-            conn.setup_signing(self.key, sign_outgoing=False,
-                               allow_unsigned_callback=lambda mav, msg_id: False)
+            self._sign(conn)
         port = getattr(conn, "port", None)
         if port is not None and hasattr(port, "setsockopt"):
             import socket
@@ -137,6 +136,11 @@ class Link:
         self._empty_length = conn.mav.expected_length  # the parser's state with no data
         self._announce = self.connection.startswith("udpout:")
         self._last_heartbeat = -1e9
+
+    def _sign(self, conn: Any) -> None:
+        # pymavlink drops what fails; the callback sees every refusal (unsigned or bad)
+        conn.setup_signing(self.key, sign_outgoing=False,
+                           allow_unsigned_callback=lambda mav, msg_id: False)
 
     @property
     def local_address(self) -> tuple[str, int] | None:
@@ -156,7 +160,8 @@ class Link:
             self._reopen(timeout)
             return
         if self.key is not None and conn.mav.signing.secret_key is None:
-            raise RuntimeError("signing was switched off under the link")  # never silently
+            self._sign(conn)  # cannot happen (see open); never run unchecked if it does
+            self.last_error = "signing was reset under the link: set up again"
         try:
             if self._announce:
                 self._heartbeat(conn)
