@@ -148,3 +148,32 @@ def test_a_log_file_is_not_a_connection(faulted, capsys):
 def test_bad_on_alarm_command_is_refused(capsys):
     assert main(["monitor", "udpin:127.0.0.1:0", "--on-alarm", "no-such-command-xyz"]) == 2
     assert "command 'no-such-command-xyz' not found" in capsys.readouterr().err
+
+
+def test_signing_key_from_a_file_on_the_command_line(faulted, tmp_path):
+    from monitor_helpers import packer
+
+    from airspeed_fdi.monitor.link import signing_key
+
+    (tmp_path / "key.txt").write_text("correct horse battery staple\n")
+    pack = packer(signing_key("correct horse battery staple"))
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    mav = mavlink.MAVLink(None)
+    msgs = [mav.decode(bytearray(b)) for b in faulted["messages"][:1500]]
+    bufs = []
+    for i, m in enumerate(msgs):
+        bufs.append(pack(m))
+        if i % 5 == 0:
+            bufs.append(faulted["messages"][i])  # unsigned copy
+    port = _free_port()
+    proc = _start([f"udpin:127.0.0.1:{port}", "--no-ui", "--log", "live.csv",
+                   "--signing-key", f"@{tmp_path / 'key.txt'}", "--max-idle", "1.0",
+                   "--duration", "60"], tmp_path)
+    send(port, bufs)
+    code, out, err = _finish(proc)
+    assert code == 0, err
+    s = json.loads((tmp_path / "live_summary.json").read_text())
+    assert s["counts"]["unsigned"] == 300 and s["counts"]["bad_signature"] == 0
+    assert s["counts"]["messages"] + s["counts"]["before_lock"] == 1500
+    assert "unsigned 300" in out
