@@ -3,6 +3,11 @@
 ``build_fmu.py`` runs in its own process (FMI_NOTES trap 2: pythonfmu's builder imports the
 slave modules, and a module stays cached in the process that imported it).  The FMUs and
 the SSP go to a session temporary folder, so a test run never touches build/ or models/.
+
+Hypothesis runs under the ``ci`` profile unless ``HYPOTHESIS_PROFILE`` names another: examples
+derived from each test's name (``derandomize``), no example database, no deadline, so a
+property test gives the same verdict on every machine and every run.  ``HYPOTHESIS_PROFILE=dev``
+explores new random examples (and remembers failing ones in .hypothesis/).
 """
 
 from __future__ import annotations
@@ -13,6 +18,12 @@ import sys
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, settings
+
+settings.register_profile("ci", derandomize=True, database=None, deadline=None,
+                          print_blob=True, suppress_health_check=[HealthCheck.too_slow])
+settings.register_profile("dev", deadline=None)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 ROOT = Path(__file__).resolve().parents[1]
 FMU_NAMES = ("AirspeedDiagnoser", "AirframeSim", "Passthrough")

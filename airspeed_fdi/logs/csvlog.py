@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from airspeed_fdi.logs.bounds import DEFAULT_LIMITS, ReadLimits, check_size
 from airspeed_fdi.logs.resample import increasing_mask
 from airspeed_fdi.logs.table import LogError, RawLog, Stream
 from airspeed_fdi.logs.units import DEFAULT_UNIT, unit_scale
@@ -84,8 +85,10 @@ def load_mapping(path: str | Path) -> dict[str, Column]:
     return parse_mapping(data.get("columns", data), source=str(path))
 
 
-def _rows(path: Path) -> tuple[list[str], list[list[str]], list[int], int]:
+def _rows(path: Path, limits: ReadLimits = DEFAULT_LIMITS
+          ) -> tuple[list[str], list[list[str]], list[int], int]:
     """Header, data rows, their 1-based line numbers and the header's line number."""
+    check_size(path, limits)
     try:
         text = path.read_text(errors="replace")
     except OSError as exc:
@@ -94,8 +97,16 @@ def _rows(path: Path) -> tuple[list[str], list[list[str]], list[int], int]:
                 if line.strip() and not line.lstrip().startswith("#")]
     if not numbered:
         raise LogError(f"{path}: empty CSV (no header line)")
-    parsed = list(csv.reader(line for _, line in numbered))
+    reader = csv.reader(line for _, line in numbered)
+    try:
+        parsed = list(reader)
+    except csv.Error as exc:
+        raise LogError(f"{path}:{numbered[reader.line_num - 1][0]}: not CSV text: "
+                       f"{exc}") from None
     header = [h.strip() for h in parsed[0]]
+    if not all(h.isprintable() and "\ufffd" not in h for h in header):
+        raise LogError(f"{path}:{numbered[0][0]}: not a CSV log (the header line holds "
+                       "bytes that are not text)")
     return header, parsed[1:], [i for i, _ in numbered[1:]], numbered[0][0]
 
 
@@ -132,10 +143,13 @@ def cells_time(rows: list[list[str]], index: dict[str, int],
     return repr(rows[k][index[mapping["time"].column]].strip())
 
 
-def read_csv(path: str | Path, columns: Mapping[str, Any] | None = None) -> RawLog:
-    """Read a CSV log into streams (SI units); see the module docstring for the mapping."""
+def read_csv(path: str | Path, columns: Mapping[str, Any] | None = None,
+             limits: ReadLimits = DEFAULT_LIMITS) -> RawLog:
+    """Read a CSV log into streams (SI units); see the module docstring for the mapping.
+
+    The parse is linear in the file size, which ``limits.max_bytes`` bounds."""
     path = Path(path)
-    header, rows, numbers, header_line = _rows(path)
+    header, rows, numbers, header_line = _rows(path, limits)
     if columns is None:
         mapping = {name: Column(name) for name in TELEMETRY_NAMES if name in header}
     elif columns and isinstance(next(iter(columns.values())), Column):

@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from airspeed_fdi.logs.bounds import DEFAULT_LIMITS, Deadline, ReadLimits, check_size
 from airspeed_fdi.logs.table import LogError, RawLog, Stream
 from airspeed_fdi.logs.units import pressure_altitude
 
@@ -89,7 +90,7 @@ def captured_output() -> Iterator[io.StringIO]:
             text.write(tmp.read().decode(errors="replace"))
 
 
-def _open(path: Path):
+def _open(path: Path, deadline: Deadline):
     from pymavlink import DFReader
 
     class _Reader(DFReader.DFReader_binary):
@@ -99,7 +100,7 @@ def _open(path: Path):
         def init_clock(self) -> None:
             self.clock = None
 
-    return _Reader(str(path), zero_time_base=True)
+    return _Reader(str(path), zero_time_base=True, progress_callback=deadline.progress)
 
 
 class _Decoder:
@@ -139,7 +140,8 @@ class _Decoder:
                 for col, mult in zip(fmt.columns, fmt.msg_mults, strict=False):
                     if rec.dtype[col].kind == "S":
                         continue
-                    x = rec[col].astype(float)
+                    with np.errstate(invalid="ignore", over="ignore"):
+                        x = rec[col].astype(float)
                     out[col] = x * mult if mult is not None else x
                 out = self._instance0(out)
         self.cache[name] = out
@@ -162,9 +164,11 @@ def _time(d: dict[str, np.ndarray]) -> np.ndarray | None:
     return None
 
 
-def read_dataflash(path: str | Path) -> RawLog:
-    """Read an ArduPilot DataFlash log into streams (SI units)."""
+def read_dataflash(path: str | Path, limits: ReadLimits = DEFAULT_LIMITS) -> RawLog:
+    """Read an ArduPilot DataFlash log into streams (SI units); LogError if it cannot be,
+    within ``limits`` (pymavlink's indexer reports progress against the deadline)."""
     path = Path(path)
+    check_size(path, limits)
     try:
         with path.open("rb") as f:
             head = f.read(3)
@@ -175,7 +179,7 @@ def read_dataflash(path: str | Path) -> RawLog:
     raw = RawLog(format="dataflash")
     try:
         with captured_output() as chatter:
-            reader = _open(path)
+            reader = _open(path, Deadline(limits))
     except Exception as exc:  # pymavlink raises bare Exception for bad FMT records
         raise LogError(f"{path}: cannot index DataFlash records: {exc}") from exc
     _report_garbage(reader, chatter.getvalue(), raw, path)

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from airspeed_fdi.logs.bounds import DEFAULT_LIMITS, ReadLimits
 from airspeed_fdi.logs.table import (
     DEFAULT_RATE_HZ,
     LogError,
@@ -66,34 +67,53 @@ def detect_format(path: str | Path) -> tuple[str, str | None]:
 
 
 def _is_text(head: bytes) -> bool:
-    try:
-        text = head.decode("utf-8")
-    except UnicodeDecodeError:
-        text = head[:-4].decode("utf-8", errors="strict") if len(head) > 4 else ""
-    printable = sum(ch.isprintable() or ch in "\r\n\t" for ch in text)
+    """True if ``head`` is (the start of) UTF-8 text: at least 95 % printable characters.
+
+    A multi-byte character cut at the end of ``head`` does not count against it; a byte
+    that is not UTF-8 does (it decodes to U+FFFD).
+    """
+    text = head.decode("utf-8", errors="replace")
+    tail = len(text) - len(text.rstrip("\ufffd"))
+    if 0 < tail <= 3 and len(head) >= 4:  # perhaps a character cut by the read size
+        text = text.rstrip("\ufffd")
+    printable = sum((ch.isprintable() and ch != "\ufffd") or ch in "\r\n\t" for ch in text)
     return bool(text) and printable >= 0.95 * len(text)
 
 
 def read_raw(path: str | Path, format: str | None = None,
-             columns: Mapping[str, Any] | None = None, tlog_engine: str = "fast") -> RawLog:
-    """The reader's streams before resampling (format auto-detected unless given)."""
+             columns: Mapping[str, Any] | None = None, tlog_engine: str = "fast",
+             limits: ReadLimits | None = None) -> RawLog:
+    """The reader's streams before resampling (format auto-detected unless given).
+
+    Any failure of a reader on the file's content is a :class:`LogError` naming the file,
+    within the size and time bounds of ``limits`` (see :mod:`airspeed_fdi.logs.bounds`).
+    """
+    limits = limits or DEFAULT_LIMITS
     warning = None
     if format is None:
         format, warning = detect_format(path)
     elif format not in FORMATS:
         raise ValueError(f"format: {format!r} is not one of {', '.join(FORMATS)}")
-    if format == "ulog":
-        from airspeed_fdi.logs.ulog import read_ulog
-        raw = read_ulog(path)
-    elif format == "dataflash":
-        from airspeed_fdi.logs.dataflash import read_dataflash
-        raw = read_dataflash(path)
-    elif format == "tlog":
-        from airspeed_fdi.logs.tlog import read_tlog
-        raw = read_tlog(path, engine=tlog_engine)
-    else:
-        from airspeed_fdi.logs.csvlog import read_csv
-        raw = read_csv(path, columns)
+    if tlog_engine not in ("fast", "pymavlink"):
+        raise ValueError(f"tlog_engine: {tlog_engine!r} is not 'fast' or 'pymavlink'")
+    try:
+        if format == "ulog":
+            from airspeed_fdi.logs.ulog import read_ulog
+            raw = read_ulog(path, limits)
+        elif format == "dataflash":
+            from airspeed_fdi.logs.dataflash import read_dataflash
+            raw = read_dataflash(path, limits)
+        elif format == "tlog":
+            from airspeed_fdi.logs.tlog import read_tlog
+            raw = read_tlog(path, engine=tlog_engine, limits=limits)
+        else:
+            from airspeed_fdi.logs.csvlog import read_csv
+            raw = read_csv(path, columns, limits)
+    except LogError:
+        raise
+    except Exception as exc:  # anything else a parser raises on hostile content
+        raise LogError(f"{path}: cannot read as {format}: {type(exc).__name__}: "
+                       f"{exc}") from exc
     if warning:
         raw.warnings.insert(0, warning)
     return raw
@@ -104,7 +124,7 @@ def read_log(path: str | Path, *, format: str | None = None, rate_hz: float = DE
              hold_limits: Mapping[str, float] | None = None,
              nprop_fallback: bool = True, config: Any = None,
              fit_window: tuple[float, float] | None = None,
-             tlog_engine: str = "fast") -> LogTelemetry:
+             tlog_engine: str = "fast", limits: ReadLimits | None = None) -> LogTelemetry:
     """Read a flight log into a uniform telemetry table (names of ``TELEMETRY_NAMES``).
 
     Args:
@@ -119,11 +139,14 @@ def read_log(path: str | Path, *, format: str | None = None, rate_hz: float = DE
         fit_window: (start, stop) [s] of the fault-free stretch for the fallback fit
             (default: the first third of the log, at most 600 s).
         tlog_engine: ``"fast"`` or ``"pymavlink"``.
+        limits: file size, time and re-read bounds of the read (default
+            :data:`airspeed_fdi.logs.bounds.DEFAULT_LIMITS`).
 
     Raises :class:`LogError` (a ValueError naming the file and the place in it) when the
     file cannot be used; ``exc.partial`` then holds whatever could be read.
     """
-    raw = read_raw(path, format=format, columns=columns, tlog_engine=tlog_engine)
+    raw = read_raw(path, format=format, columns=columns, tlog_engine=tlog_engine,
+                   limits=limits)
     table = build_table(raw, path, rate_hz=rate_hz, hold_limits=dict(hold_limits or {}))
     if nprop_fallback and table.report.signals["n_prop"].source is None:
         apply_nprop_fallback(table, config, fit_window)

@@ -46,6 +46,9 @@ UNIT_HINT: dict[str, str] = {
     "h_p": "ft or cm instead of m?", "throttle": "percent instead of 0..1?",
 }
 GPS_SIGNALS = ("v_gps", "psi_gps")
+#: largest table a log may give (2 million rows: 55 h at 10 Hz, 160 MB); a longer time
+#: span means corrupt timestamps, and is an error rather than an out-of-memory crash
+MAX_TABLE_ROWS = 2_000_000
 
 
 class LogError(ValueError):
@@ -229,7 +232,8 @@ def _fmt_time(t: float) -> str:
 
 
 def check_plausible(name: str, stream: Stream, t0: float, warnings: list[str],
-                    partial: LogTelemetry | None = None) -> tuple[Stream, int]:
+                    partial: LogTelemetry | None = None, path: str | Path = ""
+                    ) -> tuple[Stream, int]:
     """Drop physically impossible samples of ``stream`` (warning); LogError when most are.
 
     Returns the cleaned stream and the number of samples dropped.
@@ -247,8 +251,9 @@ def check_plausible(name: str, stream: Stream, t0: float, warnings: list[str],
     where = f"{stream.source}, first at sample {first} ({_fmt_time(stream.t[first] - t0)})"
     if n_bad > 0.5 * n_fin:
         unit = BY_NAME[name].unit if name in BY_NAME else ""
+        prefix = f"{path}: " if path else ""
         raise LogError(
-            f"{name} from {where}: {n_bad} of {n_fin} values outside the credible range "
+            f"{prefix}{name} from {where}: {n_bad} of {n_fin} values outside the credible range "
             f"[{lo:g}, {hi:g}] {unit} (median {median:.4g}); wrong unit? "
             f"{UNIT_HINT.get(name, '')}".rstrip(), partial)
     warnings.append(f"{name} from {where}: {n_bad} value(s) outside [{lo:g}, {hi:g}] "
@@ -297,7 +302,13 @@ def build_table(raw: RawLog, path: str | Path, rate_hz: float = DEFAULT_RATE_HZ,
                        f"(topics seen: {', '.join(raw.topics) or 'none'})")
     t0 = min(float(s.t[0]) for s in base)
     t_end = max(float(s.t[-1]) for s in base)
-    n = int(math.floor((t_end - t0) * rate_hz + 1e-9)) + 1
+    span = (t_end - t0) * rate_hz
+    if not (math.isfinite(span) and span < MAX_TABLE_ROWS):
+        which = "v_pitot" if have_pitot else "the signals"
+        raise LogError(f"{path}: {which} span {t_end - t0:.6g} s of log time "
+                       f"({t0:.6g} to {t_end:.6g} s), more than {MAX_TABLE_ROWS} rows at "
+                       f"{rate_hz:g} Hz: corrupt timestamps, or lower the rate")
+    n = int(math.floor(span + 1e-9)) + 1
     time = np.round(np.arange(n) / rate_hz, 9)
     grid = t0 + time
     report.t0_log_s, report.n_rows = t0, n
@@ -318,7 +329,7 @@ def build_table(raw: RawLog, path: str | Path, rate_hz: float = DEFAULT_RATE_HZ,
         if name == "psi_gps":
             s = Stream(s.t, wrap_pi(s.x), s.source, s.note)
         if name != "gps_valid":
-            s, info.n_implausible = check_plausible(name, s, t0, warnings, partial)
+            s, info.n_implausible = check_plausible(name, s, t0, warnings, partial, path)
         rate = _median_rate(s.t)
         limit = max(limits.get(name, 1.0), HOLD_PERIODS / rate if rate > 0 else 0.0)
         info.n_samples, info.rate_hz, info.hold_limit_s = int(s.t.size), rate, limit

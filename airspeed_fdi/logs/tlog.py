@@ -34,6 +34,13 @@ from pathlib import Path
 
 import numpy as np
 
+from airspeed_fdi.logs.bounds import (
+    DEFAULT_LIMITS,
+    BudgetExceeded,
+    Deadline,
+    ReadLimits,
+    check_size,
+)
 from airspeed_fdi.logs.table import LogError, RawLog, Stream
 from airspeed_fdi.logs.units import pressure_altitude
 
@@ -98,14 +105,18 @@ def _record_dtype(cls) -> np.dtype:
     return np.dtype(fields)
 
 
-def scan_tlog(data: bytes, wanted: dict[int, tuple[str, int, int]]
-              ) -> tuple[dict[int, tuple[list[int], list[bytes]]], dict[int, int], int, int,
-                         int]:
+ScanResult = tuple[dict[int, tuple[list[int], list[bytes]]], dict[int, int], int, int, int]
+
+
+def scan_tlog(data: bytes, wanted: dict[int, tuple[str, int, int]],
+              deadline: Deadline | None = None) -> ScanResult:
     """Walk a tlog's framing: for each wanted message id (-> name, crc_extra, payload
     length) the timestamps [us] and zero-padded payloads of the messages whose CRC checks.
 
     Returns ``(found, counts, n_bad, first_bad_byte, end_byte)``: counts of good messages
-    by id, and ``end_byte`` where the last whole message ended.
+    by id, and ``end_byte`` where the last whole message ended.  Each byte is looked at a
+    bounded number of times (the next start bytes are remembered), so the walk is linear
+    in the file size; ``deadline`` is checked at every corrupt chunk.
     """
     crc = _crc_function()
     n = len(data)
@@ -113,6 +124,8 @@ def scan_tlog(data: bytes, wanted: dict[int, tuple[str, int, int]]
     counts: dict[int, int] = defaultdict(int)
     n_bad, first_bad, last_t = 0, None, None
     pos = end = 0
+    # next position of each start byte after pos + 8 (None: not looked for, -1: none left)
+    next_start: dict[int, int | None] = {0xFD: None, 0xFE: None}
     ts_unpack = struct.Struct(">Q").unpack_from
     while pos + 9 <= n:
         stx = data[pos + 8]
@@ -148,8 +161,12 @@ def scan_tlog(data: bytes, wanted: dict[int, tuple[str, int, int]]
         if not good:
             n_bad += 1
             first_bad = pos if first_bad is None else first_bad
-            nxt = [p for p in (data.find(b"\xfd", pos + 9), data.find(b"\xfe", pos + 9))
-                   if p >= 0]
+            if deadline is not None:
+                deadline.check()
+            for byte, at in next_start.items():
+                if at is None or 0 <= at < pos + 9:
+                    next_start[byte] = data.find(bytes([byte]), pos + 9)
+            nxt = [p for p in next_start.values() if p is not None and p >= 0]
             if not nxt:
                 break
             pos = min(nxt) - 8
@@ -161,7 +178,8 @@ def scan_tlog(data: bytes, wanted: dict[int, tuple[str, int, int]]
     return found, dict(counts), n_bad, first_bad if first_bad is not None else -1, end
 
 
-def _collect_fast(path: Path, raw: RawLog) -> dict[str, dict[str, np.ndarray]]:
+def _collect_fast(path: Path, raw: RawLog, deadline: Deadline
+                  ) -> dict[str, dict[str, np.ndarray]]:
     mav = _dialect()
     wanted, classes = {}, {}
     for name in FIELDS:
@@ -173,7 +191,7 @@ def _collect_fast(path: Path, raw: RawLog) -> dict[str, dict[str, np.ndarray]]:
         data = path.read_bytes()
     except OSError as exc:
         raise LogError(f"{path}: cannot read: {exc.strerror or exc}") from exc
-    found, counts, n_bad, first_bad, end = scan_tlog(data, wanted)
+    found, counts, n_bad, first_bad, end = scan_tlog(data, wanted, deadline)
     for msgid, count in counts.items():
         cls = mav.mavlink_map.get(msgid)
         raw.topics[cls.msgname if cls is not None else f"MSG_ID_{msgid}"] = count
@@ -203,7 +221,8 @@ def _warn_damage(raw: RawLog, path: Path, n_bad: int, first_bad: int | None, end
                             f"(truncated): the last {size - end} byte(s) were not read")
 
 
-def _collect(path: Path, raw: RawLog) -> dict[str, dict[str, list[float]]]:
+def _collect(path: Path, raw: RawLog, deadline: Deadline
+             ) -> dict[str, dict[str, list[float]]]:
     from pymavlink import mavutil
 
     cols: dict[str, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
@@ -219,6 +238,7 @@ def _collect(path: Path, raw: RawLog) -> dict[str, dict[str, list[float]]]:
     try:
         with contextlib.redirect_stdout(chatter), contextlib.redirect_stderr(chatter):
             while True:
+                deadline.check()
                 pos = conn.f.tell()
                 try:
                     m = conn.recv_msg()
@@ -250,18 +270,24 @@ def _collect(path: Path, raw: RawLog) -> dict[str, dict[str, list[float]]]:
     return cols
 
 
-def read_tlog(path: str | Path, engine: str = "fast") -> RawLog:
+def read_tlog(path: str | Path, engine: str = "fast",
+              limits: ReadLimits = DEFAULT_LIMITS) -> RawLog:
     """Read a MAVLink telemetry log into streams (SI units); ``engine`` "fast" or
-    "pymavlink" (see the module docstring)."""
+    "pymavlink" (see the module docstring); LogError past ``limits``."""
     path = Path(path)
     raw = RawLog(format="tlog")
-    if engine == "fast":
-        cols = _collect_fast(path, raw)
-    elif engine == "pymavlink":
-        cols = {k: {f: np.asarray(v, dtype=float) for f, v in c.items()}
-                for k, c in _collect(path, raw).items()}
-    else:
+    if engine not in ("fast", "pymavlink"):
         raise ValueError(f"engine: {engine!r} is not 'fast' or 'pymavlink'")
+    check_size(path, limits)
+    deadline = Deadline(limits)
+    try:
+        if engine == "fast":
+            cols = _collect_fast(path, raw, deadline)
+        else:
+            cols = {k: {f: np.asarray(v, dtype=float) for f, v in c.items()}
+                    for k, c in _collect(path, raw, deadline).items()}
+    except BudgetExceeded as exc:
+        raise LogError(f"{path}: cannot read tlog: {exc}") from None
     s = raw.streams
     if "VFR_HUD" in cols:
         d = cols["VFR_HUD"]

@@ -30,6 +30,13 @@ from pathlib import Path
 
 import numpy as np
 
+from airspeed_fdi.logs.bounds import (
+    DEFAULT_LIMITS,
+    BoundedStream,
+    BudgetExceeded,
+    ReadLimits,
+    check_size,
+)
 from airspeed_fdi.logs.table import LogError, RawLog, Stream
 from airspeed_fdi.logs.units import pitch_from_quaternion, pressure_altitude
 
@@ -141,12 +148,21 @@ def scan_framing(data: bytes) -> tuple[int, str | None]:
     return pos, None
 
 
-def read_ulog(path: str | Path) -> RawLog:
-    """Read a PX4 ULog into streams (SI units); LogError if it is not a readable ULog."""
+def _first_problem(problem: str | None) -> str:
+    """The framing problem as the start of an error message ("" if none)."""
+    return f"{problem.split(';')[0]}; " if problem else ""
+
+
+def read_ulog(path: str | Path, limits: ReadLimits = DEFAULT_LIMITS) -> RawLog:
+    """Read a PX4 ULog into streams (SI units); LogError if it is not a readable ULog.
+
+    pyulog reads through a :class:`BoundedStream`, so a hostile file ends in a LogError
+    within ``limits`` instead of a hang (see :mod:`airspeed_fdi.logs.bounds`).
+    """
     from pyulog import ULog
-    from pyulog.core import ULogException
 
     path = Path(path)
+    check_size(path, limits)
     try:
         data = path.read_bytes()
     except OSError as exc:
@@ -160,9 +176,13 @@ def read_ulog(path: str | Path) -> RawLog:
     chatter = io.StringIO()
     try:
         with contextlib.redirect_stdout(chatter):
-            ulog = ULog(io.BytesIO(data), message_name_filter_list=TOPICS)
-    except (ULogException, struct.error, ValueError, KeyError, IndexError) as exc:
-        raise LogError(f"{path}: cannot parse ULog: {exc}") from exc
+            ulog = ULog(BoundedStream(data, limits), message_name_filter_list=TOPICS)
+    except BudgetExceeded as exc:
+        raise LogError(f"{path}: cannot parse ULog: {_first_problem(problem)}pyulog "
+                       f"{exc}") from None
+    except Exception as exc:  # pyulog raises many kinds of errors on hostile bytes
+        raise LogError(f"{path}: cannot parse ULog: {_first_problem(problem)}"
+                       f"{type(exc).__name__}: {exc}") from None
     text = " ".join(chatter.getvalue().split())
     if ulog.file_corruption and not problem:
         raw.warnings.append(f"{path}: pyulog reports corrupt data ({text or 'no detail'})")
