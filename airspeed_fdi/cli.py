@@ -4,13 +4,21 @@ Each sub-command lives in its own module, imported only when that command is run
 ``airspeed-fdi check`` does not pay for importing Dask).  A command module provides
 ``register(subparsers)``, which adds its parser(s) and sets ``func`` (a callable taking the
 parsed ``argparse.Namespace`` and returning an exit code).
+
+Exit codes: 0 success, 1 a negative result (a failed check, a failed task), 2 a user error
+(bad argument, unreadable or invalid input file), printed as one line naming the argument,
+field or file and what is allowed, without a traceback.  The argument types below
+(:func:`positive`, :func:`non_negative`, ...) make argparse say so for numbers.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import math
 import sys
+from collections.abc import Callable
+from typing import Any, NoReturn
 
 #: sub-command -> (module that registers it, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -28,14 +36,46 @@ class UserError(Exception):
     """An error caused by the user's input: printed as one line, exit code 2, no traceback."""
 
 
+class Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line (``prog: error: message (see --help)``),
+    exit code 2, instead of the usage block followed by the message."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _number(kind: type, test: Callable[[float], bool], allowed: str) -> Callable[[str], Any]:
+    def convert(text: str) -> Any:
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be {allowed}, got {text!r}") from None
+        if not (math.isfinite(value) and test(value)):
+            raise argparse.ArgumentTypeError(f"must be {allowed}, got {text!r}")
+        return value
+    convert.__name__ = allowed  # argparse names the type in some messages
+    return convert
+
+
+#: argparse types: finite numbers with a sign constraint (message names what is allowed)
+positive = _number(float, lambda v: v > 0, "a number > 0")
+non_negative = _number(float, lambda v: v >= 0, "a number >= 0")
+positive_int = _number(int, lambda v: v > 0, "an integer > 0")
+non_negative_int = _number(int, lambda v: v >= 0, "an integer >= 0")
+finite = _number(float, lambda v: True, "a finite number")
+
+
 def _parser(command: str | None) -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    from airspeed_fdi import __version__
+
+    parser = Parser(
         prog="airspeed-fdi",
         description="Airspeed-sensor fault diagnosis for small fixed-wing UAVs.",
         epilog="commands:\n"
         + "\n".join(f"  {name:<10} {help_}" for name, (_, help_) in COMMANDS.items()),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    parser.add_argument("--version", action="version", version=f"airspeed-fdi {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     if command in COMMANDS:
         module = importlib.import_module(COMMANDS[command][0])
@@ -48,9 +88,12 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     command = argv[0] if argv else None
     parser = _parser(command)
-    if command is not None and command not in COMMANDS and not command.startswith("-"):
-        parser.error(f"unknown command {command!r}; choose from {', '.join(COMMANDS)}")
-    args = parser.parse_args(argv)
+    try:
+        if command is not None and command not in COMMANDS and not command.startswith("-"):
+            parser.error(f"unknown command {command!r}; choose from {', '.join(COMMANDS)}")
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version, or an argument error (already printed)
+        return exc.code if isinstance(exc.code, int) else 2
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

@@ -12,6 +12,7 @@ from airspeed_fdi.diagnoser import Diagnoser
 from airspeed_fdi.synthetic import synthetic_flight
 from airspeed_fdi.thresholds import design_threshold_blocks
 
+MIN_DURATION_S = 1.0  #: shortest synthetic flight [s] (10 samples)
 FAULT_NAMES = {0: "none", 1: "pitot", 2: "GPS/wind", 3: "propulsion", 9: "undetermined"}
 
 
@@ -61,8 +62,31 @@ def calibrate(config: DiagnoserConfig, seeds: tuple[int, ...], duration: float,
     return free.replace(**gammas)
 
 
+def describe_fault(fault: str, magnitude: float, rate: float, onset: float) -> str:
+    """The synthetic pitot fault in words, e.g. ``pitot step fault +8 m/s at 400 s``."""
+    if fault == "none":
+        return "no fault"
+    if fault == "ramp":
+        return (f"pitot ramp fault to {magnitude:+g} m/s at {rate:g} m/s^2 from "
+                f"{onset:g} s")
+    return f"pitot step fault {magnitude:+g} m/s at {onset:g} s"
+
+
 def run(args: argparse.Namespace) -> int:
-    config = DiagnoserConfig.from_toml(args.config) if args.config else DiagnoserConfig()
+    from airspeed_fdi.cli import UserError
+
+    if args.duration < MIN_DURATION_S:
+        raise UserError(f"--duration: must be at least {MIN_DURATION_S:g} s, got "
+                        f"{args.duration:g}")
+    if args.fault == "ramp" and args.rate == 0.0:
+        raise UserError("--rate: a ramp fault needs a slope s_r != 0 [m/s^2]")
+    if args.fault != "none" and not args.onset < args.duration:
+        raise UserError(f"--onset: the fault onset ({args.onset:g} s) must be before the "
+                        f"end of the flight (--duration {args.duration:g} s)")
+    try:
+        config = DiagnoserConfig.from_toml(args.config) if args.config else DiagnoserConfig()
+    except ValueError as exc:
+        raise UserError(f"--config {exc}") from None
     start = time.perf_counter()
     if not args.config:
         config = calibrate(config, seeds=(101, 102, 103), duration=1200.0, p_hour=0.003)
@@ -75,8 +99,8 @@ def run(args: argparse.Namespace) -> int:
                              config=config)
     out = Diagnoser(config).run(trace, dt=0.1)
     elapsed = time.perf_counter() - start
-    print(f"synthetic flight: {args.duration:.0f} s, pitot fault {args.fault} "
-          f"{args.magnitude:g} m/s at {args.onset:g} s (seed {args.seed})")
+    fault = describe_fault(args.fault, args.magnitude, args.rate, args.onset)
+    print(f"synthetic flight: {args.duration:g} s, {fault} (seed {args.seed})")
     for line in summarize(out, args.onset if args.fault != "none" else None):
         print("  " + line)
     print(f"  (calibration and diagnosis took {elapsed:.1f} s)")
@@ -84,13 +108,22 @@ def run(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser("demo", help="diagnose a synthetic trace with a pitot fault")
-    p.add_argument("--fault", choices=("none", "step", "ramp"), default="step")
-    p.add_argument("--magnitude", type=float, default=8.0, help="fault size A [m/s]")
-    p.add_argument("--rate", type=float, default=0.5, help="ramp slope s_r [m/s^2]")
-    p.add_argument("--onset", type=float, default=400.0, help="fault onset T_f [s]")
-    p.add_argument("--duration", type=float, default=700.0, help="flight length [s]")
-    p.add_argument("--seed", type=int, default=1)
+    from airspeed_fdi.cli import finite, non_negative, positive
+
+    p = subparsers.add_parser("demo", help="diagnose a synthetic trace with a pitot fault",
+                              description="Diagnose a synthetic flight with a pitot fault "
+                              "(step (45) or ramp (46)) and print what the diagnoser found.")
+    p.add_argument("--fault", choices=("none", "step", "ramp"), default="step",
+                   help="pitot fault kind (default step)")
+    p.add_argument("--magnitude", type=finite, default=8.0,
+                   help="fault size A [m/s] (default 8)")
+    p.add_argument("--rate", type=finite, default=0.5,
+                   help="ramp slope s_r [m/s^2] (default 0.5)")
+    p.add_argument("--onset", type=non_negative, default=400.0,
+                   help="fault onset T_f [s] (default 400)")
+    p.add_argument("--duration", type=positive, default=700.0,
+                   help="flight length [s] (default 700)")
+    p.add_argument("--seed", type=int, default=1, help="noise seed (default 1)")
     p.add_argument("--config", help="DiagnoserConfig TOML (default: calibrate on synthetic "
                    "fault-free flights first)")
     p.set_defaults(func=run)

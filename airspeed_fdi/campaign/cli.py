@@ -22,14 +22,16 @@ def _error(message: str) -> Exception:
 
 
 def _common(p: argparse.ArgumentParser) -> None:
+    from airspeed_fdi.cli import non_negative_int
+
     p.add_argument("--out", required=True, type=Path, help="output directory (resumable)")
     p.add_argument("--campaign", type=Path, help="campaign TOML (models/campaigns/*.toml)")
-    p.add_argument("--workers", type=int, default=2,
+    p.add_argument("--workers", type=non_negative_int, default=2,
                    help="local Dask worker processes; 0 = run in this process (default 2)")
     p.add_argument("--scheduler", help="address of an existing Dask scheduler, tcp://HOST:PORT")
     p.add_argument("--backend", choices=("plant", "synthetic"), help="flight source")
     p.add_argument("--turbulence", help="comma-separated turbulence levels")
-    p.add_argument("--via-fmu-sample", type=int, default=0, metavar="K",
+    p.add_argument("--via-fmu-sample", type=non_negative_int, default=0, metavar="K",
                    help="also run K tasks through the diagnoser FMU and compare")
     p.add_argument("--fmu", type=Path, help="diagnoser FMU (default build/fmus/"
                    "AirspeedDiagnoser.fmu)")
@@ -112,7 +114,10 @@ def run_calibrate(args: argparse.Namespace) -> int:
         "duration_s": args.duration, "false_alarm_per_hour": args.false_alarm_rate,
         "condition": args.condition, "alarm_rule": args.alarm_rule, "design": args.design})
     base = _config(args.config)
-    tasks = calibrate.calibration_tasks(spec, base)
+    try:
+        tasks = calibrate.calibration_tasks(spec, base)
+    except ValueError as exc:  # e.g. a flight shorter than the settling time
+        raise _error(str(exc)) from exc
     results = _run(tasks, args)
     try:
         analysis = calibrate.analyse_calibration(results, spec)
@@ -154,29 +159,32 @@ def run_evaluate(args: argparse.Namespace) -> int:
             raise _error(f"--scheme {args.scheme}: our scheme needs --config (the "
                          "thresholds.toml written by `airspeed-fdi calibrate`)")
         schemes["ours"] = _config(args.config)
-    tasks = evaluate.evaluation_tasks(spec, schemes)
+    try:
+        tasks = evaluate.evaluation_tasks(spec, schemes)
+    except ValueError as exc:
+        raise _error(str(exc)) from exc
     results = _run(tasks, args)
     if not results:
         raise _error("evaluate: no task finished; nothing to report")
     ev = evaluate.analyse_evaluation(results, schemes, spec)
     path = report.evaluation_report(ev, args.out, spec_dict(spec), _fmu_lines(tasks, args))
     for m, g in ev["goals"].items():
-        print(f"{m:>10}: FA/h moderate {g['false_alarm_per_hour_moderate']}, step "
-              f"{g['step_smallest']}, ramp {g['ramp_smallest_worst_slope']}, "
-              f"10 m/s delay {g['step10_median_delay_s']}, isolation {g['isolation_accuracy']}")
+        print(report.goal_line(m, g))
     print(f"report: {path}")
     return 1 if args._failed else 0
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``calibrate`` and ``evaluate`` sub-commands."""
+    from airspeed_fdi.cli import positive, positive_int
+
     c = subparsers.add_parser("calibrate", help="GLRT thresholds from fault-free flights")
     _common(c)
     c.add_argument("--config", type=Path, help="base DiagnoserConfig TOML (default: paper's)")
     c.add_argument("--wind", help="comma-separated mean wind speeds [m/s]")
-    c.add_argument("--flights", type=int, help="flights per (turbulence, wind) condition")
-    c.add_argument("--duration", type=float, help="flight length [s]")
-    c.add_argument("--false-alarm-rate", type=float, help="false alarms per flight hour")
+    c.add_argument("--flights", type=positive_int, help="flights per (turbulence, wind) condition")
+    c.add_argument("--duration", type=positive, help="flight length [s]")
+    c.add_argument("--false-alarm-rate", type=positive, help="false alarms per flight hour")
     c.add_argument("--condition", choices=("worst", "mean"), help="b_w of the worst flight "
                    "(paper) or the mean")
     c.add_argument("--alarm-rule", choices=("paper", "two_of_three"),
@@ -192,15 +200,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     e.add_argument("--config", type=Path, help="our scheme: thresholds TOML from calibrate")
     e.add_argument("--scheme", choices=("both", "ours", "paper"), default="both",
                    help="which diagnosis schemes to evaluate (baselines always run)")
-    e.add_argument("--h0-flights", type=int, help="fault-free flights per turbulence level")
-    e.add_argument("--h0-duration", type=float, help="fault-free flight length [s]")
+    e.add_argument("--h0-flights", type=positive_int, help="fault-free flights per turbulence level")
+    e.add_argument("--h0-duration", type=positive, help="fault-free flight length [s]")
     e.add_argument("--step-sizes", help="comma-separated step sizes A_s [m/s]")
     e.add_argument("--ramp-sizes", help="comma-separated ramp sizes A_r [m/s]")
     e.add_argument("--ramp-slopes", help="comma-separated ramp slopes s_r [m/s^2]")
-    e.add_argument("--seeds-per-size", type=int, help="flights per fault size")
+    e.add_argument("--seeds-per-size", type=positive_int, help="flights per fault size")
     e.add_argument("--faults", help="other fault kinds (clog,icing,gps_bias,thrust_loss,"
                    "engine_failure; empty for none)")
-    e.add_argument("--flights-per-fault", type=int, help="flights per other fault kind")
-    e.add_argument("--fault-duration", type=float, help="length of other-fault flights [s]")
-    e.add_argument("--roc-step", type=float, help="step size of the ROC curve [m/s]")
+    e.add_argument("--flights-per-fault", type=positive_int, help="flights per other fault kind")
+    e.add_argument("--fault-duration", type=positive, help="length of other-fault flights [s]")
+    e.add_argument("--roc-step", type=positive, help="step size of the ROC curve [m/s]")
     e.set_defaults(func=run_evaluate)

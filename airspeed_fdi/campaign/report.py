@@ -16,6 +16,21 @@ def _f(x: Any, fmt: str = ".3g", none: str = "n/d") -> str:
     return format(x, fmt)
 
 
+def _q(x: Any, unit: str, fmt: str = ".3g") -> str:
+    """A quantity with its unit, or ``n/d`` (not determined) without one."""
+    text = _f(x, fmt)
+    return text if text == "n/d" else f"{text} {unit}".rstrip()
+
+
+def goal_line(method: str, g: dict[str, Any]) -> str:
+    """One method's goals as a line of the console summary (units, 3 significant digits)."""
+    return (f"{method:>10}: false alarms {_q(g['false_alarm_per_hour_moderate'], '/h')} "
+            f"(moderate), smallest step {_q(g['step_smallest'], 'm/s')}, ramp "
+            f"{_q(g['ramp_smallest_worst_slope'], 'm/s')} (worst slope), 10 m/s step delay "
+            f"{_q(g['step10_median_delay_s'], 's', '.2f')} (median), isolation "
+            f"{_q(g['isolation_accuracy'], '', '.1%')}")
+
+
 def _json_default(x: Any) -> Any:
     try:
         return float(x)
