@@ -19,7 +19,8 @@ def _f(x: Any, fmt: str = ".3g", none: str = "n/d") -> str:
 def _q(x: Any, unit: str, fmt: str = ".3g") -> str:
     """A quantity with its unit, or ``n/d`` (not determined) without one."""
     text = _f(x, fmt)
-    return text if text == "n/d" else f"{text} {unit}".rstrip()
+    sep = "" if unit.startswith("/") else " "
+    return text if text == "n/d" else f"{text}{sep}{unit}".rstrip()
 
 
 def goal_line(method: str, g: dict[str, Any]) -> str:

@@ -91,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
     csv_path = result.to_csv(out / "cosim.csv")
     png = plot_cosim(columns, out / "cosim.png", title=setup.scenario.name,
                      gammas=(config.gamma1, config.gamma2, config.gamma3),
-                     hold_fraction=config.hold_fraction)
+                     hold_fraction=config.hold_fraction, alarm_rule=config.alarm_rule)
     summary = summarize(columns)
     text = format_summary(summary, f"{setup.scenario.name} ({args.scenario}), "
                                    f"{len(result.time) - 1} steps in "

@@ -1,9 +1,11 @@
 """The co-simulation figure, in the style of the paper's Figs. 13-15.
 
 Panels, top to bottom: airspeeds (pitot, truth, GPS+wind, thrust); the three residuals
-(Fig. 13); the GLRT statistics g1 and g2 against the alarm threshold (solid) and the hold
-threshold (dashed) (Figs. 14, 15); alarm, hold and fault code.  A dashed vertical line marks
-the true fault onset, a dotted one the first alarm.
+(Fig. 13); the GLRT statistics g1, g2 and g3 against the alarm threshold (solid) and the
+hold threshold (dashed) on a clipped log axis (Figs. 14, 15;
+:mod:`airspeed_fdi.statistic_panels`); alarm, hold and fault code.  A dashed vertical line
+marks the true fault onset, a dotted one the first alarm; the time after a loss of control
+(the airframe's outputs then hold their last sample) is shaded.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from airspeed_fdi.figures import pyplot, save
+from airspeed_fdi.statistic_panels import mark_loss_of_control, plot_statistics
 
 
 def _first_time(time: np.ndarray, flag: np.ndarray | None) -> float | None:
@@ -25,7 +28,7 @@ def _first_time(time: np.ndarray, flag: np.ndarray | None) -> float | None:
 
 def plot_cosim(columns: Mapping[str, np.ndarray], path: str | Path, *, title: str = "",
                gammas: tuple[float, float, float] = (3000.0, 100.0, 100.0),
-               hold_fraction: float = 0.5) -> Path:
+               hold_fraction: float = 0.5, alarm_rule: str = "paper") -> Path:
     """Write the figure for result ``columns`` (names as in the result CSV) to ``path``."""
     plt = pyplot()
 
@@ -34,8 +37,9 @@ def plot_cosim(columns: Mapping[str, np.ndarray], path: str | Path, *, title: st
     t = np.asarray(columns["time"], dtype=float)
     onset = _first_time(t, columns.get("fault_active"))
     alarm_t = _first_time(t, columns.get("alarm"))
-    fig, axes = plt.subplots(5, 1, figsize=(10, 12), sharex=True,
-                             gridspec_kw={"height_ratios": [2, 2, 2, 2, 1.3]})
+    loss_t = _first_time(t, columns.get("loss_of_control"))
+    fig, axes = plt.subplots(6, 1, figsize=(10, 14), sharex=True,
+                             gridspec_kw={"height_ratios": [2, 2, 1.6, 1.6, 1.6, 1.3]})
     ax = axes[0]
     for name, style in (("v_air_true", "k-"), ("v_pitot", "C0-"), ("v_gps2air", "C1-"),
                         ("v_thrust", "C2-")):
@@ -49,16 +53,8 @@ def plot_cosim(columns: Mapping[str, np.ndarray], path: str | Path, *, title: st
             ax.plot(t, columns[name], f"C{i}-", lw=0.7, label=name.upper())
     ax.set_ylabel("residual [m/s]")
     ax.legend(loc="upper left", fontsize=8, ncol=3)
-    for ax, name, gamma in ((axes[2], "g1", gammas[0]), (axes[3], "g2", gammas[1])):
-        if name in columns:
-            g = np.clip(np.asarray(columns[name], dtype=float), 1e-3, 1e200)
-            ax.semilogy(t, g, "C0-", lw=0.7, label=f"GLRT {name}")
-        ax.axhline(gamma, color="k", lw=1.0, label=f"alarm {gamma:g}")
-        ax.axhline(hold_fraction * gamma, color="k", ls="--", lw=1.0,
-                   label=f"hold {hold_fraction * gamma:g}")
-        ax.set_ylabel(f"{name} [-]")
-        ax.legend(loc="upper left", fontsize=8, ncol=3)
-    ax = axes[4]
+    plot_statistics(axes[2:5], t, columns, gammas, hold_fraction, alarm_rule)
+    ax = axes[5]
     if "alarm" in columns:
         ax.step(t, np.asarray(columns["alarm"], dtype=float), "C3-", where="post", lw=1.2,
                 label="alarm")
@@ -81,10 +77,13 @@ def plot_cosim(columns: Mapping[str, np.ndarray], path: str | Path, *, title: st
         if alarm_t is not None:
             ax.axvline(alarm_t, color="C3", ls=":", lw=1.0)
         ax.grid(True, alpha=0.3)
+    mark_loss_of_control(axes, loss_t, float(t[-1]) if t.size else 0.0)
     heading = title or "co-simulation"
     if onset is not None:
         heading += f" - fault onset {onset:.1f} s"
     if alarm_t is not None:
         heading += f", first alarm {alarm_t:.1f} s"
-    axes[0].set_title(heading)
+    if loss_t is not None:
+        heading += f", loss of control {loss_t:.1f} s"
+    axes[0].set_title(heading, loc="left", fontsize=10)
     return save(fig, path)

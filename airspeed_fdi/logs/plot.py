@@ -1,5 +1,6 @@
-"""The paper-style replay figure (Figs. 13-16): airspeeds, residuals, GLRT statistics against
-their thresholds (solid: alarm gamma_i, dashed: hold at gamma_i * hold_fraction), decision."""
+"""The paper-style replay figure (Figs. 13-16): airspeeds, residuals, the GLRT statistics
+g1, g2, g3 against their thresholds (solid: alarm gamma_i, dashed: hold at gamma_i *
+hold_fraction) on a clipped log axis (:mod:`airspeed_fdi.statistic_panels`), decision."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from airspeed_fdi.figures import pyplot, save
+from airspeed_fdi.statistic_panels import plot_statistics
 
 
 def plot_replay(result: Any, path: str | Path, title: str | None = None,
@@ -18,8 +20,8 @@ def plot_replay(result: Any, path: str | Path, title: str | None = None,
 
     t = np.asarray(result.inputs["time"], dtype=float)
     out, cfg, fault = result.outputs, result.config, result.fault
-    fig, ax = plt.subplots(5, 1, figsize=(10, 11), sharex=True,
-                           gridspec_kw={"height_ratios": [1.3, 1.2, 1.3, 1.3, 0.7]})
+    fig, ax = plt.subplots(6, 1, figsize=(10, 13), sharex=True,
+                           gridspec_kw={"height_ratios": [1.3, 1.2, 1.1, 1.1, 1.1, 0.7]})
     a = ax[0]
     a.plot(t, result.inputs["v_pitot"], lw=0.8, label="v_pitot (as diagnosed)")
     a.plot(t, out["v_gps2air"], lw=0.8, label="v_gps2air (GPS + wind)")
@@ -34,24 +36,9 @@ def plot_replay(result: Any, path: str | Path, title: str | None = None,
         a.plot(t, result.fault_f, "k--", lw=0.9, label="injected f")
     a.set_ylabel("residual [m/s]")
     a.legend(loc="upper left", fontsize=7, ncol=4)
-    gammas = (cfg.gamma1, cfg.gamma2, cfg.gamma3)
-    for i, a in zip((1, 2), ax[2:4], strict=True):
-        g = np.asarray(out[f"g{i}"], dtype=float)
-        a.semilogy(t, np.maximum(g, 1e-3), lw=0.7, color=f"C{i - 1}", label=f"g{i} (R{i})")
-        a.axhline(gammas[i - 1], color="k", lw=1.0, label=f"gamma{i} = {gammas[i - 1]:.3g}")
-        a.axhline(gammas[i - 1] * cfg.hold_fraction, color="k", ls="--", lw=0.8,
-                  label="hold")
-        if i == 2:
-            g3 = np.asarray(out["g3"], dtype=float)
-            a.semilogy(t, np.maximum(g3, 1e-3), lw=0.6, color="C2", alpha=0.7,
-                       label="g3 (R3)")
-        top = gammas[i - 1] * 1e4  # statistics grow without bound after a fault: clip
-        if i == 2:
-            top = max(top, cfg.gamma3 * 1e4)
-        a.set_ylim(1e-2, top)
-        a.set_ylabel("GLRT statistic (clipped)")
-        a.legend(loc="upper left", fontsize=7, ncol=4)
-    a = ax[4]
+    plot_statistics(ax[2:5], t, out, (cfg.gamma1, cfg.gamma2, cfg.gamma3),
+                    cfg.hold_fraction, cfg.alarm_rule)
+    a = ax[5]
     a.step(t, np.asarray(out["alarm"], float), where="post", color="C3", label="alarm")
     a.step(t, 0.5 * np.asarray(out["adaptation_hold"], float), where="post", color="C1",
            label="hold")
