@@ -171,32 +171,73 @@ def compare(actual: Mapping[str, np.ndarray], reference: Mapping[str, np.ndarray
     return out
 
 
+#: failing variables drawn per figure; more go to further pages (<stem>-2.png, ...)
+PANELS_PER_PAGE = 8
+#: a positive variable spanning more decades than this is drawn on a log axis
+LOG_AXIS_DECADES = 3.0
+
+
+def use_log_axis(*series: np.ndarray) -> bool:
+    """True if the values are all positive and span more than LOG_AXIS_DECADES decades
+    (the GLRT statistics g1..g3 do)."""
+    values = np.concatenate([np.asarray(x, dtype=float).ravel() for x in series])
+    values = values[np.isfinite(values)]
+    if values.size == 0 or np.any(values <= 0):
+        return False
+    return bool(np.log10(values.max() / values.min()) > LOG_AXIS_DECADES)
+
+
+def page_paths(path: str | Path, pages: int) -> list[Path]:
+    """``path`` for the first page, ``<stem>-2<suffix>`` ... for the others."""
+    path = Path(path)
+    return [path] + [path.with_name(f"{path.stem}-{k}{path.suffix}")
+                     for k in range(2, pages + 1)]
+
+
 def plot_violations(actual: Mapping[str, np.ndarray], reference: Mapping[str, np.ndarray],
                     violations: Sequence[Violation], path: str | Path, rtol: float,
-                    atol: float, title: str = "") -> Path:
-    """Reference tube, simulated values and violations of (at most six) failing variables."""
-    plt = pyplot()
-
-    shown = list(violations)[:6]
+                    atol: float, title: str = "") -> list[Path]:
+    """Reference tube, simulated values and first violation of EVERY failing variable,
+    PANELS_PER_PAGE per figure; returns the figure paths (``path`` first)."""
+    violations = list(violations)
+    pages = [violations[k:k + PANELS_PER_PAGE]
+             for k in range(0, len(violations), PANELS_PER_PAGE)] or [[]]
+    paths = page_paths(path, len(pages))
     t = np.asarray(reference["time"], dtype=float)
-    fig, axes = plt.subplots(len(shown), 1, figsize=(10, 2.4 * len(shown) + 0.6),
-                             sharex=True, squeeze=False)
-    for ax, v in zip(axes[:, 0], shown, strict=True):
+    for number, (shown, out) in enumerate(zip(pages, paths, strict=True), 1):
+        _plot_page(actual, reference, shown, out, rtol, atol, t,
+                   title + (f" (page {number} of {len(pages)}, {len(violations)} failing "
+                            "variables)" if len(pages) > 1 else ""))
+    return paths
+
+
+def _plot_page(actual: Mapping[str, np.ndarray], reference: Mapping[str, np.ndarray],
+               shown: Sequence[Violation], path: Path, rtol: float, atol: float,
+               t: np.ndarray, title: str) -> Path:
+    plt = pyplot()
+    rows = max(1, len(shown))
+    fig, axes = plt.subplots(rows, 1, figsize=(10, 2.4 * rows + 0.6), sharex=True,
+                             squeeze=False)
+    for ax, v in zip(axes[:, 0], shown, strict=False):
         ref = np.asarray(reference[v.name], dtype=float)
         y = np.asarray(actual[v.name], dtype=float)
         tol = atol + rtol * np.abs(ref)
-        ax.fill_between(t, ref - tol, ref + tol, color="0.8", step="mid", label="tube")
+        log = use_log_axis(ref, y)
+        lower = np.maximum(ref - tol, ref * 1e-3) if log else ref - tol
+        ax.fill_between(t, lower, ref + tol, color="0.8", step="mid", label="tube")
         ax.plot(t, ref, "k-", lw=0.7, label="reference")
         ax.plot(t, y, "C3-", lw=0.7, label="simulated")
         ax.axvline(v.first_time, color="C3", ls=":", lw=1.0)
-        ax.set_ylabel(v.name)
+        if log:
+            ax.set_yscale("log")
+        ax.set_ylabel(v.name + (" (log)" if log else ""))
         ax.set_title(f"{v.name}: first violation {v.first_time:.2f} s, largest deviation "
                      f"{v.max_deviation:.3g} at {v.max_time:.2f} s", fontsize=9)
         ax.legend(loc="upper left", fontsize=7, ncol=3)
         ax.grid(True, alpha=0.3)
     axes[-1, 0].set_xlabel("time [s]")
     if title:
-        fig.suptitle(title, fontsize=10)
+        fig.suptitle(title, fontsize=10, y=1.0 - 0.05 / rows)
     return save(fig, path, dpi=100)
 
 
@@ -212,6 +253,8 @@ def _key_value(text: str) -> tuple[str, Any]:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from airspeed_fdi.cli import non_negative
+
     p = subparsers.add_parser("check", help="check an FMU against a reference trace",
                               description=__doc__.split("\n\n")[0],
                               formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -221,37 +264,92 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--reference", type=Path, required=True, help="expected outputs X_ref.csv")
     p.add_argument("--vars", nargs="+", default=None,
                    help="variables to compare (default: every column of the reference)")
-    p.add_argument("--rtol", type=float, default=DEFAULT_RTOL,
+    p.add_argument("--rtol", type=non_negative, default=DEFAULT_RTOL,
                    help=f"relative tolerance of real outputs (default {DEFAULT_RTOL:g})")
-    p.add_argument("--atol", type=float, default=DEFAULT_ATOL,
+    p.add_argument("--atol", type=non_negative, default=DEFAULT_ATOL,
                    help=f"absolute tolerance of real outputs (default {DEFAULT_ATOL:g})")
-    p.add_argument("--time-tol", type=float, default=DEFAULT_TIME_TOL,
+    p.add_argument("--time-tol", type=non_negative, default=DEFAULT_TIME_TOL,
                    help="time tolerance [s] of Boolean/Integer outputs (default "
                         f"{DEFAULT_TIME_TOL:g})")
-    p.add_argument("--real-time-tol", type=float, default=0.0,
+    p.add_argument("--real-time-tol", type=non_negative, default=0.0,
                    help="time tolerance [s] widening the tube of real outputs (default 0)")
     p.add_argument("--param", dest="params", type=_key_value, action="append", default=[],
                    metavar="NAME=VALUE", help="FMU parameter value (repeatable)")
     p.add_argument("--plot", type=Path, default=None,
                    help="figure of the failing variables (default "
-                        "out/check/<reference stem>.png)")
+                        "out/check/<reference stem>.png; more than "
+                        f"{PANELS_PER_PAGE} go to <stem>-2.png, ...)")
     p.add_argument("--update", action="store_true",
                    help="regenerate the reference from the FMU instead of comparing")
     p.set_defaults(func=run)
 
 
+#: FMI calls of the set-up phase: a failure there is the parameters' fault (exit 2)
+SETUP_CALLS = ("instantiate", "setupExperiment", "enterInitializationMode",
+               "exitInitializationMode", "setReal", "setInteger", "setBoolean", "setString")
+
+
+def check_params(params: Sequence[tuple[str, Any]], variables: Mapping[str, Any],
+                 fmu_name: str) -> None:
+    """UserError (one line) if a ``--param`` is not a parameter of the FMU, has the wrong
+    type or lies outside the min/max of its model description."""
+    allowed = sorted(n for n, v in variables.items() if v.causality == "parameter")
+    for name, value in params:
+        v = variables.get(name)
+        if v is None or v.causality != "parameter":
+            raise UserError(f"--param {name}: not a parameter of {fmu_name} (one of "
+                            f"{', '.join(allowed)})")
+        kind = v.type
+        if kind == "Real":
+            ok = isinstance(value, int | float) and not isinstance(value, bool) \
+                and math.isfinite(value)
+            want = "a finite number"
+        elif kind in ("Integer", "Enumeration"):
+            ok, want = isinstance(value, int) and not isinstance(value, bool), "an integer"
+        elif kind == "Boolean":
+            ok, want = isinstance(value, bool), "true or false"
+        else:
+            ok, want = isinstance(value, str), "a string"
+        if not ok:
+            raise UserError(f"--param {name}={value!r}: {name} is {kind}, expected {want}")
+        if kind in ("Real", "Integer"):
+            lo = float(v.min) if v.min not in (None, "") else -math.inf
+            hi = float(v.max) if v.max not in (None, "") else math.inf
+            if not lo <= value <= hi:
+                raise UserError(f"--param {name}={value!r}: must be in [{lo:g}, {hi:g}] "
+                                f"(the FMU's min/max)")
+
+
+def _first_error(exc: Exception) -> str:
+    """The first line the FMU logged as an error (else the exception's first line)."""
+    log = getattr(exc, "log", [])
+    errors = [r for r in log if getattr(r, "status", 0) >= 3] or list(log)
+    text = str(errors[0].message if errors else exc).strip()
+    return " ".join(text.splitlines()[0].split()) if text else type(exc).__name__
+
+
 def run(args: argparse.Namespace) -> int:
+    from fmpy import read_model_description
+
     from airspeed_fdi.cosim.fmu import FmuError
     from airspeed_fdi.cosim.trace import simulate_trace
 
     if not args.fmu.is_file():
         raise UserError(f"{args.fmu}: no such FMU (run `python build_fmu.py`)")
     try:
+        variables = {v.name: v for v in read_model_description(str(args.fmu)).modelVariables}
+    except Exception as exc:  # noqa: BLE001 - fmpy raises many kinds on a damaged archive
+        raise UserError(f"{args.fmu}: not a readable FMU: {exc}") from None
+    check_params(args.params, variables, args.fmu.name)
+    try:
         inputs = read_csv(args.input)
         reference = None if args.update else read_csv(args.reference)
     except ValueError as exc:
         raise UserError(str(exc)) from None
     names = args.vars or ([n for n in reference if n != "time"] if reference else None)
+    unknown = [n for n in names or [] if n not in variables]
+    if unknown:
+        raise UserError(f"--vars: {', '.join(unknown)} not a variable of {args.fmu.name}")
     try:
         actual = simulate_trace(args.fmu, inputs, dict(args.params), outputs=names)
     except ValueError as exc:
@@ -259,6 +357,10 @@ def run(args: argparse.Namespace) -> int:
     except KeyError as exc:
         raise UserError(str(exc.args[0])) from None
     except FmuError as exc:
+        call = exc.call.removeprefix("fmi2")
+        if args.params and call[:1].lower() + call[1:] in SETUP_CALLS:
+            raise UserError(f"--param: {args.fmu.name} refused the parameters in "
+                            f"{exc.call}: {_first_error(exc)}") from None
         print(f"airspeed-fdi check: the FMU failed: {exc}")
         return 1
     if args.update:
@@ -266,9 +368,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {args.reference}: {len(actual) - 1} outputs x {actual['time'].size} "
               f"points from {args.fmu.name} on {args.input}")
         return 0
-    from fmpy import read_model_description
-
-    variables = {v.name: v for v in read_model_description(str(args.fmu)).modelVariables}
     kinds = {n: variables[n].type for n in names}
     missing = [n for n in names if n not in reference]
     if missing:
@@ -292,7 +391,7 @@ def run(args: argparse.Namespace) -> int:
     for v in violations:
         print(v.row())
     plot = args.plot or Path("out") / "check" / f"{args.reference.stem}.png"
-    plot_violations(actual, reference, violations, plot, args.rtol, args.atol,
-                    title=f"{args.fmu.name} vs {args.reference.name}")
-    print(f"wrote {plot}")
+    paths = plot_violations(actual, reference, violations, plot, args.rtol, args.atol,
+                            title=f"{args.fmu.name} vs {args.reference.name}")
+    print(f"wrote {', '.join(map(str, paths))} ({len(violations)} failing variables)")
     return 1

@@ -200,7 +200,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     e.add_argument("--config", type=Path, help="our scheme: thresholds TOML from calibrate")
     e.add_argument("--scheme", choices=("both", "ours", "paper"), default="both",
                    help="which diagnosis schemes to evaluate (baselines always run)")
-    e.add_argument("--h0-flights", type=positive_int, help="fault-free flights per turbulence level")
+    e.add_argument("--h0-flights", type=positive_int,
+                   help="fault-free flights per turbulence level")
     e.add_argument("--h0-duration", type=positive, help="fault-free flight length [s]")
     e.add_argument("--step-sizes", help="comma-separated step sizes A_s [m/s]")
     e.add_argument("--ramp-sizes", help="comma-separated ramp sizes A_r [m/s]")
