@@ -16,8 +16,9 @@ csv-compare tool:
   or late but never with a different value.
 
 Exit code 0 when every variable passes, 1 otherwise, with a table of the failing variables
-(first violation time, largest deviation and where) and a plot.  ``--update`` regenerates
-the reference from the FMU, deliberately (CI never does).
+(first violation time, largest deviation and where) and a plot of every one of them;
+2 for a user error (a bad argument, file or parameter: one line naming it).
+``--update`` regenerates the reference from the FMU, deliberately (CI never does).
 """
 
 from __future__ import annotations
@@ -25,7 +26,6 @@ from __future__ import annotations
 import argparse
 import csv
 import math
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from airspeed_fdi.cli import UserError
+from airspeed_fdi.cli import UserError, key_value
 from airspeed_fdi.figures import pyplot, save
 
 DEFAULT_RTOL = 1e-6
@@ -242,16 +242,6 @@ def _plot_page(actual: Mapping[str, np.ndarray], reference: Mapping[str, np.ndar
 
 
 # ------------------------------------------------------------------ command
-def _key_value(text: str) -> tuple[str, Any]:
-    key, sep, raw = text.partition("=")
-    if not sep or not key.strip():
-        raise argparse.ArgumentTypeError(f"{text!r}: expected NAME=VALUE")
-    try:
-        return key.strip(), tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
-        return key.strip(), raw
-
-
 def register(subparsers: argparse._SubParsersAction) -> None:
     from airspeed_fdi.cli import non_negative
 
@@ -273,7 +263,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         f"{DEFAULT_TIME_TOL:g})")
     p.add_argument("--real-time-tol", type=non_negative, default=0.0,
                    help="time tolerance [s] widening the tube of real outputs (default 0)")
-    p.add_argument("--param", dest="params", type=_key_value, action="append", default=[],
+    p.add_argument("--param", dest="params", type=key_value, action="append", default=[],
                    metavar="NAME=VALUE", help="FMU parameter value (repeatable)")
     p.add_argument("--plot", type=Path, default=None,
                    help="figure of the failing variables (default "

@@ -16,7 +16,9 @@ from __future__ import annotations
 import argparse
 import importlib
 import math
+import re
 import sys
+import tomllib
 from collections.abc import Callable
 from typing import Any, NoReturn
 
@@ -36,12 +38,38 @@ class UserError(Exception):
     """An error caused by the user's input: printed as one line, exit code 2, no traceback."""
 
 
+_ROLE = re.compile(r":[a-z]+:`~?([^`<]*?)(?:\s*<[^>]*>)?`")  # :func:`name` -> name
+_LITERAL = re.compile(r"``([^`]*)``")  # ``text`` -> text
+_EMPHASIS = re.compile(r"\*\*([^*]+)\*\*")  # **text** -> text
+
+
+def plain_text(text: str) -> str:
+    """``text`` without reST markup (roles, literals, strong emphasis), for --help."""
+    return _EMPHASIS.sub(r"\1", _LITERAL.sub(r"\1", _ROLE.sub(r"\1", text)))
+
+
 class Parser(argparse.ArgumentParser):
     """An ArgumentParser whose errors are one line (``prog: error: message (see --help)``),
-    exit code 2, instead of the usage block followed by the message."""
+    exit code 2, instead of the usage block followed by the message, and whose help is
+    plain text (the descriptions come from reST docstrings)."""
 
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+    def format_help(self) -> str:
+        return plain_text(super().format_help())
+
+
+def key_value(text: str) -> tuple[str, Any]:
+    """argparse type of ``KEY=VALUE``: the value read as a TOML literal (``8``, ``1.5``,
+    ``true``, ``"text"``); a bare word stays a string."""
+    key, sep, raw = text.partition("=")
+    if not sep or not key.strip():
+        raise argparse.ArgumentTypeError(f"{text!r}: expected KEY=VALUE")
+    try:
+        return key.strip(), tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        return key.strip(), raw
 
 
 def _number(kind: type, test: Callable[[float], bool], allowed: str) -> Callable[[str], Any]:

@@ -10,25 +10,11 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import tomllib
 from pathlib import Path
-from typing import Any
 
-from airspeed_fdi.cli import UserError
+from airspeed_fdi.cli import UserError, key_value, positive
 
 DEFAULT_FMUS = Path("build") / "fmus"
-
-
-def _key_value(text: str) -> tuple[str, Any]:
-    """``key=value`` with the value read as a TOML literal (a bare word stays a string)."""
-    key, sep, raw = text.partition("=")
-    if not sep or not key.strip():
-        raise argparse.ArgumentTypeError(f"{text!r}: expected KEY=VALUE")
-    try:
-        value = tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = raw
-    return key.strip(), value
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -43,12 +29,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--feedback", action="store_true",
                    help="close the loop: the alarm releases the autopilot's speed hold "
                         "(diagnoser.alarm -> not airframe.speed_hold_enable)")
-    p.add_argument("--set", dest="overrides", type=_key_value, action="append", default=[],
+    p.add_argument("--set", dest="overrides", type=key_value, action="append", default=[],
                    metavar="TABLE.FIELD=VALUE",
                    help="scenario override, e.g. fault.onset_s=900 (repeatable)")
+    p.add_argument("--duration", type=positive, default=None, metavar="S",
+                   help="override the scenario's [flight] duration_s [s]")
     p.add_argument("--diagnoser", type=Path, default=None, metavar="CONFIG.toml",
                    help="diagnoser configuration ([diagnoser] table); default the library's")
-    p.add_argument("--param", dest="params", type=_key_value, action="append", default=[],
+    p.add_argument("--param", dest="params", type=key_value, action="append", default=[],
                    metavar="NAME=VALUE", help="diagnoser parameter, e.g. gamma1=2000")
     p.set_defaults(func=run)
 
@@ -69,7 +57,10 @@ def run(args: argparse.Namespace) -> int:
         if args.params:
             config = DiagnoserConfig.from_dict({**config.to_dict(), **dict(args.params)},
                                                source="--param")
-        setup = load_setup(args.scenario, dict(args.overrides), config)
+        overrides = dict(args.overrides)
+        if args.duration is not None:
+            overrides["duration_s"] = args.duration
+        setup = load_setup(args.scenario, overrides, config)
     except ValueError as exc:
         raise UserError(str(exc)) from None
     try:

@@ -1,7 +1,8 @@
 """CSV logs with a column mapping (names, units, scale) to the telemetry signals.
 
-Without a mapping, columns named like the telemetry (``time, v_pitot, ...``, SI units, the
-project's own CSV as written by :meth:`LogTelemetry.to_csv`) are taken as they are.  A
+Columns named like the telemetry (``time, v_pitot, ...``, SI units, the project's own CSV
+as written by :meth:`LogTelemetry.to_csv`) are taken as they are; a mapping entry overrides
+the signal it names and leaves the others so (one ``--column`` changes one signal).  A
 mapping entry is ``signal -> "column"``, ``"column:unit"`` or a table
 ``{column = "...", unit = "knots", scale = 1.0, offset = 0.0}``; units are those of
 :data:`airspeed_fdi.logs.units.UNITS` (deg/rad, rpm/rev/s, knots, km/h, %, ms, ...).
@@ -14,7 +15,7 @@ from __future__ import annotations
 import csv
 import tomllib
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +39,8 @@ class Column:
     scale: float = 1.0
     offset: float = 0.0
     unit: str = ""
+    #: the user named the unit (or a scale), so it is not second-guessed
+    declared: bool = field(default=False, compare=False)
 
 
 def parse_mapping(mapping: Mapping[str, Any], source: str = "column mapping"
@@ -65,13 +68,14 @@ def parse_mapping(mapping: Mapping[str, Any], source: str = "column mapping"
         else:
             raise ValueError(f"{source}: {signal}: expected 'column[:unit]' or a table, "
                              f"got {spec!r}")
+        declared = bool(unit.strip()) or scale != 1.0 or offset != 0.0
         unit = unit.strip() or DEFAULT_UNIT[signal]
         try:
             u_scale, u_offset = unit_scale(signal, unit)
         except ValueError as exc:
             raise ValueError(f"{source}: {exc}") from exc
         out[signal] = Column(column.strip(), scale * u_scale, offset * u_scale + u_offset,
-                             unit)
+                             unit, declared)
     return out
 
 
@@ -110,31 +114,32 @@ def _rows(path: Path, limits: ReadLimits = DEFAULT_LIMITS
     return header, parsed[1:], [i for i, _ in numbered[1:]], numbered[0][0]
 
 
-def _to_float(cells: list[str], boolean: bool) -> tuple[np.ndarray, int]:
-    """Column of text cells as floats; returns (values, index of first bad cell or -1)."""
+def _to_float(cells: list[str], boolean: bool) -> tuple[np.ndarray, list[int]]:
+    """Column of text cells as floats; returns (values, indices of the cells that are not
+    numbers, empty ones included; NaN in the values)."""
     if boolean:
         low = [c.strip().lower() for c in cells]
         out = np.array([1.0 if c in _TRUE else 0.0 if c in _FALSE else np.nan for c in low])
-        bad = [k for k, c in enumerate(low) if c not in _TRUE and c not in _FALSE]
-        if bad:
+        bad = []
+        for k, c in enumerate(low):
+            if c in _TRUE or c in _FALSE:
+                continue
             try:  # numeric truth values such as 2.0
-                for k in bad:
-                    out[k] = float(float(low[k]) != 0.0)
-                bad = []
+                out[k] = float(float(c) != 0.0)
             except ValueError:
-                pass
-        return out, (bad[0] if bad else -1)
+                bad.append(k)
+        return out, bad
     try:
-        return np.array(cells, dtype=float), -1
+        return np.array(cells, dtype=float), []
     except ValueError:
         out = np.full(len(cells), np.nan)
-        first = -1
+        bad = []
         for k, c in enumerate(cells):
             try:
                 out[k] = float(c)
             except ValueError:
-                first = k if first < 0 else first
-        return out, first
+                bad.append(k)
+        return out, bad
 
 
 def cells_time(rows: list[list[str]], index: dict[str, int],
@@ -150,12 +155,12 @@ def read_csv(path: str | Path, columns: Mapping[str, Any] | None = None,
     The parse is linear in the file size, which ``limits.max_bytes`` bounds."""
     path = Path(path)
     header, rows, numbers, header_line = _rows(path, limits)
-    if columns is None:
-        mapping = {name: Column(name) for name in TELEMETRY_NAMES if name in header}
-    elif columns and isinstance(next(iter(columns.values())), Column):
-        mapping = dict(columns)  # already parsed
-    else:
-        mapping = parse_mapping(columns)
+    # columns named like the telemetry are taken as they are; the mapping overrides signals
+    mapping = {name: Column(name) for name in TELEMETRY_NAMES if name in header}
+    if columns and isinstance(next(iter(columns.values())), Column):
+        mapping.update(columns)  # already parsed
+    elif columns:
+        mapping.update(parse_mapping(columns))
     raw = RawLog(format="csv", topics={"rows": len(rows)})
     missing = [f"{sig} -> {col.column!r}" for sig, col in mapping.items()
                if col.column not in header]
@@ -180,12 +185,13 @@ def read_csv(path: str | Path, columns: Mapping[str, Any] | None = None,
     for signal, col in mapping.items():
         j = index[col.column]
         cells = [r[j].strip() for r in rows]
-        x, first_bad = _to_float(cells, boolean=signal == "gps_valid")
-        if first_bad >= 0:
-            n_bad = int(np.count_nonzero(np.isnan(x) & np.array([c != "" for c in cells])))
-            raw.warnings.append(f"{path}:{numbers[first_bad]}: column {col.column!r}: "
-                                f"{n_bad} cell(s) not a number (first {cells[first_bad]!r}) "
-                                f"read as missing")
+        x, bad = _to_float(cells, boolean=signal == "gps_valid")
+        if bad:
+            empty = sum(cells[k] == "" for k in bad)
+            what = f", {empty} of them empty" if empty else ""
+            raw.warnings.append(f"{path}:{numbers[bad[0]]}: column {col.column!r}: "
+                                f"{len(bad)} cell(s) not a number (first "
+                                f"{cells[bad[0]]!r}{what}) read as missing")
         values[signal] = x * col.scale + col.offset
     t = values.pop("time")
     keep = increasing_mask(t)
@@ -201,5 +207,6 @@ def read_csv(path: str | Path, columns: Mapping[str, Any] | None = None,
         col = mapping[signal]
         ok = np.isfinite(t) & np.isfinite(x)
         unit = f" [{col.unit}]" if col.unit else ""
-        raw.streams[signal] = Stream(t[ok], x[ok], f"csv:{col.column}{unit}")
+        raw.streams[signal] = Stream(t[ok], x[ok], f"csv:{col.column}{unit}",
+                                     declared_unit=col.declared)
     return raw

@@ -70,6 +70,9 @@ class Stream:
     x: np.ndarray
     source: str  #: e.g. ``"ARSP.Airspeed"`` or ``"airspeed.true_airspeed_m_s"``
     note: str = ""  #: e.g. ``"EAS converted to TAS"``
+    #: False: the unit is assumed (a CSV column without a declared unit), so a unit that
+    #: does not fit the other signals is an error rather than a warning
+    declared_unit: bool = True
 
 
 @dataclass
@@ -291,7 +294,7 @@ def build_table(raw: RawLog, path: str | Path, rate_hz: float = DEFAULT_RATE_HZ,
             warnings.append(f"{name} from {s.source}: {issue.n_dropped} sample(s) with bad "
                             f"timestamps dropped ({kind}; first at sample {issue.first_index}, "
                             f"log time {issue.first_time_s:.3f} s)")
-        streams[name] = Stream(t[keep], x[keep], s.source, s.note)
+        streams[name] = Stream(t[keep], x[keep], s.source, s.note, s.declared_unit)
         infos[name] = info
 
     pitot = streams.get("v_pitot")
@@ -373,10 +376,46 @@ def build_table(raw: RawLog, path: str | Path, rate_hz: float = DEFAULT_RATE_HZ,
                             f"{info.hold_limit_s:.2g} s, {total:.1f} s in all (first at "
                             f"{_fmt_time(start)}): {what}")
     out = LogTelemetry(telemetry, report)
+    if have_pitot:
+        check_airspeed_unit(telemetry, streams["v_pitot"], path, warnings, out)
     if not have_pitot:
         raise LogError(f"{path}: no airspeed found ({_airspeed_hint(raw.format)}); "
                        f"the other signals were read", out)
     return out
+
+
+#: airspeed / GPS ground speed (median over the flight) outside this band means the
+#: airspeed is not in m/s (wind moves the median about 1; knots give 1.94 in calm air)
+AIRSPEED_RATIO_BAND = (0.6, 1.45)
+#: speed units a wrong airspeed may be in, by their factor to m/s
+SPEED_UNITS = {"knots": 1 / 0.514444, "km/h": 3.6, "mph": 2.23694, "ft/s": 3.28084,
+               "cm/s": 100.0}
+MIN_GROUND_SPEED = 3.0  #: [m/s] ground speeds below are not compared (taxi, hover)
+
+
+def check_airspeed_unit(tel: dict[str, np.ndarray], pitot: Stream, path: str | Path,
+                        warnings: list[str], partial: LogTelemetry | None = None) -> None:
+    """Compare the airspeed with the GPS ground speed: a median ratio outside
+    AIRSPEED_RATIO_BAND means a wrong unit (knots, km/h ...).  LogError naming the signal
+    when the unit was assumed (CSV without a declared unit), a warning otherwise."""
+    v, g = tel["v_pitot"], tel["v_gps"]
+    ok = np.isfinite(v) & np.isfinite(g) & (g > MIN_GROUND_SPEED) & tel["gps_valid"]
+    if np.count_nonzero(ok) < 20:
+        return
+    ratio = float(np.median(v[ok] / g[ok]))
+    lo, hi = AIRSPEED_RATIO_BAND
+    if lo <= ratio <= hi:
+        return
+    unit = min(SPEED_UNITS, key=lambda u: abs(math.log(ratio / SPEED_UNITS[u])))
+    guess = (f"in {unit} (x{SPEED_UNITS[unit]:.3g})?" if ratio > hi
+             else "in another unit?")
+    text = (f"v_pitot from {pitot.source}: the airspeed is {ratio:.3g} times the GPS ground "
+            f"speed (median of {int(np.count_nonzero(ok))} samples), not m/s; {guess}")
+    if pitot.declared_unit:
+        warnings.append(text)
+        return
+    raise LogError(f"{path}: {text} Declare the column's unit, e.g. --column "
+                   f"v_pitot=COLUMN:{unit} (or :m/s to keep it)", partial)
 
 
 def _airspeed_hint(fmt: str) -> str:

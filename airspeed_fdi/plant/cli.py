@@ -8,6 +8,8 @@ from pathlib import Path
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from airspeed_fdi.cli import key_value, positive
+
     p = subparsers.add_parser("simulate", help="simulate one flight from a scenario TOML",
                               description="Simulate one flight of the Banshee model and write "
                               "telemetry.csv (the diagnoser's inputs) and truth.csv.")
@@ -15,7 +17,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, required=True, help="output directory")
     p.add_argument("--plot", action="store_true", help="also write flight.png")
     p.add_argument("--seed", type=int, default=None, help="override [flight] seed")
-    p.add_argument("--duration", type=float, default=None, help="override [flight] duration_s")
+    p.add_argument("--duration", type=positive, default=None,
+                   help="override [flight] duration_s [s]")
+    p.add_argument("--set", dest="overrides", type=key_value, action="append", default=[],
+                   metavar="TABLE.FIELD=VALUE",
+                   help="scenario override, e.g. fault.onset_s=100 (repeatable)")
     p.set_defaults(func=run)
 
 
@@ -23,7 +29,7 @@ def run(args: argparse.Namespace) -> int:
     from airspeed_fdi.cli import UserError
     from airspeed_fdi.plant import load_scenario, simulate_flight
 
-    overrides: dict[str, object] = {}
+    overrides: dict[str, object] = dict(args.overrides)
     if args.seed is not None:
         overrides["seed"] = args.seed
     if args.duration is not None:
