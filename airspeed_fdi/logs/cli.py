@@ -9,6 +9,8 @@ from pathlib import Path
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from airspeed_fdi.cli import finite, positive
+
     p = subparsers.add_parser(
         "replay", help="replay a flight log through the diagnoser",
         description="Read a PX4 ULog, ArduPilot DataFlash .bin, MAVLink .tlog or CSV log, "
@@ -29,16 +31,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="the FMU for --via-fmu (default build/fmus/AirspeedDiagnoser.fmu)")
     p.add_argument("--format", choices=("ulog", "dataflash", "tlog", "csv"),
                    help="log format (default: detected from the content)")
-    p.add_argument("--rate", type=float, default=10.0, metavar="HZ",
+    p.add_argument("--rate", type=positive, default=10.0, metavar="HZ",
                    help="rate of the resampled table (default 10 Hz)")
     p.add_argument("--columns", type=Path, metavar="TOML",
                    help="CSV column mapping ([columns] signal = 'column:unit')")
     p.add_argument("--column", action="append", default=[], metavar="SIGNAL=COLUMN[:UNIT]",
-                   help="one CSV column mapping entry (repeatable)")
+                   help="one CSV column mapping entry, e.g. v_pitot=ias:knots; overrides "
+                        "only that signal (repeatable)")
     p.add_argument("--nprop-fit", metavar="START:STOP",
                    help="fault-free stretch [s] for the throttle -> n_prop fallback")
-    p.add_argument("--start", type=float, metavar="S", help="replay from this time [s]")
-    p.add_argument("--stop", type=float, metavar="S", help="replay up to this time [s]")
+    p.add_argument("--start", type=finite, metavar="S", help="replay from this time [s]")
+    p.add_argument("--stop", type=finite, metavar="S", help="replay up to this time [s]")
     p.add_argument("--no-plot", action="store_true", help="do not draw the figure")
     p.set_defaults(func=run)
 
