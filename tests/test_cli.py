@@ -230,6 +230,16 @@ def test_non_number_count_includes_empty_cells(tel, tmp_path):
         log.report.warnings
 
 
+@pytest.mark.parametrize("argv,pattern", [
+    (["--rate", "0"], r"argument --rate: must be a number > 0, got '0'"),
+    (["--start", "50", "--stop", "10"], r"--stop \(10 s\) must be after --start \(50 s\)"),
+    (["--start", "nan"], r"argument --start: must be a finite number"),
+])
+def test_replay_argument_errors(argv, pattern, tel, tmp_path, capsys):
+    path = write_table_csv(tmp_path / "f.csv", tel)
+    one_line_error(capsys, ["replay", path, "--out", tmp_path, *argv], pattern)
+
+
 # ------------------------------------------------------------------ simulate / cosim
 def test_simulate_set_overrides_scenario_keys(tmp_path, capsys):
     out = tmp_path / "sim"

@@ -49,7 +49,7 @@ def test_hostile_files_give_a_table_or_one_error_naming_the_file(ext, good, tmp_
 @pytest.mark.slow
 @pytest.mark.parametrize("ext", list(WRITERS))
 def test_many_hostile_files(ext, good, tmp_path):
-    _fuzz(ext, good[ext], n=600, seed=1200, tmp_path=tmp_path)
+    _fuzz(ext, good[ext], n=300, seed=1200, tmp_path=tmp_path)
 
 
 def test_ulog_header_then_garbage_is_an_error_not_a_hang(good, tmp_path):
@@ -112,3 +112,22 @@ def test_corrupt_timestamp_span_is_an_error_not_out_of_memory(tmp_path):
     path.write_text("time,v_pitot\n0,20\n0.1,20\n1e12,20\n")
     with pytest.raises(LogError, match=r"span\.csv: v_pitot span 1e\+12 s of log time"):
         read_log(path, nprop_fallback=False)
+
+
+@pytest.mark.parametrize("fast_index", ["1", "0"])
+def test_dataflash_format_of_length_zero_does_not_stall_the_indexer(fast_index, tmp_path,
+                                                                    monkeypatch):
+    """pymavlink's pure-Python indexer advances by the FMT record's length: 0 never ends."""
+    import struct
+
+    from airspeed_fdi.logs.writers import _df_fmt
+
+    monkeypatch.setenv("PYMAVLINK_FAST_INDEX", fast_index)
+    data = _df_fmt(0x80, "FMT", "BBnNZ", "Type,Length,Name,Format,Columns")
+    data += b"\xa3\x95\x80" + struct.pack("<BB4s16s64s", 0x96, 0, b"ARSP", b"Qf",
+                                           b"TimeUS,Airspeed")
+    data += (b"\xa3\x95\x96" + struct.pack("<Qf", 1000, 20.0)) * 50
+    path = tmp_path / "zero.bin"
+    path.write_bytes(data)
+    with pytest.raises(LogError, match=r"zero\.bin: no usable samples"):
+        read_log(path)

@@ -81,6 +81,8 @@ def run(args: argparse.Namespace) -> int:
     from airspeed_fdi.logs.replay import ReplayError, replay, summary_text, write_result
     from airspeed_fdi.logs.table import LogError
 
+    if args.start is not None and args.stop is not None and not args.stop > args.start:
+        raise UserError(f"--stop ({args.stop:g} s) must be after --start ({args.start:g} s)")
     try:
         config = DiagnoserConfig.from_toml(args.config) if args.config else DiagnoserConfig()
         fault = parse_fault(args.inject) if args.inject else None

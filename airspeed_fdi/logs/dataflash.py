@@ -90,15 +90,39 @@ def captured_output() -> Iterator[io.StringIO]:
             text.write(tmp.read().decode(errors="replace"))
 
 
+class _CheckedFormats(dict):
+    """pymavlink's table of message formats, refusing a format shorter than its 3-byte
+    header (from a corrupt FMT record); the refused type ids are in ``refused``."""
+
+    def __init__(self, formats: dict) -> None:
+        super().__init__(formats)
+        self.refused: list[int] = []
+
+    def __setitem__(self, mtype: int, fmt) -> None:
+        if getattr(fmt, "len", 0) < 3:
+            self.refused.append(int(mtype))
+            return
+        super().__setitem__(mtype, fmt)
+
+
 def _open(path: Path, deadline: Deadline):
     from pymavlink import DFReader
 
     class _Reader(DFReader.DFReader_binary):
         """DFReader without its clock search (a full pass when there is no GPS):
-        this reader takes TimeUS as it is."""
+        this reader takes TimeUS as it is; FMT records of a length under 3 bytes are
+        refused (pymavlink's pure-Python indexer would not advance past such a record)."""
 
         def init_clock(self) -> None:
             self.clock = None
+
+        def init_arrays(self, progress_callback=None) -> None:
+            self.formats = _CheckedFormats(self.formats)
+            super().init_arrays(progress_callback=progress_callback)
+
+        def init_arrays_fast(self, progress_callback=None) -> None:
+            self.formats = _CheckedFormats(self.formats)
+            super().init_arrays_fast(progress_callback=progress_callback)
 
     return _Reader(str(path), zero_time_base=True, progress_callback=deadline.progress)
 
@@ -121,7 +145,7 @@ class _Decoder:
         r = self.reader
         mtype = r.name_to_id.get(name)
         out = None
-        if mtype is not None and r.offsets[mtype]:
+        if mtype is not None and mtype in r.formats and r.offsets[mtype]:
             fmt = r.formats[mtype]
             offs = np.asarray(r.offsets[mtype], dtype=np.int64)
             whole = offs + fmt.len <= r.data_len
@@ -183,6 +207,10 @@ def read_dataflash(path: str | Path, limits: ReadLimits = DEFAULT_LIMITS) -> Raw
     except Exception as exc:  # pymavlink raises bare Exception for bad FMT records
         raise LogError(f"{path}: cannot index DataFlash records: {exc}") from exc
     _report_garbage(reader, chatter.getvalue(), raw, path)
+    refused = getattr(reader.formats, "refused", [])
+    if refused:
+        raw.warnings.append(f"{path}: {len(refused)} FMT record(s) with a length under 3 "
+                            f"bytes ignored (corrupt; message type {refused[0]} first)")
     dec = _Decoder(reader, raw.warnings, path)
     try:
         for mtype, count in enumerate(reader.counts):
