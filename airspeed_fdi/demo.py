@@ -33,7 +33,8 @@ def summarize(out: dict[str, np.ndarray], onset: float | None) -> list[str]:
                  f"{out['g3'].max():.3g}")
     quiet = t < onset if onset is not None else np.ones_like(t, dtype=bool)
     if quiet.any():
-        lines.append(f"std R1 / R2 before onset: {out['r1'][quiet].std():.3f} / "
+        when = "before onset" if onset is not None else "(no fault)"
+        lines.append(f"std R1 / R2 {when}: {out['r1'][quiet].std():.3f} / "
                      f"{out['r2'][quiet].std():.3f} m/s")
     lines.append(f"wind estimate at end: {out['wind_speed'][-1]:.2f} m/s towards "
                  f"{np.degrees(out['wind_dir'][-1]) % 360:.0f} deg")
