@@ -9,15 +9,18 @@ topic fed which signal, the rates, the gaps and anything wrong with the file::
     log.telemetry["v_pitot"]                # numpy arrays, names of TELEMETRY_NAMES
     print(log.report.text())
 
-``inject`` adds the paper's faults (45)/(46) to the logged pitot signal, ``replay`` runs the
-diagnoser (or its FMU) on a table; ``airspeed-fdi replay LOG`` does both from the shell.
+Every read is bounded in size and time (:class:`ReadLimits`): a hostile file gives one
+LogError naming it, never a hang.  ``inject`` adds the paper's faults (45)/(46) to the
+logged pitot signal, ``replay`` runs the diagnoser (or its FMU) on a table;
+``airspeed-fdi replay LOG`` does both from the shell.
 """
 
 from __future__ import annotations
 
+from airspeed_fdi.logs.bounds import ReadLimits
 from airspeed_fdi.logs.reader import detect_format, read_log
 from airspeed_fdi.logs.resample import clean_timestamps, resample_zoh
 from airspeed_fdi.logs.table import LogError, LogTelemetry, ReadReport
 
-__all__ = ["LogError", "LogTelemetry", "ReadReport", "clean_timestamps", "detect_format",
-           "read_log", "resample_zoh"]
+__all__ = ["LogError", "LogTelemetry", "ReadLimits", "ReadReport", "clean_timestamps",
+           "detect_format", "read_log", "resample_zoh"]
