@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from airspeed_fdi.logs.bounds import DEFAULT_LIMITS, Deadline, ReadLimits, check_size
 from airspeed_fdi.logs.table import LogError, RawLog, Stream
 from airspeed_fdi.logs.units import pressure_altitude
 
@@ -89,17 +90,41 @@ def captured_output() -> Iterator[io.StringIO]:
             text.write(tmp.read().decode(errors="replace"))
 
 
-def _open(path: Path):
+class _CheckedFormats(dict):
+    """pymavlink's table of message formats, refusing a format shorter than its 3-byte
+    header (from a corrupt FMT record); the refused type ids are in ``refused``."""
+
+    def __init__(self, formats: dict) -> None:
+        super().__init__(formats)
+        self.refused: list[int] = []
+
+    def __setitem__(self, mtype: int, fmt) -> None:
+        if getattr(fmt, "len", 0) < 3:
+            self.refused.append(int(mtype))
+            return
+        super().__setitem__(mtype, fmt)
+
+
+def _open(path: Path, deadline: Deadline):
     from pymavlink import DFReader
 
     class _Reader(DFReader.DFReader_binary):
         """DFReader without its clock search (a full pass when there is no GPS):
-        this reader takes TimeUS as it is."""
+        this reader takes TimeUS as it is; FMT records of a length under 3 bytes are
+        refused (pymavlink's pure-Python indexer would not advance past such a record)."""
 
         def init_clock(self) -> None:
             self.clock = None
 
-    return _Reader(str(path), zero_time_base=True)
+        def init_arrays(self, progress_callback=None) -> None:
+            self.formats = _CheckedFormats(self.formats)
+            super().init_arrays(progress_callback=progress_callback)
+
+        def init_arrays_fast(self, progress_callback=None) -> None:
+            self.formats = _CheckedFormats(self.formats)
+            super().init_arrays_fast(progress_callback=progress_callback)
+
+    return _Reader(str(path), zero_time_base=True, progress_callback=deadline.progress)
 
 
 class _Decoder:
@@ -120,7 +145,7 @@ class _Decoder:
         r = self.reader
         mtype = r.name_to_id.get(name)
         out = None
-        if mtype is not None and r.offsets[mtype]:
+        if mtype is not None and mtype in r.formats and r.offsets[mtype]:
             fmt = r.formats[mtype]
             offs = np.asarray(r.offsets[mtype], dtype=np.int64)
             whole = offs + fmt.len <= r.data_len
@@ -139,7 +164,8 @@ class _Decoder:
                 for col, mult in zip(fmt.columns, fmt.msg_mults, strict=False):
                     if rec.dtype[col].kind == "S":
                         continue
-                    x = rec[col].astype(float)
+                    with np.errstate(invalid="ignore", over="ignore"):
+                        x = rec[col].astype(float)
                     out[col] = x * mult if mult is not None else x
                 out = self._instance0(out)
         self.cache[name] = out
@@ -162,9 +188,11 @@ def _time(d: dict[str, np.ndarray]) -> np.ndarray | None:
     return None
 
 
-def read_dataflash(path: str | Path) -> RawLog:
-    """Read an ArduPilot DataFlash log into streams (SI units)."""
+def read_dataflash(path: str | Path, limits: ReadLimits = DEFAULT_LIMITS) -> RawLog:
+    """Read an ArduPilot DataFlash log into streams (SI units); LogError if it cannot be,
+    within ``limits`` (pymavlink's indexer reports progress against the deadline)."""
     path = Path(path)
+    check_size(path, limits)
     try:
         with path.open("rb") as f:
             head = f.read(3)
@@ -175,10 +203,14 @@ def read_dataflash(path: str | Path) -> RawLog:
     raw = RawLog(format="dataflash")
     try:
         with captured_output() as chatter:
-            reader = _open(path)
+            reader = _open(path, Deadline(limits))
     except Exception as exc:  # pymavlink raises bare Exception for bad FMT records
         raise LogError(f"{path}: cannot index DataFlash records: {exc}") from exc
     _report_garbage(reader, chatter.getvalue(), raw, path)
+    refused = getattr(reader.formats, "refused", [])
+    if refused:
+        raw.warnings.append(f"{path}: {len(refused)} FMT record(s) with a length under 3 "
+                            f"bytes ignored (corrupt; message type {refused[0]} first)")
     dec = _Decoder(reader, raw.warnings, path)
     try:
         for mtype, count in enumerate(reader.counts):

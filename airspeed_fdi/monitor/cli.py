@@ -16,6 +16,8 @@ from pathlib import Path
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from airspeed_fdi.cli import positive, positive_int
+
     p = subparsers.add_parser(
         "monitor", help="diagnose a live MAVLink stream",
         description="Diagnose the airspeed sensor live from a MAVLink stream (VFR_HUD, "
@@ -38,22 +40,23 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--signing-key", metavar="KEY",
                    help="require MAVLink 2 signing: 64 hex digits, a passphrase, or @FILE "
                         "(default: AIRSPEED_FDI_SIGNING_KEY if set)")
-    p.add_argument("--sysid", type=int, metavar="N",
+    p.add_argument("--sysid", type=positive_int, metavar="N",
                    help="follow this system id (default: the first sending telemetry)")
-    p.add_argument("--baud", type=int, default=57600, help="serial baud rate (default 57600)")
-    p.add_argument("--rate", type=float, default=10.0, metavar="HZ",
+    p.add_argument("--baud", type=positive_int, default=57600,
+                   help="serial baud rate (default 57600)")
+    p.add_argument("--rate", type=positive, default=10.0, metavar="HZ",
                    help="diagnoser rate (default 10 Hz)")
     p.add_argument("--nprop-fit", metavar="START:STOP",
                    help="without rpm: fit the throttle -> n_prop map on this stretch [s] "
                         "(default 0:120), taken as fault free")
     p.add_argument("--nprop-map", metavar="C0,C1,C2",
                    help="without rpm: n_prop = C0 + C1 d + C2 d^2 [rev/s] of throttle d")
-    p.add_argument("--stale", type=float, default=2.0, metavar="S",
+    p.add_argument("--stale", type=positive, default=2.0, metavar="S",
                    help="flag the link after this long without data (default 2 s)")
     p.add_argument("--no-ui", action="store_true",
                    help="no live view: print events as lines (automatic without a terminal)")
-    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
-    p.add_argument("--max-idle", type=float, metavar="S",
+    p.add_argument("--duration", type=positive, metavar="S", help="stop after S seconds")
+    p.add_argument("--max-idle", type=positive, metavar="S",
                    help="stop after S seconds without any message (once data came)")
     p.set_defaults(func=run)
 
@@ -79,11 +82,6 @@ def _map(text: str):
     return ThrottleMap(c0, c1, c2, nan, nan, 0, nan)
 
 
-def _positive(name: str, value: float | None) -> None:
-    if value is not None and not value > 0:
-        raise ValueError(f"{name}: must be a positive number of seconds or Hz, got {value:g}")
-
-
 def run(args: argparse.Namespace) -> int:
     from airspeed_fdi.cli import UserError
     from airspeed_fdi.config import DiagnoserConfig
@@ -93,8 +91,6 @@ def run(args: argparse.Namespace) -> int:
     from airspeed_fdi.monitor.view import EventPrinter, TerminalView
 
     try:  # every user error is a ValueError naming the option, file or connection
-        for name in ("rate", "stale", "duration", "max_idle"):
-            _positive("--" + name.replace("_", "-"), getattr(args, name))
         config = DiagnoserConfig.from_toml(args.config) if args.config else DiagnoserConfig()
         window = _window(args.nprop_fit) if args.nprop_fit else None
         fmap = _map(args.nprop_map) if args.nprop_map else None
