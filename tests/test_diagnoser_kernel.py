@@ -158,10 +158,15 @@ CASES = {
         observer_model="two", isolation_time=0.0, adaptation_gain=1e-3),
     "paper scheme without gates": CALIBRATED.replace(ekf_gate=0.0, observer_gate=0.0,
                                                      settle_time=20.0),
+    # an observer that diverges: its steps are refused (sample rejected), and the catch-up
+    # over the rejected time is rolled back again and again
+    "unstable observer": CALIBRATED.replace(adaptation_gain=1e6, observer_gate=0.0,
+                                            settle_time=20.0),
 }
 
 
 @needs_kernel
+@pytest.mark.filterwarnings("ignore::airspeed_fdi.thrust_observer.StabilityWarning")
 @pytest.mark.parametrize("case", list(CASES))
 def test_compiled_run_equals_the_reference_objects(case):
     config = CASES[case]
@@ -175,6 +180,8 @@ def test_compiled_run_equals_the_reference_objects(case):
     if case == "calibrated":  # the trace does reach every part of the logic
         assert want["alarm"].any() and want["normal_restored"].any()
         assert (~want["input_ok"]).sum() >= 18 and want["fault_code"].max() == 1
+    if case == "unstable observer":
+        assert (~want["input_ok"]).sum() > 1000
 
 
 @needs_kernel
