@@ -47,11 +47,15 @@ def functions(name: str) -> tuple[Callable[..., Any], Callable[..., Any]]:
             import numba
 
             jit = numba.njit(cache=True, fastmath=False)
-            aero = jit(dynamics.aero)
+            # the helpers are inlined at numba-IR level into their callers: the same
+            # operations in the same order (bit-identical results), but no 59-float tuple
+            # copies per call and the shared sin/cos of aero and derivative computed once
+            inline = numba.njit(cache=True, fastmath=False, inline="always")
+            aero = inline(dynamics.aero)
             dynamics_ns = {"aero": aero}
-            derivative = jit(_rebind(dynamics.derivative, dynamics_ns))
-            add = jit(dynamics._add)
-            combine = jit(dynamics._rk4_combine)
+            derivative = inline(_rebind(dynamics.derivative, dynamics_ns))
+            add = inline(dynamics._add)
+            combine = inline(dynamics._rk4_combine)
             advance = jit(_rebind(dynamics.advance, {"derivative": derivative, "_add": add,
                                                      "_rk4_combine": combine}))
             _cache[name] = (advance, aero)

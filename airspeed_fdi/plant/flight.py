@@ -3,9 +3,11 @@
 ``AircraftSim(scenario)`` holds the state of one flight; each :meth:`AircraftSim.step`
 advances one telemetry sample: the autopilot acts on the last sample's measurements, the
 dynamics are integrated with fixed-step RK4 at the internal rate, the sensors sample the new
-state. :func:`simulate_flight` is exactly the loop of ``step`` (so an FMU calling ``step`` per
-communication step reproduces it bit for bit). All state is plain floats, tuples, numpy
-arrays and ``numpy.random.Generator`` objects: the simulator pickles and deep-copies.
+state. :func:`simulate_flight_steps` is exactly the loop of ``step`` (so an FMU calling
+``step`` per communication step reproduces it bit for bit); :func:`simulate_flight` runs the
+same flight in one compiled loop (:mod:`airspeed_fdi.plant.kernel`, equal bit for bit, tested)
+when numba is there. All state is plain floats, tuples, numpy arrays and
+``numpy.random.Generator`` objects: the simulator pickles and deep-copies.
 """
 
 from __future__ import annotations
@@ -95,6 +97,16 @@ class AircraftSim:
     """Step-able simulation of one scenario (see module docstring)."""
 
     def __init__(self, scenario: Scenario) -> None:
+        self._init_models(scenario)
+        self._new_block()
+        self._kb = 1  # the initial sample reads the first disturbance sample
+        self.u = self._inputs()
+        self.sample = self._measure()
+        self._kb = 0
+        self._check_envelope(self.sample)
+
+    def _init_models(self, scenario: Scenario) -> None:
+        """Everything up to the first sample: models, trim, generators (seeded, drawn)."""
         self.scenario = scenario
         model, fl = scenario.aircraft, scenario.flight
         self.backend = backends.resolve(fl.backend)
@@ -145,12 +157,6 @@ class AircraftSim:
         self.loss_of_control_reason: str | None = None
         self._block_start = 0  # internal-step index where the current block starts
         self._kb = 0  # internal-step index within the block
-        self._new_block()
-        self._kb = 1  # the initial sample reads the first disturbance sample
-        self.u = self._inputs()
-        self.sample = self._measure()
-        self._kb = 0
-        self._check_envelope(self.sample)
 
     # ---------------------------------------------------------------- pickling
     def __getstate__(self) -> dict[str, Any]:
@@ -315,19 +321,42 @@ class AircraftSim:
 
 def simulate_flight(scenario: Scenario,
                     speed_hold_enable: bool | np.ndarray | None = None) -> Flight:
-    """Simulate a whole flight: exactly the loop of :meth:`AircraftSim.step`.
+    """Simulate a whole flight: the loop of :meth:`AircraftSim.step`, compiled.
 
     ``speed_hold_enable``: None/True (speed hold throughout), False (fail-safe throughout), or
     a boolean array per step. The flight ends at the scenario's duration or at loss of
     control (arrays then end at ``loss_of_control_time``, all finite).
+
+    With the numba backend the whole flight runs in one compiled loop
+    (:mod:`airspeed_fdi.plant.kernel`) that gives the step loop's flight bit for bit;
+    the Python backend runs :func:`simulate_flight_steps`.
+    """
+    n_steps, enable = _enable_per_step(scenario, speed_hold_enable)
+    if backends.resolve(scenario.flight.backend) != "numba":
+        return simulate_flight_steps(scenario, speed_hold_enable)
+    from airspeed_fdi.plant import kernel
+
+    sim = AircraftSim.__new__(AircraftSim)
+    sim._init_models(scenario)
+    out, n, reason, lost_t = kernel.run_compiled(sim, n_steps, np.array(enable, dtype=bool))
+    columns = {k: out[i, :n] for i, k in enumerate(kernel.OUT_KEYS)}
+    for k in BOOL_KEYS:
+        columns[k] = columns[k] != 0.0
+    return Flight(telemetry={k: columns[k] for k in TELEMETRY_KEYS},
+                  truth={k: columns[k] for k in TRUTH_KEYS}, scenario=scenario,
+                  loss_of_control_time=lost_t, loss_of_control_reason=reason,
+                  info=_info(sim, n, "compiled"))
+
+
+def simulate_flight_steps(scenario: Scenario,
+                          speed_hold_enable: bool | np.ndarray | None = None) -> Flight:
+    """:func:`simulate_flight` as the plain loop of :meth:`AircraftSim.step` (the reference).
+
+    What an FMU calling ``step`` per communication step reproduces; the compiled kernel is
+    tested against it.
     """
     sim = AircraftSim(scenario)
-    n_steps = int(round(scenario.flight.duration_s / scenario.flight.sample_time_s))
-    if speed_hold_enable is None or isinstance(speed_hold_enable, bool):
-        enable = [True if speed_hold_enable is None else speed_hold_enable] * n_steps
-    else:
-        enable = [bool(x) for x in np.asarray(speed_hold_enable).ravel()[:n_steps]]
-        enable += [True] * (n_steps - len(enable))
+    n_steps, enable = _enable_per_step(scenario, speed_hold_enable)
     samples = [sim.sample]
     for i in range(n_steps):
         if sim.done:
@@ -339,14 +368,30 @@ def simulate_flight(scenario: Scenario,
     return _to_flight(samples, scenario, sim)
 
 
+def _enable_per_step(scenario: Scenario, speed_hold_enable: bool | np.ndarray | None
+                     ) -> tuple[int, list[bool]]:
+    """(steps of the flight, speed-hold flag per step; missing steps hold speed)."""
+    n_steps = int(round(scenario.flight.duration_s / scenario.flight.sample_time_s))
+    if speed_hold_enable is None or isinstance(speed_hold_enable, bool):
+        enable = [True if speed_hold_enable is None else speed_hold_enable] * n_steps
+    else:
+        enable = [bool(x) for x in np.asarray(speed_hold_enable).ravel()[:n_steps]]
+        enable += [True] * (n_steps - len(enable))
+    return n_steps, enable
+
+
+def _info(sim: AircraftSim, samples: int, engine: str) -> dict[str, Any]:
+    return {"backend": sim.backend, "engine": engine, "trim": sim.trim,
+            "internal_rate_hz": 1.0 / sim.dt, "samples": samples}
+
+
 def _to_flight(samples: list[dict[str, Any]], scenario: Scenario, sim: AircraftSim) -> Flight:
     def column(key: str) -> np.ndarray:
         return np.array([s[key] for s in samples], dtype=bool if key in BOOL_KEYS else float)
 
     telemetry = {k: column(k) for k in TELEMETRY_KEYS}
     truth = {k: column(k) for k in TRUTH_KEYS}
-    info = {"backend": sim.backend, "trim": sim.trim, "internal_rate_hz":
-            1.0 / sim.dt, "samples": len(samples)}
     return Flight(telemetry=telemetry, truth=truth, scenario=scenario,
                   loss_of_control_time=sim.loss_of_control_time,
-                  loss_of_control_reason=sim.loss_of_control_reason, info=info)
+                  loss_of_control_reason=sim.loss_of_control_reason,
+                  info=_info(sim, len(samples), "steps"))

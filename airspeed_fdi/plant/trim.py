@@ -8,6 +8,7 @@ attack from the lift balance), then the throttle that balances engine and propel
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -40,9 +41,14 @@ def level_inputs(rho: float) -> tuple[float, ...]:
     return tuple(u)
 
 
+@functools.lru_cache(maxsize=64)
 def trim_level(params: tuple[float, ...], airspeed: float, altitude: float,
                fuel: float) -> TrimPoint:
-    """Trim of :mod:`dynamics` in level flight; raises ValueError when no trim exists."""
+    """Trim of :mod:`dynamics` in level flight; raises ValueError when no trim exists.
+
+    Pure (a bisection on plain floats), so remembered per process: campaign flights of one
+    condition trim once.
+    """
     rho = isa.density(altitude)
     u = level_inputs(rho)
 

@@ -29,6 +29,7 @@ Discrete gusts: 1-cos profiles in north-east-down axes, listed or drawn at a Poi
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -155,6 +156,18 @@ def discretise(tfs: list, dt: float) -> list[tuple[np.ndarray, np.ndarray]]:
     return out
 
 
+@functools.lru_cache(maxsize=64)
+def dryden_filters(sigmas: tuple[float, float, float], lengths: tuple[float, float, float],
+                   airspeed: float, dt: float) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+    """The discretised Dryden filters (b, a) of (u, v, w), read-only, remembered per process
+    (the matrix exponentials of the ZOH discretisation cost more than an hour of flight)."""
+    filters = discretise(dryden_transfer_functions(sigmas, lengths, airspeed), dt)
+    for pair in filters:
+        for arr in pair:
+            arr.setflags(write=False)
+    return tuple(filters)
+
+
 class Turbulence:
     """Dryden turbulence in path axes, generated in blocks at the internal step ``dt``.
 
@@ -174,8 +187,7 @@ class Turbulence:
         self.rng = rng
         self.active = level != "none" and scale > 0.0
         if self.active:
-            self.filters = discretise(
-                dryden_transfer_functions(self.sigmas, self.lengths, airspeed), dt)
+            self.filters = dryden_filters(self.sigmas, self.lengths, airspeed, dt)
             # start in the stationary state: filter a long prefix (discarded)
             self.zi = [np.zeros(max(len(a), len(b)) - 1) for b, a in self.filters]
             self.block(int(30 * max(self.lengths) / airspeed / dt) + 1)
