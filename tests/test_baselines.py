@@ -140,3 +140,53 @@ def test_run_baselines_flags_a_large_step_and_not_a_clean_flight():
     for name in ("px4", "ardupilot"):
         t_fail = tr["time"][np.argmax(out[f"{name}_failed"])]
         assert out[f"{name}_failed"].any() and 200.0 <= t_fail <= 215.0
+
+
+def _baseline_cases():
+    from airspeed_fdi.synthetic import synthetic_flight
+
+    clean = synthetic_flight(duration=300, seed=4)
+    step = synthetic_flight(duration=300, seed=4, fault="step", magnitude=12.0, onset=100)
+    ramp = synthetic_flight(duration=400, seed=5, fault="ramp", magnitude=-15.0, onset=80,
+                            rate=0.2)
+    gaps = {k: np.array(v, copy=True) for k, v in step.items()}
+    gaps["gps_valid"] = np.ones(len(gaps["v_pitot"]), bool)
+    gaps["gps_valid"][500:540] = False  # a GPS outage
+    gaps["v_pitot"][700] = np.nan  # a lost sample
+    gaps["v_gps"][800] = np.inf
+    return {"clean": clean, "step": step, "ramp": ramp, "gaps": gaps}
+
+
+@pytest.mark.parametrize("px4_params, ap_params", [
+    (None, None),
+    (PX4Params(fs_t_start_s=5.0), ArduPilotParams(reenable=False)),
+    (PX4Params(fs_innov_m_s=2.0, fs_integ_m=3.0), ArduPilotParams(wind_gate_sd=2.0)),
+])
+def test_compiled_baselines_equal_the_reference(px4_params, ap_params):
+    pytest.importorskip("numba")
+    from airspeed_fdi.campaign.baselines import kernel, run_baselines_reference
+    from airspeed_fdi.campaign.baselines.run import _wind_estimators
+
+    tripped = 0
+    for name, tr in _baseline_cases().items():
+        ref = run_baselines_reference(tr, DT, px4_params, ap_params)
+        valid = np.asarray(tr.get("gps_valid", np.ones(len(tr["v_pitot"]), bool)), bool)
+        out = kernel.run_compiled(np.asarray(tr["v_pitot"], float),
+                                  np.asarray(tr["v_gps"], float),
+                                  np.asarray(tr["psi_gps"], float), valid, DT,
+                                  *_wind_estimators(), px4_params or PX4Params(),
+                                  ap_params or ArduPilotParams())
+        if px4_params is None:  # the public function is the compiled one
+            public = run_baselines(tr, DT)
+            for k in ref:
+                assert np.array_equal(public[k], out[k]), (name, k)
+        assert set(out) == set(ref)
+        for k, r in ref.items():
+            assert out[k].dtype == r.dtype and out[k].shape == r.shape, (name, k)
+            if r.dtype == bool:
+                assert np.array_equal(out[k], r), (name, k)  # flags exactly
+                tripped += int(r.any())
+            else:
+                np.testing.assert_allclose(out[k], r, rtol=1e-9, atol=0.0,
+                                           err_msg=f"{name} {k}")
+    assert tripped >= 2  # the comparison covers tripped checks, not only quiet ones
