@@ -51,9 +51,9 @@ def functions(name: str) -> tuple[Callable[..., Any], Callable[..., Any]]:
             # operations in the same order (bit-identical results), but no 59-float tuple
             # copies per call and the shared sin/cos of aero and derivative computed once
             inline = numba.njit(cache=True, fastmath=False, inline="always")
-            aero = inline(dynamics.aero)
-            dynamics_ns = {"aero": aero}
-            derivative = inline(_rebind(dynamics.derivative, dynamics_ns))
+            forces = inline(dynamics.forces)
+            aero = inline(_rebind(dynamics.aero, {"forces": forces}))
+            derivative = inline(_rebind(dynamics.derivative, {"forces": forces}))
             add = inline(dynamics._add)
             combine = inline(dynamics._rk4_combine)
             advance = jit(_rebind(dynamics.advance, {"derivative": derivative, "_add": add,

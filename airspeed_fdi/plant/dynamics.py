@@ -54,6 +54,15 @@ def aero(y, u, p, tu, tv, tw, gn, ge, gd):
     ``tu, tv, tw``: Dryden turbulence [m/s] in path axes (x along V, z down);
     ``gn, ge, gd``: discrete gust [m/s] in north-east-down axes.
     """
+    f = forces(y, u, p, tu, tv, tw, gn, ge, gd)
+    beta = math.asin(f[A_BETA] / f[A_VREL])
+    return (f[0], f[1], f[2], beta, f[4], f[5], f[6], f[7], f[8], f[9], f[10], f[11], f[12],
+            f[13], f[14], f[15])
+
+
+def forces(y, u, p, tu, tv, tw, gn, ge, gd):
+    """:func:`aero` without the sideslip angle, which the derivative does not need: entry
+    ``A_BETA`` holds the lateral relative flow v_r [m/s] instead (beta = asin(v_r / v_rel))."""
     v = max(y[X_V], 1.0)
     gam = y[X_GAM]
     psi = y[X_PSI]
@@ -78,7 +87,6 @@ def aero(y, u, p, tu, tv, tw, gn, ge, gd):
     se = wr / r_xz
     ce = ur / r_xz
     eps = math.atan2(wr, ur)
-    beta = math.asin(vr / vrel)
     rho = u[U_RHO]
     # propeller (1): advance ratio on the axial inflow, non-linear k_T(J), k_Q(J)
     d = p[P_D]
@@ -123,13 +131,13 @@ def aero(y, u, p, tu, tv, tw, gn, ge, gd):
         q_max = 0.0
     thr = min(max(y[X_THR], 0.0), 1.0)
     q_eng = (p[P_IDLE] + (1.0 - p[P_IDLE]) * thr) * q_max * u[U_ENG_SCALE]
-    return (vrel, alpha_b, alpha_t, beta, thrust, drag, lift, fx, f_up, j, q_eng, q_prop,
+    return (vrel, alpha_b, alpha_t, vr, thrust, drag, lift, fx, f_up, j, q_eng, q_prop,
             mass, wx, wy, wz)
 
 
 def derivative(y, u, p, tu, tv, tw, gn, ge, gd):
     """dy/dt of the 12 states (see module docstring)."""
-    a = aero(y, u, p, tu, tv, tw, gn, ge, gd)
+    a = forces(y, u, p, tu, tv, tw, gn, ge, gd)
     v = max(y[X_V], 1.0)
     gam = y[X_GAM]
     psi = y[X_PSI]
