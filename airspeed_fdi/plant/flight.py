@@ -338,7 +338,7 @@ def simulate_flight(scenario: Scenario,
 
     sim = AircraftSim.__new__(AircraftSim)
     sim._init_models(scenario)
-    out, n, reason, lost_t = kernel.run_compiled(sim, n_steps, np.array(enable, dtype=bool))
+    out, n, reason, lost_t = kernel.run_compiled(sim, n_steps, enable)
     columns = {k: out[i, :n] for i, k in enumerate(kernel.OUT_KEYS)}
     for k in BOOL_KEYS:
         columns[k] = columns[k] != 0.0
@@ -361,7 +361,7 @@ def simulate_flight_steps(scenario: Scenario,
     for i in range(n_steps):
         if sim.done:
             break
-        s = sim.step(enable[i])
+        s = sim.step(bool(enable[i]))
         if s["done"] and sim.loss_of_control_reason == "non-finite state":
             break
         samples.append(s)
@@ -369,14 +369,14 @@ def simulate_flight_steps(scenario: Scenario,
 
 
 def _enable_per_step(scenario: Scenario, speed_hold_enable: bool | np.ndarray | None
-                     ) -> tuple[int, list[bool]]:
+                     ) -> tuple[int, np.ndarray]:
     """(steps of the flight, speed-hold flag per step; missing steps hold speed)."""
     n_steps = int(round(scenario.flight.duration_s / scenario.flight.sample_time_s))
     if speed_hold_enable is None or isinstance(speed_hold_enable, bool):
-        enable = [True if speed_hold_enable is None else speed_hold_enable] * n_steps
-    else:
-        enable = [bool(x) for x in np.asarray(speed_hold_enable).ravel()[:n_steps]]
-        enable += [True] * (n_steps - len(enable))
+        return n_steps, np.full(n_steps, speed_hold_enable is not False)
+    given = np.asarray(speed_hold_enable).ravel()[:n_steps].astype(bool)
+    enable = np.ones(n_steps, dtype=bool)
+    enable[:len(given)] = given
     return n_steps, enable
 
 

@@ -693,16 +693,16 @@ def disturbances(sim: Any, n_steps: int) -> tuple[np.ndarray, ...]:
 
     n_block = BLOCK_SAMPLES * sim.nsub
     n_blocks = max(1, -(-n_steps // BLOCK_SAMPLES))
-    parts: list[tuple[np.ndarray, ...]] = []
+    dist = np.empty((6, n_blocks * n_block))
     gusts = sim.gusts
     for b in range(n_blocks):
-        tu, tv, tw = sim.turbulence.block(n_block)
+        part = dist[:, b * n_block:(b + 1) * n_block]
+        part[0], part[1], part[2] = sim.turbulence.block(n_block)
         t = (b * n_block + np.arange(n_block)) * sim.dt
         # gusts that cannot touch this block add nothing (gust_block skips them too)
         near = gusts[(gusts[:, 0] <= t[-1]) & (gusts[:, 0] + gusts[:, 1] >= t[0])]
-        parts.append((tu, tv, tw, *gust_block(near, t)))
-    return tuple(np.ascontiguousarray(np.concatenate([p[i] for p in parts]))
-                 for i in range(6))
+        part[3], part[4], part[5] = gust_block(near, t)
+    return tuple(dist)
 
 
 def sensor_noise(sim: Any, n_rows: int) -> np.ndarray:
