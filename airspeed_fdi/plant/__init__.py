@@ -4,11 +4,12 @@ A 3-DOF point mass with a roll loop (airframe), non-linear propeller and engine
 (propulsion), mean wind + Dryden turbulence + gusts (wind), the Banshee-like autopilot that
 holds airspeed with throttle on the pitot reading (autopilot), sampled sensors (sensors) and
 faults (faults), loaded from TOML (scenario) and run by :class:`AircraftSim` /
-:func:`simulate_flight` (flight). Parameters live in ``models/``; equations and the I/O table
-are in ``models/README.md``.
+:func:`simulate_flight` (flight; the whole flight in one compiled loop, kernel) and its
+reference :func:`simulate_flight_steps`. Parameters live in ``models/``; equations and the I/O
+table are in ``models/README.md``.
 """
 
-from airspeed_fdi.plant.flight import AircraftSim, Flight, simulate_flight
+from airspeed_fdi.plant.flight import AircraftSim, Flight, simulate_flight, simulate_flight_steps
 from airspeed_fdi.plant.scenario import (
                                          MODELS_DIR,
                                          SCENARIOS_DIR,
@@ -20,4 +21,5 @@ from airspeed_fdi.plant.scenario import (
 )
 
 __all__ = ["AircraftModel", "AircraftSim", "Flight", "MODELS_DIR", "SCENARIOS_DIR",
-           "Scenario", "load_aircraft", "load_scenario", "scenario_paths", "simulate_flight"]
+           "Scenario", "load_aircraft", "load_scenario", "scenario_paths", "simulate_flight",
+           "simulate_flight_steps"]
