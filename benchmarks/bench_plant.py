@@ -6,7 +6,8 @@ Goal (issue 9): ``simulate_flight`` >= 20,000x real time on one core (one flight
 samples at 10 Hz and 180,000 RK4 steps at 50 Hz, in < 0.18 s). Each repeat times, in the same
 process and alternating, the compiled kernel (``simulate_flight``, whole call: set-up, trim,
 random draws, loop, arrays) and the step loop (``simulate_flight_steps``: ``AircraftSim.step``
-per sample, the reference), checks both flights are equal bit for bit, and splits the
+per sample, the reference) and the compiled step (``CompiledAircraftSim.step`` per sample,
+what an FMU could call), checks the flights are equal bit for bit, and splits the
 kernel's time into set-up, random draws and the compiled loop. Times are wall clock and
 process CPU time (the CPU time is what one core spends; on a shared machine the wall clock
 also counts waiting for a core). Compile time is measured in fresh processes: cold (empty
@@ -27,6 +28,7 @@ import numpy as np
 
 from airspeed_fdi.plant import SCENARIOS_DIR, AircraftSim, load_scenario
 from airspeed_fdi.plant import kernel as K
+from airspeed_fdi.plant.compiled_sim import CompiledAircraftSim
 from airspeed_fdi.plant.flight import simulate_flight, simulate_flight_steps
 
 _FIRST_FLIGHT = """
@@ -74,6 +76,20 @@ def _timed(func, *args):
     return out, time.perf_counter() - w0, time.process_time() - c0
 
 
+def _compiled_steps(sc) -> list[dict]:
+    """The samples of CompiledAircraftSim stepped through the flight (speed hold on)."""
+    sim = CompiledAircraftSim(sc)
+    rows = [sim.sample]
+    while not sim.done:
+        rows.append(sim.step())
+    return rows
+
+
+def _same_rows(rows: list[dict], flight) -> bool:
+    return all(np.array_equal(np.array([r[k] for r in rows]), getattr(flight, t)[k])
+               for t in ("telemetry", "truth") for k in getattr(flight, t))
+
+
 def _same(a, b) -> bool:
     return all(np.array_equal(getattr(a, t)[k], getattr(b, t)[k])
                for t in ("telemetry", "truth") for k in getattr(b, t))
@@ -101,6 +117,7 @@ def main() -> None:
     sc = load_scenario(args.scenario).with_overrides({"duration_s": 3600.0 * args.hours})
     simulate_flight(sc.with_overrides({"duration_s": 1.0}))  # compile or load the kernel
     kern, steps, kern_cpu, steps_cpu, parts = [], [], [], [], []
+    csteps, csteps_cpu = [], []
     equal = True
     for _ in range(args.repeats):
         a, wall, cpu = _timed(simulate_flight, sc)
@@ -109,15 +126,20 @@ def main() -> None:
         b, wall, cpu = _timed(simulate_flight_steps, sc)
         steps.append(wall)
         steps_cpu.append(cpu)
-        equal = equal and _same(a, b)
+        rows, wall, cpu = _timed(_compiled_steps, sc)
+        csteps.append(wall)
+        csteps_cpu.append(cpu)
+        equal = equal and _same(a, b) and (len(csteps) > 1 or _same_rows(rows, a))
         parts.append(_kernel_parts(sc))
     hours = a.duration / 3600.0
     print(f"{sc.name}: {hours:.2f} flight hours, {args.repeats} repeats, "
           f"flights equal bit for bit: {equal}; load average {os.getloadavg()[0]:.1f} on "
           f"{os.cpu_count()} cores")
-    for clock, k_t, s_t in (("wall", kern, steps), ("CPU", kern_cpu, steps_cpu)):
+    for clock, k_t, s_t, c_t in (("wall", kern, steps, csteps),
+                                 ("CPU", kern_cpu, steps_cpu, csteps_cpu)):
         k_h = [t / hours for t in k_t]
         s_h = [t / hours for t in s_t]
+        c_h = [t / hours for t in c_t]
         print(f"  {clock} clock:")
         print(f"    kernel     {_range(k_h)} s per flight hour = "
               f"{_range([3600.0 / t for t in k_h], '{:,.0f}')} x real time (goal >= 20,000)")
@@ -125,6 +147,10 @@ def main() -> None:
               f"{_range([3600.0 / t for t in s_h], '{:,.0f}')} x real time")
         print(f"    speed-up   "
               f"{_range([s / k for s, k in zip(s_t, k_t, strict=True)], '{:.1f}')}")
+        print(f"    compiled step loop {_range(c_h)} s per flight hour "
+              f"({_range([1e6 * t / len(rows) for t in c_t], '{:.1f}')} us per step; "
+              f"{_range([s / c for s, c in zip(s_t, c_t, strict=True)], '{:.1f}')}x the "
+              "step loop)")
     for i, name in enumerate(("set-up (trim, filters, generators)", "random draws",
                               "compiled loop")):
         print(f"  kernel part, CPU: {name:36s} {_range([p[i] / hours for p in parts])} s/h")

@@ -122,3 +122,47 @@ def test_config_array_names_every_entry_once():
     from airspeed_fdi.plant.flight import TELEMETRY_KEYS, TRUTH_KEYS
 
     assert set(kernel.OUT_KEYS) == set(TELEMETRY_KEYS) | set(TRUTH_KEYS)
+
+
+@pytest.mark.parametrize("name", ["spikes", "clog_roll_limit_cycle", "engine_failure_stall",
+                                  "light_seed7_gusts_outages", "step_20hz"])
+def test_compiled_step_equals_the_flight_across_pickle_and_deepcopy(name):
+    import copy
+    import pickle
+
+    from airspeed_fdi.plant.compiled_sim import CompiledAircraftSim
+
+    sc = CASES[name]
+    n = int(round(sc.flight.duration_s / sc.flight.sample_time_s))
+    enable = np.ones(n, bool)
+    enable[300:900] = False  # the fail-safe mode for a minute
+    ref = simulate_flight(sc, speed_hold_enable=enable)
+    sim = CompiledAircraftSim(sc)
+    rows = [sim.sample]
+    for i in range(n):
+        if sim.done:
+            break
+        s = sim.step(bool(enable[i]))
+        if s["done"] and sim.loss_of_control_reason == "non-finite state":
+            break
+        rows.append(s)
+        if len(rows) == 250:
+            sim = pickle.loads(pickle.dumps(sim))
+        if len(rows) == 650:  # across a noise/turbulence block boundary
+            sim = copy.deepcopy(sim)
+    assert (sim.loss_of_control_time, sim.loss_of_control_reason) == \
+        (ref.loss_of_control_time, ref.loss_of_control_reason)
+    for table in (ref.telemetry, ref.truth):
+        for k, arr in table.items():
+            got = np.array([r[k] for r in rows])
+            assert got.dtype == arr.dtype and np.array_equal(got, arr), k
+    again = sim.step()
+    assert again["done"] is True and again["time"] == rows[-1]["time"]
+
+
+def test_compiled_step_needs_the_numba_backend():
+    from airspeed_fdi.plant.compiled_sim import CompiledAircraftSim
+
+    sc = CASES["gps_bias"].with_overrides({"flight.backend": "python"})
+    with pytest.raises(ValueError, match=r"\[flight\] backend: CompiledAircraftSim needs"):
+        CompiledAircraftSim(sc)

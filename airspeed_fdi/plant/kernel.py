@@ -612,28 +612,86 @@ def _flight_loop(c, p, y, n_steps, enable, tu, tv, tw, gn, ge, gd, noise, fault_
     return n, reason, lost_t
 
 
-_compiled: Any = None
+#: the step-able state array of :func:`_one_step`: autopilot [wp, integral, v_filt], pitot
+#: line etc. [p_ts, p_ts_faulty, roll mean square, gps north, gps east], GPS [count,
+#: outage_left, sample_index, hold speed, course, north, east]
+S_AP, S_PIT, S_GPS, N_S = 0, 3, 8, 15
 
 
-def compiled_loop() -> Any:
-    """The compiled :func:`_flight_loop`, bound to the numba dynamics; cached on disk.
+def _first_sample(c, p, y, dist, row, fault_u, st, buf, out):
+    """AircraftSim's initial sample (t = 0) into ``out[:, 1]``; returns (fault draws used,
+    reason code). ``dist`` = the (6, n) disturbances of the first block."""
+    u = _inputs(c, y, 0.0, 0.0, 0.0, c[C_TRIM_THR], 1.0)
+    a = aero(y, u, p, dist[0, 0], dist[1, 0], dist[2, 0], dist[3, 0], dist[4, 0],  # noqa: F821
+             dist[5, 0])
+    j = _measure(c, out, 1, 0.0, y, u, a, c[C_TRIM_THR], True, row, st[S_PIT:S_GPS],
+                 st[S_GPS:N_S], buf, fault_u, 0)
+    return j, _loss_of_control(c, a[dyn.A_VREL], a[dyn.A_ALPHA_T], y[dyn.X_PHI],
+                               y[dyn.X_GAM], y[dyn.X_H], out[O_ROLL_RMS, 1])
+
+
+def _one_step(c, p, y, i, speed_hold, dist, k0, noise, row, fault_u, j, st, buf, out):
+    """Step ``i`` of :func:`_flight_loop` (sample i -> i + 1) on its own.
+
+    ``out[:, 1]`` (the previous sample) moves to ``out[:, 0]`` and the new sample is
+    written to ``out[:, 1]``; ``dist`` (6, n) is the current block of disturbances, from
+    column ``k0`` on; ``noise[row]`` the sensor noise of the sample; ``st`` the state array
+    (S_*). Returns (new state, fault draws used, reason code); on a non-finite state the
+    state is the old one and nothing is measured (as AircraftSim.step).
+    """
+    for r in range(out.shape[0]):
+        out[r, 0] = out[r, 1]
+    nsub = int(c[C_NSUB])
+    ts = c[C_TS]
+    pit = st[S_PIT:S_GPS]
+    gam_c, phi_c, thr_c, sched = _command(
+        c, st[S_AP:S_PIT], out[O_V_PITOT, 0], out[O_H_P, 0], out[O_V_GPS, 0],
+        out[O_PSI_GPS, 0], pit[3], pit[4], speed_hold)
+    u = _inputs(c, y, i * ts, gam_c, phi_c, thr_c, sched)
+    y_new = advance(y, u, p, dist[0], dist[1], dist[2], dist[3], dist[4],  # noqa: F821
+                    dist[5], k0, nsub, c[C_DT])
+    finite = True
+    for v in y_new:
+        finite = finite and math.isfinite(v)
+    if not finite:
+        return y, j, R_NONFINITE
+    k = k0 + nsub - 1
+    a = aero(y_new, u, p, dist[0, k], dist[1, k], dist[2, k], dist[3, k],  # noqa: F821
+             dist[4, k], dist[5, k])
+    j = _measure(c, out, 1, (i + 1) * ts, y_new, u, a, thr_c, speed_hold, noise[row], pit,
+                 st[S_GPS:N_S], buf, fault_u, j)
+    return y_new, j, _loss_of_control(c, a[dyn.A_VREL], a[dyn.A_ALPHA_T], y_new[dyn.X_PHI],
+                                      y_new[dyn.X_GAM], y_new[dyn.X_H], out[O_ROLL_RMS, 1])
+
+
+_compiled: dict[str, Any] = {}
+
+
+def compiled(name: str = "_flight_loop") -> Any:
+    """The compiled ``_flight_loop`` (or ``_first_sample``, ``_one_step``), bound to the
+    numba dynamics; cached on disk.
 
     The cache entry is named after a hash of dynamics.py, sensors.py and backend.py (numba
-    only watches
-    the file of the function itself), so editing the equations of motion recompiles it.
+    only watches the file of the function itself), so editing the equations of motion
+    recompiles it.
     """
-    global _compiled
-    if _compiled is None:
+    if name not in _compiled:
         advance, aero = backends.functions("numba")
         digest = hashlib.sha1(b"".join(Path(m.__file__).read_bytes()
                                        for m in (dyn, sens, backends))).hexdigest()[:12]
-        glb = dict(_flight_loop.__globals__)
+        source = globals()[name]
+        glb = dict(source.__globals__)
         glb.update(advance=advance, aero=aero)
-        func = types.FunctionType(_flight_loop.__code__, glb, f"_flight_loop_{digest}")
-        func.__module__ = _flight_loop.__module__
-        func.__qualname__ = f"_flight_loop_{digest}"
-        _compiled = jit(func)
-    return _compiled
+        func = types.FunctionType(source.__code__, glb, f"{name}_{digest}")
+        func.__module__ = source.__module__
+        func.__qualname__ = f"{name}_{digest}"
+        _compiled[name] = jit(func)
+    return _compiled[name]
+
+
+def compiled_loop() -> Any:
+    """The compiled whole-flight loop (see :func:`compiled`)."""
+    return compiled("_flight_loop")
 
 
 # ---------------------------------------------------------------------------- feeding it

@@ -1,0 +1,121 @@
+"""A step-able simulator whose step is compiled: :class:`CompiledAircraftSim`.
+
+Same interface as :class:`~airspeed_fdi.plant.flight.AircraftSim` (``step``, ``sample``,
+``done``, ``time``, ``loss_of_control_*``, pickling), but each ``step`` runs the per-sample
+code of the whole-flight kernel (:func:`airspeed_fdi.plant.kernel._one_step`) once, so a
+sample costs a few microseconds instead of tens. The samples equal those of
+:class:`AircraftSim` (and of :func:`~airspeed_fdi.plant.flight.simulate_flight`) bit for bit
+(tested): the random numbers come from the same generators with the same calls, drawn per
+block as the Python step does.
+
+The simulation state lives in small float arrays (autopilot, pitot line, GPS, roll monitor);
+the Python model objects (``autopilot``, ``sensors``) keep their initial state.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from airspeed_fdi.plant import backend as backends
+from airspeed_fdi.plant import kernel
+from airspeed_fdi.plant import sensors as sens
+from airspeed_fdi.plant.flight import BLOCK_SAMPLES, AircraftSim
+from airspeed_fdi.plant.scenario import Scenario
+
+
+class CompiledAircraftSim(AircraftSim):
+    """:class:`AircraftSim` with a compiled ``step`` (see module docstring); needs numba."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        if backends.resolve(scenario.flight.backend) != "numba":
+            raise ValueError(f"{scenario.source} [flight] backend: CompiledAircraftSim needs "
+                             "the numba backend (numba installed and backend 'auto' or "
+                             f"'numba'), got {scenario.flight.backend!r}")
+        self._init_models(scenario)
+        cfg = kernel.config_array(self)
+        self._cfg = cfg
+        st = np.zeros(kernel.N_S)
+        st[kernel.S_AP:kernel.S_PIT] = (float(self.autopilot.wp), self.autopilot.integral,
+                                        self.autopilot.v_filt)
+        st[kernel.S_PIT] = st[kernel.S_PIT + 1] = cfg[kernel.C_P_T0]
+        self._state = st
+        self._buf = np.zeros((self.sensors.gps_delay + 1, 4))
+        self._out = np.zeros((len(kernel.OUT_KEYS), 2))  # previous sample, new sample
+        self._noise = np.empty((0, sens.N_ROWS))
+        self._ni = 0
+        self._fault_u = np.zeros(0)
+        self._fj = 0
+        self._new_block()
+        self._fault_spikes = self.faults.type == "pitot_spikes"
+        row = self._next_row()
+        self._refill_fault_draws()
+        self._fj, code = kernel.compiled("_first_sample")(
+            cfg, self.params, self.y, self._dist2, self._noise[row], self._fault_u,
+            self._state, self._buf, self._out)
+        self.sample = self._sample()
+        if code:
+            self._finish(kernel.REASONS[code])
+
+    def step(self, speed_hold_enable: bool = True) -> dict[str, Any]:
+        """:meth:`AircraftSim.step`, compiled: the same sample bit for bit."""
+        if self.done:
+            return {**self.sample, "done": True}
+        self.speed_hold = bool(speed_hold_enable)
+        if self._kb + self.nsub > BLOCK_SAMPLES * self.nsub:
+            self._block_start += BLOCK_SAMPLES * self.nsub
+            self._kb = 0
+            self._new_block()
+        row = self._next_row()
+        if self._fault_spikes:
+            self._refill_fault_draws()
+        y_new, self._fj, code = kernel.compiled("_one_step")(
+            self._cfg, self.params, self.y, self.k_sample, self.speed_hold, self._dist2,
+            self._kb, self._noise, row, self._fault_u, self._fj, self._state, self._buf,
+            self._out)
+        self._kb += self.nsub
+        self.k_sample += 1
+        self.time = self.k_sample * self.sample_time
+        if code == kernel.R_NONFINITE:
+            self._finish(kernel.REASONS[code])
+            return {**self.sample, "done": True}
+        self.y = y_new
+        self.sample = self._sample()
+        if code:
+            self._finish(kernel.REASONS[code])
+        if self.time >= self.scenario.flight.duration_s - 1e-9:
+            self.done = True
+        self.sample["done"] = self.done
+        return self.sample
+
+    # ---------------------------------------------------------------- helpers
+    def _new_block(self) -> None:
+        super()._new_block()
+        self._dist2 = np.stack(self._dist)  # (6, n): one argument for the compiled step
+
+    def _sample(self) -> dict[str, Any]:
+        s = dict(zip(kernel.OUT_KEYS, self._out[:, 1].tolist(), strict=True))
+        s["gps_valid"] = s["gps_valid"] != 0.0
+        s["fault_active"] = s["fault_active"] != 0.0
+        return s
+
+    def _next_row(self) -> int:
+        """Index in ``_noise`` of the next row of sensor noise, drawn in
+        Sensors._next_noise's blocks."""
+        if self._ni >= len(self._noise):
+            rng = self.sensors.rng
+            block = rng.standard_normal((sens.N_ROWS, sens.BLOCK_SAMPLES))
+            block[sens.N_OUTAGE] = rng.random(sens.BLOCK_SAMPLES)
+            self._noise = np.ascontiguousarray(block.T)
+            self._ni = 0
+        self._ni += 1
+        return self._ni - 1
+
+    def _refill_fault_draws(self) -> None:
+        """Keep two unused uniforms of the spike fault's stream ahead (same stream order)."""
+        if not self._fault_spikes or len(self._fault_u) - self._fj >= 2:
+            return
+        self._fault_u = np.concatenate([self._fault_u[self._fj:],
+                                        self.faults.rng.random(1024)])
+        self._fj = 0
