@@ -41,7 +41,9 @@ from airspeed_fdi.plant import sensors as sens
 from airspeed_fdi.plant.faults import FAULT_TYPES
 from airspeed_fdi.plant.wind import gust_block
 
-jit = numba.njit(cache=True, fastmath=False)
+#: the per-sample helpers: compiled into the cached loops that call them, not cached on
+#: their own (a cached helper would not notice an edit of the constants it reads elsewhere)
+jit = numba.njit(cache=False, fastmath=False)
 
 #: loss-of-control reasons by code (0 = none), as envelope.loss_of_control spells them
 REASONS = ("", "non-finite state", "ground impact", "stall", "overspeed", "roll departure",
@@ -664,28 +666,34 @@ def _one_step(c, p, y, i, speed_hold, dist, k0, noise, row, fault_u, j, st, buf,
                                       y_new[dyn.X_GAM], y_new[dyn.X_H], out[O_ROLL_RMS, 1])
 
 
+def keyed_jit(func: Any, modules: tuple[types.ModuleType, ...], **names: Any) -> Any:
+    """``func`` compiled by numba and cached on disk under a name hashing ``modules``' source.
+
+    numba's cache only watches the file of the function itself; naming the entry after the
+    source of the modules whose code or constants it compiles in makes an edit there
+    recompile it. ``names``: globals to bind (compiled helpers).
+    """
+    digest = hashlib.sha1(b"".join(Path(m.__file__).read_bytes()
+                                   for m in modules)).hexdigest()[:12]
+    glb = dict(func.__globals__)
+    glb.update(names)
+    name = f"{func.__name__}_{digest}"
+    new = types.FunctionType(func.__code__, glb, name)
+    new.__module__ = func.__module__
+    new.__qualname__ = name
+    return numba.njit(cache=True, fastmath=False)(new)
+
+
 _compiled: dict[str, Any] = {}
 
 
 def compiled(name: str = "_flight_loop") -> Any:
     """The compiled ``_flight_loop`` (or ``_first_sample``, ``_one_step``), bound to the
-    numba dynamics; cached on disk.
-
-    The cache entry is named after a hash of dynamics.py, sensors.py and backend.py (numba
-    only watches the file of the function itself), so editing the equations of motion
-    recompiles it.
-    """
+    numba dynamics and cached on disk, keyed on dynamics.py, sensors.py and backend.py."""
     if name not in _compiled:
         advance, aero = backends.functions("numba")
-        digest = hashlib.sha1(b"".join(Path(m.__file__).read_bytes()
-                                       for m in (dyn, sens, backends))).hexdigest()[:12]
-        source = globals()[name]
-        glb = dict(source.__globals__)
-        glb.update(advance=advance, aero=aero)
-        func = types.FunctionType(source.__code__, glb, f"{name}_{digest}")
-        func.__module__ = source.__module__
-        func.__qualname__ = f"{name}_{digest}"
-        _compiled[name] = jit(func)
+        _compiled[name] = keyed_jit(globals()[name], (dyn, sens, backends), advance=advance,
+                                    aero=aero)
     return _compiled[name]
 
 

@@ -23,9 +23,10 @@ import numpy as np
 from airspeed_fdi.campaign.baselines.ardupilot import ArduPilotParams
 from airspeed_fdi.campaign.baselines.px4 import PX4Params
 from airspeed_fdi.campaign.baselines.wind import NEWindEstimator
-from airspeed_fdi.plant.kernel import py_hypot
+from airspeed_fdi.plant import kernel as plant_kernel
+from airspeed_fdi.plant.kernel import keyed_jit, py_hypot
 
-jit = numba.njit(cache=True, fastmath=False)
+jit = numba.njit(cache=False, fastmath=False)  # compiled into the cached loop
 
 W_X, W_P, W_INIT, W_INNOV, W_VAR = 0, 3, 12, 13, 14
 N_W = 15
@@ -99,7 +100,6 @@ def _wind_update(w, e, tas: float, v_gps: float, psi_gps: float, dt: float) -> f
     return innov
 
 
-@jit
 def _baselines_loop(v_pitot, v_gps, psi, valid, dt: float, w_px4, e_px4, w_ap, e_ap, q,
                     px4_score, px4_innov, ap_score, px4_failed, ap_failed) -> None:
     """run_baselines_reference's loop; fills the five output arrays."""
@@ -162,6 +162,16 @@ def _baselines_loop(v_pitot, v_gps, psi, valid, dt: float, w_px4, e_px4, w_ap, e
         ap_score[i] = math.log(max(health, 1e-300)) / log_disable
 
 
+_loop: list = []
+
+
+def _compiled_loop():
+    """:func:`_baselines_loop` compiled, cached on disk keyed on plant/kernel.py (py_hypot)."""
+    if not _loop:
+        _loop.append(keyed_jit(_baselines_loop, (plant_kernel,)))
+    return _loop[0]
+
+
 def run_compiled(v_pitot: np.ndarray, v_gps: np.ndarray, psi: np.ndarray, valid: np.ndarray,
                  dt: float, px4_wind: NEWindEstimator, ap_wind: NEWindEstimator,
                  px4: PX4Params, ap: ArduPilotParams) -> dict[str, np.ndarray]:
@@ -172,9 +182,9 @@ def run_compiled(v_pitot: np.ndarray, v_gps: np.ndarray, psi: np.ndarray, valid:
     out = {name: np.zeros(n) for name in ("px4_score", "px4_innov", "ardupilot_score")}
     px4_failed = np.zeros(n, dtype=bool)
     ap_failed = np.zeros(n, dtype=bool)
-    _baselines_loop(v_pitot, v_gps, psi, valid, float(dt), w_px4, e_px4, w_ap, e_ap,
-                    check_arrays(px4, ap), out["px4_score"], out["px4_innov"],
-                    out["ardupilot_score"], px4_failed, ap_failed)
+    _compiled_loop()(v_pitot, v_gps, psi, valid, float(dt), w_px4, e_px4, w_ap, e_ap,
+                     check_arrays(px4, ap), out["px4_score"], out["px4_innov"],
+                     out["ardupilot_score"], px4_failed, ap_failed)
     out["px4_failed"] = px4_failed
     out["ardupilot_failed"] = ap_failed
     return out
