@@ -166,3 +166,23 @@ def test_compiled_step_needs_the_numba_backend():
     sc = CASES["gps_bias"].with_overrides({"flight.backend": "python"})
     with pytest.raises(ValueError, match=r"\[flight\] backend: CompiledAircraftSim needs"):
         CompiledAircraftSim(sc)
+
+
+def _plus_one(x):
+    return x + 1
+
+
+def test_keyed_jit_names_the_cache_entry_after_the_dependencies(tmp_path):
+    import types
+
+    dep = tmp_path / "dependency.py"
+    mod = types.ModuleType("dependency")
+    mod.__file__ = str(dep)
+    dep.write_text("X = 1\n")
+    a = kernel.keyed_jit(_plus_one, (mod,))
+    same = kernel.keyed_jit(_plus_one, (mod,))
+    dep.write_text("X = 2\n")
+    b = kernel.keyed_jit(_plus_one, (mod,))
+    assert a.py_func.__qualname__ == same.py_func.__qualname__
+    assert a.py_func.__qualname__ != b.py_func.__qualname__  # an edit: a new cache entry
+    assert a(1) == b(1) == 2
