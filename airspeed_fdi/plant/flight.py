@@ -339,11 +339,14 @@ def simulate_flight(scenario: Scenario,
     sim = AircraftSim.__new__(AircraftSim)
     sim._init_models(scenario)
     out, n, reason, lost_t = kernel.run_compiled(sim, n_steps, enable)
-    columns = {k: out[i, :n] for i, k in enumerate(kernel.OUT_KEYS)}
-    for k in BOOL_KEYS:
-        columns[k] = columns[k] != 0.0
-    return Flight(telemetry={k: columns[k] for k in TELEMETRY_KEYS},
-                  truth={k: columns[k] for k in TRUTH_KEYS}, scenario=scenario,
+    row = {k: i for i, k in enumerate(kernel.OUT_KEYS)}
+    tables = []
+    for keys in (TELEMETRY_KEYS, TRUTH_KEYS):
+        # one block per table (so holding the telemetry does not hold the truth), a row each
+        block = out[[row[k] for k in keys], :n]
+        tables.append({k: (block[i] != 0.0 if k in BOOL_KEYS else block[i])
+                       for i, k in enumerate(keys)})
+    return Flight(telemetry=tables[0], truth=tables[1], scenario=scenario,
                   loss_of_control_time=lost_t, loss_of_control_reason=reason,
                   info=_info(sim, n, "compiled"))
 
