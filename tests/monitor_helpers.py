@@ -47,18 +47,44 @@ def tlog_messages(path: Path) -> list:
     return out
 
 
-def send(port: int, buffers, every: int = 40, pause_s: float = 0.004) -> int:
-    """Send each buffer as one datagram to 127.0.0.1:port, pausing ``pause_s`` every
-    ``every`` datagrams (about 10x faster than the 140 messages/s of the stream, slow
-    enough for the receive buffer); returns how many were sent."""
+def _rx_queue_bytes(port: int) -> int | None:
+    """Bytes waiting in the receive queue of the UDP socket bound to 127.0.0.1:port, read from
+    /proc/net/udp (Linux); None when it cannot be read."""
+    try:
+        lines = Path("/proc/net/udp").read_text().splitlines()[1:]
+    except OSError:
+        return None
+    for line in lines:
+        fields = line.split()
+        local, queues = fields[1], fields[4]
+        if int(local.split(":")[1], 16) == port:
+            return int(queues.split(":")[1], 16)
+    return None
+
+
+def send(port: int, buffers, every: int = 20, max_queued: int = 32768,
+         timeout_s: float = 60.0) -> int:
+    """Send each buffer as one datagram to 127.0.0.1:port, as fast as the receiver drains
+    them: every ``every`` datagrams the sender waits while more than ``max_queued`` bytes
+    wait unread in the receiver's socket (Linux /proc/net/udp), so no datagram is dropped
+    however busy the machine is (UDP has no flow control of its own).  Without /proc it
+    paces at 4 ms per 40 datagrams.  Returns how many were sent."""
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    deadline = time.monotonic() + timeout_s
     n = 0
     try:
         for buf in buffers:
             sock.sendto(bytes(buf), ("127.0.0.1", port))
             n += 1
-            if n % every == 0:
-                time.sleep(pause_s)
+            if n % every:
+                continue
+            queued = _rx_queue_bytes(port)
+            if queued is None:
+                time.sleep(0.002)
+                continue
+            while queued is not None and queued > max_queued and time.monotonic() < deadline:
+                time.sleep(0.001)
+                queued = _rx_queue_bytes(port)
     finally:
         sock.close()
     return n
