@@ -38,6 +38,12 @@ _EXPORTS = {
     "ThrustObserver": "airspeed_fdi.thrust_observer",
     "stability_bound": "airspeed_fdi.thrust_observer",
     "WindEKF": "airspeed_fdi.wind_ekf",
+    "fit_config": "airspeed_fdi.identify",
+    "fit_config_report": "airspeed_fdi.identify",
+    "calibrate_config": "airspeed_fdi.identify",
+    "calibrate_config_report": "airspeed_fdi.identify",
+    "FitReport": "airspeed_fdi.identify",
+    "CalibrationReport": "airspeed_fdi.identify",
 }
 
 __all__ = sorted(_EXPORTS)
