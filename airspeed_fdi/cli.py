@@ -21,6 +21,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "calibrate": ("airspeed_fdi.campaign.cli", "calibrate GLRT thresholds on fault-free flights"),
     "evaluate": ("airspeed_fdi.campaign.cli", "evaluate detection against baselines"),
     "replay": ("airspeed_fdi.logs.cli", "replay a flight log through the diagnoser"),
+    "fit": ("airspeed_fdi.identify.cli", "fit a configuration for your aircraft from its logs"),
 }
 
 

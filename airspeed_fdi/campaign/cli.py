@@ -104,6 +104,10 @@ def _fmu_lines(tasks: list[FlightTask], args: argparse.Namespace) -> list[str]:
 
 
 def run_calibrate(args: argparse.Namespace) -> int:
+    if args.logs:  # thresholds from fault-free logs of your aircraft, not the simulator
+        from airspeed_fdi.identify.cli import run_calibrate_logs
+
+        return run_calibrate_logs(args)
     from airspeed_fdi.campaign import calibrate, plots, report
     from airspeed_fdi.campaign.spec import spec_dict
 
@@ -184,6 +188,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     c.add_argument("--design", choices=("blocks", "samples"),
                    help="Weibull (44) on per-minute maxima of ln g (default, dependence-"
                    "robust) or on every sample (the paper)")
+    from airspeed_fdi.identify.cli import add_log_options
+
+    c.add_argument("--logs", nargs="+", metavar="LOG", help="calibrate on these fault-free "
+                   "logs (LOG or LOG@START:STOP) of your aircraft instead of the simulator; "
+                   "needs --config (from `airspeed-fdi fit`) and --false-alarm-rate")
+    add_log_options(c)
     c.set_defaults(func=run_calibrate)
 
     e = subparsers.add_parser("evaluate", help="false alarms, Table III, delays, isolation, "

@@ -1,8 +1,8 @@
 """Thrust map k_T(J) (3)-(4) and drag parameter(s) Theta (29)/(28) from the force balance (18).
 
-On fault-free flight the pitot airspeed is trusted, u = v_pitot (25); smoothed over about a
-second (centred: this is an offline fit) and differentiated, it gives every sample one
-equation of (18) with the thrust (3) and the aerodynamic force (28)/(29), linear in the
+On fault-free flight the pitot airspeed is trusted, u = v_pitot (25); smoothed (centred, over
+``SMOOTH_S``: this is an offline fit) and differentiated, it gives every sample one equation
+of (18) with the thrust (3) and the aerodynamic force (28)/(29), linear in the
 unknowns p = [k_T0, k_T1, Theta_uu (, Theta_uualpha)]:
 
     m (du/dt + g sin theta) / rho = k_T0 d^4 n^2 + k_T1 d^3 n u + 1/2 S u^2 Theta_uu
@@ -33,7 +33,12 @@ from airspeed_fdi.atmosphere import G0_M_S2, isa_density
 from airspeed_fdi.logs.nprop_fallback import _smooth
 from airspeed_fdi.propeller import BANSHEE_PITCH_RATIO
 
-SMOOTH_S = 1.0  #: centred smoothing before differentiation [s]
+#: centred smoothing of every signal before differentiation [s].  Gusts change the airspeed
+#: without a force and the autopilot answers them with throttle, which biases a fit on fast
+#: signals (closed-loop identification): on three 600-s Kestrel flights (moderate turbulence)
+#: k_T at the cruise J came out 0.075 with 1 s, 0.060 with 4 s and 0.055 with 8 s (true
+#: 0.056), Theta_uu -0.044, -0.034, -0.030 (true -0.031).
+SMOOTH_S = 8.0
 PRIOR_REL_STD_PITCH = 0.3  #: prior std of k_T0, k_T1 relative to |value|, pitch known
 PRIOR_REL_STD = 0.6  #: the same without the pitch (the base propeller's line as it is)
 THETA_PRIOR_STD = 1.0  #: Theta's prior std: practically uninformative

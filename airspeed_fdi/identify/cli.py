@@ -1,0 +1,180 @@
+"""``airspeed-fdi fit LOG...`` and ``airspeed-fdi calibrate --logs LOG...``.
+
+``fit`` writes the aircraft's configuration (``[diagnoser]`` TOML, what ``replay``,
+``calibrate``, ``build_fmu.py --config`` and the FMU read) and a fit report beside it;
+``calibrate --logs`` (registered by :mod:`airspeed_fdi.campaign.cli`, which runs the simulator
+campaign when ``--logs`` is absent) writes the calibrated TOML, its report and figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tomllib
+import warnings
+from pathlib import Path
+from typing import Any
+
+
+def add_log_options(p: argparse.ArgumentParser) -> None:
+    """Options shared by ``fit`` and ``calibrate --logs`` for reading logs."""
+    p.add_argument("--start", type=float, metavar="S",
+                   help="use each log from this time [s] (unless it names LOG@START:STOP)")
+    p.add_argument("--stop", type=float, metavar="S", help="use each log up to this time [s]")
+    p.add_argument("--format", choices=("ulog", "dataflash", "tlog", "csv"),
+                   help="log format (default: detected from the content)")
+    p.add_argument("--rate", type=float, default=10.0, metavar="HZ",
+                   help="rate of the resampled table (default 10 Hz)")
+    p.add_argument("--columns", type=Path, metavar="TOML",
+                   help="CSV column mapping ([columns] signal = 'column:unit')")
+    p.add_argument("--column", action="append", default=[], metavar="SIGNAL=COLUMN[:UNIT]",
+                   help="one CSV column mapping entry (repeatable)")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "fit", help="fit a diagnoser configuration for your aircraft from fault-free logs",
+        description="Identify the aircraft's thrust map, drag, throttle map, pitot noise and "
+                    "residual prewhitening from fault-free flight logs (any format replay "
+                    "reads) and write its [diagnoser] TOML plus a fit report.",
+        epilog="logs: LOG or LOG@START:STOP (seconds). Then: airspeed-fdi calibrate --logs "
+               "... --config OUT --false-alarm-rate R --out DIR (docs/your-aircraft.md)")
+    p.add_argument("logs", nargs="+", metavar="LOG", help="fault-free flight log(s)")
+    p.add_argument("--out", type=Path, required=True, metavar="TOML",
+                   help="the aircraft configuration to write, e.g. aircraft.toml")
+    p.add_argument("--known", nargs="+", action="extend", default=[], metavar="KEY=VALUE",
+                   help="data-sheet values: any DiagnoserConfig field (mass=2.9 "
+                   "wing_area=0.55 prop_diameter=0.28 ...) or prop_pitch=METRES")
+    p.add_argument("--base", type=Path, metavar="TOML",
+                   help="configuration whose other fields are kept (default: library's)")
+    add_log_options(p)
+    p.add_argument("--no-plot", action="store_true", help="do not draw the fit figure")
+    p.set_defaults(func=run_fit)
+
+
+def _user_error(message: str) -> Exception:
+    from airspeed_fdi.cli import UserError
+
+    return UserError(message)
+
+
+def parse_known(entries: list[str]) -> dict[str, Any]:
+    """``KEY=VALUE`` entries as a dict (values read as TOML: numbers, true/false, strings)."""
+    out: dict[str, Any] = {}
+    for entry in entries:
+        key, sep, text = entry.partition("=")
+        key = key.strip()
+        if not sep or not key or not text.strip():
+            raise ValueError(f"--known {entry!r}: expected KEY=VALUE, e.g. mass=2.9")
+        try:
+            value = tomllib.loads(f"v = {text.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text.strip()
+        out[key] = value
+    return out
+
+
+def _columns(args: argparse.Namespace) -> dict | None:
+    from airspeed_fdi.logs.cli import _columns as replay_columns
+
+    return replay_columns(args)
+
+
+def read_flights(args: argparse.Namespace, logs: list[str], config: Any,
+                 keep_fallback: bool) -> tuple[list[dict], list[str], list[str]]:
+    """(telemetries, names, reader warnings) of the logs; UserError names the bad input."""
+    from airspeed_fdi.identify.logs import parse_segment, read_segment
+    from airspeed_fdi.logs.table import LogError
+
+    tels, names, notes = [], [], []
+    try:
+        columns = _columns(args)
+        for text in logs:
+            seg = parse_segment(text, args.start, args.stop)
+            tel, w = read_segment(seg, config, format=args.format, rate_hz=args.rate,
+                                  columns=columns, keep_fallback=keep_fallback)
+            tels.append(tel)
+            names.append(seg.label)
+            notes += w
+    except (LogError, ValueError) as exc:
+        raise _user_error(str(exc).splitlines()[0]) from None
+    return tels, names, notes
+
+
+def _load_config(path: Path | None) -> Any:
+    from airspeed_fdi.config import DiagnoserConfig
+
+    if path is None:
+        return DiagnoserConfig()
+    try:
+        return DiagnoserConfig.from_toml(path)
+    except ValueError as exc:
+        raise _user_error(str(exc)) from None
+
+
+def _comment(text: str) -> str:
+    return "".join(f"# {line}\n" for line in text.splitlines())
+
+
+def run_fit(args: argparse.Namespace) -> int:
+    from airspeed_fdi.identify import fit_config_report
+    from airspeed_fdi.identify.report import plot_fit
+
+    base = _load_config(args.base)
+    try:
+        known = parse_known(args.known)
+    except ValueError as exc:
+        raise _user_error(str(exc)) from None
+    tels, names, notes = read_flights(args, args.logs, base, keep_fallback=False)
+    for line in notes:
+        print(f"log: {line}")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            cfg, report = fit_config_report(tels, base, names=names, dt=1.0 / args.rate,
+                                            **known)
+    except ValueError as exc:
+        raise _user_error(str(exc)) from None
+    text = report.text()
+    print(text)
+    out = args.out
+    out.parent.mkdir(parents=True, exist_ok=True)
+    header = ("Aircraft configuration fitted by `airspeed-fdi fit` from fault-free logs:\n"
+              + "\n".join(names) + "\n\n" + text + "\n\nThresholds are not calibrated yet: "
+              "run `airspeed-fdi calibrate --logs ... --config` on it.")
+    import tomli_w
+
+    out.write_text(_comment(header) + tomli_w.dumps({"diagnoser": cfg.to_dict()}))
+    stem = out.with_suffix("")
+    Path(f"{stem}_fit.json").write_text(json.dumps(report.to_dict(), indent=2, default=float))
+    print(f"wrote {out}, {stem}_fit.json")
+    if not args.no_plot and report.balance is not None:
+        print(f"wrote {plot_fit(report, Path(f'{stem}_fit.png'))}")
+    return 0
+
+
+def run_calibrate_logs(args: argparse.Namespace) -> int:
+    """``airspeed-fdi calibrate --logs``: thresholds from fault-free logs of your aircraft."""
+    from airspeed_fdi.identify import calibrate_config_report
+    from airspeed_fdi.identify.report import write_calibration
+
+    if args.config is None:
+        raise _user_error("--logs: needs --config, the aircraft TOML (from `airspeed-fdi fit`)")
+    if args.false_alarm_rate is None:
+        raise _user_error("--logs: needs --false-alarm-rate R (false alarms per flight hour)")
+    config = _load_config(args.config)
+    tels, names, notes = read_flights(args, args.logs, config, keep_fallback=True)
+    for line in notes:
+        print(f"log: {line}")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            cfg, report = calibrate_config_report(config, tels, args.false_alarm_rate,
+                                                  dt=1.0 / args.rate, names=names)
+    except ValueError as exc:
+        raise _user_error(str(exc)) from None
+    print(report.text())
+    paths = write_calibration(report, args.out, source=args.config)
+    for kind, path in paths.items():
+        print(f"wrote {kind}: {path}")
+    return 0
