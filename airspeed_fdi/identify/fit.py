@@ -76,7 +76,8 @@ class FitReport:
         return {"flights": self.flights, "known": self.known,
                 "balance": None if b is None else {
                     "values": b.values, "std": b.std, "prior": b.prior,
-                    "identified": b.identified, "force_rms_n": b.force_rms_n, "r2": b.r2,
+                    "identified": b.identified, "determined": b.determined,
+                    "force_rms_n": b.force_rms_n, "r2": b.r2,
                     "n_samples": b.n_samples, "j_range": b.j_range,
                     "inflation": b.inflation},
                 "ekf_r": self.ekf_r, "ar": self.ar, "residual_std": self.residual_std,
@@ -208,6 +209,14 @@ def fit_config_report(telemetries: Sequence[Mapping[str, Any]],
                                 f"std {balance.std[k]:.2g} vs prior {prior[k][1]:.2g}): it "
                                 f"stays near the prior, {what}; fly a range of speeds and "
                                 f"climbs or pass it with --known {k}=...")
+                elif not balance.determined[k]:
+                    warn.append(f"{k} = {balance.values[k]:.4g}: poorly determined by these "
+                                f"flights (+- {balance.std[k]:.2g}; thrust and drag are nearly "
+                                f"collinear in cruise, J {balance.j_range[0]:.2f}.."
+                                f"{balance.j_range[1]:.2f}); the fitted value is used"
+                                + (" and the observer adapts it in flight (33)"
+                                   if k.startswith("theta") else "")
+                                + "; longer flights over a range of speeds narrow it")
             cfg = cfg.replace(**{k: balance.values[k] for k in thrust_keys})
     # bounds of (64) and of the input check, from the ranges flown
     n_seen = np.concatenate([f.telemetry["n_prop"][np.isfinite(f.telemetry["n_prop"])]

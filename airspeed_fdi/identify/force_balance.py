@@ -33,16 +33,13 @@ from airspeed_fdi.atmosphere import G0_M_S2, isa_density
 from airspeed_fdi.logs.nprop_fallback import _smooth
 from airspeed_fdi.propeller import BANSHEE_PITCH_RATIO
 
-#: centred smoothing of every signal before differentiation [s].  Gusts change the airspeed
-#: without a force and the autopilot answers them with throttle, which biases a fit on fast
-#: signals (closed-loop identification): on three 600-s Kestrel flights (moderate turbulence)
-#: k_T at the cruise J came out 0.075 with 1 s, 0.060 with 4 s and 0.055 with 8 s (true
-#: 0.056), Theta_uu -0.044, -0.034, -0.030 (true -0.031).
-SMOOTH_S = 8.0
+#: centred smoothing of every signal before differentiation [s]
+SMOOTH_S = 2.0
 PRIOR_REL_STD_PITCH = 0.3  #: prior std of k_T0, k_T1 relative to |value|, pitch known
 PRIOR_REL_STD = 0.6  #: the same without the pitch (the base propeller's line as it is)
 THETA_PRIOR_STD = 1.0  #: Theta's prior std: practically uninformative
 UNIDENTIFIED = 0.5  #: posterior/prior std ratio above which a parameter is "not identified"
+REL_STD_MAX = 0.25  #: posterior std / |value| above which it is "poorly determined"
 MIN_SAMPLES = 200  #: usable samples needed (20 s at 10 Hz)
 NAMES = ("k_t0", "k_t1", "theta_uu0", "theta_uualpha0")
 
@@ -54,7 +51,8 @@ class BalanceFit:
     values: dict[str, float]
     std: dict[str, float]  #: posterior standard deviation
     prior: dict[str, tuple[float, float]]  #: (mean, std) of the prior; known ones absent
-    identified: dict[str, bool]
+    identified: dict[str, bool]  #: the data moved it well away from its prior's spread
+    determined: dict[str, bool]  #: identified and within REL_STD_MAX of its value
     force_rms_n: float  #: rms of the residual of (18) [N]
     r2: float  #: share of the variance of m (du/dt + g sin theta) explained
     n_samples: int
@@ -75,6 +73,56 @@ def prior_propeller(k_t0: float, k_t1: float, prop_diameter: float,
     k0 = k_t0 - k_t1 * shift  # (2): k_T(J) = k_T,ref(J - (P' - P'_ref))
     return k0, k_t1, (f"the base thrust line shifted by the pitch scaling (2) to P' = "
                       f"{prop_pitch / prop_diameter:.3g}: k_T = {k0:.4g} {k_t1:+.4g} J")
+
+
+#: m du/dt of (18) from the GPS velocity (inertial) rather than from the pitot: gusts change
+#: the airspeed without a force and the autopilot answers them with throttle, which biases a
+#: fit on d(v_pitot)/dt (closed-loop identification).  Measured on 3 x 3 Kestrel flights of
+#: 400 s (moderate turbulence): R^2 of (18) 0.29-0.38 -> 0.72-0.85.
+INERTIAL = True
+WIND_WINDOW_S = 120.0  #: the mean wind is fitted per window of this length [s]
+
+
+def mean_wind(vn: np.ndarray, ve: np.ndarray, v_air: np.ndarray) -> tuple[float, float]:
+    """Constant wind (w_n, w_e) [m/s] with |v_ground - w| = v_air in the least-squares sense.
+
+    Linear in (w_n, w_e, c = |w|^2): 2 v_g . w - c = |v_g|^2 - v_air^2.
+    """
+    ok = np.isfinite(vn) & np.isfinite(ve) & np.isfinite(v_air)
+    if ok.sum() < 10:
+        return 0.0, 0.0
+    A = np.column_stack([2 * vn[ok], 2 * ve[ok], -np.ones(ok.sum())])
+    b = vn[ok] ** 2 + ve[ok] ** 2 - v_air[ok] ** 2
+    sol, *_ = np.linalg.lstsq(A, b, rcond=None)
+    return float(sol[0]), float(sol[1])
+
+
+def inertial_acceleration(tel: dict[str, np.ndarray], u: np.ndarray, dt: float,
+                          width: int) -> np.ndarray:
+    """Acceleration along the air-relative velocity [m/s^2] from the GPS velocity.
+
+    With the wind w constant over ``WIND_WINDOW_S``, d(v_air)/dt = d(v_ground)/dt, and its
+    component along v_air = v_ground - w is what (18)'s m du/dt is; unlike the derivative of
+    the pitot airspeed it holds no gust (a gust changes the airspeed without a force).
+    Falls back to du/dt of the pitot where the GPS is invalid.
+    """
+    v = np.asarray(tel["v_gps"], float)
+    psi = np.asarray(tel["psi_gps"], float)
+    valid = np.asarray(tel.get("gps_valid", np.ones_like(v)), float) > 0.5
+    vn = np.where(valid, v * np.cos(psi), np.nan)
+    ve = np.where(valid, v * np.sin(psi), np.nan)
+    vn_s, ve_s = _smooth(vn, width), _smooth(ve, width)
+    an, ae = np.gradient(vn_s, dt), np.gradient(ve_s, dt)
+    n_win = max(1, int(round(WIND_WINDOW_S / dt)))
+    wn, we = np.zeros_like(v), np.zeros_like(v)
+    for a in range(0, v.size, n_win):
+        sl = slice(a, min(v.size, a + n_win))
+        wn[sl], we[sl] = mean_wind(vn_s[sl], ve_s[sl], u[sl])
+    an_air, ae_air = vn_s - wn, ve_s - we
+    norm = np.hypot(an_air, ae_air)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        along = (an * an_air + ae * ae_air) / norm
+    return np.where(np.isfinite(along), along, np.gradient(u, dt))
 
 
 def _lag1(x: np.ndarray) -> float:
@@ -98,7 +146,7 @@ def fit_force_balance(flights: Sequence[dict[str, np.ndarray]], dts: Sequence[fl
     for tel, dt in zip(flights, dts, strict=True):
         width = max(1, int(round(SMOOTH_S / dt)))
         u = _smooth(np.asarray(tel["v_pitot"], float), width)
-        du = np.gradient(u, dt)
+        du = inertial_acceleration(tel, u, dt, width) if INERTIAL else np.gradient(u, dt)
         theta = _smooth(np.asarray(tel["theta"], float), width)
         n = _smooth(np.asarray(tel["n_prop"], float), width)
         alpha = _smooth(np.asarray(tel.get("alpha", np.zeros_like(u)), float), width)
@@ -149,13 +197,16 @@ def fit_force_balance(flights: Sequence[dict[str, np.ndarray]], dts: Sequence[fl
     identified = {k: True for k in known}
     identified.update({k: bool(s / s0[i] <= UNIDENTIFIED) for i, (k, s) in
                        enumerate(zip(free, std, strict=True))})
+    determined = {k: bool(identified[k] and out_std[k] <= REL_STD_MAX * abs(values[k]))
+                  for k in identified}
     model = sum((values[k] * cols[k] for k in names), np.zeros_like(y))
     resid = y - model
     force_rms = float(np.sqrt(np.mean((resid * rho_all) ** 2)))
     r2 = float(1.0 - np.var(resid * rho_all) / max(np.var(y * rho_all), 1e-12))
     J = u_all / (n_all * prop_diameter)
     step = max(1, y.size // 3000)
-    return BalanceFit(values, out_std, {k: prior[k] for k in free}, identified, force_rms, r2,
+    return BalanceFit(values, out_std, {k: prior[k] for k in free}, identified, determined,
+                      force_rms, r2,
                       int(y.size), (float(np.percentile(J, 5)), float(np.percentile(J, 95))),
                       inflation, trace=((y * rho_all)[::step], (model * rho_all)[::step]))
 
