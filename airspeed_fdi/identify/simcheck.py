@@ -98,11 +98,27 @@ def detection(config: DiagnoserConfig, flights: Sequence[dict[str, np.ndarray]],
     return {"false_alarms": fa, "hours": hours, "steps": per_step}
 
 
+def equilibrium_airspeed(config: DiagnoserConfig, n: float, theta: float, rho: float) -> float:
+    """Airspeed [m/s] at which (18) balances for shaft speed ``n`` [1/s] and pitch ``theta``
+    [rad] with the config's thrust (3) and drag (29): the well-determined combination."""
+    d = config.prop_diameter
+    a = 0.5 * config.wing_area * config.theta_uu0  # u^2
+    b = config.k_t1 * d**3 * n  # u
+    c = config.k_t0 * d**4 * n * n - config.mass * 9.80665 * np.sin(theta) / rho
+    roots = np.roots([a, b, c])
+    real = roots[np.isreal(roots) & (roots.real > 0)].real
+    return float(real.min()) if real.size else float("nan")
+
+
 def compare(scenario_path: str | Path, train_seeds: Sequence[int],
             test_seeds: Sequence[int], duration_s: float, rate_per_hour: float,
             steps_m_s: Sequence[float], onsets_s: Sequence[float], settle_time: float,
-            base: DiagnoserConfig | None = None) -> dict[str, Any]:
-    """Fit + calibrate on ``train_seeds``, evaluate on ``test_seeds``: fitted vs true."""
+            base: DiagnoserConfig | None = None,
+            others: dict[str, dict[str, float]] | None = None) -> dict[str, Any]:
+    """Fit + calibrate on ``train_seeds``, evaluate on ``test_seeds``: fitted vs true.
+
+    ``others``: more cases, name -> known values (e.g. another aircraft's parameters).
+    """
     import warnings
 
     from airspeed_fdi.identify import calibrate_config_report, fit_config_report
@@ -116,7 +132,8 @@ def compare(scenario_path: str | Path, train_seeds: Sequence[int],
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         cases = {"fitted": dict(sheet), "true": {**sheet, **{k: truth[k] for k in
-                                                           ("k_t0", "k_t1", "theta_uu0")}}}
+                                                           ("k_t0", "k_t1", "theta_uu0")}},
+                 **(others or {})}
         for name, known in cases.items():
             cfg, fit = fit_config_report(train, base, settle_time=settle_time, **known)
             cfg, cal = calibrate_config_report(cfg, train, rate_per_hour)

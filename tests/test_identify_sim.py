@@ -1,0 +1,62 @@
+"""Part 3 of the fit/calibrate check on the simulator: the Kestrel trainer
+(models/kestrel.toml: 25 kg, 1.2 m^2, 20x18 in propeller, 35 m/s; the Banshee is 73 kg,
+2.0 m^2, 26x32 in, 50 m/s) flown fault free, fitted and calibrated with the library, and
+compared on held-out flights (other seeds) with the configuration built from its true
+parameters (same noise fit, same calibration).  Short flights here; the longer version is
+benchmarks/identify_kestrel.py."""
+
+import numpy as np
+import pytest
+
+from airspeed_fdi.config import DiagnoserConfig
+from airspeed_fdi.identify.simcheck import compare, equilibrium_airspeed
+from airspeed_fdi.plant.scenario import MODELS_DIR
+
+SCENARIO = MODELS_DIR / "scenarios" / "fault_free_kestrel.toml"
+BASE = MODELS_DIR / "diagnoser_banshee.toml"  #: the shipped design (tuned on the Banshee)
+STEPS = (-6.0, -4.0, 4.0, 6.0)  #: pitot steps added to the held-out flights [m/s]
+#: stated limits of "within what the true parameters give"
+P_D_LOSS = 0.25  #: detection probability of each step size at most this much lower
+DELAY_LOSS_S = 2.0  #: median delay at most this much longer
+V_EQ_ERR = 1.0  #: equilibrium airspeed of the fitted force balance within this [m/s]
+
+
+@pytest.fixture(scope="module")
+def result():
+    return compare(SCENARIO, train_seeds=(11, 12, 13), test_seeds=(21, 22), duration_s=400.0,
+                   rate_per_hour=0.1, steps_m_s=STEPS, onsets_s=(200.0, 300.0),
+                   settle_time=60.0, base=DiagnoserConfig.from_toml(BASE))
+
+
+def test_fitted_parameters_are_within_their_stated_uncertainty(result):
+    truth, fit = result["truth"], result["fitted"]
+    cfg, b = fit["config"], fit["fit"].balance
+    for k in ("k_t0", "k_t1", "theta_uu0"):
+        assert abs(getattr(cfg, k) - truth[k]) <= 3.0 * b.std[k], k
+    # what cruise data do determine: the speed at which thrust balances drag
+    rho = 1.2017  # ISA at the 200 m cruise altitude
+    n_cruise = 87.9  # rev/s, the trimmed shaft speed
+    v_true = equilibrium_airspeed(result["true"]["config"], n_cruise, 0.0273, rho)
+    v_fit = equilibrium_airspeed(cfg, n_cruise, 0.0273, rho)
+    assert v_true == pytest.approx(35.0, abs=0.1)
+    assert abs(v_fit - v_true) < V_EQ_ERR
+    assert b.r2 > 0.6
+
+
+def test_detection_on_held_out_flights_is_as_with_the_true_parameters(result):
+    fit, true = result["fitted"]["detection"], result["true"]["detection"]
+    assert fit["false_alarms"] <= true["false_alarms"]
+    assert fit["false_alarms"] == 0 and fit["hours"] > 0.18
+    for a in STEPS:
+        f, t = fit["steps"][a], true["steps"][a]
+        assert f["p_d"] >= t["p_d"] - P_D_LOSS, a
+        if f["median_delay_s"] is not None and t["median_delay_s"] is not None:
+            assert f["median_delay_s"] <= t["median_delay_s"] + DELAY_LOSS_S, a
+    # the 6 m/s steps are found at all (the comparison is not between two blind detectors)
+    assert fit["steps"][6.0]["p_d"] >= 0.75 and fit["steps"][-6.0]["p_d"] >= 0.75
+
+
+def test_calibration_reports_its_basis(result):
+    cal = result["fitted"]["calibration"]
+    assert cal.hours_needed == pytest.approx(-np.log(0.05) / 0.1)
+    assert all(t.gamma_lo <= t.gamma <= t.gamma_hi for t in cal.thresholds)
