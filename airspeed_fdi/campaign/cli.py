@@ -193,7 +193,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     c.add_argument("--logs", nargs="+", metavar="LOG", help="calibrate on these fault-free "
                    "logs (LOG or LOG@START:STOP) of your aircraft instead of the simulator; "
                    "needs --config (from `airspeed-fdi fit`) and --false-alarm-rate")
-    add_log_options(c)
+    add_log_options(c, calibrate=True)
     c.set_defaults(func=run_calibrate)
 
     e = subparsers.add_parser("evaluate", help="false alarms, Table III, delays, isolation, "

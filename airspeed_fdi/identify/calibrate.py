@@ -3,8 +3,8 @@
 The library's design method, as ``airspeed-fdi calibrate`` applies it to simulated flights
 (:mod:`airspeed_fdi.campaign.calibrate`): the diagnoser runs over every flight with the alarm
 off, the settled statistics of each threshold field ``gamma<i>`` (statistic ``g<i>``) are cut
-into ``BLOCK_S`` blocks, and the Weibull law (43) of the block maxima of ln g, pooled over
-flights by scale, gives (44) the threshold for the rate
+into blocks (``BLOCK_S``, a minute, by default), and the Weibull law (43) of the block maxima
+of ln g, pooled over flights by scale, gives (44) the threshold for the rate
 (:func:`airspeed_fdi.thresholds.design_threshold_blocks`, "worst" flight condition).
 
 The report says what the design rests on:
@@ -67,6 +67,7 @@ class CalibrationReport:
     false_alarms_per_hour: float
     hours: float  #: settled fault-free hours used
     hours_needed: float  #: hours with zero false alarms that show the rate (95 %)
+    block_s: float  #: block length of the maxima [s]
     thresholds: list[ThresholdReport]
     flights: list[dict[str, Any]]
     warnings: list[str] = field(default_factory=list)
@@ -76,7 +77,7 @@ class CalibrationReport:
     def to_dict(self) -> dict[str, Any]:
         return {"false_alarms_per_hour": self.false_alarms_per_hour, "hours": self.hours,
                 "hours_needed": self.hours_needed, "ci_level": CI_LEVEL,
-                "block_s": BLOCK_S, "condition": CONDITION, "flights": self.flights,
+                "block_s": self.block_s, "condition": CONDITION, "flights": self.flights,
                 "thresholds": [t.__dict__ for t in self.thresholds],
                 "warnings": self.warnings,
                 "gammas": {t.field: t.gamma for t in self.thresholds}}
@@ -84,7 +85,7 @@ class CalibrationReport:
     def text(self) -> str:
         lines = [f"thresholds for {self.false_alarms_per_hour:g} false alarms/h from "
                  f"{len(self.flights)} flight(s), {self.hours:.2f} settled fault-free hours "
-                 f"({BLOCK_S:g}-s block maxima, Weibull (43)-(44), {CONDITION} flight)"]
+                 f"({self.block_s:g}-s block maxima, Weibull (43)-(44), {CONDITION} flight)"]
         for t in self.thresholds:
             lines.append(f"  {t.field} = {t.gamma:.4g} ({100 * CI_LEVEL:.0f} % box "
                          f"{t.gamma_lo:.3g} .. {t.gamma_hi:.3g}; {t.blocks} blocks of "
@@ -98,7 +99,7 @@ class CalibrationReport:
         return "\n".join(lines)
 
 
-def _gamma_box(maxima: list[np.ndarray], p_hour: float, design: Any) -> tuple[float, float]:
+def _gamma_box(maxima: list[np.ndarray], p_hour: float, block_s: float) -> tuple[float, float]:
     """(44) at the corners of the confidence box of the pooled ln-maxima fit."""
     from airspeed_fdi.thresholds import (
         per_hour_to_per_sample,
@@ -110,7 +111,7 @@ def _gamma_box(maxima: list[np.ndarray], p_hour: float, design: Any) -> tuple[fl
     pooled, bs, _ = pool_scaled(maxima)
     ci = weibull_fit_ci(pooled, CI_LEVEL)
     b_cond = float(bs.max())
-    p_block = per_hour_to_per_sample(p_hour, BLOCK_S)
+    p_block = per_hour_to_per_sample(p_hour, block_s)
     corners = [weibull_threshold(b_cond * b, k, p_block) for b in (ci.b_lo, ci.b_hi)
                for k in (ci.k_lo, ci.k_hi) if b > 0 and k > 0]
     cap = math.log(1e300)
@@ -120,9 +121,10 @@ def _gamma_box(maxima: list[np.ndarray], p_hour: float, design: Any) -> tuple[fl
 
 def calibrate_config_report(config: DiagnoserConfig, telemetries: Sequence[Mapping[str, Any]],
                             false_alarms_per_hour: float, dt: float = 0.1, *,
-                            names: Sequence[str] | None = None
+                            block_s: float = BLOCK_S, names: Sequence[str] | None = None
                             ) -> tuple[DiagnoserConfig, CalibrationReport]:
-    """:func:`calibrate_config` and its :class:`CalibrationReport`."""
+    """:func:`calibrate_config` and its :class:`CalibrationReport` (``names`` label the
+    flights in messages)."""
     import warnings
 
     from airspeed_fdi.thresholds import block_log_maxima, design_from_log_maxima
@@ -133,9 +135,12 @@ def calibrate_config_report(config: DiagnoserConfig, telemetries: Sequence[Mappi
                          f"got {rate!r}")
     if not (isinstance(dt, (int, float)) and dt > 0 and math.isfinite(dt)):
         raise ValueError(f"dt: expected a positive sample time in s, got {dt!r}")
+    if not (isinstance(block_s, (int, float)) and block_s >= 2 * dt):
+        raise ValueError(f"block_s: expected a block length of at least two samples [s], "
+                         f"got {block_s!r}")
     flights = prepare(telemetries, config, names, dt)
     outs = run_free(config, flights)
-    block = int(round(BLOCK_S / dt))
+    block = int(round(block_s / dt))
     warn: list[str] = []
     hours = 0.0
     masks = []
@@ -145,7 +150,7 @@ def calibrate_config_report(config: DiagnoserConfig, telemetries: Sequence[Mappi
         hours += float(m.sum()) * dt / 3600.0
         if m.sum() < 2 * block:
             warn.append(f"{f.name}: {m.sum() * dt:.0f} s after settle_time "
-                        f"{config.settle_time:g} s, less than two {BLOCK_S:g}-s blocks: left "
+                        f"{config.settle_time:g} s, less than two {block_s:g}-s blocks: left "
                         "out of the threshold fits")
     reports, gammas, samples = [], {}, {}
     for gname, stat in gamma_fields(config).items():
@@ -165,15 +170,15 @@ def calibrate_config_report(config: DiagnoserConfig, telemetries: Sequence[Mappi
             used.append(x)
         samples[stat] = per_flight
         if not maxima:
-            raise ValueError(f"{gname}: no flight has two {BLOCK_S:g}-s blocks of varying "
+            raise ValueError(f"{gname}: no flight has two {block_s:g}-s blocks of varying "
                              f"settled {stat} after settle_time {config.settle_time:g} s; "
                              "give longer fault-free flights")
         if sum(mx.size for mx in maxima) < 10:
             warn.append(f"{gname}: only {sum(mx.size for mx in maxima)} block maxima: the "
                         "Weibull tail fit is weak, the threshold uncertain (see its box)")
-        design = design_from_log_maxima(maxima, rate, BLOCK_S, CONDITION)
+        design = design_from_log_maxima(maxima, rate, block_s, CONDITION)
         g = max(float(design.gamma), 1.0)
-        lo, hi = _gamma_box(maxima, rate, design)
+        lo, hi = _gamma_box(maxima, rate, block_s)
         crossings = sum(int(np.any(x >= g)) for x in used)
         gammas[gname] = g
         reports.append(ThresholdReport(gname, stat, g, max(lo, 1.0), max(hi, 1.0),
@@ -185,14 +190,15 @@ def calibrate_config_report(config: DiagnoserConfig, telemetries: Sequence[Mappi
         warnings.warn(CalibrationWarning(w), stacklevel=3)
     new = config.replace(**gammas)
     report = CalibrationReport(
-        new, float(rate), hours, ZERO_EVENT_FACTOR / rate, reports,
+        new, float(rate), hours, ZERO_EVENT_FACTOR / rate, float(block_s), reports,
         [{"name": f.name, "duration_s": f.duration_s, "settled_s": float(m.sum()) * dt}
          for f, m in zip(flights, masks, strict=True)], warn, samples)
     return new, report
 
 
 def calibrate_config(config: DiagnoserConfig, telemetries: Sequence[Mapping[str, Any]],
-                     false_alarms_per_hour: float, dt: float = 0.1) -> DiagnoserConfig:
+                     false_alarms_per_hour: float, dt: float = 0.1, *,
+                     block_s: float = BLOCK_S) -> DiagnoserConfig:
     """``config`` with its thresholds set for ``false_alarms_per_hour`` (module docstring).
 
     Args:
@@ -202,8 +208,11 @@ def calibrate_config(config: DiagnoserConfig, telemetries: Sequence[Mapping[str,
             each at least ``settle_time`` + two minutes long.
         false_alarms_per_hour: the stated rate, e.g. 0.01.
         dt: sample time of the telemetry [s].
+        block_s: block length of the maxima [s]; the default minute makes them nearly
+            independent; shorter only for flights too short for two minutes of blocks.
 
     :func:`calibrate_config_report` also returns the :class:`CalibrationReport` (threshold
     uncertainty, hours needed to show the rate).  ValueError names what is wrong.
     """
-    return calibrate_config_report(config, telemetries, false_alarms_per_hour, dt)[0]
+    return calibrate_config_report(config, telemetries, false_alarms_per_hour, dt,
+                                   block_s=block_s)[0]

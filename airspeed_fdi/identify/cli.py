@@ -16,8 +16,15 @@ from pathlib import Path
 from typing import Any
 
 
-def add_log_options(p: argparse.ArgumentParser) -> None:
-    """Options shared by ``fit`` and ``calibrate --logs`` for reading logs."""
+def add_log_options(p: argparse.ArgumentParser, calibrate: bool = False) -> None:
+    """Options shared by ``fit`` and ``calibrate --logs`` for reading logs (``calibrate``:
+    also the block length of the threshold design)."""
+    if calibrate:
+        from airspeed_fdi.identify.calibrate import BLOCK_S
+
+        p.add_argument("--block", type=float, default=BLOCK_S, metavar="S",
+                       help=f"--logs: block length of the maxima [s] (default {BLOCK_S:g}; "
+                       "shorter only for flights of a few minutes)")
     p.add_argument("--start", type=float, metavar="S",
                    help="use each log from this time [s] (unless it names LOG@START:STOP)")
     p.add_argument("--stop", type=float, metavar="S", help="use each log up to this time [s]")
@@ -170,7 +177,8 @@ def run_calibrate_logs(args: argparse.Namespace) -> int:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             cfg, report = calibrate_config_report(config, tels, args.false_alarm_rate,
-                                                  dt=1.0 / args.rate, names=names)
+                                                  dt=1.0 / args.rate, block_s=args.block,
+                                                  names=names)
     except ValueError as exc:
         raise _user_error(str(exc)) from None
     print(report.text())

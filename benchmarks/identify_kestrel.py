@@ -1,0 +1,76 @@
+"""Fit and calibrate the Kestrel trainer from its fault-free flights; fitted vs true vs Banshee.
+
+    .venv/bin/python benchmarks/identify_kestrel.py [--train 4] [--test 3] [--duration 1200]
+
+The long version of tests/test_identify_sim.py (airspeed_fdi.identify.simcheck): fault-free
+flights of models/kestrel.toml are fitted (data sheet: mass, wing area, propeller diameter and
+pitch) and calibrated for ``--rate`` false alarms per hour, from the shipped design
+models/diagnoser_banshee.toml.  Three configurations are then run on held-out flights (other
+seeds), fault free and with pitot steps added from several onsets: the fitted one, the one
+with the Kestrel's true k_T0, k_T1, Theta_uu, and the Banshee's parameters (what a user
+without a fit would fly).  Prints the parameters and a detection table (Markdown).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from airspeed_fdi.config import DiagnoserConfig
+from airspeed_fdi.identify.simcheck import compare, equilibrium_airspeed
+from airspeed_fdi.plant.scenario import MODELS_DIR
+
+SCENARIO = MODELS_DIR / "scenarios" / "fault_free_kestrel.toml"
+BASE = MODELS_DIR / "diagnoser_banshee.toml"
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--train", type=int, default=4, help="training flights")
+    p.add_argument("--test", type=int, default=3, help="held-out flights")
+    p.add_argument("--duration", type=float, default=1200.0, help="flight length [s]")
+    p.add_argument("--rate", type=float, default=0.1, help="false alarms per hour")
+    args = p.parse_args()
+    base = DiagnoserConfig.from_toml(BASE)
+    banshee = {k: getattr(base, k) for k in ("mass", "wing_area", "prop_diameter", "k_t0",
+                                             "k_t1", "theta_uu0")}
+    onsets = [300.0 + 200.0 * i for i in range(int((args.duration - 350.0) // 200.0) + 1)]
+    steps = (-8.0, -6.0, -4.0, 4.0, 6.0, 8.0)
+    start = time.perf_counter()
+    r = compare(SCENARIO, range(101, 101 + args.train), range(201, 201 + args.test),
+                args.duration, args.rate, steps, onsets, settle_time=150.0, base=base,
+                others={"banshee": banshee})
+    print(f"{args.train} training + {args.test} held-out flights of {args.duration:g} s, "
+          f"onsets {onsets}, {time.perf_counter() - start:.0f} s wall")
+    truth = r["truth"]
+    j = truth["cruise_j"]
+    print("\n| parameter | true | fitted (+- std) | Banshee |\n|---|---|---|---|")
+    b = r["fitted"]["fit"].balance
+    for k in ("k_t0", "k_t1", "theta_uu0"):
+        print(f"| {k} | {truth[k]:.4f} | {getattr(r['fitted']['config'], k):.4f} "
+              f"(+- {b.std[k]:.3f}) | {banshee[k]:.4f} |")
+    for name in ("true", "fitted", "banshee"):
+        c = r[name]["config"]
+        kt = c.k_t0 + c.k_t1 * j
+        v = equilibrium_airspeed(c, 87.9, 0.0273, 1.2017)
+        print(f"| {name}: k_T at cruise J = {j:.3f}; equilibrium airspeed at 87.9 rev/s | | "
+              f"{kt:.4f}; {v:.2f} m/s | |")
+    print(f"\nforce balance: R^2 {b.r2:.3f}, residual {b.force_rms_n:.2f} N rms; warnings:")
+    for w in r["fitted"]["fit"].warnings:
+        print(f"  {w}")
+    head = " | ".join(f"{a:+g} m/s P_D / median delay" for a in steps)
+    print(f"\n| config | gamma1 / gamma2 / gamma3 | FA on held-out (h) | {head} |")
+    print("|---" * (3 + len(steps)) + "|")
+    for name in ("true", "fitted", "banshee"):
+        c, d = r[name]["config"], r[name]["detection"]
+        cells = []
+        for a in steps:
+            s = d["steps"][a]
+            md = "-" if s["median_delay_s"] is None else f"{s['median_delay_s']:.1f} s"
+            cells.append(f"{s['p_d']:.2f} / {md}")
+        print(f"| {name} | {c.gamma1:.3g} / {c.gamma2:.3g} / {c.gamma3:.3g} | "
+              f"{d['false_alarms']} ({d['hours']:.2f} h) | " + " | ".join(cells) + " |")
+
+
+if __name__ == "__main__":
+    main()
