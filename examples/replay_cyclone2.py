@@ -53,6 +53,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--log", type=Path, default=TRACE, help="the Cyclone2 telemetry CSV")
     ap.add_argument("--out", type=Path, default=ROOT / "out/cyclone2")
+    ap.add_argument("--figures", type=Path, default=None,
+                    help="also draw three cases (72 dpi) into this folder, e.g. docs/logs")
     args = ap.parse_args(argv)
     out = args.out
     aircraft, cal = out / "cyclone2.toml", out / "calibration"
@@ -73,10 +75,28 @@ def main(argv: list[str] | None = None) -> int:
         delay = f"{f['delay_s']:.1f}" if f["detected"] else "missed"
         rows.append(f"| {f['label']} | {delay} | {f['isolated_as'] or '-'} | "
                     f"{s['false_alarms_before_onset']} |")
+    if args.figures is not None:
+        _figures(args.log, cal / "thresholds.toml", args.figures)
     text = "\n".join(rows)
     (out / "results.md").write_text(text + "\n")
     print(text)
     return 0
+
+
+def _figures(log_path: Path, config_path: Path, folder: Path) -> None:
+    """The fault-free replay, a +5 m/s step and a ramp, small (72 dpi), as in docs/logs.md."""
+    from airspeed_fdi.config import DiagnoserConfig
+    from airspeed_fdi.logs import read_log
+    from airspeed_fdi.logs.inject import parse_fault
+    from airspeed_fdi.logs.plot import plot_replay
+    from airspeed_fdi.logs.replay import replay
+
+    config = DiagnoserConfig.from_toml(config_path)
+    log = read_log(log_path, config=config).window(None, STOP_S)
+    for name, case in (("fault_free", None), ("step+5@35", "step:5@35"),
+                       ("ramp+5x0.35@45", "ramp:5,0.35@45")):
+        fault = parse_fault(case) if case else None
+        plot_replay(replay(log, config, fault), folder / f"cyclone2_{name}.png", dpi=72)
 
 
 def _summary(folder: Path, stem: str, case: str | None) -> Path:

@@ -1,5 +1,5 @@
 """Regression case on real flight data: the Cyclone2 tailsitter trace in tests/data (10 Hz,
-derived by examples/replay_cyclone2.py --update-trace from TU Delft MAVLab's data set,
+derived by examples/cyclone2_trace.py --update-trace from TU Delft MAVLab's data set,
 CC BY 4.0), read and replayed fault free and with injected pitot faults."""
 
 from pathlib import Path
@@ -14,7 +14,8 @@ from airspeed_fdi.logs.replay import replay
 from airspeed_fdi.thresholds import design_threshold
 
 TRACE = Path(__file__).parent / "data" / "cyclone2_telemetry.csv"
-#: the Cyclone2 configuration fitted by examples/replay_cyclone2.py (its docstring says how)
+#: a Cyclone2 configuration (hover k_T0, k_T1 from the cruise propulsive power, Theta_uu by
+#: least squares on (18)), as an earlier examples/replay_cyclone2.py fitted it
 CYCLONE2 = DiagnoserConfig().replace(
     mass=1.0, wing_area=0.2, prop_diameter=0.2032, k_t0=0.2998, k_t1=-0.4047,
     theta_uu0=0.04812, n_max=200.0, u_max=30.0, ekf_r=0.01, settle_time=15.0, v_max=60.0,
