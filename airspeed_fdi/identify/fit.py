@@ -231,7 +231,7 @@ def fit_config_report(telemetries: Sequence[Mapping[str, Any]],
     if "theta_uu_max" not in known_cfg:
         bounds["theta_uu_max"] = max(cfg.theta_uu_max, 2.0 * abs(cfg.theta_uu0))
     cfg = cfg.replace(**bounds)
-    if "observer_gain" not in known_cfg:
+    if "observer_gain" not in known_cfg and hasattr(cfg, "observer_gain"):
         rho0 = 1.225
         t_nu = cfg.k_t1 * rho0 * cfg.prop_diameter**3
         bound = stability_bound(t_nu, cfg.n_max, cfg.mass, rho0, cfg.wing_area, cfg.u_max,
@@ -278,8 +278,8 @@ def _fit_noise(cfg: DiagnoserConfig, flights: list[Flight], known_cfg: dict[str,
             warn.append(f"fewer than {MIN_SETTLED} settled fault-free samples: ekf_r and the "
                         "prewhitening coefficients kept from the base configuration")
             return cfg, None, {}, {}
-        if "ekf_r" in known_cfg:
-            break
+        if "ekf_r" in known_cfg or not hasattr(cfg, "ekf_r") or "r1" not in outs[0]:
+            break  # known, or a design without the EKF's R1
         r1 = np.concatenate([o["r1"][m] for o, m in zip(outs, masks, strict=True)])
         new = max(_trimmed_var(r1), EKF_R_FLOOR)
         ratio = new / cfg.ekf_r

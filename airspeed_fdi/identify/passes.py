@@ -58,5 +58,6 @@ def settled(config: Any, flight: Any, out: dict[str, np.ndarray],
     """Samples after the estimators settled and the GLRT window filled, inputs valid."""
     t = flight.telemetry["time"]
     settle = config.settle_time if settle_s is None else settle_s
-    return (t - t[0] >= settle + config.glrt_window * flight.dt) & \
+    window = getattr(config, "glrt_window", 0)
+    return (t - t[0] >= settle + window * flight.dt) & \
         np.asarray(out["input_ok"], bool)
