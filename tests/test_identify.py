@@ -260,3 +260,17 @@ def test_user_errors_are_one_line_exit_2(argv, match, logs, tmp_path, capsys):
     assert code == 2
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert match in err
+
+
+@pytest.mark.parametrize("writer", ["write_ulog", "write_dataflash", "write_tlog"])
+def test_fit_reads_every_binary_log_format(writer, tmp_path, capsys):
+    from airspeed_fdi.logs import writers
+
+    ext = {"write_ulog": "ulg", "write_dataflash": "bin", "write_tlog": "tlog"}[writer]
+    path = getattr(writers, writer)(tmp_path / f"f.{ext}", _flight(10, 300.0))
+    code = main(["fit", str(path), "--out", str(tmp_path / "a.toml"), "--no-plot", "--known",
+                 "mass=40", "wing_area=1.5", "prop_diameter=0.5", "settle_time=30"])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    cfg = DiagnoserConfig.from_toml(tmp_path / "a.toml")
+    assert cfg.theta_uu0 == pytest.approx(TRUE.theta_uu0, abs=0.01)
