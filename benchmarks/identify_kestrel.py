@@ -17,7 +17,7 @@ import argparse
 import time
 
 from airspeed_fdi.config import DiagnoserConfig
-from airspeed_fdi.identify.simcheck import compare, equilibrium_airspeed
+from airspeed_fdi.identify.simcheck import compare, equilibrium_airspeed, force_slopes
 from airspeed_fdi.plant.scenario import MODELS_DIR
 
 SCENARIO = MODELS_DIR / "scenarios" / "fault_free_kestrel.toml"
@@ -53,8 +53,9 @@ def main() -> None:
         c = r[name]["config"]
         kt = c.k_t0 + c.k_t1 * j
         v = equilibrium_airspeed(c, 87.9, 0.0273, 1.2017)
-        print(f"| {name}: k_T at cruise J = {j:.3f}; equilibrium airspeed at 87.9 rev/s | | "
-              f"{kt:.4f}; {v:.2f} m/s | |")
+        fu, fn = force_slopes(c, 87.9, 35.0, 1.2017)
+        print(f"| {name}: k_T at cruise J = {j:.3f}; equilibrium airspeed at 87.9 rev/s; "
+              f"dF/du, dF/dn | | {kt:.4f}; {v:.2f} m/s; {fu:.3f} N s/m, {fn:.3f} N s | |")
     print(f"\nforce balance: R^2 {b.r2:.3f}, residual {b.force_rms_n:.2f} N rms; warnings:")
     for w in r["fitted"]["fit"].warnings:
         print(f"  {w}")

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from airspeed_fdi.config import DiagnoserConfig
-from airspeed_fdi.identify.simcheck import compare, equilibrium_airspeed
+from airspeed_fdi.identify.simcheck import compare, equilibrium_airspeed, force_slopes
 from airspeed_fdi.plant.scenario import MODELS_DIR
 
 SCENARIO = MODELS_DIR / "scenarios" / "fault_free_kestrel.toml"
@@ -19,6 +19,7 @@ STEPS = (-6.0, -4.0, 4.0, 6.0)  #: pitot steps added to the held-out flights [m/
 P_D_LOSS = 0.25  #: detection probability of each step size at most this much lower
 DELAY_LOSS_S = 2.0  #: median delay at most this much longer
 V_EQ_ERR = 1.0  #: equilibrium airspeed of the fitted force balance within this [m/s]
+SLOPE_REL_ERR = 0.2  #: its slopes dF/du, dF/dn at cruise within this share (400-s flights: 15 %)
 
 
 @pytest.fixture(scope="module")
@@ -40,6 +41,9 @@ def test_fitted_parameters_are_within_their_stated_uncertainty(result):
     v_fit = equilibrium_airspeed(cfg, n_cruise, 0.0273, rho)
     assert v_true == pytest.approx(35.0, abs=0.1)
     assert abs(v_fit - v_true) < V_EQ_ERR
+    for f, t in zip(force_slopes(cfg, n_cruise, 35.0, rho),
+                    force_slopes(result["true"]["config"], n_cruise, 35.0, rho), strict=True):
+        assert f == pytest.approx(t, rel=SLOPE_REL_ERR)
     assert b.r2 > 0.6
 
 

@@ -211,9 +211,10 @@ def fit_config_report(telemetries: Sequence[Mapping[str, Any]],
                                 f"climbs or pass it with --known {k}=...")
                 elif not balance.determined[k]:
                     warn.append(f"{k} = {balance.values[k]:.4g}: poorly determined by these "
-                                f"flights (+- {balance.std[k]:.2g}; thrust and drag are nearly "
-                                f"collinear in cruise, J {balance.j_range[0]:.2f}.."
-                                f"{balance.j_range[1]:.2f}); the fitted value is used"
+                                f"flights (+- {balance.std[k]:.2g}; cruise at J "
+                                f"{balance.j_range[0]:.2f}..{balance.j_range[1]:.2f} fixes "
+                                "the net force and its slopes, not the split between "
+                                "thrust and drag); the fitted value is used"
                                 + (" and the observer adapts it in flight (33)"
                                    if k.startswith("theta") else "")
                                 + "; longer flights over a range of speeds narrow it")

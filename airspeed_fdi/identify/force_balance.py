@@ -8,8 +8,13 @@ unknowns p = [k_T0, k_T1, Theta_uu (, Theta_uualpha)]:
     m (du/dt + g sin theta) / rho = k_T0 d^4 n^2 + k_T1 d^3 n u + 1/2 S u^2 Theta_uu
                                     [+ 1/2 S u^2 alpha Theta_uualpha]
 
-Cruise data cannot separate them: at a steady speed J = u/(n d) hardly moves, so n^2, n u and
-u^2 are nearly proportional and only "thrust = drag" is seen.  The fit is therefore Bayesian
+Cruise data cannot separate them: the modelled force is a quadratic form in (n, u), and near
+one cruise ray (J = u/(n d) nearly fixed) data determine its value there and its two slopes
+dF/du, dF/dn, which by Euler's theorem (F = (n dF/dn + u dF/du)/2) are only two numbers: the
+curvature in J, i.e. the split between thrust and drag, needs a range of J.  Even fitted on
+the simulator's noise-free truth signals, k_T at the Kestrel's cruise J comes out twice the
+plant's (the plant's curved k_T(J) and induced drag are outside (4) and (29)), while the
+force's slopes match within 3 % (docs/your-aircraft.md).  The fit is therefore Bayesian
 least squares with a prior on the propeller: the base configuration's k_T line, shifted in J
 by the pitch-ratio scaling (2) when the propeller pitch is known (k_T(J) = k_T,ref(J - (P' -
 P'_ref)), reference P'_ref = the Banshee's 1.23, the propeller the defaults describe).  The

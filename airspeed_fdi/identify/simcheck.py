@@ -110,6 +110,21 @@ def equilibrium_airspeed(config: DiagnoserConfig, n: float, theta: float, rho: f
     return float(real.min()) if real.size else float("nan")
 
 
+def force_slopes(config: DiagnoserConfig, n: float, u: float, rho: float) -> tuple[float,
+                                                                                  float]:
+    """(dF/du [N s/m], dF/dn [N s]) of the modelled force of (18), thrust (3) + drag (29),
+    at shaft speed ``n`` [1/s] and airspeed ``u`` [m/s].
+
+    F is a quadratic form in (n, u): near one cruise ray (J fixed) data determine F there and
+    these two slopes, not its curvature in J, i.e. not the split between k_T0, k_T1 and
+    Theta_uu (Euler: F = (n dF/dn + u dF/du) / 2).
+    """
+    d = config.prop_diameter
+    dfdu = rho * (config.k_t1 * d**3 * n + config.wing_area * u * config.theta_uu0)
+    dfdn = rho * (2.0 * config.k_t0 * d**4 * n + config.k_t1 * d**3 * u)
+    return float(dfdu), float(dfdn)
+
+
 def compare(scenario_path: str | Path, train_seeds: Sequence[int],
             test_seeds: Sequence[int], duration_s: float, rate_per_hour: float,
             steps_m_s: Sequence[float], onsets_s: Sequence[float], settle_time: float,
