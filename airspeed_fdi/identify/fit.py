@@ -186,7 +186,8 @@ def fit_config_report(telemetries: Sequence[Mapping[str, Any]],
                 wing_area=cfg.wing_area, prop_diameter=cfg.prop_diameter, prior=prior,
                 known=fixed, two_parameter=two)
         except ValueError as exc:
-            warn.append(f"{exc}: kept k_t0, k_t1, theta_uu0 of {assumption}")
+            cfg = cfg.replace(**{k: fixed.get(k, prior[k][0]) for k in ("k_t0", "k_t1")})
+            warn.append(f"{exc}: assumed {assumption}, theta_uu0 = {cfg.theta_uu0:g}")
         if balance is not None:
             v = balance.values
             j_mid = 0.5 * sum(balance.j_range)
@@ -219,9 +220,16 @@ def fit_config_report(telemetries: Sequence[Mapping[str, Any]],
                                    if k.startswith("theta") else "")
                                 + "; longer flights over a range of speeds narrow it")
             cfg = cfg.replace(**{k: balance.values[k] for k in thrust_keys})
+    # flights without rpm: n_prop from throttle with the fitted thrust map
+    maps = {}
+    for f in flights:
+        if f.nprop_map is not None:
+            f.telemetry.pop("n_prop", None)
+            f.nprop_map = fill_nprop(f.telemetry, cfg, f.name)
+            maps[f.name] = f.nprop_map.describe()
     # bounds of (64) and of the input check, from the ranges flown
     n_seen = np.concatenate([f.telemetry["n_prop"][np.isfinite(f.telemetry["n_prop"])]
-                             for f in with_rpm]) if with_rpm else np.zeros(0)
+                             for f in flights])
     u_seen = np.concatenate([f.telemetry["v_pitot"][np.isfinite(f.telemetry["v_pitot"])]
                              for f in flights])
     bounds: dict[str, float] = {}
@@ -241,13 +249,6 @@ def fit_config_report(telemetries: Sequence[Mapping[str, Any]],
             notes.append(f"observer_gain raised from {cfg.observer_gain:g} to the stability "
                          f"bound (64) x 1.2 = {1.2 * bound:.3g} 1/s")
             cfg = cfg.replace(observer_gain=float(1.2 * bound))
-    # flights without rpm: n_prop from throttle with the fitted thrust map
-    maps = {}
-    for f in flights:
-        if f.nprop_map is not None:
-            f.telemetry.pop("n_prop", None)
-            f.nprop_map = fill_nprop(f.telemetry, cfg, f.name)
-            maps[f.name] = f.nprop_map.describe()
     cfg, ekf_r, ar, rstd = _fit_noise(cfg, flights, known_cfg, warn, notes, fit_ar)
     for w in warn:
         warnings.warn(FitWarning(w), stacklevel=3)
