@@ -41,3 +41,21 @@ def test_fault_free_quiet_and_steps_found_as_pitot(run):
                  "step -8 m/s at 35 s", "step +5 m/s at 65 s"):
         delay, isolated, before = rows[case]
         assert float(delay) < 3.0 and isolated == "pitot" and before == "0", case
+
+
+@pytest.mark.slow
+def test_the_generic_fmu_with_the_calibrated_values_alarms_as_the_library(run, diagnoser_fmu):
+    """The calibrated TOML's [diagnoser] values are the FMU's parameter names: set as start
+    values (what ``replay --via-fmu`` does), the diagnoser FMU gives the library's alarm."""
+    from airspeed_fdi.logs import read_log
+    from airspeed_fdi.logs.inject import parse_fault
+    from airspeed_fdi.logs.replay import replay
+
+    cfg = DiagnoserConfig.from_toml(run / "calibration" / "thresholds.toml")
+    log = read_log(Path(__file__).parent / "data" / "cyclone2_telemetry.csv",
+                   config=cfg).window(None, 85.0)
+    fault = parse_fault("step:5@35")
+    lib = replay(log, cfg, fault).summary
+    fmu = replay(log, cfg, fault, via_fmu=True, fmu_path=diagnoser_fmu).summary
+    assert fmu["engine"] == "fmu"
+    assert fmu["alarms"] == lib["alarms"] and lib["fault"]["detected"]
