@@ -66,7 +66,9 @@ class FitReport:
     balance: BalanceFit | None
     ekf_r: float | None  #: fitted pitot noise variance [m^2/s^2] (None: known or not fitted)
     ar: dict[str, list[float]]  #: residual -> AR coefficients
-    residual_std: dict[str, float]  #: std of r1.. on the settled samples [m/s]
+    #: std of r1.. on the settled samples [m/s], and ``<r>_whitened_lag1``: the lag-1
+    #: autocorrelation left after prewhitening (near 0: the AR model whitens)
+    residual_std: dict[str, float]
     nprop_maps: dict[str, dict[str, Any]]  #: flight -> throttle map (flights without rpm)
     warnings: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
@@ -105,7 +107,9 @@ class FitReport:
                          f"({math.sqrt(self.ekf_r):.3g} m/s)")
         for r, a in self.ar.items():
             lines.append(f"prewhitening {r}: AR = {', '.join(f'{x:.3f}' for x in a)}, "
-                         f"std {self.residual_std.get(r, float('nan')):.3g} m/s")
+                         f"std {self.residual_std.get(r, float('nan')):.3g} m/s, lag-1 "
+                         f"correlation after whitening "
+                         f"{self.residual_std.get(f'{r}_whitened_lag1', float('nan')):.2f}")
         for name, m in self.nprop_maps.items():
             lines.append(f"n_prop of {name} from throttle: {m['model']}")
         lines += [f"note: {n}" for n in self.notes]
@@ -311,6 +315,10 @@ def _fit_noise(cfg: DiagnoserConfig, flights: list[Flight], known_cfg: dict[str,
             while not _stable_ar(clipped):
                 clipped = 0.9 * clipped
         ar[r] = [round(float(v), 4) for v in clipped]
+        e = x[len(fields):] - sum(a_i * x[len(fields) - i - 1:x.size - i - 1]
+                                  for i, a_i in enumerate(ar[r]))
+        e = e - e.mean()
+        rstd[f"{r}_whitened_lag1"] = float(np.dot(e[1:], e[:-1]) / np.dot(e, e))
         changes.update({k: v for k, v in zip(fields, ar[r], strict=True)
                         if k not in known_cfg})
     return cfg.replace(**changes), ekf_r, ar, rstd
