@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import tomllib
 import warnings
 from pathlib import Path
 from typing import Any
@@ -19,23 +18,26 @@ from typing import Any
 def add_log_options(p: argparse.ArgumentParser, calibrate: bool = False) -> None:
     """Options shared by ``fit`` and ``calibrate --logs`` for reading logs (``calibrate``:
     also the block length of the threshold design)."""
+    from airspeed_fdi.cli import finite, positive
+
     if calibrate:
         from airspeed_fdi.identify.calibrate import BLOCK_S
 
-        p.add_argument("--block", type=float, default=BLOCK_S, metavar="S",
+        p.add_argument("--block", type=positive, default=BLOCK_S, metavar="S",
                        help=f"--logs: block length of the maxima [s] (default {BLOCK_S:g}; "
                        "shorter only for flights of a few minutes)")
-    p.add_argument("--start", type=float, metavar="S",
+    p.add_argument("--start", type=finite, metavar="S",
                    help="use each log from this time [s] (unless it names LOG@START:STOP)")
-    p.add_argument("--stop", type=float, metavar="S", help="use each log up to this time [s]")
+    p.add_argument("--stop", type=finite, metavar="S", help="use each log up to this time [s]")
     p.add_argument("--format", choices=("ulog", "dataflash", "tlog", "csv"),
                    help="log format (default: detected from the content)")
-    p.add_argument("--rate", type=float, default=10.0, metavar="HZ",
+    p.add_argument("--rate", type=positive, default=10.0, metavar="HZ",
                    help="rate of the resampled table (default 10 Hz)")
     p.add_argument("--columns", type=Path, metavar="TOML",
                    help="CSV column mapping ([columns] signal = 'column:unit')")
     p.add_argument("--column", action="append", default=[], metavar="SIGNAL=COLUMN[:UNIT]",
-                   help="one CSV column mapping entry (repeatable)")
+                   help="one CSV column mapping entry, e.g. v_pitot=ias:knots; overrides "
+                   "only that signal (repeatable)")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -49,7 +51,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("logs", nargs="+", metavar="LOG", help="fault-free flight log(s)")
     p.add_argument("--out", type=Path, required=True, metavar="TOML",
                    help="the aircraft configuration to write, e.g. aircraft.toml")
+    from airspeed_fdi.cli import key_value
+
     p.add_argument("--known", nargs="+", action="extend", default=[], metavar="KEY=VALUE",
+                   type=key_value,
                    help="data-sheet values: any DiagnoserConfig field (mass=2.9 "
                    "wing_area=0.55 prop_diameter=0.28 ...) or prop_pitch=METRES")
     p.add_argument("--base", type=Path, metavar="TOML",
@@ -65,22 +70,6 @@ def _user_error(message: str) -> Exception:
     return UserError(message)
 
 
-def parse_known(entries: list[str]) -> dict[str, Any]:
-    """``KEY=VALUE`` entries as a dict (values read as TOML: numbers, true/false, strings)."""
-    out: dict[str, Any] = {}
-    for entry in entries:
-        key, sep, text = entry.partition("=")
-        key = key.strip()
-        if not sep or not key or not text.strip():
-            raise ValueError(f"--known {entry!r}: expected KEY=VALUE, e.g. mass=2.9")
-        try:
-            value = tomllib.loads(f"v = {text.strip()}")["v"]
-        except tomllib.TOMLDecodeError:
-            value = text.strip()
-        out[key] = value
-    return out
-
-
 def _columns(args: argparse.Namespace) -> dict | None:
     from airspeed_fdi.logs.cli import _columns as replay_columns
 
@@ -94,6 +83,8 @@ def read_flights(args: argparse.Namespace, logs: list[str], config: Any,
     from airspeed_fdi.logs.table import LogError
 
     tels, names, notes = [], [], []
+    if args.start is not None and args.stop is not None and not args.stop > args.start:
+        raise _user_error(f"--stop {args.stop:g} must be after --start {args.start:g}")
     try:
         columns = _columns(args)
         for text in logs:
@@ -128,10 +119,7 @@ def run_fit(args: argparse.Namespace) -> int:
     from airspeed_fdi.identify.report import plot_fit
 
     base = _load_config(args.base)
-    try:
-        known = parse_known(args.known)
-    except ValueError as exc:
-        raise _user_error(str(exc)) from None
+    known = dict(args.known)
     tels, names, notes = read_flights(args, args.logs, base, keep_fallback=False)
     for line in notes:
         print(f"log: {line}")
