@@ -99,7 +99,7 @@ def read_flights(args: argparse.Namespace, logs: list[str], config: Any,
     return tels, names, notes
 
 
-def _load_config(path: Path | None) -> Any:
+def _load_config(path: Path | None, option: str) -> Any:
     from airspeed_fdi.config import DiagnoserConfig
 
     if path is None:
@@ -107,7 +107,7 @@ def _load_config(path: Path | None) -> Any:
     try:
         return DiagnoserConfig.from_toml(path)
     except ValueError as exc:
-        raise _user_error(str(exc)) from None
+        raise _user_error(f"{option} {exc}") from None
 
 
 def _comment(text: str) -> str:
@@ -118,7 +118,7 @@ def run_fit(args: argparse.Namespace) -> int:
     from airspeed_fdi.identify import fit_config_report
     from airspeed_fdi.identify.report import plot_fit
 
-    base = _load_config(args.base)
+    base = _load_config(args.base, "--base")
     known = dict(args.known)
     tels, names, notes = read_flights(args, args.logs, base, keep_fallback=False)
     for line in notes:
@@ -157,7 +157,7 @@ def run_calibrate_logs(args: argparse.Namespace) -> int:
         raise _user_error("--logs: needs --config, the aircraft TOML (from `airspeed-fdi fit`)")
     if args.false_alarm_rate is None:
         raise _user_error("--logs: needs --false-alarm-rate R (false alarms per flight hour)")
-    config = _load_config(args.config)
+    config = _load_config(args.config, "--config")
     tels, names, notes = read_flights(args, args.logs, config, keep_fallback=True)
     for line in notes:
         print(f"log: {line}")
