@@ -32,6 +32,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "evaluate": ("airspeed_fdi.campaign.cli", "evaluate detection against baselines"),
     "replay": ("airspeed_fdi.logs.cli", "replay a flight log through the diagnoser"),
     "fit": ("airspeed_fdi.identify.cli", "fit a configuration for your aircraft from its logs"),
+    "monitor": ("airspeed_fdi.monitor.cli", "diagnose a live MAVLink stream"),
 }
 
 
