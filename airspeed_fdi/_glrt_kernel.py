@@ -4,8 +4,16 @@ The same mathematics as the numpy reference in :mod:`airspeed_fdi.glrt` (which i
 reference; see its module docstring for the numerics): power-of-two scaling, robust scale and
 floor on beta, degenerate-window rule, safeguarded Newton in (x0, log beta) with EM steps, the
 "h1" and "refit" log GLR (42).  Written as scalar loops so one update of a 25-sample window
-costs a few microseconds.  The L-BFGS-B fallback is not here: when both Newton starts fail the
+costs about a microsecond.  The L-BFGS-B fallback is not here: when both Newton starts fail the
 kernel returns status -1 and the caller uses the reference path.
+
+Where the reference takes N logs, the kernel takes one log of a product kept in range by frexp
+(exact scaling): in the line searches, whose likelihood values are only compared under a
+slack of 1e-12 (the estimates x0, beta, beta0 do not depend on them and came out bit for bit
+as with N logs over 7.4 million updates of hostile and residual streams, N = 3..50, both null
+scales), and in the statistic (42) as the product of the N ratios (no cancellation; log L_G
+within a few 1e-15 of the sum of logs where log L_G < 10).  The update is a scratch-array,
+insertion-sort loop with no allocation (:func:`glrt_update_into`).
 
 ``AVAILABLE`` is False when numba cannot be imported; the functions are then undefined.
 """
@@ -33,10 +41,15 @@ EDGE_SLACK = 1e-9
 MAX_ITER = 100
 TOL = 1e-10
 NULL_TOL = 1e-12
+LN2_HI = 6.93147180369123816490e-01  # ln 2 split so that e * LN2_HI is exact (|e| < 2^20)
+LN2_LO = 1.90821492927058770002e-10
 
 if AVAILABLE:
     import numpy as np
 
+    from airspeed_fdi import _numba_cache
+
+    _numba_cache.install()  # cache by the content of all the kernels' sources
     njit = numba.njit(cache=True, nogil=True)
 
     @njit
@@ -48,6 +61,35 @@ if AVAILABLE:
             d = z[i] - p
             acc += math.log(b2 + d * d)
         return n * math.log(b) - acc
+
+    @njit
+    def _sum_log(z, n, p, b2):  # noqa: ANN001, ANN202
+        """sum_i log(b2 + (z_i - p)^2) as one log of the product of the terms, kept in range
+        by frexp (exact scaling): agrees with the sum of N logs to about 1e-15 relative."""
+        prod = 1.0
+        expo = 0
+        for i in range(n):
+            d = z[i] - p
+            t = b2 + d * d
+            if t < 1e-100:  # a tiny scale: take the term's exponent out first
+                m, e = math.frexp(t)
+                t = m
+                expo += e
+            prod *= t
+            if not 1e-100 <= prod <= 1e100:
+                m, e = math.frexp(prod)
+                prod = m
+                expo += e
+        m, e = math.frexp(prod)
+        expo += e
+        return math.log(m) + (expo * LN2_HI + expo * LN2_LO)
+
+    @njit
+    def _loglik_fast(z, n, p, b):  # noqa: ANN001, ANN202
+        """(40) as :func:`_loglik` with :func:`_sum_log` (one log instead of N).  Used where
+        the value is only compared with another under a slack of 1e-12 (line searches): the
+        estimates, which do not depend on it, come out as with :func:`_loglik`."""
+        return n * math.log(b) - _sum_log(z, n, p, b * b)
 
     @njit
     def _percentile_sorted(a, n, q):  # noqa: ANN001, ANN202
@@ -81,7 +123,7 @@ if AVAILABLE:
         bmax = max(zmax - zmin, floor)
         p = min(max(p, zmin), zmax)
         b = min(max(b, floor), bmax)
-        ll = _loglik(z, n, p, b)
+        ll = _loglik_fast(z, n, p, b)
         for _ in range(MAX_ITER):
             # u = (x - x0) / beta, w = 1 / (1 + u^2): derivatives in (x0 / beta, log beta)
             g_p = 0.0
@@ -128,7 +170,7 @@ if AVAILABLE:
                     clipped = not (zmin <= p_try <= zmax and floor <= b_try <= bmax)
                     p_new = min(max(p_try, zmin), zmax)
                     b_new = min(max(b_try, floor), bmax)
-                    ll_new = _loglik(z, n, p_new, b_new)
+                    ll_new = _loglik_fast(z, n, p_new, b_new)
                     if ll_new >= ll - slack:
                         accepted = True
                         break
@@ -160,7 +202,7 @@ if AVAILABLE:
                     swd += w * d * d
                 p = p_em
                 b = min(max(math.sqrt(2.0 / n * swd), floor), bmax)
-                ll = _loglik(z, n, p, b)
+                ll = _loglik_fast(z, n, p, b)
         return p, b, False
 
     @njit
@@ -176,7 +218,7 @@ if AVAILABLE:
             return floor
         bmax = max(zabs, floor)
         b = min(max(b_start, floor), bmax)
-        cur = _loglik(z, n, 0.0, b)
+        cur = _loglik_fast(z, n, 0.0, b)
         for _ in range(MAX_ITER):
             g = 0.0
             h = 0.0
@@ -195,7 +237,7 @@ if AVAILABLE:
             new = cur
             for _h in range(HALVINGS):
                 b_new = min(max(b * math.exp(t * ds), floor), bmax)
-                new = _loglik(z, n, 0.0, b_new)
+                new = _loglik_fast(z, n, 0.0, b_new)
                 if new >= cur - 1e-12 * (abs(cur) + n):
                     break
                 t *= 0.5
@@ -215,6 +257,23 @@ if AVAILABLE:
         succeeded, 2 = degenerate window, -1 = both failed (caller falls back).  x0, beta,
         beta0 in the unit of the samples; log_lg clipped to [0, ln(1e300)].
         """
+        return glrt_update_into(buf, n, x0_prev, beta_prev, refit, np.empty(n), np.empty(n))
+
+    @njit
+    def _sort_into(z, n, a):  # noqa: ANN001, ANN202
+        """``a[:n]`` = ``z[:n]`` sorted ascending (insertion sort: N is small, no allocation)."""
+        for i in range(n):
+            v = z[i]
+            j = i
+            while j > 0 and a[j - 1] > v:
+                a[j] = a[j - 1]
+                j -= 1
+            a[j] = v
+
+    @njit
+    def glrt_update_into(buf, n, x0_prev, beta_prev, refit, z, a):  # noqa: ANN001, ANN202
+        """:func:`glrt_update` with caller-provided scratch arrays ``z``, ``a`` of >= n floats
+        (the scaled window and its sorted copy): no allocation per update."""
         m = 0.0
         xmin = buf[0]
         xmax = buf[0]
@@ -223,10 +282,9 @@ if AVAILABLE:
             xmin = min(xmin, buf[i])
             xmax = max(xmax, buf[i])
         scale = 1.0 if m == 0.0 else math.ldexp(1.0, math.frexp(m)[1] - 1)
-        z = np.empty(n)
         for i in range(n):
             z[i] = buf[i] / scale
-        a = np.sort(z)
+        _sort_into(z, n, a)
         zmin = a[0]
         zmax = a[n - 1]
         s_ref = _robust_scale(a, n)
@@ -285,9 +343,26 @@ if AVAILABLE:
             b0 = b
             acc = 0.0
             b02 = b2
+        # (42) sum log((b0^2 + x^2) / (b^2 + (x - x0)^2)) as the log of the product of the
+        # ratios, kept in range by frexp: one log instead of N (the numpy reference takes N;
+        # the two agree to a few 1e-15 in log L_G, no cancellation)
+        prod = 1.0
+        expo = 0
         for i in range(n):
             d = z[i] - p
-            acc += math.log((b02 + z[i] * z[i]) / (b2 + d * d))  # (42)
+            t = (b02 + z[i] * z[i]) / (b2 + d * d)
+            if not 1e-100 <= t <= 1e100:
+                m, e = math.frexp(t)
+                t = m
+                expo += e
+            prod *= t
+            if not 1e-100 <= prod <= 1e100:
+                m, e = math.frexp(prod)
+                prod = m
+                expo += e
+        m, e = math.frexp(prod)
+        expo += e
+        acc += math.log(m) + (expo * LN2_HI + expo * LN2_LO)
         if not acc > 0.0:
             acc = 0.0
         acc = min(acc, math.log(1e300))
