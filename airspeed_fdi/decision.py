@@ -24,11 +24,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-FAULT_NONE = 0
-FAULT_PITOT = 1
-FAULT_GPS_WIND = 2
-FAULT_PROPULSION = 3
-FAULT_UNDETERMINED = 9
+from airspeed_fdi.faults import (  # noqa: F401 - re-exported: the codes' old home
+    FAULT_GPS_WIND,
+    FAULT_NONE,
+    FAULT_PITOT,
+    FAULT_PROPULSION,
+    FAULT_UNDETERMINED,
+)
 
 #: Table II signatures: set of residuals that fire -> fault code
 SIGNATURES: dict[frozenset[int], int] = {

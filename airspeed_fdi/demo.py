@@ -9,11 +9,11 @@ import numpy as np
 
 from airspeed_fdi.config import DiagnoserConfig
 from airspeed_fdi.diagnoser import Diagnoser
+from airspeed_fdi.faults import fault_name, rising_edges
 from airspeed_fdi.synthetic import synthetic_flight
 from airspeed_fdi.thresholds import design_threshold_blocks
 
 MIN_DURATION_S = 1.0  #: shortest synthetic flight [s] (10 samples)
-FAULT_NAMES = {0: "none", 1: "pitot", 2: "GPS/wind", 3: "propulsion", 9: "undetermined"}
 
 
 def summarize(out: dict[str, np.ndarray], onset: float | None) -> list[str]:
@@ -22,11 +22,11 @@ def summarize(out: dict[str, np.ndarray], onset: float | None) -> list[str]:
     lines = []
     alarm = out["alarm"]
     if alarm.any():
-        i = int(np.argmax(alarm))
+        i = int(rising_edges(alarm)[0])
         code = int(out["fault_code"][i])
         delay = "" if onset is None else f" ({t[i] - onset:.1f} s after onset)"
         lines.append(f"first alarm       : t = {t[i]:.1f} s{delay}")
-        lines.append(f"fault isolated as : {FAULT_NAMES.get(code, code)} (fault_code {code})")
+        lines.append(f"fault isolated as : {fault_name(code)} (fault_code {code})")
     else:
         lines.append("first alarm       : none")
     lines.append(f"max g1 / g2 / g3  : {out['g1'].max():.3g} / {out['g2'].max():.3g} / "

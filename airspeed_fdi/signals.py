@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+from airspeed_fdi.faults import FAULT_CODE_DESCRIPTION
+
 
 class Signal(NamedTuple):
     name: str
@@ -37,8 +39,7 @@ DIAGNOSER_OUTPUTS: tuple[Signal, ...] = (
     Signal("g3", "1", "Real", "GLRT statistic L_G (42) on R3"),
     Signal("r4", "1", "Real", "return-to-normal test quantity R4 (48), max over R1 and R2"),
     Signal("alarm", "", "Boolean", "latched fault alarm"),
-    Signal("fault_code", "", "Integer",
-           "0 none, 1 pitot, 2 GPS/wind, 3 propulsion/thrust model, 9 undetermined"),
+    Signal("fault_code", "", "Integer", FAULT_CODE_DESCRIPTION),
     Signal("adaptation_hold", "", "Boolean", "estimators on hold (open loop)"),
     Signal("normal_restored", "", "Boolean", "return to normal confirmed after an alarm"),
     Signal("wind_speed", "m/s", "Real", "estimated wind speed v_w"),

@@ -23,10 +23,12 @@ from airspeed_fdi.campaign.baselines import BASELINES
 from airspeed_fdi.campaign.spec import EvaluateSpec
 from airspeed_fdi.campaign.stats import binomial_ci, poisson_rate_ci
 from airspeed_fdi.campaign.tasks import FlightTask, scheme_pairs
+from airspeed_fdi.faults import FAULT_NONE, FAULT_SHORT
 
 #: the paper's Table III: residual -> (A_s [m/s], A_r [m/s], s_r [m/s^2])
 PAPER_TABLE3 = {"R1": (6.5, 7.5, 0.50), "R2": (4.8, 5.0, 0.35)}
-FAULT_CODES = {0: "missed", 1: "pitot", 2: "gps", 3: "propulsion", 9: "undetermined"}
+#: fault code -> column of the confusion matrix (no alarm = "missed")
+FAULT_CODES = {**FAULT_SHORT, FAULT_NONE: "missed"}
 TRUE_CLASSES = ("pitot", "gps", "propulsion")
 P_REQUIRED = 0.95
 #: sizes of the isolation/clog/icing faults: (magnitude, rate); None = the scenario's own

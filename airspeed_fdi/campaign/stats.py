@@ -8,6 +8,8 @@ import numpy as np
 from scipy.ndimage import maximum_filter1d
 from scipy.stats import beta, chi2
 
+from airspeed_fdi.faults import rising_edges  # noqa: F401 - re-exported (the old home)
+
 #: statistics below this fraction of their threshold do not start an episode
 EPISODE_LEVEL = 0.05
 
@@ -38,12 +40,6 @@ def episode_maxima(x: np.ndarray, mask: np.ndarray | None = None,
     starts = np.flatnonzero(edges == 1)
     stops = np.flatnonzero(edges == -1)
     return np.array([x[a:b].max() for a, b in zip(starts, stops, strict=True)])
-
-
-def rising_edges(flag: np.ndarray) -> np.ndarray:
-    """Indices where a Boolean series turns True."""
-    flag = np.asarray(flag, dtype=bool)
-    return np.flatnonzero(flag & ~np.concatenate(([False], flag[:-1])))
 
 
 def poisson_rate_ci(count: int, exposure: float, level: float = 0.95) -> tuple[float, float,

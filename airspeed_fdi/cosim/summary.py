@@ -8,8 +8,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-FAULT_CODES = {0: "none", 1: "pitot", 2: "GPS/wind", 3: "propulsion/thrust model",
-               9: "undetermined"}
+from airspeed_fdi.faults import FAULT_NAMES as FAULT_CODES  # the old name, kept
+from airspeed_fdi.faults import rising_edges
 
 
 @dataclass(frozen=True)
@@ -42,7 +42,7 @@ def summarize(columns: Mapping[str, np.ndarray]) -> Summary:
     codes = np.asarray(columns["fault_code"]).astype(int)
     fault = np.asarray(columns.get("fault_active", np.zeros(t.size)), dtype=bool)
     loss = np.asarray(columns.get("loss_of_control", np.zeros(t.size)), dtype=bool)
-    rising = np.flatnonzero(alarm & ~np.concatenate(([False], alarm[:-1])))
+    rising = rising_edges(alarm)
     k_onset = int(np.flatnonzero(fault)[0]) if fault.any() else None
     onset = float(t[k_onset]) if k_onset is not None else None
     false_alarms = int(np.sum(t[rising] < onset)) if onset is not None else int(rising.size)

@@ -16,12 +16,11 @@ from typing import Any
 
 import numpy as np
 
+from airspeed_fdi.faults import FAULT_NAMES, fault_name, rising_edges
 from airspeed_fdi.logs.inject import FaultSpec, inject
 from airspeed_fdi.logs.table import LogTelemetry, write_table_csv
 from airspeed_fdi.signals import INPUT_NAMES, OUTPUT_NAMES
 
-FAULT_NAMES = {0: "none", 1: "pitot", 2: "GPS/wind", 3: "propulsion/thrust model",
-               9: "undetermined"}
 #: signals without which the diagnoser cannot run at all
 REQUIRED = ("v_pitot", "v_gps", "psi_gps", "theta", "n_prop", "h_p")
 
@@ -44,11 +43,6 @@ class ReplayResult:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
-def _rising(flag: np.ndarray) -> np.ndarray:
-    f = np.asarray(flag, dtype=bool)
-    return np.flatnonzero(f & ~np.concatenate(([False], f[:-1])))
-
-
 def _first(time: np.ndarray, mask: np.ndarray) -> float | None:
     idx = np.flatnonzero(mask)
     return float(time[idx[0]]) if idx.size else None
@@ -65,7 +59,7 @@ def summarize(time: np.ndarray, outputs: dict[str, np.ndarray], config: Any,
     t = np.asarray(time, dtype=float)
     alarm = np.asarray(outputs["alarm"], dtype=bool)
     code = np.asarray(outputs["fault_code"]).astype(int)
-    edges = _rising(alarm)
+    edges = rising_edges(alarm)
     onset = fault.onset_s if fault is not None else math.inf
     gammas = (config.gamma1, config.gamma2, config.gamma3)
     s: dict[str, Any] = {
@@ -75,9 +69,9 @@ def summarize(time: np.ndarray, outputs: dict[str, np.ndarray], config: Any,
         "thresholds": {"gamma1": gammas[0], "gamma2": gammas[1], "gamma3": gammas[2],
                        "hold_fraction": config.hold_fraction},
         "alarms": [{"time_s": float(t[i]), "fault_code": int(code[i]),
-                    "fault": FAULT_NAMES.get(int(code[i]), str(int(code[i])))}
+                    "fault": fault_name(code[i])}
                    for i in edges],
-        "normal_restored_s": [float(t[i]) for i in _rising(outputs["normal_restored"])],
+        "normal_restored_s": [float(t[i]) for i in rising_edges(outputs["normal_restored"])],
         "false_alarms_before_onset": int(np.count_nonzero(t[edges] < onset)),
         "fault": None,
     }

@@ -20,8 +20,8 @@ from typing import Any
 
 from airspeed_fdi.config import DiagnoserConfig
 from airspeed_fdi.diagnoser import Diagnoser
+from airspeed_fdi.faults import fault_name
 from airspeed_fdi.logs.nprop_fallback import ThrottleMap
-from airspeed_fdi.logs.replay import FAULT_NAMES
 from airspeed_fdi.logs.table import TableCsvWriter
 from airspeed_fdi.monitor.alarm import AlarmHook
 from airspeed_fdi.monitor.link import Link
@@ -141,7 +141,7 @@ class Monitor:
         code = int(rec["fault_code"])
         levels = [s.level for s in self.diagnoser.slopes]
         alarm = {"time_s": float(t), "fault_code": code,
-                 "fault": FAULT_NAMES.get(code, str(code)), "wall_time": wall,
+                 "fault": fault_name(code), "wall_time": wall,
                  **{f"r{i + 1}_level": float(levels[i]) for i in range(3)},
                  **{f"g{i}": float(rec[f"g{i}"]) for i in (1, 2, 3)}}
         self.alarms.append(alarm)
