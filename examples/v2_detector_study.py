@@ -44,6 +44,13 @@ from scipy import stats
 
 from airspeed_fdi import Diagnoser, DiagnoserConfig
 from airspeed_fdi.campaign.baselines import run_baselines
+from airspeed_fdi.decision import (
+    FAULT_GPS_WIND,
+    FAULT_PITOT,
+    FAULT_PROPULSION,
+    DecisionLogic,
+    isolate_direction,
+)
 from airspeed_fdi.detectors import (
     GustIntensity,
     GustIntensityParams,
@@ -52,6 +59,8 @@ from airspeed_fdi.detectors import (
     StepGLR,
     VarianceDrop,
     VarianceDropParams,
+    kalman_innovation_signature,
+    whiten_signature,
 )
 from airspeed_fdi.plant import load_scenario, simulate_flight
 from airspeed_fdi.synthetic import pitot_fault
@@ -71,21 +80,36 @@ TARGET_FA_H = 0.1
 STEP_WINDOW = 100  # samples: 10 s
 RAMP_WINDOW = 300  # samples: 30 s
 GUST_TAU = 50.0  # samples: 5 s
-FAULTS = (("step", 3.0, None), ("step", 5.0, None), ("ramp", 4.0, 0.35), ("ramp", 6.0, 0.35))
+FAULTS = (("step", 3.0, None), ("step", 5.0, None), ("ramp", 4.0, 0.35), ("ramp", 6.0, 0.35),
+          ("gps", 5.0, None), ("prop", 0.3, None))
+#: the fault code each trial should be isolated as
+TRUE_CODE = {"step": FAULT_PITOT, "ramp": FAULT_PITOT, "gps": FAULT_GPS_WIND,
+             "prop": FAULT_PROPULSION}
+#: the v2 design: detectors whose normalised maxima are combined (any of them)
+V2 = tuple(f"{kind}_huber_float_r{i}" for kind in ("step", "ramp") for i in (1, 2, 3))
 STEP_HORIZON_S = 10.0
 RAMP_HORIZON_S = 60.0
 
 
 # ----------------------------------------------------------------------------- flights
 def fly(level: str, seed: int, duration: float) -> dict[str, np.ndarray]:
-    """Telemetry of one fault-free flight (cached in /tmp by level, seed and duration)."""
-    cache = Path(f"/tmp/v2_study_{level}_{seed}_{int(duration)}.pkl")
+    """Telemetry of one fault-free flight (cached in /tmp by level, seed and duration).
+
+    ``gust`` (truth, not an input of any detector): |wind - mean wind| [m/s].
+    """
+    cache = Path(f"/tmp/v2_study2_{level}_{seed}_{int(duration)}.pkl")
     if cache.exists():
         with cache.open("rb") as fh:
             return pickle.load(fh)
     sc = load_scenario(ROOT / "models" / "scenarios" / LEVELS[level])
-    tel = simulate_flight(sc.with_overrides({"flight.seed": seed,
-                                             "flight.duration_s": duration})).telemetry
+    f = simulate_flight(sc.with_overrides({"flight.seed": seed,
+                                           "flight.duration_s": duration}))
+    tel, tr = dict(f.telemetry), f.truth
+    gn = tr["wind_speed_true"] * np.cos(tr["wind_dir_true"]) - \
+        tr["wind_speed_mean"] * np.cos(tr["wind_dir_mean"])
+    ge = tr["wind_speed_true"] * np.sin(tr["wind_dir_true"]) - \
+        tr["wind_speed_mean"] * np.sin(tr["wind_dir_mean"])
+    tel["gust"] = np.hypot(gn, ge)
     with cache.open("wb") as fh:
         pickle.dump(tel, fh)
     return tel
@@ -109,9 +133,22 @@ def diagnose(cfg: DiagnoserConfig, tel: dict, onsets: list[float]) -> tuple[dict
 
 
 # ----------------------------------------------------------------------------- detectors
-def detector_bank(cal: dict) -> dict[str, tuple]:
+def estimator_gains(cfg: DiagnoserConfig) -> dict[int, float]:
+    """Steady gains through which a pitot step reaches R1 and R2 (stated models).
+
+    R1: the wind EKF's airspeed innovation, a random-walk state observed with variance r,
+    process noise q per sample: P = (q + sqrt(q^2 + 4 q r)) / 2, K = P / (P + r).
+    R2: the thrust observer's output injection L: K = L dt.
+    """
+    q, r = cfg.ekf_q_wind_speed, cfg.ekf_r
+    p = 0.5 * (q + math.sqrt(q * q + 4.0 * q * r))
+    return {1: p / (p + r), 2: cfg.observer_gain * DT}
+
+
+def detector_bank(cal: dict, cfg: DiagnoserConfig) -> dict[str, tuple]:
     """name -> (residual, factory, floating) for every detector of the study."""
     bank = {}
+    gains = estimator_gains(cfg)
     for i in (1, 2, 3):
         ar, sigma = cal["ar"][i], cal["sigma"][i]
         for robust in ("gauss", "huber", "cauchy"):
@@ -119,6 +156,11 @@ def detector_bank(cal: dict) -> dict[str, tuple]:
             bank[f"step_{robust}_r{i}"] = (i, lambda p=p: StepGLR(p), False)
         p = MatchedGLRParams(window=STEP_WINDOW, sigma=sigma, ar=ar, robust="huber")
         bank[f"step_huber_float_r{i}"] = (i, lambda p=p: StepGLR(p), True)
+        if i in gains:  # the step as the estimator lets it through, then whitened
+            sig = whiten_signature(kalman_innovation_signature(gains[i], STEP_WINDOW), ar)
+            p = MatchedGLRParams(window=STEP_WINDOW, sigma=sigma, ar=ar, robust="huber",
+                                 signature=tuple(sig))
+            bank[f"step_huber_kf_float_r{i}"] = (i, lambda p=p: StepGLR(p), True)
         p = MatchedGLRParams(window=RAMP_WINDOW, sigma=sigma, ar=ar, robust="huber")
         bank[f"ramp_huber_r{i}"] = (i, lambda p=p: RampGLR(p), False)
         bank[f"ramp_huber_float_r{i}"] = (i, lambda p=p: RampGLR(p), True)
@@ -127,7 +169,10 @@ def detector_bank(cal: dict) -> dict[str, tuple]:
 
 def run_bank(bank: dict, cal: dict, res: dict[int, np.ndarray],
              v_pitot: np.ndarray) -> dict[str, np.ndarray]:
-    """Every detector's statistic (floating ones divided by the gust factor) on a segment."""
+    """Every detector's statistic (floating ones divided by the gust factor) on a segment.
+
+    ``size.<name>``: the fault size now [m/s] estimated by each V2 detector (isolation).
+    """
     white = {i: np.array([w.update(x) for w in [ARWhitener(cal["ar"][i])] for x in res[i]])
              for i in res}
     gust = GustIntensity(GustIntensityParams(tau=GUST_TAU, sigma_ref=cal["gust_ref"]))
@@ -138,7 +183,14 @@ def run_bank(bank: dict, cal: dict, res: dict[int, np.ndarray],
     out = {"gust_factor": factor}
     for name, (i, make, floating) in bank.items():
         det = make()
-        s = np.array([det.update(x) for x in white[i]])
+        if name in V2:  # keep the size [m/s] now: b (step), rate (onset + 1) (ramp)
+            s, size = np.empty(white[i].size), np.empty(white[i].size)
+            for k, x in enumerate(white[i]):
+                s[k] = det.update(x)
+                size[k] = det.estimate * (det.onset + 1 if name.startswith("ramp") else 1)
+            out[f"size.{name}"] = size
+        else:
+            s = np.array([det.update(x) for x in white[i]])
         out[name] = s / factor if floating else s
     vd = VarianceDrop(VarianceDropParams(window=300, min_samples=50,
                                          sigma_ref=cal["gust_ref"], reference_tau=3000.0))
@@ -163,6 +215,7 @@ def calibrate(cal_runs: list[tuple[dict, dict]], settle: float) -> dict:
 
 # ----------------------------------------------------------------------------- scoring
 def block_maxima(x: np.ndarray) -> np.ndarray:
+    """Maxima of ``x`` over consecutive BLOCK_S blocks (the last partial block dropped)."""
     n = int(round(BLOCK_S / DT))
     return x[: x.size // n * n].reshape(-1, n).max(axis=1) if x.size >= n else x[:1]
 
@@ -173,24 +226,76 @@ def gumbel_threshold(maxima: np.ndarray, fa_h: float) -> float:
     return float(stats.gumbel_r.isf(fa_h * BLOCK_S / 3600.0, loc, scale))
 
 
+def combined(scores: dict, thr: dict) -> np.ndarray:
+    """The v2 alarm score: the largest normalised statistic of the V2 detectors."""
+    return np.max(np.vstack([scores[n] / thr[n] for n in V2]), axis=0)
+
+
+def isolation_vector(scores: dict, thr: dict, k: int) -> tuple[float, float, float]:
+    """Fault size [m/s] on R1..R3 at sample k, each from its step or ramp GLR (the one
+    closer to its threshold): the vector matched with the Table II directions."""
+    out = []
+    for i in (1, 2, 3):
+        step, ramp = f"step_huber_float_r{i}", f"ramp_huber_float_r{i}"
+        best = step if scores[step][k] / thr[step] >= scores[ramp][k] / thr[ramp] else ramp
+        out.append(float(scores[f"size.{best}"][k]))
+    return out[0], out[1], out[2]
+
+
+def inject(seg: dict, kind: str, onset: float, mag: float, rate: float | None) -> dict:
+    """Open-loop fault on a telemetry segment (copied).
+
+    step/ramp: (45)/(46) on v_pitot; gps: a bias of ``mag`` m/s on the GPS ground speed;
+    prop: a thrust loss of the fraction ``mag``, seen by the thrust model as the shaft
+    speed the autopilot needs for the same thrust, n / sqrt(1 - mag) (thrust ~ n^2 at the
+    trimmed advance ratio; an approximation of the closed loop's steady state).
+    """
+    seg = dict(seg)
+    on = seg["time"] >= onset
+    if kind in ("step", "ramp"):
+        seg["v_pitot"] = seg["v_pitot"] + pitot_fault(seg["time"], kind, onset, mag, rate)
+    elif kind == "gps":
+        seg["v_gps"] = seg["v_gps"] + np.where(on, mag, 0.0)
+    else:
+        seg["n_prop"] = seg["n_prop"] * np.where(on, 1.0 / math.sqrt(1.0 - mag), 1.0)
+    return seg
+
+
+def first_cross(t: np.ndarray, x: np.ndarray, level: float) -> float | None:
+    """Time of the first sample with x > level, None when never."""
+    above = x > level
+    return float(t[int(np.argmax(above))]) if above.any() else None
+
+
 def fault_trials(cfg: DiagnoserConfig, bank: dict, cal: dict, tel: dict, ff: dict,
-                 snaps: dict) -> list[dict]:
-    """Maximum of every score in each trial's detection window."""
+                 snaps: dict, thr: dict) -> list[dict]:
+    """Per trial: every score's maximum in the detection window, delays and fault codes."""
     out = []
     t = tel["time"]
     for onset, snap in snaps.items():
         for kind, mag, rate in FAULTS:
             reach = mag / rate if kind == "ramp" else 0.0
-            end = onset + reach + (RAMP_HORIZON_S if kind == "ramp" else STEP_HORIZON_S)
+            horizon = {"step": STEP_HORIZON_S, "ramp": RAMP_HORIZON_S}.get(kind, 30.0)
+            end = onset + reach + horizon
             if end > t[-1]:
                 continue
             m = (t >= onset) & (t < end)
-            seg = {k: v[m] for k, v in tel.items()}
-            seg["v_pitot"] = seg["v_pitot"] + pitot_fault(seg["time"], kind, onset, mag, rate)
+            seg = inject({k: v[m] for k, v in tel.items()}, kind, onset, mag, rate)
             o = copy.deepcopy(snap).run(seg, dt=DT)
-            row = {"fault": f"{kind}{mag:g}", "onset": onset}
+            row = {"fault": f"{kind}{mag:g}", "kind": kind, "onset": onset}
             for i in (1, 2, 3):
                 row[f"cauchy_glrt_r{i}"] = float(np.log(np.maximum(o[f"g{i}"], 1.0)).max())
+            shipped = copy.deepcopy(snap)  # today's operating point from the same state
+            shipped.config = cfg
+            shipped.logic = DecisionLogic(
+                gammas=(cfg.gamma1, cfg.gamma2, cfg.gamma3), hold_fraction=cfg.hold_fraction,
+                alarm_rule=cfg.alarm_rule, r_axis=cfg.r4_r_axis, rdot_axis=cfg.r4_rdot_axis,
+                confirm_time=cfg.reset_confirm_time, isolation=cfg.isolation,
+                isolation_time=cfg.isolation_time)
+            os_ = shipped.run(seg, dt=DT)
+            j = int(np.argmax(os_["alarm"]))
+            row["shipped_delay"] = float(seg["time"][j] - onset) if os_["alarm"].any() else None
+            row["shipped_code"] = int(os_["fault_code"][j]) if os_["alarm"].any() else 0
             pre = (t >= onset - WARMUP_S) & (t < onset)
             res = {i: np.concatenate([ff[f"r{i}"][pre], o[f"r{i}"]]) for i in (1, 2, 3)}
             vp = np.concatenate([tel["v_pitot"][pre], seg["v_pitot"]])
@@ -198,10 +303,17 @@ def fault_trials(cfg: DiagnoserConfig, bank: dict, cal: dict, tel: dict, ff: dic
             n_pre = int(pre.sum())
             for name, s in scores.items():
                 row[name] = float(s[n_pre:].max())
+            comb = combined(scores, thr)[n_pre:]
+            row["v2"] = float(comb.max())
+            tc = first_cross(seg["time"], comb, 1.0)
+            row["v2_delay"] = None if tc is None else tc - onset
+            row["v2_code"] = 0
+            if tc is not None:
+                k = n_pre + int(np.argmax(comb > 1.0))
+                row["v2_vec"] = isolation_vector(scores, thr, k)
+                row["v2_code"] = isolate_direction(row["v2_vec"])
             b0 = (t >= onset - BASELINE_WARMUP_S) & (t < end)
-            bseg = {k: v[b0] for k, v in tel.items()}
-            bseg["v_pitot"] = bseg["v_pitot"] + pitot_fault(bseg["time"], kind, onset, mag,
-                                                            rate)
+            bseg = inject({k: v[b0] for k, v in tel.items()}, kind, onset, mag, rate)
             base = run_baselines(bseg, DT)
             post = bseg["time"] >= onset
             for b in ("px4", "ardupilot"):
@@ -211,7 +323,7 @@ def fault_trials(cfg: DiagnoserConfig, bank: dict, cal: dict, tel: dict, ff: dic
 
 
 def ff_scores(bank: dict, cal: dict, tel: dict, o: dict, settle: float) -> dict:
-    """Every score over a fault-free flight after the settling time."""
+    """Every score over a fault-free flight after the settling time (and the truth gust)."""
     m = o["time"] > settle
     res = {i: o[f"r{i}"][m] for i in (1, 2, 3)}
     scores = run_bank(bank, cal, res, tel["v_pitot"][m])
@@ -220,18 +332,48 @@ def ff_scores(bank: dict, cal: dict, tel: dict, o: dict, settle: float) -> dict:
     base = run_baselines(tel, DT)
     for b in ("px4", "ardupilot"):
         scores[b] = base[f"{b}_score"][m]
-    scores.pop("gust_factor")
+    for k in [k for k in scores if k.startswith("size.")]:
+        scores.pop(k)
+    scores["gust_truth"] = tel["gust"][m]
     return scores
 
 
 # ----------------------------------------------------------------------------- main
+#: MIL-HDBK-1797 sigma_u at 300 m (W20 = 15 / 30 kt for light / moderate: 0.1 W20, the
+#: low-altitude ratio sigma_u / sigma_w = 1 at 1000 ft) [m/s]
+SIGMA_U = {"light": 0.77, "moderate": 1.54}
+DETECTOR_COLUMNS = ("gust_factor", "gust_truth")
+
+
+def fa_per_hour(scores: list[dict], name: str, thr: float, level: str,
+                where: str = "all") -> tuple[int, float]:
+    """(false alarms, hours) on 60-s blocks; ``where``: all, patch or outside patches.
+
+    A block is in a patch when its RMS horizontal gust (truth) exceeds 2 sqrt(2) SIGMA_U,
+    twice the RMS of the level's nominal MIL-HDBK-1797 gust.
+    """
+    n_fa, n_blocks = 0, 0
+    for s in scores:
+        bm = block_maxima(s[name])
+        n = int(round(BLOCK_S / DT))
+        g = s["gust_truth"][: bm.size * n].reshape(-1, n)
+        patch = np.sqrt(np.mean(g * g, axis=1)) > 2.0 * math.sqrt(2.0) * SIGMA_U[level]
+        sel = {"all": np.ones(bm.size, bool), "patch": patch, "outside": ~patch}[where]
+        n_fa += int((bm[sel] > thr).sum())
+        n_blocks += int(sel.sum())
+    return n_fa, n_blocks * BLOCK_S / 3600.0
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="1 flight of 10 min per set")
+    ap.add_argument("--flights", type=int, default=len(EVAL_SEEDS),
+                    help="flights per set (calibration and evaluation, per level)")
     args = ap.parse_args(argv)
     duration = 600.0 if args.quick else 1800.0
-    cal_seeds = CAL_SEEDS[:1] if args.quick else CAL_SEEDS
-    eval_seeds = EVAL_SEEDS[:1] if args.quick else EVAL_SEEDS
+    n = 1 if args.quick else args.flights
+    cal_seeds = tuple(CAL_SEEDS[0] + k for k in range(n))
+    eval_seeds = tuple(EVAL_SEEDS[0] + k for k in range(n))
     cfg = DiagnoserConfig.from_toml(ROOT / "models" / "diagnoser_banshee.toml")
     settle = cfg.settle_time + 3.0
     onsets = [float(x) for x in np.arange(300.0, duration - 90.0, ONSET_EVERY_S)]
@@ -243,66 +385,102 @@ def main(argv: list[str] | None = None) -> None:
             tel = fly(level, seed, duration)
             cal_runs.append((diagnose(cfg, tel, [])[0], tel))
     cal = calibrate(cal_runs, settle)
-    bank = detector_bank(cal)
+    bank = detector_bank(cal, cfg)
     print(f"calibration ({time.perf_counter() - t0:.0f} s): AR {cal['ar']}, sigma "
-          f"{cal['sigma']}, gust reference {cal['gust_ref']:.4f} m/s per sample")
+          f"{cal['sigma']}, gust reference {cal['gust_ref']:.4f} m/s per sample, estimator "
+          f"gains {estimator_gains(cfg)}")
     cal_scores = [ff_scores(bank, cal, tel, o, settle) for o, tel in cal_runs]
-    names = list(cal_scores[0])
+    names = [k for k in cal_scores[0] if k not in DETECTOR_COLUMNS]
     cal_hours = sum(s[names[0]].size for s in cal_scores) * DT / 3600.0
-    thr_max = {n: max(float(s[n].max()) for s in cal_scores) for n in names}
+    thr_max = {k: max(float(s[k].max()) for s in cal_scores) for k in names}
     thr_fit = {}
-    for n in names:
-        bm = np.concatenate([block_maxima(s[n]) for s in cal_scores])
-        thr_fit[n] = gumbel_threshold(bm, TARGET_FA_H) if np.ptp(bm) > 0 else thr_max[n]
+    for k in names:
+        bm = np.concatenate([block_maxima(s[k]) for s in cal_scores])
+        thr_fit[k] = gumbel_threshold(bm, TARGET_FA_H) if np.ptp(bm) > 0 else thr_max[k]
+    for s in cal_scores:
+        s["v2"] = combined(s, thr_max)
+    thr_max["v2"] = thr_fit["v2"] = 1.0
+    names.append("v2")
 
     results = {}
     for level in LEVELS:
-        ff_all, trials = [], []
+        ff_all, trials, shipped_fa = [], [], 0
         for seed in eval_seeds:
             tel = fly(level, seed, duration)
             o, snaps = diagnose(cfg, tel, onsets)
-            ff_all.append(ff_scores(bank, cal, tel, o, settle))
-            trials += fault_trials(cfg, bank, cal, tel, o, snaps)
+            s = ff_scores(bank, cal, tel, o, settle)
+            s["v2"] = combined(s, thr_max)
+            ff_all.append(s)
+            trials += fault_trials(cfg, bank, cal, tel, o, snaps, thr_max)
+            shipped = Diagnoser(cfg).run(tel, dt=DT)
+            shipped_fa += int(np.sum(np.diff(shipped["alarm"].astype(int)) == 1))
         hours = sum(s[names[0]].size for s in ff_all) * DT / 3600.0
+        gmax = [float(s["gust_truth"].max()) for s in ff_all]
         results[level] = (ff_all, trials, hours)
-        print(f"{level}: {hours:.2f} held-out fault-free h, {len(trials)} fault trials "
-              f"({time.perf_counter() - t0:.0f} s)")
+        print(f"{level}: {hours:.2f} held-out fault-free h, {len(trials)} fault trials, "
+              f"largest gust per flight {np.round(gmax, 1).tolist()} m/s, today's shipped "
+              f"diagnoser {shipped_fa} false alarms ({time.perf_counter() - t0:.0f} s)")
 
     print(f"\nthresholds from {cal_hours:.2f} calibration h (light + moderate pooled, seeds "
           f"{list(cal_seeds)}); held-out seeds {list(eval_seeds)}, {duration:.0f} s each")
     faults = [f"{k}{m:g}" for k, m, _ in FAULTS]
-    for rule, thr in (("cal max", thr_max), (f"Gumbel {TARGET_FA_H}/h", thr_fit)):
-        print(f"\n== threshold = {rule} ==")
-        head = f"{'detector':24s} {'thr':>9s}" + "".join(
-            f" | {lv[:5]} FA/h " + " ".join(f"{f:>6s}" for f in faults) for lv in LEVELS)
-        print(head)
-        for n in names:
-            if n == "variance_drop_pitot":
+    for rule, thr in (("calibration maximum", thr_max), (f"Gumbel {TARGET_FA_H}/h", thr_fit)):
+        print(f"\n== threshold = {rule}: held-out FA/h (all / outside patches / in patches), "
+              f"P_D per fault ==")
+        print(f"{'detector':24s} {'thr':>8s}" + "".join(
+            f" | {lv[:5]:5s} FA/h all/out/in  " + " ".join(f"{f:>6s}" for f in faults)
+            for lv in LEVELS))
+        for k in names:
+            if k == "variance_drop_pitot" or (rule != "calibration maximum" and k == "v2"):
                 continue
-            line = f"{n:24s} {thr[n]:9.3g}"
+            line = f"{k:24s} {thr[k]:8.3g}"
             for level in LEVELS:
                 ff_all, trials, hours = results[level]
-                fa = sum(int((block_maxima(s[n]) > thr[n]).sum()) for s in ff_all) / hours
-                line += f" | {fa:10.2f} "
-                for f in faults:
-                    rows = [r for r in trials if r["fault"] == f]
-                    pd = sum(r[n] > thr[n] for r in rows) / max(len(rows), 1)
-                    line += f" {pd:6.2f}"
+                fas = [fa_per_hour(ff_all, k, thr[k], level, w) for w in
+                       ("all", "outside", "patch")]
+                line += " | " + "/".join(f"{a / h:.2f}" if h > 0 else "-" for a, h in fas)
+                line += "  " + " ".join(
+                    f"{np.mean([r[k] > thr[k] for r in trials if r['fault'] == f]):6.2f}"
+                    for f in faults)
             print(line)
-    print("\n== ROC on the held-out flights: P_D at the held-out fault-free maximum "
-          "(0 false alarms in the held-out hours) ==")
+    print("\n== ROC point on the held-out flights: P_D at the held-out fault-free maximum "
+          "(no false alarm in the held-out hours) ==")
     for level in LEVELS:
         ff_all, trials, hours = results[level]
         print(f"-- {level} ({hours:.2f} h, {len(trials) // len(FAULTS)} onsets)")
-        for n in names:
-            if n == "variance_drop_pitot":
+        for k in names:
+            if k == "variance_drop_pitot":
                 continue
-            top = max(float(s[n].max()) for s in ff_all)
-            pds = []
-            for f in faults:
-                rows = [r for r in trials if r["fault"] == f]
-                pds.append(sum(r[n] > top for r in rows) / max(len(rows), 1))
-            print(f"{n:24s} max {top:9.3g}  " + " ".join(
+            top = max(float(s[k].max()) for s in ff_all)
+            pds = [np.mean([r[k] > top for r in trials if r["fault"] == f]) for f in faults]
+            print(f"{k:24s} max {top:9.3g}  " + " ".join(
+                f"{f}={p:.2f}" for f, p in zip(faults, pds, strict=True)))
+    print("\n== operating points: v2 (calibration-maximum thresholds, any of "
+          f"{', '.join(V2)}) and today's shipped diagnoser ==")
+    for level in LEVELS:
+        _, trials, _ = results[level]
+        for f in faults:
+            rows = [r for r in trials if r["fault"] == f]
+            for who in ("v2", "shipped"):
+                hit = [r for r in rows if r[f"{who}_delay"] is not None]
+                iso = sum(r[f"{who}_code"] == TRUE_CODE[r["kind"]] for r in hit)
+                dl = [r[f"{who}_delay"] for r in hit]
+                print(f"{level:8s} {f:7s} {who:8s} P_D {len(hit)}/{len(rows)}  isolated "
+                      f"{iso}/{len(hit)}  median delay "
+                      f"{np.median(dl) if dl else math.nan:.1f} s")
+    print("\n== v2 isolation vectors (R1, R2, R3) [m/s] at the alarm, median over trials ==")
+    for level in LEVELS:
+        for f in faults:
+            vecs = [r["v2_vec"] for r in results[level][1] if r["fault"] == f and "v2_vec" in r]
+            if vecs:
+                print(f"{level:8s} {f:7s} {np.round(np.median(vecs, axis=0), 2).tolist()}")
+    print("\n== the autopilot checks at their own trip level (score >= 1) ==")
+    for level in LEVELS:
+        ff_all, trials, hours = results[level]
+        for b in ("px4", "ardupilot"):
+            fa = sum(int(np.sum(np.diff((s[b] >= 1.0).astype(int)) == 1)) for s in ff_all)
+            pds = [np.mean([r[b] >= 1.0 for r in trials if r["fault"] == f]) for f in faults]
+            print(f"{level:8s} {b:9s} FA/h {fa / hours:.2f}  " + " ".join(
                 f"{f}={p:.2f}" for f, p in zip(faults, pds, strict=True)))
     vd = [float(s["variance_drop_pitot"].max()) for lv in LEVELS for s in results[lv][0]]
     print(f"\nvariance_drop on the pitot, fault-free held-out maximum {max(vd):.3g} nats "
