@@ -45,9 +45,11 @@ from scipy import stats
 from airspeed_fdi import Diagnoser, DiagnoserConfig
 from airspeed_fdi.campaign.baselines import run_baselines
 from airspeed_fdi.decision import (
+    DIRECTIONS,
     FAULT_GPS_WIND,
     FAULT_PITOT,
     FAULT_PROPULSION,
+    FAULT_UNDETERMINED,
     DecisionLogic,
     isolate_direction,
 )
@@ -242,6 +244,33 @@ def isolation_vector(scores: dict, thr: dict, k: int) -> tuple[float, float, flo
     return out[0], out[1], out[2]
 
 
+def signature_rays(cfg: DiagnoserConfig) -> list[tuple[int, np.ndarray]]:
+    """Fault directions in (R1, R2, R3) including what the estimators absorb.
+
+    R2 = R1 + R3 for every additive fault (R1 = v_pitot - v_gps2air, R2 = v_pitot - v_thrust,
+    R3 = v_gps2air - v_thrust), so all directions lie in one plane.  Table II with signs gives
+    pitot (1, 1, 0), GPS/wind (-1, 0, 1), thrust model (0, -1, -1) for faults the estimators
+    have not absorbed.  A pitot *ramp* of rate rho is followed by both estimators with a
+    steady lag rho / K_i (random-walk filter with gain K_i, :func:`estimator_gains`), so it
+    appears along (1/K1, 1/K2, 1/K2 - 1/K1): a second pitot ray, from the gains alone.
+    """
+    k = estimator_gains(cfg)
+    rays = [(code, np.asarray(d, float)) for code, d in DIRECTIONS.items()]
+    rays.append((FAULT_PITOT, np.array([1 / k[1], 1 / k[2], 1 / k[2] - 1 / k[1]])))
+    return [(code, d / np.linalg.norm(d)) for code, d in rays]
+
+
+def isolate_rays(vec: tuple[float, float, float], rays: list, min_cos: float = 0.9) -> int:
+    """Code of the ray with the largest |cos| to ``vec`` (undetermined below min_cos)."""
+    v = np.asarray(vec, float)
+    nv = float(np.linalg.norm(v))
+    if not nv > 0.0:
+        return FAULT_UNDETERMINED
+    cos = [(abs(float(v @ d)) / nv, code) for code, d in rays]
+    best = max(cos)
+    return best[1] if best[0] >= min_cos else FAULT_UNDETERMINED
+
+
 def inject(seg: dict, kind: str, onset: float, mag: float, rate: float | None) -> dict:
     """Open-loop fault on a telemetry segment (copied).
 
@@ -311,7 +340,8 @@ def fault_trials(cfg: DiagnoserConfig, bank: dict, cal: dict, tel: dict, ff: dic
             if tc is not None:
                 k = n_pre + int(np.argmax(comb > 1.0))
                 row["v2_vec"] = isolation_vector(scores, thr, k)
-                row["v2_code"] = isolate_direction(row["v2_vec"])
+                row["v2_table_code"] = isolate_direction(row["v2_vec"])
+                row["v2_code"] = isolate_rays(row["v2_vec"], signature_rays(cfg))
             b0 = (t >= onset - BASELINE_WARMUP_S) & (t < end)
             bseg = inject({k: v[b0] for k, v in tel.items()}, kind, onset, mag, rate)
             base = run_baselines(bseg, DT)
@@ -465,9 +495,14 @@ def main(argv: list[str] | None = None) -> None:
                 hit = [r for r in rows if r[f"{who}_delay"] is not None]
                 iso = sum(r[f"{who}_code"] == TRUE_CODE[r["kind"]] for r in hit)
                 dl = [r[f"{who}_delay"] for r in hit]
+                extra = ""
+                if who == "v2":
+                    iso0 = sum(r["v2_table_code"] == TRUE_CODE[r["kind"]] for r in hit)
+                    extra = f" (Table II rays only: {iso0}/{len(hit)})"
+                p95 = np.percentile(dl, 95) if dl else math.nan
                 print(f"{level:8s} {f:7s} {who:8s} P_D {len(hit)}/{len(rows)}  isolated "
-                      f"{iso}/{len(hit)}  median delay "
-                      f"{np.median(dl) if dl else math.nan:.1f} s")
+                      f"{iso}/{len(hit)}{extra}  delay median "
+                      f"{np.median(dl) if dl else math.nan:.1f} s, p95 {p95:.1f} s")
     print("\n== v2 isolation vectors (R1, R2, R3) [m/s] at the alarm, median over trials ==")
     for level in LEVELS:
         for f in faults:
