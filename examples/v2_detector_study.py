@@ -82,6 +82,7 @@ TARGET_FA_H = 0.1
 STEP_WINDOW = 100  # samples: 10 s
 RAMP_WINDOW = 300  # samples: 30 s
 GUST_TAU = 50.0  # samples: 5 s
+VD_BLOCK = 10  # samples: the clog test works on 1-s means (gusts above the sensor noise)
 FAULTS = (("step", 3.0, None), ("step", 5.0, None), ("ramp", 4.0, 0.35), ("ramp", 6.0, 0.35),
           ("gps", 5.0, None), ("prop", 0.3, None))
 #: the fault code each trial should be isolated as
@@ -169,8 +170,8 @@ def detector_bank(cal: dict, cfg: DiagnoserConfig) -> dict[str, tuple]:
     return bank
 
 
-def run_bank(bank: dict, cal: dict, res: dict[int, np.ndarray],
-             v_pitot: np.ndarray) -> dict[str, np.ndarray]:
+def run_bank(bank: dict, cal: dict, res: dict[int, np.ndarray], v_pitot: np.ndarray,
+             v_gps: np.ndarray) -> dict[str, np.ndarray]:
     """Every detector's statistic (floating ones divided by the gust factor) on a segment.
 
     ``size.<name>``: the fault size now [m/s] estimated by each V2 detector (isolation).
@@ -194,9 +195,21 @@ def run_bank(bank: dict, cal: dict, res: dict[int, np.ndarray],
         else:
             s = np.array([det.update(x) for x in white[i]])
         out[name] = s / factor if floating else s
-    vd = VarianceDrop(VarianceDropParams(window=300, min_samples=50,
-                                         sigma_ref=cal["gust_ref"], reference_tau=3000.0))
-    out["variance_drop_pitot"] = np.array([vd.update(v) for v in v_pitot])
+    out["variance_drop_pitot"] = run_variance_drop(cal, v_pitot, v_gps)
+    return out
+
+
+def run_variance_drop(cal: dict, v_pitot: np.ndarray, v_gps: np.ndarray) -> np.ndarray:
+    """Clog detector on the pitot against the GPS ground speed over the same window:
+    1-s means (VD_BLOCK samples), first differences, windows 10 s to 2 min, the fault-free
+    std ratio g = cal["vd_gain"] (VarianceDrop with reference = "external")."""
+    det = VarianceDrop(VarianceDropParams(
+        window=120, min_samples=10, block=VD_BLOCK, reference="external",
+        reference_gain=cal["vd_gain"]))
+    out = np.empty(v_pitot.size)
+    for k, (xp, xg) in enumerate(zip(v_pitot, v_gps, strict=True)):
+        det.set_reference(xg)
+        out[k] = det.update(xp)
     return out
 
 
@@ -212,6 +225,14 @@ def calibrate(cal_runs: list[tuple[dict, dict]], settle: float) -> dict:
         cal["sigma"][i] = float(1.4826 * np.median(np.abs(e - np.median(e))))
     d = np.concatenate([np.diff(t["v_pitot"][t["time"] > settle]) for _, t in cal_runs])
     cal["gust_ref"] = float(math.sqrt(np.median(d * d) / stats.chi2.median(1)))
+    spread = {}
+    for name in ("v_pitot", "v_gps"):
+        dm = []
+        for _, t in cal_runs:
+            v = t[name][t["time"] > settle]
+            dm.append(np.diff(v[: v.size // VD_BLOCK * VD_BLOCK].reshape(-1, VD_BLOCK).mean(1)))
+        spread[name] = float(np.median(np.abs(np.concatenate(dm))))
+    cal["vd_gain"] = spread["v_pitot"] / spread["v_gps"]
     return cal
 
 
@@ -328,7 +349,8 @@ def fault_trials(cfg: DiagnoserConfig, bank: dict, cal: dict, tel: dict, ff: dic
             pre = (t >= onset - WARMUP_S) & (t < onset)
             res = {i: np.concatenate([ff[f"r{i}"][pre], o[f"r{i}"]]) for i in (1, 2, 3)}
             vp = np.concatenate([tel["v_pitot"][pre], seg["v_pitot"]])
-            scores = run_bank(bank, cal, res, vp)
+            vg = np.concatenate([tel["v_gps"][pre], seg["v_gps"]])
+            scores = run_bank(bank, cal, res, vp, vg)
             n_pre = int(pre.sum())
             for name, s in scores.items():
                 row[name] = float(s[n_pre:].max())
@@ -356,7 +378,7 @@ def ff_scores(bank: dict, cal: dict, tel: dict, o: dict, settle: float) -> dict:
     """Every score over a fault-free flight after the settling time (and the truth gust)."""
     m = o["time"] > settle
     res = {i: o[f"r{i}"][m] for i in (1, 2, 3)}
-    scores = run_bank(bank, cal, res, tel["v_pitot"][m])
+    scores = run_bank(bank, cal, res, tel["v_pitot"][m], tel["v_gps"][m])
     for i in (1, 2, 3):
         scores[f"cauchy_glrt_r{i}"] = o[f"lng{i}"][m]
     base = run_baselines(tel, DT)
@@ -366,6 +388,28 @@ def ff_scores(bank: dict, cal: dict, tel: dict, o: dict, settle: float) -> dict:
         scores.pop(k)
     scores["gust_truth"] = tel["gust"][m]
     return scores
+
+
+def clog_study(cfg: DiagnoserConfig, cal: dict, thr: float, seeds: tuple[int, ...],
+               duration: float) -> None:
+    """Closed-loop clog (models/scenarios/pitot_clog.toml): variance drop on the pitot."""
+    sc = load_scenario(ROOT / "models" / "scenarios" / "pitot_clog.toml")
+    for level in LEVELS:
+        for seed in seeds:
+            f = simulate_flight(sc.with_overrides({
+                "flight.seed": seed, "flight.duration_s": duration,
+                "wind.turbulence": level}))
+            tel = f.telemetry
+            onset = sc.fault.onset_s
+            m = tel["time"] > cfg.settle_time + 3.0
+            stat = run_variance_drop(cal, tel["v_pitot"][m], tel["v_gps"][m])
+            t = tel["time"][m]
+            pre = stat[t < onset].max()
+            tc = first_cross(t[t >= onset], stat[t >= onset], thr)
+            loc = f.loss_of_control_time
+            print(f"clog {level:8s} seed {seed}: fault-free part max {pre:.3g}, detected "
+                  f"{'never' if tc is None else f'{tc - onset:.1f} s after onset'}, loss of "
+                  f"control {'none' if loc is None else f'{loc - onset:.0f} s after onset'}")
 
 
 # ----------------------------------------------------------------------------- main
@@ -397,6 +441,8 @@ def fa_per_hour(scores: list[dict], name: str, thr: float, level: str,
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="1 flight of 10 min per set")
+    ap.add_argument("--clog", action="store_true",
+                    help="calibrate, then only the closed-loop clog flights")
     ap.add_argument("--flights", type=int, default=len(EVAL_SEEDS),
                     help="flights per set (calibration and evaluation, per level)")
     args = ap.parse_args(argv)
@@ -417,7 +463,8 @@ def main(argv: list[str] | None = None) -> None:
     cal = calibrate(cal_runs, settle)
     bank = detector_bank(cal, cfg)
     print(f"calibration ({time.perf_counter() - t0:.0f} s): AR {cal['ar']}, sigma "
-          f"{cal['sigma']}, gust reference {cal['gust_ref']:.4f} m/s per sample, estimator "
+          f"{cal['sigma']}, gust reference {cal['gust_ref']:.4f} m/s per sample, 1-s mean "
+          f"differences pitot / GPS {cal['vd_gain']:.3f}, estimator "
           f"gains {estimator_gains(cfg)}")
     cal_scores = [ff_scores(bank, cal, tel, o, settle) for o, tel in cal_runs]
     names = [k for k in cal_scores[0] if k not in DETECTOR_COLUMNS]
@@ -427,6 +474,9 @@ def main(argv: list[str] | None = None) -> None:
     for k in names:
         bm = np.concatenate([block_maxima(s[k]) for s in cal_scores])
         thr_fit[k] = gumbel_threshold(bm, TARGET_FA_H) if np.ptp(bm) > 0 else thr_max[k]
+    if args.clog:
+        clog_study(cfg, cal, thr_max["variance_drop_pitot"], eval_seeds, 1500.0)
+        return
     for s in cal_scores:
         s["v2"] = combined(s, thr_max)
     thr_max["v2"] = thr_fit["v2"] = 1.0
@@ -520,6 +570,7 @@ def main(argv: list[str] | None = None) -> None:
     vd = [float(s["variance_drop_pitot"].max()) for lv in LEVELS for s in results[lv][0]]
     print(f"\nvariance_drop on the pitot, fault-free held-out maximum {max(vd):.3g} nats "
           f"(calibration {thr_max['variance_drop_pitot']:.3g})")
+    clog_study(cfg, cal, thr_max["variance_drop_pitot"], eval_seeds, 1500.0)
     print(f"total {time.perf_counter() - t0:.0f} s")
 
 

@@ -80,6 +80,80 @@ def test_clog_signature_detected_and_reference_frozen() -> None:
     assert det.estimate < 0.02
 
 
+def test_variance_drop_block_means() -> None:
+    """block = 4: one tested sample (the mean of 4 inputs) per 4 inputs."""
+    det = VarianceDrop(VarianceDropParams(window=5, min_samples=3, sigma_ref=1.0,
+                                          difference=False, block=4))
+    for _ in range(19):
+        det.update(0.5)
+    assert det.statistic == pytest.approx(2.0 * (0.25 - 1.0 - math.log(0.25)), rel=1e-14)
+    det.update(0.5)  # completes the 5th block
+    assert det.statistic == pytest.approx(2.5 * (0.25 - 1.0 - math.log(0.25)), rel=1e-14)
+
+
+def _gust_noise(rng: np.random.Generator, n: int) -> np.ndarray:
+    """Slow gusts (AR(1), 10-s time constant at 10 Hz, std 0.7) under white noise 0.3."""
+    g = np.zeros(n)
+    for k in range(1, n):
+        g[k] = 0.99 * g[k - 1] + 0.1 * rng.normal()
+    return 50.0 + g + 0.3 * rng.normal(size=n)
+
+
+def test_block_means_see_the_clog_under_white_noise() -> None:
+    """Single 0.1-s differences are noise-dominated and barely drop; 1-s means do."""
+    rng = np.random.default_rng(24)
+    n, onset = 8000, 6000
+    x = _gust_noise(rng, n)
+    x[onset:] = x[onset] + 0.3 * rng.normal(size=n - onset)  # clogged: noise only
+    ratio = {}
+    for block in (1, 10):
+        ref = x[:onset][: onset // block * block].reshape(-1, block).mean(axis=1)
+        det = VarianceDrop(VarianceDropParams(
+            window=600 // block, min_samples=100 // block, block=block,
+            sigma_ref=float(np.std(np.diff(ref))), reference_tau=1e6))
+        s = np.array([det.update(v) for v in x])
+        ratio[block] = s[onset + 600] / s[1000:onset].max()
+    assert ratio[10] > 3.0  # 60 s after the clog, three times the fault-free maximum
+    assert ratio[1] < ratio[10] / 2.0
+
+
+def test_external_reference_closed_form_and_patch() -> None:
+    """F form l = L ln((1 + rho) / (2 sqrt rho)); a patch in both signals is no drop."""
+    det = VarianceDrop(VarianceDropParams(window=4, min_samples=3, difference=False,
+                                          reference="external", reference_gain=2.0))
+    for _ in range(4):
+        det.set_reference(1.0)
+        det.update(1.0)  # rho = 1 / (4 * 1)
+    rho = 0.25
+    assert det.statistic == pytest.approx(4 * math.log((1 + rho) / (2 * math.sqrt(rho))),
+                                          rel=1e-14)
+    rng = np.random.default_rng(25)
+    n, onset = 8000, 6000
+    gust = _gust_noise(rng, n) - 50.0
+    gust[3000:4000] *= 3.0  # a patch seen by both
+    pitot = 50.0 + gust + 0.05 * rng.normal(size=n)
+    pitot[onset:] = pitot[onset] + 0.05 * rng.normal(size=n - onset)
+    gps = 20.0 + gust + 0.05 * rng.normal(size=n)
+    det = VarianceDrop(VarianceDropParams(window=120, min_samples=10, block=10,
+                                          reference="external"))
+    s = []
+    for xp, xg in zip(pitot, gps, strict=True):
+        det.set_reference(xg)
+        s.append(det.update(xp))
+    s = np.array(s)
+    assert s[6600] > 5 * s[1000:onset].max()
+
+
+def test_external_reference_needed() -> None:
+    det = VarianceDrop(VarianceDropParams(reference="external"))
+    with pytest.raises(ValueError, match="needs set_reference"):
+        det.update(1.0)
+    with pytest.raises(ValueError, match="variance_drop reference: sample must be"):
+        det.set_reference(math.nan)
+    with pytest.raises(ValueError, match="set_reference needs reference = 'external'"):
+        VarianceDrop().set_reference(1.0)
+
+
 def test_variance_drop_pickle_and_bad_input() -> None:
     det = VarianceDrop(VarianceDropParams(window=20, min_samples=5))
     rng = np.random.default_rng(2)
@@ -102,6 +176,7 @@ def test_variance_drop_pickle_and_bad_input() -> None:
     ({"window": 10, "min_samples": 20}, "min_samples: must be <= window"),
     ({"sigma_ref": -1.0}, "sigma_ref: must be > 0"),
     ({"reference_tau": 0.5}, "reference_tau: must be >= 1"),
+    ({"block": 0}, "block: must be >= 1"),
 ])
 def test_variance_drop_bad_parameters(kwargs: dict, match: str) -> None:
     with pytest.raises(ValueError, match=f"VarianceDropParams.{match}"):
