@@ -12,10 +12,10 @@ of "power P_1 < P_ref since L samples" with P_1 unknown is the chi-square closed
 
 maximised over L in [min_samples, window], counted in tested samples (Basseville &
 Nikiforov 1993, Section 2.2 for the variance change of a Gaussian sequence).  The reference
-P_ref is an exponentially weighted
-mean of d^2 with time constant ``reference_tau``, fed only with samples that leave the
-window (so the onset cannot lower it) and frozen while the statistic is at or above
-``freeze_llr`` (the hold of the paper's gamma/2 rule, generalised).  ``estimate`` is
+P_ref is an exponentially weighted mean of d^2 with time constant ``reference_tau``, fed
+only with samples that leave the window (so the onset cannot lower it) and frozen while
+the statistic is at or above ``freeze_llr`` (the hold of the paper's gamma/2 rule,
+generalised).  ``estimate`` is
 rho at the best window (the surviving fraction of the power), ``onset`` its length - 1.
 
 ``reference = "external"``: the reference is a second signal y that sees the same gusts
