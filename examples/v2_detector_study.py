@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import hashlib
 import math
 import pickle
 import time
@@ -96,11 +97,15 @@ RAMP_HORIZON_S = 60.0
 
 # ----------------------------------------------------------------------------- flights
 def fly(level: str, seed: int, duration: float) -> dict[str, np.ndarray]:
-    """Telemetry of one fault-free flight (cached in /tmp by level, seed and duration).
+    """Telemetry of one fault-free flight (cached in /tmp by level, seed, duration and a hash
+    of the plant's sources and model files).
 
     ``gust`` (truth, not an input of any detector): |wind - mean wind| [m/s].
     """
-    cache = Path(f"/tmp/v2_study2_{level}_{seed}_{int(duration)}.pkl")
+    sources = sorted((ROOT / "airspeed_fdi" / "plant").glob("*.py")) + [
+        ROOT / "models" / "banshee.toml", ROOT / "models" / "scenarios" / LEVELS[level]]
+    key = hashlib.sha256(b"".join(p.read_bytes() for p in sources)).hexdigest()[:12]
+    cache = Path(f"/tmp/v2_study_{level}_{seed}_{int(duration)}_{key}.pkl")
     if cache.exists():
         with cache.open("rb") as fh:
             return pickle.load(fh)
