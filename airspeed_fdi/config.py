@@ -14,10 +14,18 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from airspeed_fdi.channels import (
+    BUILTIN_CHANNELS,
+    ChannelConfig,
+    DetectorConfig,
+    flat_from_tables,
+    legacy_channels,
+)
+from airspeed_fdi.decision import ALARM_RULES
 from airspeed_fdi.params import check_value, param
 from airspeed_fdi.propeller import BANSHEE_DIAMETER_M, BANSHEE_K_T0, BANSHEE_K_T1
 
-ALARM_RULES = ("paper", "two_of_three")
+CHANNEL_NAMES = BUILTIN_CHANNELS
 ISOLATIONS = ("table", "direction")
 OBSERVER_MODELS = ("one", "two")
 NULL_SCALES = ("h1", "refit")
@@ -111,22 +119,52 @@ class DiagnoserConfig:
     # --- input validity
     v_max: float = param(150.0, "m/s", "largest credible airspeed / ground speed", 0.0,
                       strict_lo=True)
+    # --- channels: detectors beside each channel's Cauchy GLRT (not FMU parameters; TOML
+    # tables [diagnoser.channels.rN], see airspeed_fdi.channels); empty = the paper's scheme
+    extra_detectors: tuple[tuple[str, DetectorConfig], ...] = dataclasses.field(
+        default=(), metadata={"unit": "", "fmu": False, "description":
+                              "(channel name, DetectorConfig) run beside the channel's GLRT"})
 
     def __post_init__(self) -> None:
         # one check for every field from its metadata (type, finite, bounds, choices),
         # raising ValueError naming DiagnoserConfig.<field>; ints and floats are normalised
         for f in dataclasses.fields(self):
+            if f.name == "extra_detectors":
+                continue
             object.__setattr__(self, f.name,
                                check_value("DiagnoserConfig", f, getattr(self, f.name), ""))
+        extras = tuple(tuple(e) for e in self.extra_detectors)
+        for e in extras:
+            if len(e) != 2 or e[0] not in CHANNEL_NAMES or not isinstance(e[1], DetectorConfig):
+                raise ValueError(f"DiagnoserConfig.extra_detectors: expected (channel, "
+                                 f"DetectorConfig) pairs with a channel of "
+                                 f"{', '.join(CHANNEL_NAMES)}, got {e!r}")
+        object.__setattr__(self, "extra_detectors", extras)
+
+    @property
+    def channels(self) -> tuple[ChannelConfig, ...]:
+        """The residual channels R1..R3 (residual, whitening, detectors, thresholds)."""
+        return legacy_channels(self)
 
     # ------------------------------------------------------------------ TOML
     @classmethod
     def from_dict(cls, values: dict[str, Any], source: str = "config") -> DiagnoserConfig:
         """Build from a mapping; unknown keys raise ValueError naming the key and source."""
-        names = {f.name for f in dataclasses.fields(cls)}
+        values = dict(values)
+        names = {f.name for f in dataclasses.fields(cls)} - {"extra_detectors"}
+        tables = values.pop("channels", None)
         unknown = sorted(set(values) - names)
         if unknown:
             raise ValueError(f"{source}: unknown DiagnoserConfig key(s): {', '.join(unknown)}")
+        if tables is not None:
+            flat, extras = flat_from_tables(tables, source)
+            both = sorted(set(flat) & set(values))
+            for key in both:
+                if flat[key] != values[key]:
+                    raise ValueError(f"{source}: {key} = {values[key]!r} and the channel "
+                                     f"tables' {flat[key]!r} disagree")
+            values.update(flat)
+            values["extra_detectors"] = extras
         return cls(**values)
 
     @classmethod
@@ -142,7 +180,16 @@ class DiagnoserConfig:
         return cls.from_dict(data, source=str(path))
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        """The flat parameters; extra detectors, if any, as ``channels`` tables."""
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+               if f.name != "extra_detectors"}
+        if self.extra_detectors:
+            out["channels"] = {name: {"detectors": [
+                {"kind": d.kind, "threshold": d.threshold,
+                 **{k: list(v) if isinstance(v, tuple) else v for k, v in d.options}}
+                for c, d in self.extra_detectors if c == name]}
+                for name in CHANNEL_NAMES if any(c == name for c, _ in self.extra_detectors)}
+        return out
 
     def to_toml(self, path: str | Path | None = None) -> str:
         """The configuration as a ``[diagnoser]`` TOML table (written to ``path`` if given)."""

@@ -14,6 +14,11 @@ least-squares slopes, and decides
   propulsion/thrust model = {R2, R3}, anything else undetermined; or (``"direction"``) by
   matching the signed residual offsets with the fault directions of the same table, which
   tolerates the part of a slow fault that the estimators absorbed before they were held;
+* **innovation gates** (:class:`InnovationGates`): the estimators skip a sample whose
+  innovation is outside its gate, until ``gate_timeout`` s of rejection without a hold open
+  the gates again (re-acquisition); **settling** (:func:`detecting`): the detectors are not
+  fed before ``settle_time`` (Section VIII-E); each channel's own decision ``d_i``
+  (:func:`channel_decisions`);
 * **return to normal** (Section IX): the alarm stays latched until R4 (48) <= 1 and H0 of all
   three GLRTs have held together for ``reset_confirm_time`` seconds.  A residual that crosses
   zero quickly has a large slope, so R4 > 1 there and the alarm is not reset.
@@ -23,6 +28,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
 
 from airspeed_fdi.faults import (  # noqa: F401 - re-exported: the codes' old home
     FAULT_GPS_WIND,
@@ -49,6 +57,89 @@ DIRECTIONS: dict[int, tuple[float, float, float]] = {
     FAULT_PROPULSION: (0.0, -1.0, -1.0),
 }
 ISOLATIONS = ("table", "direction")
+#: "paper": R1 and R2 both decided H1; "two_of_three": any two of R1..R3
+ALARM_RULES = ("paper", "two_of_three")
+
+
+def check_alarm_rule(alarm_rule: str) -> str:
+    """``alarm_rule`` if it is one of :data:`ALARM_RULES`, else ValueError naming the field."""
+    if alarm_rule not in ALARM_RULES:
+        raise ValueError(f"alarm_rule: {alarm_rule!r} is not one of {', '.join(ALARM_RULES)}")
+    return alarm_rule
+
+
+def alarm_due(fired: set[int] | frozenset[int], alarm_rule: str) -> bool:
+    """The alarm rule on the set of residuals (1..3) that decided H1 in one episode."""
+    if alarm_rule == "paper":
+        return 1 in fired and 2 in fired
+    if alarm_rule == "two_of_three":
+        return len(fired) >= 2
+    check_alarm_rule(alarm_rule)
+    return False  # pragma: no cover - check_alarm_rule raised
+
+
+def combined_score(scores: np.ndarray, alarm_rule: str) -> np.ndarray:
+    """The alarm rule on normalised scores ``g_i / gamma_i`` (shape (3, N)): the value that
+    reaches 1 when :func:`alarm_due` would (min of R1, R2 for ``"paper"``, the second largest
+    of three for ``"two_of_three"``)."""
+    m = np.asarray(scores, dtype=float)
+    if alarm_rule == "paper":
+        return np.minimum(m[0], m[1])
+    check_alarm_rule(alarm_rule)
+    return np.sort(m, axis=0)[1]
+
+
+def channel_decisions(g: tuple[float, ...], gammas: tuple[float, ...]) -> tuple[bool, ...]:
+    """Each channel's own decision d_i: H1 when its statistic g_i >= gamma_i."""
+    return tuple(gi >= gamma for gi, gamma in zip(g, gammas, strict=True))
+
+
+def channel_statistic(g: float, detectors: tuple[Any, ...], extra: list[float]) -> float:
+    """A channel's statistic on the primary GLRT's scale when detectors run beside it:
+    ``max(g, gamma * s_k / threshold_k)`` over the other detectors' statistics ``s_k``, so
+    the channel decides H1 (and holds at ``hold_fraction``) when any detector does."""
+    gamma = detectors[0].threshold
+    for s, det in zip(extra, detectors[1:], strict=True):
+        g = max(g, gamma * s / det.threshold)
+    return g
+
+
+def detecting(time: float, settle_time: float) -> bool:
+    """False while the estimators settle (Section VIII-E): the detectors are not fed their
+    transients before ``settle_time`` [s] of diagnoser time."""
+    return time > settle_time
+
+
+class InnovationGates:
+    """The innovation gates of the wind EKF and the thrust observer, with re-acquisition.
+
+    While the gates are closed (the normal state) an estimator skips a sample whose
+    innovation is outside its gate; after ``timeout`` s of continuous rejection with no
+    estimator on hold they are released (open) until both innovations are back inside.
+    """
+
+    def __init__(self, timeout: float) -> None:
+        self.timeout = float(timeout)
+        self.gated_time = 0.0  # how long the gates have rejected in a row [s]
+        self.released = False  # timed out: open until the innovations are inside
+
+    @property
+    def gating(self) -> bool:
+        """True when the gates apply to this sample."""
+        return not self.released
+
+    def hold_observer(self, logic_hold: bool, outside: bool) -> bool:
+        """The observer runs open loop when the logic holds it or its gate rejects."""
+        return logic_hold or (not self.released and outside)
+
+    def update(self, obs_outside: bool, ekf_outside: bool, holding: bool, dt: float) -> None:
+        """Advance by one sample: innovations outside their gates, any estimator held."""
+        if not (obs_outside or ekf_outside):
+            self.gated_time = 0.0
+            self.released = False
+        elif not (holding or self.released):
+            self.gated_time += dt
+            self.released = self.gated_time >= self.timeout
 
 
 def isolate(fired: frozenset[int] | set[int]) -> int:
@@ -113,7 +204,7 @@ class DecisionLogic:
                  isolation_time: float = 0.0) -> None:
         self.gammas = tuple(float(g) for g in gammas)
         self.hold_levels = tuple(hold_fraction * g for g in self.gammas)
-        self.alarm_rule = alarm_rule
+        self.alarm_rule = check_alarm_rule(alarm_rule)
         self.r_axis = float(r_axis)
         self.rdot_axis = float(rdot_axis)
         self.confirm_time = float(confirm_time)
@@ -145,9 +236,7 @@ class DecisionLogic:
         return isolate(self.fired) if self.isolation == "table" else isolate_direction(offsets)
 
     def _alarm_due(self) -> bool:
-        if self.alarm_rule == "paper":
-            return 1 in self.fired and 2 in self.fired
-        return len(self.fired) >= 2
+        return alarm_due(self.fired, self.alarm_rule)
 
     def update(self, g: tuple[float, float, float], r1: float, r1_dot: float, r2: float,
                r2_dot: float, dt: float,

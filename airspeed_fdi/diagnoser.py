@@ -20,9 +20,16 @@ import numpy as np
 
 from airspeed_fdi import _diagnoser_state, glrt
 from airspeed_fdi.atmosphere import isa_density
+from airspeed_fdi.channels import RESIDUAL_KINDS, ResidualSample
+from airspeed_fdi.channels import residual_r3 as residual_r3  # re-exported: its old home
 from airspeed_fdi.config import DiagnoserConfig
-from airspeed_fdi.decision import DecisionLogic
-from airspeed_fdi.glrt import CauchyGLRT
+from airspeed_fdi.decision import (
+    DecisionLogic,
+    InnovationGates,
+    channel_decisions,
+    channel_statistic,
+    detecting,
+)
 from airspeed_fdi.propeller import PropellerModel
 from airspeed_fdi.reset import SlopeEstimator
 from airspeed_fdi.signals import BY_NAME, INPUT_NAMES, OUTPUT_NAMES
@@ -41,6 +48,17 @@ _OUTPUT_DTYPES = {
 }
 ENGINES = ("auto", "compiled", "reference")
 _INF = math.inf
+_INPUT_OK = OUTPUT_NAMES.index("input_ok")
+
+
+def _record(**values: Any) -> tuple[Any, ...]:
+    """The record's values bound by name, as a tuple in :data:`OUTPUT_NAMES` order."""
+    return tuple(values[name] for name in OUTPUT_NAMES)
+
+
+def _rejected(last: tuple[Any, ...]) -> tuple[Any, ...]:
+    """The previous record repeated for a rejected sample, with ``input_ok`` False."""
+    return (*last[:_INPUT_OK], False, *last[_INPUT_OK + 1:])
 
 
 def _load_kernel():  # noqa: ANN202 - the kernel module or None
@@ -61,11 +79,6 @@ _KERNEL = _load_kernel()
 def kernel_available() -> bool:
     """True if the compiled diagnoser kernel is in use (numba importable, not disabled)."""
     return _KERNEL is not None and glrt._KERNEL is not None
-
-
-def residual_r3(v_gps2air: float, v_thrust: float) -> float:
-    """(38) R3 = v_gps2air - v_thrust [m/s]: the two redundant airspeeds compared."""
-    return v_gps2air - v_thrust
 
 
 def inputs_ok(v_pitot: float, v_gps: float, psi_gps: float, theta: float, n_prop: float,
@@ -130,25 +143,29 @@ class Diagnoser:
             theta_uualpha0=c.theta_uualpha0, adaptation_gain=c.adaptation_gain,
             n_max=c.n_max, u_max=c.u_max, theta_uu_max=c.theta_uu_max,
             theta_uualpha_max=c.theta_uualpha_max, alpha_max=c.alpha_max)
-        window = int(c.glrt_window)
-        self._glrts = tuple(CauchyGLRT(window, null_scale=c.null_scale) for _ in range(3))
-        self._whiteners = (ARWhitener((c.r1_ar1, c.r1_ar2)), ARWhitener((c.r2_ar1, c.r2_ar2)),
-                          ARWhitener((c.r3_ar1, c.r3_ar2)))
-        self._slopes = tuple(SlopeEstimator(int(c.slope_window)) for _ in range(3))
+        # one residual channel each: whitening (Fig. 8) -> detectors (42) -> slope (47)
+        self._channels = c.channels
+        self._glrts = tuple(ch.detectors[0].build() for ch in self._channels)
+        self._whiteners = tuple(ARWhitener(ch.whitening) for ch in self._channels)
+        self._slopes = tuple(SlopeEstimator(int(c.slope_window)) for _ in self._channels)
+        self._extra = tuple(tuple(det.build() for det in ch.detectors[1:])
+                            for ch in self._channels)  # beside the GLRT: streaming path only
         self._logic = DecisionLogic(
-            gammas=(c.gamma1, c.gamma2, c.gamma3), hold_fraction=c.hold_fraction,
+            gammas=tuple(ch.threshold for ch in self._channels),
+            hold_fraction=c.hold_fraction,
             alarm_rule=c.alarm_rule, r_axis=c.r4_r_axis, rdot_axis=c.r4_rdot_axis,
             confirm_time=c.reset_confirm_time, isolation=c.isolation,
             isolation_time=c.isolation_time)
+        self._gates = InnovationGates(c.gate_timeout)
         self._time = 0.0
         self._pending_dt = 0.0  # time spanned by rejected samples, integrated later [s]
-        self._gated_time = 0.0  # how long the innovation gates have rejected in a row [s]
-        self._gates_released = False  # gates timed out: open until innovations are inside
         x = self._ekf.x
-        self._last: tuple[Any, ...] = (
-            0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0, False, 0, False, False,
-            float(x[0]), float(x[1]), float(x[2]), 0.0, float(c.theta_uu0), 0.0, 0.0,
-            False, False, False, False)
+        self._last = _record(
+            r1=0.0, r2=0.0, r3=0.0, g1=1.0, g2=1.0, g3=1.0, r4=0.0, alarm=False, fault_code=0,
+            adaptation_hold=False, normal_restored=False, wind_speed=float(x[0]),
+            wind_dir=float(x[1]), pitot_scale=float(x[2]), u_hat=0.0,
+            theta_uu=float(c.theta_uu0), v_gps2air=0.0, v_thrust=0.0,
+            d1=False, d2=False, d3=False, input_ok=False)
         self._objects_current = True  # the objects hold the state
         self._arrays: tuple[np.ndarray, ...] | None = None  # (P, L, F, S) if current
         self._kernel_blocked = False  # the objects cannot be packed (e.g. a numpy GLRT)
@@ -171,7 +188,8 @@ class Diagnoser:
         arrays = self._arrays
         if arrays is not None:
             return arrays
-        if self.engine == "reference" or self._kernel_blocked or not kernel_available():
+        if self.engine == "reference" or self._kernel_blocked or not kernel_available() \
+                or any(self._extra):  # the kernel has only the built-in detector kinds
             return None
         try:
             arrays = _diagnoser_state.pack(self)
@@ -212,6 +230,23 @@ class Diagnoser:
     slopes = _component("slopes", "The least-squares slopes (47) of R1, R2, R3.")
     logic = _component("logic", "The hold/alarm/isolation/return-to-normal logic.")
     del _component
+
+    # the gates' state under the names the state arrays use (airspeed_fdi._diagnoser_state)
+    @property
+    def _gated_time(self) -> float:
+        return self._gates.gated_time
+
+    @_gated_time.setter
+    def _gated_time(self, value: float) -> None:
+        self._gates.gated_time = value
+
+    @property
+    def _gates_released(self) -> bool:
+        return self._gates.released
+
+    @_gates_released.setter
+    def _gates_released(self, value: bool) -> None:
+        self._gates.released = value
 
     @property
     def time(self) -> float:
@@ -287,12 +322,13 @@ class Diagnoser:
         if not inputs_ok(v_pitot, v_gps, psi_gps, theta, n_prop, alpha, h_p,
                          self.config.v_max, self.config.n_max):
             self._pending_dt += dt
-            self._last = (*self._last[:-1], False)
+            self._last = _rejected(self._last)
             return self._last
         gps_valid = bool(gps_valid)
-        logic = self._logic
+        c, logic, gates = self.config, self._logic, self._gates
         rho = isa_density(h_p)
 
+        # --- residual generators
         # R2 (37): innovation of the thrust observer, open loop while on hold.  It runs first:
         # it refuses (ValueError, state untouched) a step that would make its state
         # non-finite, and then the whole sample is rejected with nothing changed; only a
@@ -300,79 +336,70 @@ class Diagnoser:
         step_dt = dt + self._pending_dt
         observer_backup = (self._observer.__dict__.copy() if step_dt > MAX_SUBSTEP + dt
                            else None)
-        c = self.config
-        gating = not self._gates_released
+        gating = gates.gating  # the gates as they stand before this sample
         # Innovation gate on the prediction u_hat, before the step (open loop this sample).
         obs_outside = c.observer_gate > 0.0 and abs(v_pitot - self._observer.u_hat) > \
             c.observer_gate  # False while u_hat is still NaN (not initialised)
-        hold_obs = logic.hold_observer or (gating and obs_outside)
+        hold_obs = gates.hold_observer(logic.hold_observer, obs_outside)
         try:
             while step_dt > MAX_SUBSTEP + dt:  # catch up on rejected samples in bounded steps
                 self._observer.update(v_pitot, theta, n_prop, MAX_SUBSTEP, rho, alpha,
                                      hold=hold_obs)
                 step_dt -= MAX_SUBSTEP
-            r2 = self._observer.update(v_pitot, theta, n_prop, step_dt, rho, alpha,
-                                      hold=hold_obs)
+            r_obs = self._observer.update(v_pitot, theta, n_prop, step_dt, rho, alpha,
+                                         hold=hold_obs)
         except ValueError:
             if observer_backup is not None:
                 self._observer.__dict__.update(observer_backup)
             self._pending_dt += dt
-            self._last = (*self._last[:-1], False)
+            self._last = _rejected(self._last)
             return self._last
         self._pending_dt = 0.0
         v_thrust = self._observer.v_thrust  # the prediction R2 was taken against
         # R1 (17): innovation of the wind EKF, held (no state change) after detection starts.
-        r1 = self._ekf.update(v_pitot, v_gps, psi_gps, hold=logic.hold_ekf, gps_valid=gps_valid,
-                             gate=c.ekf_gate if gating else 0.0)
+        r_ekf = self._ekf.update(v_pitot, v_gps, psi_gps, hold=logic.hold_ekf,
+                                 gps_valid=gps_valid, gate=c.ekf_gate if gating else 0.0)
         v_gps2air = self._ekf.v_gps2air
         if not math.isfinite(v_gps2air):  # no GPS sample yet: nothing to compare
             v_gps2air = v_thrust
         ekf_outside = gps_valid and c.ekf_gate > 0.0 and \
-            r1 * r1 > c.ekf_gate * c.ekf_gate * self._ekf.innovation_var
-        # Gates open again after gate_timeout s of continuous rejection without a hold, and
-        # stay open until the innovations are back inside (re-acquisition).
-        if not (obs_outside or ekf_outside):
-            self._gated_time = 0.0
-            self._gates_released = False
-        elif not (logic.hold_ekf or logic.hold_observer or self._gates_released):
-            self._gated_time += dt
-            self._gates_released = self._gated_time >= c.gate_timeout
-        # R3 (38): GPS+wind airspeed against thrust airspeed.
-        r3 = residual_r3(v_gps2air, v_thrust)
+            r_ekf * r_ekf > c.ekf_gate * c.ekf_gate * self._ekf.innovation_var
+        gates.update(obs_outside, ekf_outside, logic.hold_ekf or logic.hold_observer, dt)
 
-        glrt1, glrt2, glrt3 = self._glrts
-        white1, white2, white3 = self._whiteners
-        if not gps_valid:  # R1 and R3 need GPS
-            r1 = r3 = 0.0
-        if self._time <= self.config.settle_time:
-            # Estimators settle (Section VIII-E); detectors are not fed their transients.
-            g1, g2, g3 = glrt1.statistic, glrt2.statistic, glrt3.statistic
-        else:  # GLRT (42) on the prewhitened residuals (Fig. 8)
-            if gps_valid:
-                g1 = glrt1.update(white1.update(r1))
-                g3 = glrt3.update(white3.update(r3))
-            else:  # the GPS detectors keep their last statistic
-                g1, g3 = glrt1.statistic, glrt3.statistic
-            g2 = glrt2.update(white2.update(r2))
-        # (47) least-squares slopes and levels of R1..R3 over the slope window.
-        s1, s2, s3 = self._slopes
-        r1_dot = s1.update(self._time, r1) if gps_valid else 0.0
-        r2_dot = s2.update(self._time, r2)
-        if gps_valid:
-            s3.update(self._time, r3)
-        # R4 (48) on the least-squares level and slope of R1, R2 (a sample-wise R would leave
-        # the ellipse on noise alone); isolation by the signed levels of the raw residuals
-        # (whitening keeps only 1 - sum a_i of an offset).
-        d = logic.update((g1, g2, g3), s1.level, r1_dot, s2.level, r2_dot, dt,
-                         (s1.level, s2.level, s3.level))
+        # --- channels: residual -> whitening (Fig. 8) -> detectors (42); slopes (47)
+        sample = ResidualSample(r_ekf, r_obs, v_gps2air, v_thrust)
+        feed = detecting(self._time, c.settle_time)
+        r, g, levels, slopes = [], [], [], []
+        for ch, det, white, slope, extra in zip(self._channels, self._glrts, self._whiteners,
+                                                 self._slopes, self._extra, strict=True):
+            live = gps_valid or not ch.needs_gps  # a GPS channel without GPS keeps its state
+            x = RESIDUAL_KINDS[ch.residual].value(sample) if live else 0.0
+            if feed and live:
+                w = white.update(x)
+                gi = det.update(w)
+                if extra:
+                    gi = channel_statistic(gi, ch.detectors, [e.update(w) for e in extra])
+            else:
+                gi = det.statistic if not extra else channel_statistic(
+                    det.statistic, ch.detectors, [e.statistic for e in extra])
+            slopes.append(slope.update(self._time, x) if live else 0.0)
+            r.append(x)
+            g.append(gi)
+            levels.append(slope.level)
 
-        ekf = self._ekf
-        self._last = (
-            r1, r2, r3, g1, g2, g3, d.r4, d.alarm, d.fault_code,
-            d.hold_ekf or d.hold_observer, d.normal_restored,
-            ekf.v_w, ekf.psi_w, ekf.a, self._observer.u_hat,
-            self._observer.theta_uu, v_gps2air, v_thrust,
-            g1 >= c.gamma1, g2 >= c.gamma2, g3 >= c.gamma3, True)
+        # --- decision: hold, alarm, isolation, return to normal
+        d = logic.update(tuple(g), levels[0], slopes[0], levels[1], slopes[1], dt,
+                         tuple(levels))
+        d1, d2, d3 = channel_decisions(tuple(g), logic.gammas)
+        ekf, obs = self._ekf, self._observer
+        if any(self._extra):  # g_i in the record stays the GLRT's own statistic
+            g = [det.statistic for det in self._glrts]
+        self._last = _record(
+            r1=r[0], r2=r[1], r3=r[2], g1=g[0], g2=g[1], g3=g[2], r4=d.r4, alarm=d.alarm,
+            fault_code=d.fault_code, adaptation_hold=d.hold_ekf or d.hold_observer,
+            normal_restored=d.normal_restored, wind_speed=ekf.v_w, wind_dir=ekf.psi_w,
+            pitot_scale=ekf.a, u_hat=obs.u_hat, theta_uu=obs.theta_uu, v_gps2air=v_gps2air,
+            v_thrust=v_thrust, d1=d1, d2=d2, d3=d3, input_ok=True)
         return self._last
 
     # ------------------------------------------------------------------ whole trace

@@ -23,7 +23,8 @@ from airspeed_fdi.diagnoser import Diagnoser
 from airspeed_fdi.fmi.variables import diagnoser_variables
 from airspeed_fdi.signals import INPUT_NAMES, OUTPUT_NAMES
 
-CONFIG_FIELDS = tuple(f.name for f in dataclasses.fields(DiagnoserConfig))
+CONFIG_FIELDS = tuple(f.name for f in dataclasses.fields(DiagnoserConfig)
+                      if f.metadata.get("fmu", True) is not False)  # the FMU's parameters
 _INPUTS = operator.attrgetter(*INPUT_NAMES)
 
 
@@ -60,5 +61,6 @@ class AirspeedDiagnoser(GuardedSlave, Fmi2Slave):
     def advance(self, current_time: float, step_size: float) -> None:
         if self.diagnoser is None:
             raise RuntimeError("doStep before exitInitializationMode")
-        values = self.diagnoser.step_values(*_INPUTS(self), dt=sample_time(step_size))
+        inputs = dict(zip(INPUT_NAMES, _INPUTS(self), strict=True))  # the inputs by name
+        values = self.diagnoser.step_values(**inputs, dt=sample_time(step_size))
         self.__dict__.update(zip(OUTPUT_NAMES, values, strict=True))  # the outputs by name

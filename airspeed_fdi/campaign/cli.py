@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from airspeed_fdi.campaign.tasks import FlightTask
+from airspeed_fdi.decision import ALARM_RULES
 
 
 def _error(message: str) -> Exception:
@@ -191,7 +192,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     c.add_argument("--false-alarm-rate", type=positive, help="false alarms per flight hour")
     c.add_argument("--condition", choices=("worst", "mean"), help="b_w of the worst flight "
                    "(paper) or the mean")
-    c.add_argument("--alarm-rule", choices=("paper", "two_of_three"),
+    c.add_argument("--alarm-rule", choices=ALARM_RULES,
                    help="alarm rule written with the thresholds")
     c.add_argument("--design", choices=("blocks", "samples"),
                    help="Weibull (44) on per-minute maxima of ln g (default, dependence-"

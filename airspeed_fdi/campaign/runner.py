@@ -31,6 +31,7 @@ from airspeed_fdi.campaign.backend import DT, FlightData, make_flight
 from airspeed_fdi.campaign.baselines import BASELINES, run_baselines
 from airspeed_fdi.campaign.stats import episode_maxima, rising_edges, running_max
 from airspeed_fdi.campaign.tasks import FlightTask
+from airspeed_fdi.decision import combined_score as decision_score
 from airspeed_fdi.thresholds import block_log_maxima
 
 DECIMATE = 10  #: keep every 10th fault-free GLRT sample (1 Hz) for the Weibull fits
@@ -43,10 +44,7 @@ SCORES = ("g1", "g2", "g3", "comb")
 
 def combined_score(n: np.ndarray, alarm_rule: str, window: int) -> np.ndarray:
     """Combined score of normalised statistics ``n`` (3, N) under an alarm rule."""
-    m = np.vstack([running_max(row, window) for row in n])
-    if alarm_rule == "paper":
-        return np.minimum(m[0], m[1])
-    return np.sort(m, axis=0)[1]  # second largest of three
+    return decision_score(np.vstack([running_max(row, window) for row in n]), alarm_rule)
 
 
 def _masks(t: np.ndarray, flight: FlightData, settle_s: float) -> tuple[np.ndarray,
