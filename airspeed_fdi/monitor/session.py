@@ -114,7 +114,7 @@ class Monitor:
             self.latency_s.append(time.perf_counter() - t_recv)
 
     def _diagnose(self, row: dict[str, Any]) -> None:
-        rec = self.diagnoser.step(*(row[n] for n in INPUT_NAMES), dt=self.dt)
+        rec = self.diagnoser.step(**{n: row[n] for n in INPUT_NAMES}, dt=self.dt)  # by name
         wall = time.time()
         t = row["time"]
         was = self.last_record is not None and self.last_record["alarm"]
