@@ -77,11 +77,23 @@ def residual_r3(v_gps2air: float, v_thrust: float) -> float:
     return v_gps2air - v_thrust
 
 
-register_residual("wind_ekf", lambda s: s.ekf_innovation, True,
-                  "R1 (17): innovation of the wind EKF")
-register_residual("thrust_observer", lambda s: s.observer_innovation, False,
+def _ekf_innovation(s: ResidualSample) -> float:
+    return s.ekf_innovation
+
+
+def _observer_innovation(s: ResidualSample) -> float:
+    return s.observer_innovation
+
+
+def _gps_thrust(s: ResidualSample) -> float:
+    return residual_r3(s.v_gps2air, s.v_thrust)
+
+
+# (module-level functions, not lambdas: a diagnoser holding them pickles)
+register_residual("wind_ekf", _ekf_innovation, True, "R1 (17): innovation of the wind EKF")
+register_residual("thrust_observer", _observer_innovation, False,
                   "R2 (37): innovation of the thrust observer")
-register_residual("gps_thrust", lambda s: residual_r3(s.v_gps2air, s.v_thrust), True,
+register_residual("gps_thrust", _gps_thrust, True,
                   "R3 (38): GPS+wind airspeed minus thrust airspeed")
 #: residual kind of each built-in channel
 BUILTIN_RESIDUALS = dict(zip(BUILTIN_CHANNELS, ("wind_ekf", "thrust_observer", "gps_thrust"),

@@ -12,6 +12,7 @@ repeated; the time it spans is integrated by the observer at the next good sampl
 from __future__ import annotations
 
 import math
+import operator
 import os
 from collections.abc import Mapping
 from typing import Any
@@ -51,9 +52,12 @@ _INF = math.inf
 _INPUT_OK = OUTPUT_NAMES.index("input_ok")
 
 
+_BY_OUTPUT_NAME = operator.itemgetter(*OUTPUT_NAMES)
+
+
 def _record(**values: Any) -> tuple[Any, ...]:
     """The record's values bound by name, as a tuple in :data:`OUTPUT_NAMES` order."""
-    return tuple(values[name] for name in OUTPUT_NAMES)
+    return _BY_OUTPUT_NAME(values)
 
 
 def _rejected(last: tuple[Any, ...]) -> tuple[Any, ...]:
@@ -150,6 +154,10 @@ class Diagnoser:
         self._slopes = tuple(SlopeEstimator(int(c.slope_window)) for _ in self._channels)
         self._extra = tuple(tuple(det.build() for det in ch.detectors[1:])
                             for ch in self._channels)  # beside the GLRT: streaming path only
+        self._has_extra = any(self._extra)
+        # per channel: how its residual is taken from the generators, whether it needs GPS
+        self._taps = tuple((RESIDUAL_KINDS[ch.residual].value, ch.needs_gps)
+                           for ch in self._channels)
         self._logic = DecisionLogic(
             gammas=tuple(ch.threshold for ch in self._channels),
             hold_fraction=c.hold_fraction,
@@ -189,7 +197,7 @@ class Diagnoser:
         if arrays is not None:
             return arrays
         if self.engine == "reference" or self._kernel_blocked or not kernel_available() \
-                or any(self._extra):  # the kernel has only the built-in detector kinds
+                or self._has_extra:  # the kernel has only the built-in detector kinds
             return None
         try:
             arrays = _diagnoser_state.pack(self)
@@ -370,10 +378,11 @@ class Diagnoser:
         sample = ResidualSample(r_ekf, r_obs, v_gps2air, v_thrust)
         feed = detecting(self._time, c.settle_time)
         r, g, levels, slopes = [], [], [], []
-        for ch, det, white, slope, extra in zip(self._channels, self._glrts, self._whiteners,
-                                                 self._slopes, self._extra, strict=True):
-            live = gps_valid or not ch.needs_gps  # a GPS channel without GPS keeps its state
-            x = RESIDUAL_KINDS[ch.residual].value(sample) if live else 0.0
+        for ch, (value, needs_gps), det, white, slope, extra in zip(
+                self._channels, self._taps, self._glrts, self._whiteners, self._slopes,
+                self._extra, strict=True):
+            live = gps_valid or not needs_gps  # a GPS channel without GPS keeps its state
+            x = value(sample) if live else 0.0
             if feed and live:
                 w = white.update(x)
                 gi = det.update(w)
@@ -392,7 +401,7 @@ class Diagnoser:
                          tuple(levels))
         d1, d2, d3 = channel_decisions(tuple(g), logic.gammas)
         ekf, obs = self._ekf, self._observer
-        if any(self._extra):  # g_i in the record stays the GLRT's own statistic
+        if self._has_extra:  # g_i in the record stays the GLRT's own statistic
             g = [det.statistic for det in self._glrts]
         self._last = _record(
             r1=r[0], r2=r[1], r3=r[2], g1=g[0], g2=g[1], g3=g[2], r4=d.r4, alarm=d.alarm,
