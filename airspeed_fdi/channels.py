@@ -286,10 +286,11 @@ def flat_from_tables(tables: Any, source: str) -> tuple[dict[str, Any],
             if det.kind == PRIMARY_KIND and not primary_seen:
                 primary_seen = True
                 p = det.params()
-                for key, value in (("gamma" + str(i), det.threshold),
-                                   ("glrt_window", p.window), ("null_scale", p.null_scale)):
-                    if key != f"gamma{i}" and key not in opts:
-                        continue
+                for key, option, value in ((f"gamma{i}", None, det.threshold),
+                                           ("glrt_window", "window", p.window),
+                                           ("null_scale", "null_scale", p.null_scale)):
+                    if option is not None and option not in opts:
+                        continue  # not given: the shared value stays
                     if key in flat and flat[key] != value:
                         raise ValueError(f"{at}: {key} = {value!r} differs from "
                                          f"{flat[key]!r} given before (shared by all "
