@@ -23,6 +23,7 @@ configuration with any other detector runs on the streaming (object) path.
 from __future__ import annotations
 
 import dataclasses
+import json
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -214,7 +215,7 @@ def legacy_channels(config: Any) -> tuple[ChannelConfig, ...]:
     fields (``gamma<i>``, ``r<i>_ar1/2``, ``glrt_window``, ``null_scale``) and its
     ``extra_detectors``."""
     extras: dict[str, list[DetectorConfig]] = {n: [] for n in BUILTIN_CHANNELS}
-    for channel, det in config.extra_detectors:
+    for channel, det in config.extra_detector_configs:
         extras[channel].append(det)
     out = []
     for i, name in enumerate(BUILTIN_CHANNELS, 1):
@@ -299,3 +300,51 @@ def flat_from_tables(tables: Any, source: str) -> tuple[dict[str, Any],
             else:
                 extras.append((name, det))
     return flat, tuple(extras)
+
+
+def detectors_to_json(pairs: Any) -> str:
+    """Canonical JSON of (channel, DetectorConfig) pairs ("" for none)."""
+    pairs = tuple(pairs)
+    if not pairs:
+        return ""
+    out = []
+    for pair in pairs:
+        if not (isinstance(pair, (tuple, list)) and len(pair) == 2
+                and isinstance(pair[1], DetectorConfig)):
+            raise ValueError(f"extra_detectors: expected (channel, DetectorConfig) pairs, "
+                             f"got {pair!r}")
+        name, det = pair
+        out.append([name, {"kind": det.kind, "threshold": det.threshold,
+                           **{k: list(v) if isinstance(v, tuple) else v
+                              for k, v in det.options}}])
+    return json.dumps(out, sort_keys=True, separators=(",", ":"))
+
+
+def detectors_from_json(text: str, where: str) -> tuple[tuple[str, DetectorConfig], ...]:
+    """The (channel, DetectorConfig) pairs of :func:`detectors_to_json`'s text; ValueError
+    naming ``where``, the entry and the field for anything malformed."""
+    if not text:
+        return ()
+    try:
+        entries = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{where}: not valid JSON ({exc})") from None
+    if not isinstance(entries, list):
+        raise ValueError(f"{where}: expected a list of [channel, detector] pairs")
+    out = []
+    for k, entry in enumerate(entries):
+        at = f"{where}[{k}]"
+        if not (isinstance(entry, list) and len(entry) == 2 and isinstance(entry[1], dict)
+                and "kind" in entry[1] and "threshold" in entry[1]):
+            raise ValueError(f"{at}: expected [channel, {{kind, threshold, ...}}]")
+        name, spec = entry
+        if name not in BUILTIN_CHANNELS:
+            raise ValueError(f"{at}: unknown channel {name!r} "
+                             f"(channels: {', '.join(BUILTIN_CHANNELS)})")
+        opts = {key: v for key, v in spec.items() if key not in ("kind", "threshold")}
+        try:
+            out.append((name, DetectorConfig(spec["kind"], spec["threshold"],
+                                             tuple(opts.items()))))
+        except ValueError as exc:
+            raise ValueError(f"{at}.{exc}") from None
+    return tuple(out)

@@ -15,9 +15,10 @@ from pathlib import Path
 from typing import Any
 
 from airspeed_fdi.channels import (
-    BUILTIN_CHANNELS,
     ChannelConfig,
     DetectorConfig,
+    detectors_from_json,
+    detectors_to_json,
     flat_from_tables,
     legacy_channels,
 )
@@ -25,7 +26,6 @@ from airspeed_fdi.decision import ALARM_RULES
 from airspeed_fdi.params import check_value, param
 from airspeed_fdi.propeller import BANSHEE_DIAMETER_M, BANSHEE_K_T0, BANSHEE_K_T1
 
-CHANNEL_NAMES = BUILTIN_CHANNELS
 ISOLATIONS = ("table", "direction")
 OBSERVER_MODELS = ("one", "two")
 NULL_SCALES = ("h1", "refit")
@@ -119,27 +119,30 @@ class DiagnoserConfig:
     # --- input validity
     v_max: float = param(150.0, "m/s", "largest credible airspeed / ground speed", 0.0,
                       strict_lo=True)
-    # --- channels: detectors beside each channel's Cauchy GLRT (not FMU parameters; TOML
-    # tables [diagnoser.channels.rN], see airspeed_fdi.channels); empty = the paper's scheme
-    extra_detectors: tuple[tuple[str, DetectorConfig], ...] = dataclasses.field(
-        default=(), metadata={"unit": "", "fmu": False, "description":
-                              "(channel name, DetectorConfig) run beside the channel's GLRT"})
+    # --- channels: detectors beside each channel's Cauchy GLRT (TOML tables
+    # [diagnoser.channels.rN], see airspeed_fdi.channels); kept as canonical JSON so that it
+    # is one FMU String parameter like the others; "" = none (the paper's scheme)
+    extra_detectors: str = param(
+        "", "", "detectors beside the channels' GLRTs (streaming path), JSON "
+        "[[channel, {kind, threshold, option: value, ...}], ...]; '' = none")
 
     def __post_init__(self) -> None:
         # one check for every field from its metadata (type, finite, bounds, choices),
         # raising ValueError naming DiagnoserConfig.<field>; ints and floats are normalised
+        extras = self.extra_detectors
+        if not isinstance(extras, str):  # (channel, DetectorConfig) pairs from Python
+            object.__setattr__(self, "extra_detectors", detectors_to_json(extras))
         for f in dataclasses.fields(self):
-            if f.name == "extra_detectors":
-                continue
             object.__setattr__(self, f.name,
                                check_value("DiagnoserConfig", f, getattr(self, f.name), ""))
-        extras = tuple(tuple(e) for e in self.extra_detectors)
-        for e in extras:
-            if len(e) != 2 or e[0] not in CHANNEL_NAMES or not isinstance(e[1], DetectorConfig):
-                raise ValueError(f"DiagnoserConfig.extra_detectors: expected (channel, "
-                                 f"DetectorConfig) pairs with a channel of "
-                                 f"{', '.join(CHANNEL_NAMES)}, got {e!r}")
-        object.__setattr__(self, "extra_detectors", extras)
+        # canonical form, validated (ValueError naming the entry and option)
+        object.__setattr__(self, "extra_detectors", detectors_to_json(
+            detectors_from_json(self.extra_detectors, "DiagnoserConfig.extra_detectors")))
+
+    @property
+    def extra_detector_configs(self) -> tuple[tuple[str, DetectorConfig], ...]:
+        """The detectors beside the channels' GLRTs as (channel name, DetectorConfig)."""
+        return detectors_from_json(self.extra_detectors, "DiagnoserConfig.extra_detectors")
 
     @property
     def channels(self) -> tuple[ChannelConfig, ...]:
@@ -151,7 +154,7 @@ class DiagnoserConfig:
     def from_dict(cls, values: dict[str, Any], source: str = "config") -> DiagnoserConfig:
         """Build from a mapping; unknown keys raise ValueError naming the key and source."""
         values = dict(values)
-        names = {f.name for f in dataclasses.fields(cls)} - {"extra_detectors"}
+        names = {f.name for f in dataclasses.fields(cls)}
         tables = values.pop("channels", None)
         unknown = sorted(set(values) - names)
         if unknown:
@@ -164,7 +167,11 @@ class DiagnoserConfig:
                     raise ValueError(f"{source}: {key} = {values[key]!r} and the channel "
                                      f"tables' {flat[key]!r} disagree")
             values.update(flat)
-            values["extra_detectors"] = extras
+            if extras:
+                if values.get("extra_detectors"):
+                    raise ValueError(f"{source}: give the extra detectors either as "
+                                     f"extra_detectors or in the channel tables, not both")
+                values["extra_detectors"] = extras
         return cls(**values)
 
     @classmethod
@@ -180,16 +187,7 @@ class DiagnoserConfig:
         return cls.from_dict(data, source=str(path))
 
     def to_dict(self) -> dict[str, Any]:
-        """The flat parameters; extra detectors, if any, as ``channels`` tables."""
-        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
-               if f.name != "extra_detectors"}
-        if self.extra_detectors:
-            out["channels"] = {name: {"detectors": [
-                {"kind": d.kind, "threshold": d.threshold,
-                 **{k: list(v) if isinstance(v, tuple) else v for k, v in d.options}}
-                for c, d in self.extra_detectors if c == name]}
-                for name in CHANNEL_NAMES if any(c == name for c, _ in self.extra_detectors)}
-        return out
+        return dataclasses.asdict(self)
 
     def to_toml(self, path: str | Path | None = None) -> str:
         """The configuration as a ``[diagnoser]`` TOML table (written to ``path`` if given)."""

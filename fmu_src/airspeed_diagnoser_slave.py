@@ -23,8 +23,7 @@ from airspeed_fdi.diagnoser import Diagnoser
 from airspeed_fdi.fmi.variables import diagnoser_variables
 from airspeed_fdi.signals import INPUT_NAMES, OUTPUT_NAMES
 
-CONFIG_FIELDS = tuple(f.name for f in dataclasses.fields(DiagnoserConfig)
-                      if f.metadata.get("fmu", True) is not False)  # the FMU's parameters
+CONFIG_FIELDS = tuple(f.name for f in dataclasses.fields(DiagnoserConfig))
 _INPUTS = operator.attrgetter(*INPUT_NAMES)
 
 

@@ -130,14 +130,14 @@ def test_a_step_glr_beside_the_glrt_runs_on_the_streaming_path(tmp_path):
             "gamma3 = 1e300\n[diagnoser.channels.r2]\ndetectors = ["
             '{kind = "step_glr", threshold = 80.0, window = 50, sigma = 0.5}]\n')
     c = DiagnoserConfig.from_toml(_toml(tmp_path, text))
-    assert c.extra_detectors == (("r2", DetectorConfig(
+    assert c.extra_detector_configs == (("r2", DetectorConfig(
         "step_glr", 80.0, (("sigma", 0.5), ("window", 50)))),)
     assert DiagnoserConfig.from_dict(c.to_dict()) == c
     tel = synthetic_flight(250.0, DT, seed=5, fault="step", onset=150.0, magnitude=8.0)
     d = Diagnoser(c)
     out = d.run(tel, DT)
     assert d._compiled() is None  # the kernel has no step GLR: the streaming path ran
-    plain = Diagnoser(c.replace(extra_detectors=())).run(tel, DT)
+    plain = Diagnoser(c.replace(extra_detectors="")).run(tel, DT)
     t = out["time"]
     # the same GLRT statistic until the step GLR's decision holds the observer
     assert np.array_equal(out["g2"][t < 150.0], plain["g2"][t < 150.0])
@@ -151,3 +151,17 @@ def test_a_step_glr_beside_the_glrt_runs_on_the_streaming_path(tmp_path):
 def test_the_shipped_configuration_uses_the_kernel():
     d = Diagnoser(DiagnoserConfig.from_toml(BANSHEE))
     assert d._compiled() is not None
+
+
+def test_extra_detectors_as_the_fmu_string_parameter():
+    """The FMU sets extra detectors as one String parameter: JSON, canonicalised."""
+    text = '[["r2", {"threshold": 80, "kind": "step_glr", "window": 50}]]'
+    c = DiagnoserConfig(extra_detectors=text)
+    assert c.extra_detector_configs == (("r2", DetectorConfig("step_glr", 80.0,
+                                                              (("window", 50),))),)
+    assert c == DiagnoserConfig(extra_detectors=c.extra_detector_configs)
+    assert c.channels[1].detectors[1].kind == "step_glr" and not c.channels[1].compiled
+    with pytest.raises(ValueError, match=r"DiagnoserConfig\.extra_detectors: not valid JSON"):
+        DiagnoserConfig(extra_detectors="[r2")
+    with pytest.raises(ValueError, match=r"extra_detectors\[0\]: unknown channel 'r9'"):
+        DiagnoserConfig(extra_detectors='[["r9", {"kind": "step_glr", "threshold": 1}]]')

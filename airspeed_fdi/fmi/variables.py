@@ -118,8 +118,6 @@ def config_parameters(config: DiagnoserConfig | None = None) -> tuple[FmuVariabl
     out = []
     for f in dataclasses.fields(DiagnoserConfig):
         meta = f.metadata
-        if meta.get("fmu", True) is False:  # e.g. extra_detectors: structure, not a number
-            continue
         value = getattr(config, f.name)
         if isinstance(f.default, str):
             kind, unit = "String", ""
