@@ -161,6 +161,8 @@ from airspeed_fdi.atmosphere import (
     T0_K,
     T11_K,
 )
+from airspeed_fdi.decision import DIRECTIONS
+from airspeed_fdi.faults import FAULT_GPS_WIND, FAULT_PITOT, FAULT_PROPULSION
 from airspeed_fdi.glrt import LOG_SATURATION, MIN_SAMPLES, SATURATION
 from airspeed_fdi.thrust_observer import G_M_S2, MAX_SUBSTEPS, RK4_MAX_STEP
 from airspeed_fdi.wind_ekf import _V_REL_FLOOR2, PI, TAU, V_REL_FLOOR_M_S
@@ -173,6 +175,11 @@ except ImportError:  # pragma: no cover - exercised only without numba
 AVAILABLE = numba is not None and _glrt_kernel.AVAILABLE
 OK, BAIL = 0, 1  #: status of one sample: done, or handed back to the reference path
 HALF_PI = 0.5 * math.pi
+#: Table II fault directions of codes 1, 2, 3, taken from airspeed_fdi.decision (compile-time
+#: constants of the kernel: one table for both paths)
+_DIRECTIONS = tuple(tuple(float(v) for v in DIRECTIONS[code])
+                    for code in (FAULT_PITOT, FAULT_GPS_WIND, FAULT_PROPULSION))
+assert (FAULT_PITOT, FAULT_GPS_WIND, FAULT_PROPULSION) == (1, 2, 3)
 H_P_MIN, H_P_MAX = -1000.0, 20000.0  # airspeed_fdi.diagnoser.H_P_RANGE (asserted in tests)
 MAX_SUBSTEP = 0.5  # airspeed_fdi.diagnoser.MAX_SUBSTEP (asserted in tests)
 _SPLIT = 134217729.0  # 2^27 + 1, Dekker's splitting constant
@@ -539,12 +546,7 @@ if AVAILABLE:
         best = 9
         best_cos = 0.9
         for code in range(1, 4):
-            if code == 1:
-                d0, d1, d2 = 1.0, 1.0, 0.0
-            elif code == 2:
-                d0, d1, d2 = -1.0, 0.0, 1.0
-            else:
-                d0, d1, d2 = 0.0, -1.0, -1.0
+            d0, d1, d2 = _DIRECTIONS[code - 1]
             cos = abs(0.0 + o1 * d0 + o2 * d1 + o3 * d2) / (
                 norm * math.sqrt(0.0 + d0 * d0 + d1 * d1 + d2 * d2))
             if cos >= best_cos:
