@@ -1,8 +1,11 @@
 """The whole diagnosis pipeline of Hansen & Blanke, one telemetry sample at a time.
 
-telemetry -> :class:`WindEKF` (R1, (17)) and :class:`ThrustObserver` (R2, (37)) -> R3 (38)
--> three :class:`CauchyGLRT` detectors (42) -> :class:`DecisionLogic` (hold, alarm, isolation,
-return to normal (47)-(48)).
+telemetry -> :class:`WindEKF` (R1, (17)) and :class:`ThrustObserver` (R2, (37)) -> the
+residual channels of :attr:`DiagnoserConfig.channels` (:mod:`airspeed_fdi.channels`: R1, R2,
+R3 (38), each whitened (Fig. 8) and fed to its :class:`CauchyGLRT` (42) and any detectors
+beside it) -> :mod:`airspeed_fdi.decision` (innovation gates, settling, hold, alarm rule,
+isolation, return to normal (47)-(48)).  This module only wires them; the record is bound by
+name to :data:`airspeed_fdi.signals.OUTPUT_NAMES`.
 
 A sample whose inputs are non-finite or physically impossible is flagged ``input_ok = False``:
 no estimator or detector state is updated from it and the previous (finite) outputs are
