@@ -94,8 +94,8 @@ def diagnose(task: FlightTask, flight: FlightData) -> dict[str, Any]:
         start = time.perf_counter()
         out = Diagnoser(cfg).run(tel, dt=DT)
         res[f"{name}.wall_s"] = time.perf_counter() - start
-        g = np.vstack([out["g1"], out["g2"], out["g3"]])
-        gammas = np.array([cfg.gamma1, cfg.gamma2, cfg.gamma3])[:, None]
+        g = np.vstack([out[f"g{i}"] for i in range(1, len(cfg.channels) + 1)])
+        gammas = np.array([ch.threshold for ch in cfg.channels])[:, None]
         n = g / gammas
         window = max(1, int(round(COMBINE_S / DT)))
         scores = {"g1": n[0], "g2": n[1], "g3": n[2],
