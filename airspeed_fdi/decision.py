@@ -27,6 +27,7 @@ least-squares slopes, and decides
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass
 from typing import Any
 
@@ -91,7 +92,9 @@ def combined_score(scores: np.ndarray, alarm_rule: str) -> np.ndarray:
 
 def channel_decisions(g: tuple[float, ...], gammas: tuple[float, ...]) -> tuple[bool, ...]:
     """Each channel's own decision d_i: H1 when its statistic g_i >= gamma_i."""
-    return tuple(gi >= gamma for gi, gamma in zip(g, gammas, strict=True))
+    if len(g) != len(gammas):
+        raise ValueError(f"g: {len(g)} statistics for {len(gammas)} thresholds")
+    return tuple(map(operator.ge, g, gammas))
 
 
 def channel_statistic(g: float, detectors: tuple[Any, ...], extra: list[float]) -> float:
