@@ -29,9 +29,10 @@ import numpy as np
 
 from airspeed_fdi.campaign.backend import DT, FlightData, make_flight
 from airspeed_fdi.campaign.baselines import BASELINES, run_baselines
-from airspeed_fdi.campaign.stats import episode_maxima, rising_edges, running_max
+from airspeed_fdi.campaign.stats import episode_maxima, running_max
 from airspeed_fdi.campaign.tasks import FlightTask
 from airspeed_fdi.decision import combined_score as decision_score
+from airspeed_fdi.faults import falling_edges, rising_edges
 from airspeed_fdi.thresholds import block_log_maxima
 
 DECIMATE = 10  #: keep every 10th fault-free GLRT sample (1 Hz) for the Weibull fits
@@ -74,8 +75,7 @@ def summarize_method(name: str, t: np.ndarray, scores: dict[str, np.ndarray],
     out[f"{name}.alarm_t"] = t[edges]
     out[f"{name}.alarm_code"] = (code[edges] if code is not None
                                  else np.ones(edges.size, dtype=np.int64))
-    rest = rising_edges(restored) if restored is not None else rising_edges(
-        ~alarm & np.concatenate(([False], alarm[:-1])))
+    rest = rising_edges(restored) if restored is not None else falling_edges(alarm)
     out[f"{name}.restore_t"] = t[rest]
     return out
 
@@ -105,10 +105,10 @@ def diagnose(task: FlightTask, flight: FlightData) -> dict[str, Any]:
         cross = np.full(3, np.nan)
         if flight.onset_s is not None:
             for i in range(3):  # an up-crossing while the fault is present
-                above = n[i] >= 1.0
-                hit = h1 & above & ~np.concatenate(([False], above[:-1]))
-                if hit.any():
-                    cross[i] = t[np.argmax(hit)]
+                ups = rising_edges(n[i] >= 1.0)
+                ups = ups[h1[ups]]
+                if ups.size:
+                    cross[i] = t[ups[0]]
         res[f"{name}.cross"] = cross
         if task.keep_stats:
             res[f"{name}.g_dec"] = g[:, ff][:, ::DECIMATE]
