@@ -119,9 +119,13 @@ def test_py_hypot_is_cpythons_math_hypot():
 def test_config_array_names_every_entry_once():
     assert len(set(kernel.CFG_KEYS)) == len(kernel.CFG_KEYS)
     assert len(set(kernel.OUT_KEYS)) == len(kernel.OUT_KEYS)
+    from airspeed_fdi.plant.conditions import DISTURBANCE_TRUTH_KEYS
     from airspeed_fdi.plant.flight import TELEMETRY_KEYS, TRUTH_KEYS
 
-    assert set(kernel.OUT_KEYS) == set(TELEMETRY_KEYS) | set(TRUTH_KEYS)
+    # the disturbance truth is read from the kernel's inputs, not computed in the kernel
+    assert set(kernel.OUT_KEYS) | set(DISTURBANCE_TRUTH_KEYS) == \
+        set(TELEMETRY_KEYS) | set(TRUTH_KEYS)
+    assert not set(kernel.OUT_KEYS) & set(DISTURBANCE_TRUTH_KEYS)
 
 
 @pytest.mark.parametrize("name", ["spikes", "clog_roll_limit_cycle", "engine_failure_stall",

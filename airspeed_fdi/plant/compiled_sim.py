@@ -98,6 +98,7 @@ class CompiledAircraftSim(AircraftSim):
         s = dict(zip(kernel.OUT_KEYS, self._out[:, 1].tolist(), strict=True))
         s["gps_valid"] = s["gps_valid"] != 0.0
         s["fault_active"] = s["fault_active"] != 0.0
+        s.update(self._disturbance_truth())
         return s
 
     def _next_row(self) -> int:

@@ -23,6 +23,11 @@ from airspeed_fdi.plant import backend as backends
 from airspeed_fdi.plant import dynamics as dyn
 from airspeed_fdi.plant import isa
 from airspeed_fdi.plant.autopilot import Autopilot, square_waypoints
+from airspeed_fdi.plant.conditions import (
+    DISTURBANCE_TRUTH_KEYS,
+    disturbance_truth,
+    disturbance_truth_columns,
+)
 from airspeed_fdi.plant.envelope import RollMonitor, loss_of_control
 from airspeed_fdi.plant.faults import Faults, ramp_profile
 from airspeed_fdi.plant.scenario import AircraftModel, Scenario
@@ -37,8 +42,8 @@ TRUTH_KEYS = ("time", "v_air_true", "wind_speed_true", "wind_dir_true", "fault_a
               "east", "altitude", "airspeed_mean_air", "gamma", "heading", "bank",
               "alpha_true", "beta_true", "theta_true", "n_prop_true", "thrust", "drag",
               "advance_ratio", "mass", "v_ground", "course", "throttle_effective",
-              "autopilot_mode", "roll_rate", "roll_rate_rms")
-BOOL_KEYS = ("gps_valid", "fault_active")
+              "autopilot_mode", "roll_rate", "roll_rate_rms", *DISTURBANCE_TRUTH_KEYS)
+BOOL_KEYS = ("gps_valid", "fault_active", "in_patch")
 BLOCK_SAMPLES = 600  #: turbulence/gust block length in telemetry samples
 
 
@@ -172,7 +177,7 @@ class AircraftSim:
     # ---------------------------------------------------------------- disturbances
     def _new_block(self) -> None:
         n = BLOCK_SAMPLES * self.nsub
-        tu, tv, tw = self.turbulence.block(n)
+        tu, tv, tw, env = self.turbulence.block_with_envelope(n)
         t = (self._block_start + np.arange(n)) * self.dt
         gn, ge, gd = gust_block(self.gusts, t)
         arrays = (tu, tv, tw, gn, ge, gd)
@@ -180,6 +185,14 @@ class AircraftSim:
             self._dist = tuple(x.tolist() for x in arrays)
         else:
             self._dist = tuple(np.ascontiguousarray(x, dtype=np.float64) for x in arrays)
+        self._envelope = env.tolist()
+
+    def _disturbance_truth(self) -> dict[str, float | bool]:
+        """The turbulence and patch truth of the sample just integrated (conditions.py)."""
+        k = max(self._kb - 1, 0)
+        return disturbance_truth(float(self._dist[0][k]), float(self._dist[1][k]),
+                                 float(self._dist[2][k]), self._envelope[k],
+                                 self.turbulence.sigmas[0])
 
     def _inputs(self) -> tuple[float, ...]:
         gam_c, phi_c, thr_c, sched = self.commands
@@ -312,6 +325,7 @@ class AircraftSim:
             "throttle_effective": y[dyn.X_THR], "autopilot_mode": 1.0 if self.speed_hold
             else 0.0, "roll_rate": y[dyn.X_P],
             "roll_rate_rms": self.roll_monitor.update(y[dyn.X_P]),
+            **self._disturbance_truth(),
         }
 
     _gps_north = 0.0  #: last GPS position fix (the autopilot navigates on it) [m]
@@ -338,14 +352,20 @@ def simulate_flight(scenario: Scenario,
 
     sim = AircraftSim.__new__(AircraftSim)
     sim._init_models(scenario)
-    out, n, reason, lost_t = kernel.run_compiled(sim, n_steps, enable)
+    out, n, reason, lost_t, dist = kernel.run_compiled(sim, n_steps, enable)
     row = {k: i for i, k in enumerate(kernel.OUT_KEYS)}
     tables = []
     for keys in (TELEMETRY_KEYS, TRUTH_KEYS):
+        keys = [k for k in keys if k in row]
         # one block per table (so holding the telemetry does not hold the truth), a row each
         block = out[[row[k] for k in keys], :n]
         tables.append({k: (block[i] != 0.0 if k in BOOL_KEYS else block[i])
                        for i, k in enumerate(keys)})
+    # the disturbance truth: sample 0 reads disturbance 0, sample i > 0 the last internal
+    # step of its interval, (i * nsub - 1), as AircraftSim._measure
+    idx = np.maximum(np.arange(n) * sim.nsub - 1, 0)
+    tu, tv, tw, env = (x[idx] for x in dist)
+    tables[1].update(disturbance_truth_columns(tu, tv, tw, env, sim.turbulence.sigmas[0]))
     return Flight(telemetry=tables[0], truth=tables[1], scenario=scenario,
                   loss_of_control_time=lost_t, loss_of_control_reason=reason,
                   info=_info(sim, n, "compiled"))

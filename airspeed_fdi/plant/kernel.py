@@ -755,20 +755,28 @@ def config_array(sim: Any) -> np.ndarray:
 
 def disturbances(sim: Any, n_steps: int) -> tuple[np.ndarray, ...]:
     """Turbulence and gusts of the whole flight, drawn block by block as the step loop does."""
+    return disturbances_with_envelope(sim, n_steps)[0]
+
+
+def disturbances_with_envelope(sim: Any, n_steps: int
+                               ) -> tuple[tuple[np.ndarray, ...], np.ndarray]:
+    """(:func:`disturbances`, the patch envelope at the same internal steps)."""
     from airspeed_fdi.plant.flight import BLOCK_SAMPLES
 
     n_block = BLOCK_SAMPLES * sim.nsub
     n_blocks = max(1, -(-n_steps // BLOCK_SAMPLES))
     dist = np.empty((6, n_blocks * n_block))
+    env = np.empty(n_blocks * n_block)
     gusts = sim.gusts
     for b in range(n_blocks):
         part = dist[:, b * n_block:(b + 1) * n_block]
-        part[0], part[1], part[2] = sim.turbulence.block(n_block)
+        part[0], part[1], part[2], env[b * n_block:(b + 1) * n_block] = \
+            sim.turbulence.block_with_envelope(n_block)
         t = (b * n_block + np.arange(n_block)) * sim.dt
         # gusts that cannot touch this block add nothing (gust_block skips them too)
         near = gusts[(gusts[:, 0] <= t[-1]) & (gusts[:, 0] + gusts[:, 1] >= t[0])]
         part[3], part[4], part[5] = gust_block(near, t)
-    return tuple(dist)
+    return tuple(dist), env
 
 
 def sensor_noise(sim: Any, n_rows: int) -> np.ndarray:
@@ -793,10 +801,12 @@ def fault_uniforms(sim: Any, n_steps: int) -> np.ndarray:
 
 
 def run_compiled(sim: Any, n_steps: int, enable: np.ndarray
-                 ) -> tuple[np.ndarray, int, str | None, float | None]:
-    """Run a freshly set-up sim's whole flight: (out[key, sample], samples, reason, time)."""
+                 ) -> tuple[np.ndarray, int, str | None, float | None,
+                            tuple[np.ndarray, ...]]:
+    """Run a freshly set-up sim's whole flight: (out[key, sample], samples, reason, time,
+    (u_g, v_g, w_g, patch envelope) per internal step)."""
     loop = compiled_loop()
-    dist = disturbances(sim, n_steps)
+    dist, env = disturbances_with_envelope(sim, n_steps)
     noise = sensor_noise(sim, n_steps + 1)
     fault_u = fault_uniforms(sim, n_steps)
     cfg = config_array(sim)
@@ -806,4 +816,5 @@ def run_compiled(sim: Any, n_steps: int, enable: np.ndarray
                            np.ascontiguousarray(enable, dtype=np.bool_), *dist, noise,
                            fault_u, ap, out)
     reason = REASONS[code] if code else None
-    return out, int(n), reason, (float(lost_t) if code else None)
+    return (out, int(n), reason, (float(lost_t) if code else None),
+            (dist[0], dist[1], dist[2], env))

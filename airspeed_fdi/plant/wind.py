@@ -194,9 +194,19 @@ class Turbulence:
 
     def block(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The next ``n`` samples of (u_g, v_g, w_g) [m/s]."""
+        u, v, w, _ = self.block_with_envelope(n)
+        return u, v, w
+
+    def block_with_envelope(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                   np.ndarray]:
+        """The next ``n`` samples of (u_g, v_g, w_g) [m/s] and of the patch envelope [1].
+
+        The envelope is the factor exp(lambda z - lambda^2) on the nominal Dryden intensities
+        (ones without patches or without turbulence); the draws are those of :meth:`block`.
+        """
         if not self.active:
             z = np.zeros(n)
-            return z, z, z
+            return z, z, z, np.ones(n)
         noise = self.rng.standard_normal((3, n)) * math.sqrt(math.pi / self.dt)
         out = []
         for i, (b, a) in enumerate(self.filters):
@@ -210,7 +220,9 @@ class Turbulence:
             lam = self.intermittency
             env = np.exp(lam * z - lam * lam)
             out = [y * env for y in out]
-        return out[0], out[1], out[2]
+        else:
+            env = np.ones(n)
+        return out[0], out[1], out[2], env
 
 
 def mean_wind(spec: WindSpec, h: float) -> tuple[float, float, float, float]:
