@@ -30,6 +30,7 @@ as the ``turbulence_*`` truth of simulated flights, without flying them.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import time
@@ -37,8 +38,14 @@ from pathlib import Path
 
 import numpy as np
 
+from airspeed_fdi import Diagnoser, DiagnoserConfig
 from airspeed_fdi.plant import SCENARIOS_DIR, load_scenario, simulate_flight
-from airspeed_fdi.plant.conditions import PATCH_ENVELOPE, patch_durations, patch_intervals
+from airspeed_fdi.plant.conditions import (
+    PATCH_ENVELOPE,
+    patch_durations,
+    patch_intervals,
+    patch_masks,
+)
 from airspeed_fdi.plant.flight import BLOCK_SAMPLES, AircraftSim
 from airspeed_fdi.plant.wind import FT, KT, dryden_scales
 
@@ -50,7 +57,14 @@ NEXT_DOWN = {"calm": None, "light": "calm", "moderate": "light", "severe": "mode
 #: probability of exceedance the severity names stand for (the high-altitude exceedance curves)
 MIL_W20_KT = {"light": 15.0, "moderate": 30.0, "severe": 45.0}
 MIL_POE = {"light": 1e-2, "moderate": 1e-3, "severe": 1e-5}
+#: MIL-F-8785C Fig. 10 (= MIL-HDBK-1797 medium/high-altitude model): rms intensity [ft/s] at
+#: the curves' lowest altitude, 500 ft, for each probability of exceedance (fraction of flight
+#: time the intensity sigma is exceeded)
+MIL_POE_CURVE_500FT = {2e-1: 3.2, 1e-1: 4.2, 1e-2: 6.6, 1e-3: 8.6, 1e-4: 11.8, 1e-5: 15.6,
+                       1e-6: 18.7}
 MERGE_GAP_S = 2.0
+SETTLE_S = 300.0  #: residual statistics after the estimators settled
+GUARD_S = 10.0  #: "outside patches" = more than this from any patch sample
 SEED0 = 700_000  #: first seed of the measured hours (disjoint from the scenarios' seeds)
 
 
@@ -101,6 +115,8 @@ def measure_level(name: str, hours: int, patches: bool, sigma_next: float | None
     count = 0
     exceed = np.zeros(3)
     inside = above_next = below = 0
+    poe_hits = np.zeros(len(MIL_POE_CURVE_500FT))
+    poe_sigma = np.array(list(MIL_POE_CURVE_500FT.values())) * FT
     minutes_above = minutes = 0
     longest_above_min = 0
     durations: list[float] = []
@@ -113,6 +129,7 @@ def measure_level(name: str, hours: int, patches: bool, sigma_next: float | None
         count += x.shape[1]
         exceed += [np.count_nonzero(np.abs(x[0]) > k * sigma_u) for k in (3, 4, 5)]
         in_patch = env > PATCH_ENVELOPE
+        poe_hits += [np.count_nonzero(env * sigma_u > s) for s in poe_sigma]
         inside += int(np.count_nonzero(in_patch))
         t = np.arange(env.size) * ts
         ivs = patch_intervals(t, in_patch, MERGE_GAP_S)
@@ -127,6 +144,7 @@ def measure_level(name: str, hours: int, patches: bool, sigma_next: float | None
             minutes_above += int(np.count_nonzero(rms_min > sigma_next))
             longest_above_min = max(longest_above_min, longest_run(rms_min > sigma_next))
     rms = np.sqrt(sums / count)
+    lam = sc.wind.turbulence_intermittency
     dur = np.array(durations) if durations else np.zeros(1)
 
     def spread(v: list[float]) -> dict:
@@ -141,6 +159,12 @@ def measure_level(name: str, hours: int, patches: bool, sigma_next: float | None
         "max_change_10s_per_hour": spread(per_hour["dv_10s"]),
         "p_exceed_3_4_5_sigma": (exceed / count).tolist(),
         "fraction_in_patch": inside / count,
+        "fraction_intensity_above_mil_poe_curve": dict(zip(
+            [f"{p:.0e}" for p in MIL_POE_CURVE_500FT], (poe_hits / count).tolist(),
+            strict=True)),
+        "fraction_intensity_above_mil_poe_curve_exact": {
+            f"{p:.0e}": _lognormal_exceedance(s * FT / sigma_u, lam)
+            for p, s in MIL_POE_CURVE_500FT.items()},
         "patches_per_hour": float(np.mean(per_hour["patches"])),
         "patch_duration_s": {"median": float(np.median(dur)),
                              "time_weighted_median": _weighted_median(dur),
@@ -151,6 +175,13 @@ def measure_level(name: str, hours: int, patches: bool, sigma_next: float | None
         "minutes_rms_above_next_level": (minutes_above / minutes) if sigma_next else None,
         "longest_stretch_above_next_level_min": longest_above_min if sigma_next else None,
     }
+
+
+def _lognormal_exceedance(ratio: float, lam: float) -> float:
+    """P(envelope > ratio) for envelope exp(lam z - lam^2), z unit Gaussian (lam = 0: a step)."""
+    if lam <= 0.0:
+        return 1.0 if ratio < 1.0 else 0.0
+    return 0.5 * math.erfc((math.log(ratio) + lam * lam) / lam / math.sqrt(2.0))
 
 
 def _weighted_median(d: np.ndarray) -> float:
@@ -165,14 +196,28 @@ def flight_wind_changes(name: str, hours: int) -> dict:
     the share of samples inside patches, from simulated flights (seeds SEED0 + h)."""
     sc = load_scenario(SCENARIOS_DIR / f"{LEVELS[name]}.toml")
     d1, d10, max_ws = [], [], []
+    res = {"inside": [[], []], "outside": [[], []]}
+    h0 = dataclasses.replace(DiagnoserConfig(), gamma1=1e300, gamma2=1e300, gamma3=1e300)
     for h in range(hours):
         f = simulate_flight(sc.with_overrides({"seed": SEED0 + h, "duration_s": 3600.0}))
+        out = Diagnoser(h0).run(f.telemetry, dt=sc.flight.sample_time_s)
+        masks = patch_masks(f.truth, guard_s=GUARD_S)
+        settled = f.truth["time"] >= SETTLE_S
+        for part, m in (("inside", masks.inside), ("outside", masks.outside)):
+            for i, key in enumerate(("r1", "r2")):
+                res[part][i].append(np.abs(np.asarray(out[key])[m & settled]))
         ws = f.truth["wind_speed_true"]
         ts = float(f.truth["time"][1] - f.truth["time"][0])
         d1.append(max_change(ws, int(round(1.0 / ts))))
         d10.append(max_change(ws, int(round(10.0 / ts))))
         max_ws.append(float(ws.max()))
-    return {"level": name, "hours": hours,
+    residuals = {}
+    for part, (r1, r2) in res.items():
+        a1, a2 = np.concatenate(r1), np.concatenate(r2)
+        residuals[part] = {"samples": int(a1.size), **{
+            f"{k}_{q}": (float(np.percentile(a, q)) if a.size else math.nan)
+            for k, a in (("abs_r1", a1), ("abs_r2", a2)) for q in (50, 99, 99.9)}}
+    return {"level": name, "hours": hours, "residuals": residuals,
             "max_dws_1s": [float(np.median(d1)), float(np.max(d1))],
             "max_dws_10s": [float(np.median(d10)), float(np.max(d10))],
             "max_wind_speed": [float(np.median(max_ws)), float(np.max(max_ws))]}
@@ -210,7 +255,7 @@ def main() -> None:
             low = NEXT_DOWN[name]
             results.append(measure_level(name, hours, patches, sig[nxt] if nxt else None,
                                          sig[low] if low else None))
-    flights = [flight_wind_changes(name, fhours) for name in LEVELS]
+    flights = [flight_wind_changes(name, fhours) for name in LEVELS] if fhours > 0 else []
     print(f"MIL-HDBK-1797 low altitude at {mil['altitude_ft']:.0f} ft:")
     for lv in MIL_W20_KT:
         m = mil[lv]
@@ -241,6 +286,16 @@ def main() -> None:
               f"{100 * r['fraction_in_patch']:.1f} % | {r['patches_per_hour']:.1f}, "
               f"{pd['median']:.0f}/{pd['time_weighted_median']:.0f}/{pd['p90']:.0f}/"
               f"{pd['max']:.0f} s | {nxt} | {low} |")
+    print("\nfraction of time the local intensity e(t) sigma_u exceeds the MIL-F-8785C Fig. 10 "
+          "curve at 500 ft (PoE: value ft/s), measured (exact for the log-normal envelope)")
+    print("| level | patches | " + " | ".join(f"{p:.0e}: {v} ft/s" for p, v in
+                                            MIL_POE_CURVE_500FT.items()) + " |")
+    print("|" + "---|" * (2 + len(MIL_POE_CURVE_500FT)))
+    for r in results:
+        m, e = (r["fraction_intensity_above_mil_poe_curve"],
+                r["fraction_intensity_above_mil_poe_curve_exact"])
+        print(f"| {r['level']} | {'yes' if r['patches'] else 'no'} | " + " | ".join(
+            f"{m[k]:.1e} ({e[k]:.1e})" for k in m) + " |")
     print(f"\nflights: {fhours} h per level (seeds {SEED0}..), true horizontal wind speed")
     print("| level | max dW 1 s per h (median, max) | max dW 10 s per h | max wind speed |")
     print("|---|---|---|---|")
@@ -248,6 +303,18 @@ def main() -> None:
         print(f"| {f['level']} | {f['max_dws_1s'][0]:.1f}, {f['max_dws_1s'][1]:.1f} | "
               f"{f['max_dws_10s'][0]:.1f}, {f['max_dws_10s'][1]:.1f} | "
               f"{f['max_wind_speed'][0]:.1f}, {f['max_wind_speed'][1]:.1f} |")
+    print(f"\nfault-free |R1|, |R2| [m/s] of the paper's diagnoser (thresholds out of reach), "
+          f"after {SETTLE_S:.0f} s, inside patches / outside (> {GUARD_S:.0f} s from any)")
+    print("| level | part | share (guard excluded) | R1 median / p99 / p99.9 "
+          "| R2 median / p99 / p99.9 |")
+    print("|---|---|---|---|---|")
+    for f in flights:
+        tot = sum(f["residuals"][p]["samples"] for p in ("inside", "outside"))
+        for part in ("inside", "outside"):
+            r = f["residuals"][part]
+            print(f"| {f['level']} | {part} | {100 * r['samples'] / max(tot, 1):.1f} % | "
+                  f"{r['abs_r1_50']:.2f} / {r['abs_r1_99']:.2f} / {r['abs_r1_99.9']:.2f} | "
+                  f"{r['abs_r2_50']:.2f} / {r['abs_r2_99']:.2f} / {r['abs_r2_99.9']:.2f} |")
     gauss = [math.erfc(k / math.sqrt(2)) for k in (3, 4, 5)]
     print("\nGaussian P(abs x > 3/4/5 sigma): " + "/".join(f"{p:.1e}" for p in gauss))
     args.json.parent.mkdir(parents=True, exist_ok=True)
