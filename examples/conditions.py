@@ -195,7 +195,7 @@ def flight_wind_changes(name: str, hours: int) -> dict:
     """Largest change of the true horizontal wind speed over 1 s / 10 s per flight hour, and
     the share of samples inside patches, from simulated flights (seeds SEED0 + h)."""
     sc = load_scenario(SCENARIOS_DIR / f"{LEVELS[name]}.toml")
-    d1, d10, max_ws = [], [], []
+    d1, d10, max_ws, lost = [], [], [], []
     res = {"inside": [[], []], "outside": [[], []]}
     h0 = dataclasses.replace(DiagnoserConfig(), gamma1=1e300, gamma2=1e300, gamma3=1e300)
     for h in range(hours):
@@ -206,6 +206,9 @@ def flight_wind_changes(name: str, hours: int) -> dict:
         for part, m in (("inside", masks.inside), ("outside", masks.outside)):
             for i, key in enumerate(("r1", "r2")):
                 res[part][i].append(np.abs(np.asarray(out[key])[m & settled]))
+        if f.loss_of_control_reason is not None:
+            lost.append(f"seed {SEED0 + h}: {f.loss_of_control_reason} at "
+                        f"{f.loss_of_control_time:.0f} s")
         ws = f.truth["wind_speed_true"]
         ts = float(f.truth["time"][1] - f.truth["time"][0])
         d1.append(max_change(ws, int(round(1.0 / ts))))
@@ -217,7 +220,7 @@ def flight_wind_changes(name: str, hours: int) -> dict:
         residuals[part] = {"samples": int(a1.size), **{
             f"{k}_{q}": (float(np.percentile(a, q)) if a.size else math.nan)
             for k, a in (("abs_r1", a1), ("abs_r2", a2)) for q in (50, 99, 99.9)}}
-    return {"level": name, "hours": hours, "residuals": residuals,
+    return {"level": name, "hours": hours, "residuals": residuals, "loss_of_control": lost,
             "max_dws_1s": [float(np.median(d1)), float(np.max(d1))],
             "max_dws_10s": [float(np.median(d10)), float(np.max(d10))],
             "max_wind_speed": [float(np.median(max_ws)), float(np.max(max_ws))]}
@@ -297,12 +300,15 @@ def main() -> None:
         print(f"| {r['level']} | {'yes' if r['patches'] else 'no'} | " + " | ".join(
             f"{m[k]:.1e} ({e[k]:.1e})" for k in m) + " |")
     print(f"\nflights: {fhours} h per level (seeds {SEED0}..), true horizontal wind speed")
-    print("| level | max dW 1 s per h (median, max) | max dW 10 s per h | max wind speed |")
-    print("|---|---|---|---|")
+    print("| level | max dW 1 s per h (median, max) | max dW 10 s per h | max wind speed "
+          "| loss of control |")
+    print("|---|---|---|---|---|")
     for f in flights:
         print(f"| {f['level']} | {f['max_dws_1s'][0]:.1f}, {f['max_dws_1s'][1]:.1f} | "
               f"{f['max_dws_10s'][0]:.1f}, {f['max_dws_10s'][1]:.1f} | "
-              f"{f['max_wind_speed'][0]:.1f}, {f['max_wind_speed'][1]:.1f} |")
+              f"{f['max_wind_speed'][0]:.1f}, {f['max_wind_speed'][1]:.1f} | "
+              f"{len(f['loss_of_control'])} of {f['hours']} "
+              f"{'; '.join(f['loss_of_control'])} |")
     print(f"\nfault-free |R1|, |R2| [m/s] of the paper's diagnoser (thresholds out of reach), "
           f"after {SETTLE_S:.0f} s, inside patches / outside (> {GUARD_S:.0f} s from any)")
     print("| level | part | share (guard excluded) | R1 median / p99 / p99.9 "
