@@ -42,6 +42,7 @@ from airspeed_fdi import Diagnoser, DiagnoserConfig
 from airspeed_fdi.plant import SCENARIOS_DIR, load_scenario, simulate_flight
 from airspeed_fdi.plant.conditions import (
     PATCH_ENVELOPE,
+    envelope_exceedance,
     patch_durations,
     patch_intervals,
     patch_masks,
@@ -163,7 +164,7 @@ def measure_level(name: str, hours: int, patches: bool, sigma_next: float | None
             [f"{p:.0e}" for p in MIL_POE_CURVE_500FT], (poe_hits / count).tolist(),
             strict=True)),
         "fraction_intensity_above_mil_poe_curve_exact": {
-            f"{p:.0e}": _lognormal_exceedance(s * FT / sigma_u, lam)
+            f"{p:.0e}": envelope_exceedance(s * FT / sigma_u, lam)
             for p, s in MIL_POE_CURVE_500FT.items()},
         "patches_per_hour": float(np.mean(per_hour["patches"])),
         "patch_duration_s": {"median": float(np.median(dur)),
@@ -175,13 +176,6 @@ def measure_level(name: str, hours: int, patches: bool, sigma_next: float | None
         "minutes_rms_above_next_level": (minutes_above / minutes) if sigma_next else None,
         "longest_stretch_above_next_level_min": longest_above_min if sigma_next else None,
     }
-
-
-def _lognormal_exceedance(ratio: float, lam: float) -> float:
-    """P(envelope > ratio) for envelope exp(lam z - lam^2), z unit Gaussian (lam = 0: a step)."""
-    if lam <= 0.0:
-        return 1.0 if ratio < 1.0 else 0.0
-    return 0.5 * math.erfc((math.log(ratio) + lam * lam) / lam / math.sqrt(2.0))
 
 
 def _weighted_median(d: np.ndarray) -> float:

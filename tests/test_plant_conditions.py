@@ -17,6 +17,7 @@ from airspeed_fdi.plant import load_scenario
 from airspeed_fdi.plant.conditions import (
     DISTURBANCE_TRUTH_KEYS,
     PATCH_ENVELOPE,
+    envelope_exceedance,
     patch_durations,
     patch_intervals,
     patch_masks,
@@ -154,6 +155,17 @@ def test_patch_fraction_of_an_hour_matches_the_lognormal_envelope():
     env = np.concatenate([sim.turbulence.block_with_envelope(180_000)[3] for _ in range(20)])
     expected = 0.5 * math.erfc((math.log(PATCH_ENVELOPE) + lam * lam) / lam / math.sqrt(2))
     assert expected == pytest.approx(0.048, abs=0.001)
+    assert envelope_exceedance(PATCH_ENVELOPE, lam) == expected
+    assert np.mean(env > 1.5) == pytest.approx(envelope_exceedance(1.5, lam), abs=0.03)
     # 20 h / (2 x 40 s) ~ 900 independent stretches: sd of the fraction ~ 0.005
     assert np.mean(env > PATCH_ENVELOPE) == pytest.approx(expected, abs=0.02)
     assert np.mean(env**2) == pytest.approx(1.0, abs=0.25)
+
+
+def test_envelope_exceedance_closed_form():
+    # median of exp(lambda z - lambda^2) is exp(-lambda^2): half the time below it
+    assert envelope_exceedance(math.exp(-0.64), 0.8) == pytest.approx(0.5, abs=1e-12)
+    assert envelope_exceedance(1.5, 0.8) == pytest.approx(0.0957, abs=5e-4)
+    assert envelope_exceedance(0.5, 0.0) == 1.0 and envelope_exceedance(2.0, 0.0) == 0.0
+    with pytest.raises(ValueError, match="ratio"):
+        envelope_exceedance(0.0, 0.8)

@@ -16,7 +16,8 @@ carries, per telemetry sample (the disturbance the dynamics saw at that sample):
 
 :func:`patch_masks` turns a truth table into the sample masks an evaluation reports figures
 on ("inside patch" / "outside patch", optionally with a guard time around each patch kept
-out of both); :func:`patch_intervals` lists the patches as (start, end) times.
+out of both); :func:`patch_intervals` lists the patches as (start, end) times;
+:func:`envelope_exceedance` is the long-run fraction of time above an envelope value.
 """
 
 from __future__ import annotations
@@ -133,6 +134,20 @@ def patch_intervals(time: np.ndarray, inside: np.ndarray, merge_gap_s: float = 0
         else:
             merged.append((start, end))
     return merged
+
+
+def envelope_exceedance(ratio: float, intermittency: float) -> float:
+    """Long-run fraction of time the envelope exp(lambda z - lambda^2) exceeds ``ratio``
+    (z unit Gaussian): P(z > (ln ratio + lambda^2) / lambda); lambda = 0 is the constant 1.
+
+    E.g. ``envelope_exceedance(2.0, 0.8)`` = 0.048, the long-run time inside patches.
+    """
+    if not ratio > 0.0:
+        raise ValueError(f"envelope_exceedance ratio: must be > 0, got {ratio!r}")
+    if intermittency <= 0.0:
+        return 1.0 if ratio < 1.0 else 0.0
+    lam = intermittency
+    return 0.5 * math.erfc((math.log(ratio) + lam * lam) / lam / math.sqrt(2.0))
 
 
 def patch_durations(intervals: list[tuple[float, float]], sample_time_s: float
