@@ -87,6 +87,15 @@ def test_step_loop_and_compiled_step_carry_the_same_disturbance_truth(moderate_f
         assert np.array_equal(ref.truth[k], moderate_flight.truth[k][:n]), k
 
 
+def test_python_backend_carries_the_same_disturbance_truth(moderate_flight):
+    py = simulate_flight(moderate_flight.scenario.with_overrides({"duration_s": 8.0,
+                                                                 "flight.backend": "python"}))
+    assert py.info["backend"] == "python"
+    n = len(py.truth["time"])
+    for k in DISTURBANCE_TRUTH_KEYS:  # the disturbances do not depend on the dynamics backend
+        assert np.array_equal(py.truth[k], moderate_flight.truth[k][:n]), k
+
+
 def test_no_patches_and_no_turbulence_give_unit_envelope():
     plain = simulate_flight(_scenario("fault_free", 30.0,
                                       **{"wind.turbulence_intermittency": 0.0}))

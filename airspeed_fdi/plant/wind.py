@@ -20,7 +20,10 @@ altitude between 1000 and 2000 ft.
 Patchiness (optional): real turbulence comes in patches; the three components can be
 multiplied by a common envelope exp(lambda z - lambda^2), z a unit Gauss-Markov process of
 correlation length ``patch_length_m``. E[envelope^2] = 1, so the intensities are kept and the
-spectra change only below V / patch_length; the marginal becomes heavy-tailed.
+spectra change only below V / patch_length; the marginal becomes heavy-tailed. The envelope
+of each flight is in its truth (``turbulence_envelope``, ``in_patch``: see
+:mod:`airspeed_fdi.plant.conditions`); with lambda = 0.8 the patchy "moderate" is at severe
+intensity or worse ~10 % of the time (docs/conditions.md).
 
 Mean wind: speed_ref at reference altitude, power-law profile W(h) = W_ref (h / h_ref)^p,
 ``direction`` = the direction TOWARDS which it blows (rad from north, as the diagnoser's psi_w).
