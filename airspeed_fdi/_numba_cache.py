@@ -26,7 +26,7 @@ _HERE = Path(__file__).resolve().parent
 KERNEL_MODULES = ("_glrt_kernel.py", "_diagnoser_kernel.py")
 #: every source whose code or constants the kernels compile in
 KERNEL_SOURCES = (*KERNEL_MODULES, "_diagnoser_state.py", "glrt.py", "atmosphere.py",
-                  "thrust_observer.py", "wind_ekf.py", "signals.py", "decision.py",
+                  "thrust_observer.py", "wind_ekf.py", "signals.py", "decision.py", "faults.py",
                   "reset.py", "whitening.py", "propeller.py", "_numba_cache.py")
 
 
