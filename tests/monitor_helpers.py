@@ -90,8 +90,10 @@ def send(port: int, buffers, every: int = 20, max_queued: int = 32768,
     return n
 
 
-def packer(signing_key: bytes | None = None, sysid: int = 1):
-    """A MAVLink 2 packer (optionally signing) re-encoding decoded messages."""
+def packer(signing_key: bytes | None = None, sysid: int = 1,
+           timestamp: int | None = None):
+    """A MAVLink 2 packer (optionally signing) re-encoding decoded messages; ``timestamp``
+    is the first signature timestamp (10 us units since 2015), default now."""
     from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
     mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=1)
@@ -99,7 +101,8 @@ def packer(signing_key: bytes | None = None, sysid: int = 1):
         mav.signing.secret_key = signing_key
         mav.signing.sign_outgoing = True
         mav.signing.link_id = 1
-        mav.signing.timestamp = int((time.time() - 1420070400) * 1e5)
+        mav.signing.timestamp = (int((time.time() - 1420070400) * 1e5)
+                                 if timestamp is None else timestamp)
 
     def pack(msg) -> bytes:
         return bytes(copy.copy(msg).pack(mav))  # a copy: pack() rewrites msg's buffer

@@ -30,7 +30,11 @@ def faulted(tmp_path_factory):
 
 def test_signed_stream_is_accepted_unsigned_and_badly_signed_are_dropped(short):
     mt = MonitorThread(key=KEY)
-    pack, forge = packer(KEY), packer(bytes(32))
+    # The forger's timestamps stay behind the genuine stream's: pymavlink notes a packet's
+    # timestamp before checking its signature, so a forged one ahead of the stream would
+    # make the genuine packets after it look replayed (and the counts depend on timing).
+    start = int((time.time() - 1420070400) * 1e5)
+    pack, forge = packer(KEY, timestamp=start), packer(bytes(32), timestamp=start - 10**7)
     bufs, n_unsigned, n_bad = [], 0, 0
     for i, m in enumerate(short):
         bufs.append(pack(m))
