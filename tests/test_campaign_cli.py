@@ -7,12 +7,14 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
+from conftest import project_env
 
 from airspeed_fdi.cli import main
+
+HERE = Path(__file__).resolve().parent
 
 TINY_CAL = ["--backend", "synthetic", "--workers", "0", "--no-progress", "--turbulence",
             "moderate", "--wind", "5", "--flights", "2", "--duration", "400"]
@@ -75,26 +77,39 @@ def test_unknown_scenario_key_is_a_clear_error(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_killed_campaign_resumes_without_recomputing(tmp_path):
-    out = tmp_path / "run"
-    args = [sys.executable, "-m", "airspeed_fdi", "calibrate", "--out", str(out),
-            "--backend", "synthetic", "--workers", "0", "--no-progress", "--turbulence",
-            "moderate", "--wind", "5", "--flights", "8", "--duration", "900"]
-    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    tasks_dir = out / "tasks"
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline:
-        if tasks_dir.exists() and len(list(tasks_dir.glob("*.npz"))) >= 2:
-            break
-        time.sleep(0.05)
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
-    before = {p.name: p.stat().st_mtime_ns for p in tasks_dir.glob("*.npz")}
-    assert 2 <= len(before) < 8, "the kill should land mid-campaign"
-    assert not list(tasks_dir.glob("*.tmp")), "no half-written result files"
-    done = subprocess.run(args, capture_output=True, text=True, timeout=300)
+    """Kill the whole run (SIGKILL) with 3 flights stored and the 4th in flight, resume, and
+    get what an unkilled run gets.  The 4th flight is held by a gate, so the kill lands at
+    the same point however fast or loaded the machine is."""
+    from campaign_gate import wait_for
+
+    cal = ["calibrate", "--backend", "synthetic", "--workers", "0", "--no-progress",
+           "--turbulence", "moderate", "--wind", "5", "--flights", "8", "--duration", "400",
+           "--batch-hours", "0.05"]  # one flight per batch file
+    out, gate = tmp_path / "run", tmp_path / "gate"
+    gate.mkdir()
+    env = project_env(PYTHONPATH=os.pathsep.join((str(HERE), str(HERE.parent))))
+    proc = subprocess.Popen([sys.executable, str(HERE / "campaign_gate.py"), str(gate), "3",
+                             *cal, "--out", str(out)], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        wait_for(lambda: (gate / "held-3").exists() or proc.poll() is not None, 600,
+                 "the 4th flight to start")
+        assert proc.poll() is None, proc.communicate()[1].decode()
+    finally:
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.communicate()
+    batches = out / "batches"
+    before = {p.name: p.stat().st_mtime_ns for p in batches.glob("*.npz")}
+    assert len(before) == 3, "flights 0, 1, 2 stored, the 4th in flight"
+    assert not list(batches.glob("*.tmp")), "no half-written result files"
+    done = subprocess.run([sys.executable, "-m", "airspeed_fdi", *cal, "--out", str(out)],
+                          capture_output=True, text=True, timeout=600, env=env)
     assert done.returncode == 0, done.stderr
-    assert f"{8 - len(before)} run" in done.stdout
-    assert f"{len(before)} already done" in done.stdout
-    after = {p.name: p.stat().st_mtime_ns for p in tasks_dir.glob("*.npz")}
+    assert "5 run" in done.stdout and "3 already done" in done.stdout
+    after = {p.name: p.stat().st_mtime_ns for p in batches.glob("*.npz")}
     assert len(after) == 8
     assert all(after[name] == mtime for name, mtime in before.items())
+    whole = tmp_path / "whole"
+    assert main([*cal, "--out", str(whole)]) == 0
+    resumed = json.loads((out / "calibration.json").read_text())
+    assert resumed == json.loads((whole / "calibration.json").read_text())

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from airspeed_fdi.campaign import store
-from airspeed_fdi.campaign.engine import run_campaign
+from airspeed_fdi.campaign.engine import MAX_BATCH_HOURS, plan_batches, run_campaign
 from airspeed_fdi.campaign.tasks import FlightTask
 from airspeed_fdi.cli import UserError
 
@@ -35,12 +35,17 @@ def test_task_ids_are_stable_and_content_addressed():
                                    backend="synthetic").task_id
 
 
-def test_results_written_and_resume_skips_finished(tmp_path):
+def _batches(outdir):
+    return sorted((outdir / store.BATCH_DIR).glob("*.npz"))
+
+
+def test_results_written_in_batches_and_resume_skips_finished(tmp_path):
     CALLS.clear()
-    run = run_campaign(_tasks(4), tmp_path, fake_run, workers=0, progress=False)
-    assert len(run.computed) == 4 and not run.skipped
-    files = sorted((tmp_path / "tasks").glob("*.npz"))
-    assert len(files) == 4
+    run = run_campaign(_tasks(4), tmp_path, fake_run, workers=0, progress=False,
+                       batch_hours=2 * 120.0 / 3600.0)
+    assert len(run.computed) == 4 and not run.skipped and run.batches == 2
+    files = _batches(tmp_path)
+    assert len(files) == 2
     mtimes = {f.name: f.stat().st_mtime_ns for f in files}
     CALLS.clear()
     run2 = run_campaign(_tasks(6), tmp_path, fake_run, workers=0, progress=False)
@@ -48,21 +53,63 @@ def test_results_written_and_resume_skips_finished(tmp_path):
     assert all(f.stat().st_mtime_ns == mtimes[f.name] for f in files)
     for t in _tasks(4):  # old results come back unchanged
         assert float(run2.results[t.task_id]["value"]) == float(run.results[t.task_id]["value"])
+        assert run2.results[t.task_id]["task"] == t.to_json()
 
 
-def test_corrupt_result_is_reported_moved_aside_and_rerun(tmp_path):
+def test_batch_size_follows_the_campaign_and_the_workers():
+    tasks = _tasks(40)  # 40 x 120 s = 1.33 fh
+    assert [len(b) for b in plan_batches(tasks, 1)] == [10] * 4  # 4 batches per worker
+    assert [len(b) for b in plan_batches(tasks, 2)] == [5] * 8
+    assert sum(len(b) for b in plan_batches(tasks * 100, 2)) == 4000
+    long = [FlightTask(kind="h0", seed=s, duration_s=3600.0) for s in range(100)]
+    assert {len(b) for b in plan_batches(long, 2)} == {int(MAX_BATCH_HOURS)}  # capped
+    assert [len(b) for b in plan_batches(long[:1], 8)] == [1]  # at least one flight
+    with pytest.raises(ValueError, match="batch_hours must be a positive"):
+        plan_batches(tasks, 1, 0.0)
+
+
+def test_pack_unpack_round_trips_every_kind_of_value():
+    results = [{"a": np.float64(1.5), "ep": np.array([0.1, 0.3]), "g": np.ones((3, 4)),
+                "code": np.array([1, 3], dtype=np.int64), "ok": np.array(True),
+                "task": "{\"x\": \"\u00e9\"}"},
+               {"a": np.float64(np.nan), "ep": np.zeros(0), "code": np.zeros(0, np.int64),
+                "ok": np.array(False), "task": "{}", "only_here": np.arange(2.0)}]
+    back = dict(store.unpack(store.pack(["i0", "i1"], results)))
+    for i, want in enumerate(results):
+        got = back[f"i{i}"]
+        assert set(got) == set(want)
+        for k, v in want.items():
+            if isinstance(v, str):
+                assert got[k] == v
+            else:
+                assert got[k].dtype == np.asarray(v).dtype and got[k].shape == np.shape(v)
+                np.testing.assert_array_equal(got[k], v)
+
+
+def test_corrupt_batch_is_reported_moved_aside_and_its_flights_rerun(tmp_path):
     tasks = _tasks(3)
-    run_campaign(tasks, tmp_path, fake_run, workers=0, progress=False)
-    bad = store.result_path(tmp_path, tasks[1].task_id)
+    run_campaign(tasks, tmp_path, fake_run, workers=0, progress=False, batch_hours=0.01)
+    bad = next(f for f in _batches(tmp_path)
+               if tasks[1].task_id in {i for i, _ in store.read_batch(f)})
     bad.write_bytes(b"not a zip file")
     messages: list[str] = []
     run = run_campaign(tasks, tmp_path, fake_run, workers=0, progress=False,
-                       log=messages.append)
+                       log=messages.append, batch_hours=0.01)
     assert run.computed == [tasks[1].task_id] and len(run.skipped) == 2
     assert len(run.corrupt) == 1 and str(bad) in run.corrupt[0]
     assert any("unreadable result file" in m for m in messages)
     assert len(list((tmp_path / "corrupt").iterdir())) == 1
-    assert store.read_result(bad)["task"] == tasks[1].to_json()
+    assert [i for i, _ in store.read_batch(bad)] == [tasks[1].task_id]
+
+
+def test_results_of_the_one_file_per_task_store_are_resumed(tmp_path):
+    task = _tasks(1)[0]
+    legacy = store.result_path(tmp_path, task.task_id)
+    legacy.parent.mkdir(parents=True)
+    np.savez(legacy, task=np.array(task.to_json()), value=np.array(0.25))
+    run = run_campaign(_tasks(2), tmp_path, fake_run, workers=0, progress=False)
+    assert run.skipped == [task.task_id] and len(run.computed) == 1
+    assert float(run.results[task.task_id]["value"]) == 0.25
 
 
 def test_a_failing_task_is_recorded_and_the_rest_kept(tmp_path):
@@ -72,11 +119,37 @@ def test_a_failing_task_is_recorded_and_the_rest_kept(tmp_path):
     failed = tasks[1].task_id
     assert run.failed[failed] == "RuntimeError: engine exploded"
     assert "engine exploded" in (tmp_path / "errors" / f"{failed}.txt").read_text()
+    again = run_campaign(tasks, tmp_path, fake_run, workers=0, progress=False)
+    assert again.failed and len(again.skipped) == 2  # the failed one is tried again
 
 
 def test_atomic_write_leaves_no_temporary_files(tmp_path):
-    store.write_result(tmp_path, "x", {"task": "{}", "a": np.arange(3)})
-    assert [p.name for p in (tmp_path / "tasks").iterdir()] == ["x.npz"]
+    path = store.write_batch(tmp_path, store.pack(["x"], [{"task": "{}", "a": np.arange(3)}]))
+    assert [p.name for p in (tmp_path / store.BATCH_DIR).iterdir()] == [path.name]
+
+
+def test_stored_flights_equal_the_direct_run(tmp_path):
+    """Real flights (synthetic backend, a scheme, baselines, calibration statistics): what the
+    store gives back is what ``run_task`` returned, every array bit for bit."""
+    from airspeed_fdi.campaign.runner import run_task
+    from airspeed_fdi.campaign.tasks import scheme_pairs
+    from airspeed_fdi.config import DiagnoserConfig
+
+    schemes = scheme_pairs({"paper": DiagnoserConfig()})
+    tasks = [FlightTask(kind="h0", seed=1, duration_s=300.0, backend="synthetic",
+                        schemes=schemes, keep_stats=True),
+             FlightTask(kind="step", seed=2, duration_s=300.0, backend="synthetic",
+                        magnitude=8.0, onset_s=200.0, schemes=schemes)]
+    run = run_campaign(tasks, tmp_path, run_task, workers=0, progress=False)
+    stored, _ = store.load_results(tmp_path)
+    for t in tasks:
+        want = run_task(t)
+        got = stored[t.task_id]
+        assert set(got) == set(want) | {"task"}
+        for k, v in want.items():
+            if not k.endswith("wall_s"):
+                np.testing.assert_array_equal(got[k], v, err_msg=k)
+        assert run.results[t.task_id].keys() == got.keys()
 
 
 def test_dask_local_cluster_gives_the_same_results(tmp_path):

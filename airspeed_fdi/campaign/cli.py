@@ -1,7 +1,7 @@
 """``airspeed-fdi calibrate`` and ``airspeed-fdi evaluate``.
 
 Both build a list of flight tasks, run the unfinished ones on Dask (results in
-``OUT/tasks/``, so the same command resumes a killed campaign), then analyse every result and
+``OUT/batches/``, so the same command resumes a killed campaign), then analyse every result and
 write their figures into ``OUT``.
 """
 
@@ -33,6 +33,9 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="also run K tasks through the diagnoser FMU and compare")
     p.add_argument("--fmu", type=Path, help="diagnoser FMU (default build/fmus/"
                    "AirspeedDiagnoser.fmu)")
+    p.add_argument("--batch-hours", type=float, metavar="H",
+                   help="flight hours per Dask task (default: the campaign's hours / (4 x "
+                   "workers), at most 5)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -78,8 +81,11 @@ def _run(tasks: list[FlightTask], args: argparse.Namespace) -> list[dict[str, An
     from airspeed_fdi.campaign.runner import run_task
 
     _check(tasks)
+    if args.batch_hours is not None and not args.batch_hours > 0.0:
+        raise _error(f"--batch-hours {args.batch_hours:g}: must be > 0 flight hours")
     run = run_campaign(tasks, args.out, run_task, workers=args.workers,
-                       scheduler=args.scheduler, progress=not args.no_progress)
+                       scheduler=args.scheduler, progress=not args.no_progress,
+                       batch_hours=args.batch_hours)
     hours = sum(t.hours for t in tasks if t.task_id in run.computed)
     rate = hours / (run.wall_s / 60.0) if run.wall_s > 0 and hours else 0.0
     print(f"{len(tasks)} tasks: {len(run.computed)} run ({hours:.2f} flight hours in "

@@ -1,19 +1,29 @@
-"""Run a campaign's tasks on Dask, one result file per task, resumable.
+"""Run a campaign's flights on Dask in batches, one columnar result file per batch, resumable.
 
-* ``workers=0``: run in this process, one task after the other (tests, debugging).
+* ``workers=0``: run in this process, one batch after the other (tests, debugging).
 * ``workers=N``: a local cluster of N single-threaded worker processes.
-* ``scheduler="tcp://HOST:PORT"``: an existing Dask cluster.
+* ``scheduler="tcp://HOST:PORT"``: an existing Dask cluster (any number of machines).
 
-Finished tasks are found by their result files and skipped; each new result is written as soon
-as it arrives (the client writes, atomically), so killing the campaign loses at most the tasks
-in flight.  A corrupt result file is reported, moved to ``corrupt/`` and its task re-run.  A
-task that raises is recorded in ``errors/<id>.txt``; the others go on.  The progress bar counts
-flight hours (so its ETA is in wall-clock time per flight hour) and shows tasks done.
+Flights go to the workers in *batches* (:func:`plan_batches`): one Dask task flies a list of
+flights and returns their summaries packed column-wise (:func:`airspeed_fdi.campaign.store.pack`),
+so the per-task costs of Dask (scheduling, transfer, the client's atomic file write) are paid
+once per batch of several seconds of work, not once per flight.  Batches are sized from the
+task list and the number of workers: about :data:`BATCHES_PER_WORKER` per worker so that the
+workers stay balanced to the end, at most :data:`MAX_BATCH_HOURS` flight hours each so that a
+kill loses little.
+
+Finished flights are found in the store and skipped; each batch is written by the client as
+soon as it arrives (atomically), so killing the campaign loses at most the batches in flight,
+and a killed worker's batch is re-run by Dask on another worker.  A corrupt result file is
+reported, moved to ``corrupt/`` and its flights re-run.  A flight that raises is recorded in
+``errors/<id>.txt``; the others go on.  The progress bar counts flight hours (so its ETA is
+in wall-clock time per flight hour) and shows flights done.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import sys
 import time
 import traceback
@@ -27,6 +37,9 @@ from airspeed_fdi.campaign.tasks import FlightTask
 
 TaskFn = Callable[[FlightTask], Mapping[str, Any]]
 
+BATCHES_PER_WORKER = 4  #: batches per worker at least (balance at the end of a campaign)
+MAX_BATCH_HOURS = 5.0  #: flight hours per batch at most (~2-20 s of work per worker)
+
 
 @dataclass
 class CampaignRun:
@@ -39,6 +52,7 @@ class CampaignRun:
     corrupt: list[str] = field(default_factory=list)  #: messages about moved-aside files
     wall_s: float = 0.0
     hours_computed: float = 0.0
+    batches: int = 0  #: batches run by this call
 
 
 def _user_error(message: str) -> Exception:
@@ -47,42 +61,50 @@ def _user_error(message: str) -> Exception:
     return UserError(message)
 
 
-def _load_finished(tasks: list[FlightTask], outdir: Path, run: CampaignRun,
-                   log: Callable[[str], None]) -> list[FlightTask]:
-    pending = []
+def plan_batches(tasks: list[FlightTask], workers: int,
+                 batch_hours: float | None = None) -> list[list[FlightTask]]:
+    """Consecutive tasks grouped into batches of about ``batch_hours`` flight hours each.
+
+    Default size: the campaign's flight hours / (workers x :data:`BATCHES_PER_WORKER`),
+    at most :data:`MAX_BATCH_HOURS`; a batch holds at least one flight.
+    """
+    if not tasks:
+        return []
+    if batch_hours is None:
+        total = sum(t.hours for t in tasks)
+        batch_hours = min(MAX_BATCH_HOURS, total / (max(1, workers) * BATCHES_PER_WORKER))
+    if not batch_hours > 0.0 or not math.isfinite(batch_hours):
+        raise ValueError(f"batch_hours must be a positive number of flight hours, got "
+                         f"{batch_hours!r}")
+    batches: list[list[FlightTask]] = [[]]
+    hours = 0.0
     for task in tasks:
-        path = store.result_path(outdir, task.task_id)
-        if not path.exists():
-            pending.append(task)
-            continue
+        if batches[-1] and hours + task.hours > batch_hours * (1.0 + 1e-9):
+            batches.append([])
+            hours = 0.0
+        batches[-1].append(task)
+        hours += task.hours
+    return batches
+
+
+def run_batch(fn: TaskFn, tasks: list[FlightTask]) -> dict[str, Any]:
+    """Fly a batch (what a Dask worker runs): packed results and the failures.
+
+    Returns ``{"packed": store.pack(...) of the flights that worked (with their ``task``
+    JSON), "failed": [(task id, one-line error, traceback)]}``.
+    """
+    ids, results, failed = [], [], []
+    for task in tasks:
         try:
-            run.results[task.task_id] = store.read_result(path)
-            run.skipped.append(task.task_id)
-        except store.CorruptResult as exc:
-            dest = store.quarantine(outdir, path)
-            msg = f"{exc}; moved to {dest}, task will be re-run"
-            run.corrupt.append(msg)
-            log(f"warning: {msg}")
-            pending.append(task)
-    return pending
-
-
-def _finish(task: FlightTask, result: Mapping[str, Any], outdir: Path,
-            run: CampaignRun) -> None:
-    result = dict(result)
-    result["task"] = task.to_json()
-    store.write_result(outdir, task.task_id, result)
-    store.clear_error(outdir, task.task_id)
-    run.results[task.task_id] = store.read_result(store.result_path(outdir, task.task_id))
-    run.computed.append(task.task_id)
-    run.hours_computed += task.hours
-
-
-def _fail(task: FlightTask, exc: BaseException, tb: str, outdir: Path,
-          run: CampaignRun) -> None:
-    line = f"{type(exc).__name__}: {exc}".splitlines()[0]
-    store.write_error(outdir, task.task_id, f"{task.to_json()}\n\n{tb}")
-    run.failed[task.task_id] = line
+            result = dict(fn(task))
+        except Exception as exc:  # noqa: BLE001 - recorded, campaign goes on
+            line = f"{type(exc).__name__}: {exc}".splitlines()[0]
+            failed.append((task.task_id, line, traceback.format_exc()))
+            continue
+        result["task"] = task.to_json()
+        ids.append(task.task_id)
+        results.append(result)
+    return {"packed": store.pack(ids, results) if ids else None, "failed": failed}
 
 
 def _progress(tasks: list[FlightTask], n_total: int, n_done: int, enabled: bool):
@@ -92,7 +114,7 @@ def _progress(tasks: list[FlightTask], n_total: int, n_done: int, enabled: bool)
                desc="flight hours", file=sys.stderr, dynamic_ncols=True,
                bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} fh [{elapsed}<{remaining}, "
                           "{rate_fmt}] {postfix}")
-    bar.set_postfix_str(f"tasks {n_done}/{n_total}")
+    bar.set_postfix_str(f"flights {n_done}/{n_total}")
     return bar
 
 
@@ -114,77 +136,94 @@ def connect(workers: int, scheduler: str | None, timeout_s: float = 10.0):
 def run_campaign(tasks: Iterable[FlightTask], outdir: str | Path, fn: TaskFn,
                  workers: int = 2, scheduler: str | None = None, progress: bool = True,
                  log: Callable[[str], None] | None = None,
-                 connect_timeout_s: float = 10.0) -> CampaignRun:
+                 connect_timeout_s: float = 10.0,
+                 batch_hours: float | None = None) -> CampaignRun:
     """Run every task not yet finished in ``outdir``; returns all results (old and new).
 
     Args:
         tasks: the campaign (duplicates by id are run once).
-        outdir: output directory; results go to ``outdir/tasks/<id>.npz``.
-        fn: the per-task function (module level, so that Dask can pickle it).
+        outdir: output directory; results go to ``outdir/batches/<id>.npz``.
+        fn: the per-flight function (module level, so that Dask can pickle it).
         workers: 0 = in this process, N = local cluster of N processes.
         scheduler: address of an existing Dask scheduler (overrides ``workers``).
         progress: show the tqdm bar on stderr.
         log: where to print warnings (default stderr).
         connect_timeout_s: how long to wait for ``scheduler`` [s].
+        batch_hours: flight hours per batch (default: see :func:`plan_batches`).
     """
     log = log or (lambda msg: print(msg, file=sys.stderr))
     outdir = Path(outdir)
-    (outdir / store.TASK_DIR).mkdir(parents=True, exist_ok=True)
+    (outdir / store.BATCH_DIR).mkdir(parents=True, exist_ok=True)
     unique: dict[str, FlightTask] = {}
     for task in tasks:
         unique.setdefault(task.task_id, task)
     all_tasks = list(unique.values())
     run = CampaignRun()
     start = time.perf_counter()
-    pending = _load_finished(all_tasks, outdir, run, log)
+    stored, run.corrupt = store.load_results(outdir, log)
+    pending = []
+    for task in all_tasks:
+        if task.task_id in stored:
+            run.results[task.task_id] = stored[task.task_id]
+            run.skipped.append(task.task_id)
+        else:
+            pending.append(task)
     bar = _progress(pending, len(all_tasks), len(run.skipped), progress)
     done = len(run.skipped)
 
-    def tick(task: FlightTask) -> None:
+    def finish(batch: list[FlightTask], out: Mapping[str, Any]) -> None:
         nonlocal done
-        done += 1
-        bar.update(task.hours)
-        bar.set_postfix_str(f"tasks {done}/{len(all_tasks)}")
+        if out["packed"] is not None:
+            store.write_batch(outdir, out["packed"])
+            for task_id, r in store.unpack(out["packed"]):
+                run.results[task_id] = r
+                run.computed.append(task_id)
+                store.clear_error(outdir, task_id)
+        for task_id, line, tb in out["failed"]:
+            store.write_error(outdir, task_id, f"{unique[task_id].to_json()}\n\n{tb}")
+            run.failed[task_id] = line
+        run.hours_computed += sum(t.hours for t in batch if t.task_id in run.results)
+        run.batches += 1
+        done += len(batch)
+        bar.update(sum(t.hours for t in batch))
+        bar.set_postfix_str(f"flights {done}/{len(all_tasks)}")
 
     try:
-        if pending and workers <= 0 and not scheduler:
-            for task in pending:
-                try:
-                    result = fn(task)
-                except Exception as exc:  # noqa: BLE001 - recorded, campaign goes on
-                    _fail(task, exc, traceback.format_exc(), outdir, run)
-                else:
-                    _finish(task, result, outdir, run)
-                tick(task)
-        elif pending:
-            _run_dask(pending, outdir, fn, workers, scheduler, run, tick, connect_timeout_s)
+        if pending:
+            if scheduler or workers > 0:
+                _run_dask(pending, fn, workers, scheduler, finish, connect_timeout_s,
+                          batch_hours)
+            else:
+                for batch in plan_batches(pending, 1, batch_hours):
+                    finish(batch, run_batch(fn, batch))
     finally:
         bar.close()
         run.wall_s = time.perf_counter() - start
     return run
 
 
-def _run_dask(pending: list[FlightTask], outdir: Path, fn: TaskFn, workers: int,
-              scheduler: str | None, run: CampaignRun,
-              tick: Callable[[FlightTask], None], timeout_s: float) -> None:
+def _run_dask(pending: list[FlightTask], fn: TaskFn, workers: int, scheduler: str | None,
+              finish: Callable[[list[FlightTask], Mapping[str, Any]], None],
+              timeout_s: float, batch_hours: float | None) -> None:
     from distributed import as_completed
 
     client = connect(workers, scheduler, timeout_s)
     try:
+        n_workers = len(client.scheduler_info().get("workers", {})) or max(1, workers)
         futures = {}
-        for task in pending:
-            fut = client.submit(fn, task, key=f"flight-{task.task_id}", pure=False)
-            futures[fut] = task
+        for batch in plan_batches(pending, n_workers, batch_hours):
+            key = f"flights-{store.batch_id(t.task_id for t in batch)}"
+            futures[client.submit(run_batch, fn, batch, key=key, pure=False)] = batch
         for fut in as_completed(futures):
-            task = futures[fut]
+            batch = futures[fut]
             try:
-                result = fut.result()
-            except Exception as exc:  # noqa: BLE001 - recorded, campaign goes on
-                _fail(task, exc, "".join(traceback.format_exception(exc)), outdir, run)
-            else:
-                _finish(task, result, outdir, run)
+                out = fut.result()
+            except Exception as exc:  # noqa: BLE001 - the whole batch failed (KilledWorker)
+                tb = "".join(traceback.format_exception(exc))
+                line = f"{type(exc).__name__}: {exc}".splitlines()[0]
+                out = {"packed": None, "failed": [(t.task_id, line, tb) for t in batch]}
+            finish(batch, out)
             fut.release()
-            tick(task)
     finally:
         cluster = getattr(client, "cluster", None)
         client.close()

@@ -1,45 +1,134 @@
-"""Per-task result files: one small ``.npz`` per finished task, written atomically.
+"""Campaign results on disk: one columnar ``.npz`` per batch of flights, written atomically.
 
-A result is a flat mapping of names to numpy arrays (scalars as 0-d arrays, the task itself as
-its JSON text under ``"task"``).  Writing goes to a temporary file in the same directory and
-is moved into place with :func:`os.replace`, so a killed process leaves either the whole file
-or none.  A file that cannot be read back is moved aside to ``corrupt/`` and its task re-run.
+A flight's result is a flat mapping of names to small numpy arrays (scalars as 0-d arrays,
+the task itself as its JSON text under ``"task"``; see :mod:`airspeed_fdi.campaign.runner`).
+A batch of results is stored *columnar*: for every name, the values of all flights of the
+batch concatenated into one array, with per-flight offsets and shapes, so a batch of 50
+flights is a few dozen arrays, not 50 x 60 objects.  Text (the task JSON) is stored as UTF-8
+bytes the same way.  Files are ``np.savez_compressed`` (the task JSONs of a batch repeat
+the same scheme configurations and compress ~20x), ``allow_pickle=False`` on reading.
+
+Layout of a batch file (``OUT/batches/<id>.npz``), for each result name ``k``:
+
+* ``v:k`` the concatenated flattened values (``t:k`` for text, as uint8 UTF-8 bytes),
+* ``o:k`` offsets, ``int64 (n + 1,)``: flight ``i``'s values are ``v:k[o[i]:o[i+1]]``,
+* ``s:k`` shapes, ``int64 (n, ndim)``; a row of -1 marks a flight without ``k``.
+
+plus ``ids`` (the task ids, ``U`` strings) and ``format`` (:data:`FORMAT`).
+
+Writing goes to a temporary file in the same directory, is fsynced and moved into place with
+:func:`os.replace`, so a killed process leaves either the whole batch or none.  A file that
+cannot be read back is moved aside to ``corrupt/`` and its flights are re-run.  Result files
+of one task each (``OUT/tasks/<id>.npz``, what campaigns wrote before batches) are still read.
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
 import tempfile
 import time
 import zipfile
-from collections.abc import Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-TASK_DIR = "tasks"
+BATCH_DIR = "batches"
+TASK_DIR = "tasks"  #: one file per task: the store before batches (read only)
 CORRUPT_DIR = "corrupt"
 ERROR_DIR = "errors"
+FORMAT = 1  #: version of the batch layout
+
+Result = dict[str, Any]
 
 
 class CorruptResult(Exception):
     """A result file exists but cannot be read back."""
 
 
-def result_path(outdir: Path, task_id: str) -> Path:
-    return Path(outdir) / TASK_DIR / f"{task_id}.npz"
+# ------------------------------------------------------------------ columnar packing
+def pack(ids: Sequence[str], results: Sequence[Mapping[str, Any]]) -> dict[str, np.ndarray]:
+    """Columnar arrays of ``results`` (one mapping per flight, ``ids[i]`` its task id)."""
+    if len(ids) != len(results):
+        raise ValueError(f"pack: {len(ids)} ids for {len(results)} results")
+    n = len(results)
+    names: dict[str, None] = {}
+    for r in results:
+        names.update(dict.fromkeys(r))
+    out: dict[str, np.ndarray] = {"ids": np.array(list(ids), dtype=str),
+                                  "format": np.array(FORMAT)}
+    for k in names:
+        values: list[np.ndarray] = []
+        text = None
+        for r in results:
+            if k not in r:
+                values.append(None)
+                continue
+            v = r[k]
+            is_text = isinstance(v, str | bytes) or (isinstance(v, np.ndarray)
+                                                    and v.dtype.kind in "US")
+            if text is None:
+                text = is_text
+            elif text != is_text:
+                raise ValueError(f"pack: result {k!r} is text in some flights, numbers in "
+                                 "others")
+            values.append(np.frombuffer(str(v).encode(), dtype=np.uint8) if is_text
+                          else np.asarray(v))
+        present = [v for v in values if v is not None]
+        ndim = max(v.ndim for v in present)
+        if any(v.ndim != ndim for v in present):
+            raise ValueError(f"pack: result {k!r} has different dimensions in different "
+                             "flights")
+        shapes = np.full((n, ndim), -1, dtype=np.int64)
+        offsets = np.zeros(n + 1, dtype=np.int64)
+        for i, v in enumerate(values):
+            size = 0 if v is None else v.size
+            offsets[i + 1] = offsets[i] + size
+            if v is not None:
+                shapes[i] = v.shape
+        flat = np.concatenate([v.ravel() for v in present])
+        out[f"{'t' if text else 'v'}:{k}"] = flat
+        out[f"o:{k}"] = offsets
+        out[f"s:{k}"] = shapes
+    return out
 
 
-def write_result(outdir: Path, task_id: str, result: Mapping[str, Any]) -> Path:
-    """Write one task's result atomically; returns its path."""
-    path = result_path(outdir, task_id)
+def unpack(arrays: Mapping[str, np.ndarray]) -> list[tuple[str, Result]]:
+    """``(task id, result)`` per flight of a packed batch; numeric values are views."""
+    ids = [str(x) for x in np.asarray(arrays["ids"]).tolist()]
+    rows: list[Result] = [{} for _ in ids]
+    for key in arrays:
+        if key[:2] not in ("v:", "t:"):
+            continue
+        name, text = key[2:], key[0] == "t"
+        flat, offsets, shapes = arrays[key], arrays[f"o:{name}"], arrays[f"s:{name}"]
+        bounds = offsets.tolist()
+        for i, shape in enumerate(shapes.tolist()):
+            if shape and shape[0] < 0:
+                continue
+            v = flat[bounds[i]:bounds[i + 1]]
+            rows[i][name] = v.tobytes().decode() if text else v.reshape(shape)
+    return list(zip(ids, rows, strict=True))
+
+
+# ------------------------------------------------------------------ files
+def batch_id(ids: Iterable[str]) -> str:
+    """A batch file's name: a hash of its task ids (the same flights, the same name)."""
+    return "b-" + hashlib.sha256("\n".join(ids).encode()).hexdigest()[:16]
+
+
+def batch_path(outdir: Path, bid: str) -> Path:
+    return Path(outdir) / BATCH_DIR / f"{bid}.npz"
+
+
+def _atomic_savez(path: Path, arrays: Mapping[str, np.ndarray]) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
-    arrays = {k: np.asarray(v) for k, v in result.items()}
-    fd, tmp = tempfile.mkstemp(prefix=f".{task_id}.", suffix=".tmp", dir=path.parent)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **arrays)
+            np.savez_compressed(fh, **arrays)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
@@ -49,8 +138,37 @@ def write_result(outdir: Path, task_id: str, result: Mapping[str, Any]) -> Path:
     return path
 
 
-def read_result(path: Path) -> dict[str, Any]:
-    """Read a result file back; raises :class:`CorruptResult` naming the file."""
+def write_batch(outdir: Path, packed: Mapping[str, np.ndarray]) -> Path:
+    """Write one packed batch (see :func:`pack`) atomically; returns its path."""
+    ids = [str(x) for x in np.asarray(packed["ids"]).tolist()]
+    return _atomic_savez(batch_path(outdir, batch_id(ids)), packed)
+
+
+def read_batch(path: Path) -> list[tuple[str, Result]]:
+    """Read a batch file back; raises :class:`CorruptResult` naming the file."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files}
+        if int(arrays["format"]) != FORMAT:
+            raise ValueError(f"batch format {int(arrays['format'])}, this version reads "
+                             f"{FORMAT}")
+        rows = unpack(arrays)
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError,
+            UnicodeDecodeError) as exc:
+        raise CorruptResult(f"{path}: unreadable result file ({exc})") from exc
+    for task_id, r in rows:
+        if "task" not in r:
+            raise CorruptResult(f"{path}: flight {task_id} has no 'task' record")
+    return rows
+
+
+def result_path(outdir: Path, task_id: str) -> Path:
+    """Where the store before batches kept one task's result."""
+    return Path(outdir) / TASK_DIR / f"{task_id}.npz"
+
+
+def read_result(path: Path) -> Result:
+    """Read a one-task result file (the store before batches); raises CorruptResult."""
     try:
         with np.load(path, allow_pickle=False) as data:
             out = {k: data[k] for k in data.files}
@@ -58,7 +176,35 @@ def read_result(path: Path) -> dict[str, Any]:
         raise CorruptResult(f"{path}: unreadable result file ({exc})") from exc
     if "task" not in out:
         raise CorruptResult(f"{path}: result file has no 'task' record")
+    out["task"] = str(out["task"])
     return out
+
+
+def load_results(outdir: Path, log: Callable[[str], None] | None = None
+                 ) -> tuple[dict[str, Result], list[str]]:
+    """Every stored result of ``outdir``: (task id -> result, messages on corrupt files).
+
+    Batch files are read in name order; a flight stored twice (a batch re-run after its
+    first copy was written) keeps its first copy.  Corrupt files are moved to ``corrupt/``.
+    """
+    outdir = Path(outdir)
+    results: dict[str, Result] = {}
+    messages: list[str] = []
+    files = sorted((outdir / BATCH_DIR).glob("*.npz")) + sorted(
+        (outdir / TASK_DIR).glob("*.npz"))
+    for path in files:
+        try:
+            rows = (read_batch(path) if path.parent.name == BATCH_DIR
+                    else [(path.stem, read_result(path))])
+        except CorruptResult as exc:
+            dest = quarantine(outdir, path)
+            messages.append(f"{exc}; moved to {dest}, its flights will be re-run")
+            if log is not None:
+                log(f"warning: {messages[-1]}")
+            continue
+        for task_id, r in rows:
+            results.setdefault(task_id, r)
+    return results, messages
 
 
 def quarantine(outdir: Path, path: Path) -> Path:

@@ -1,0 +1,59 @@
+"""A flight function that holds chosen flights until released, for kill-and-resume tests.
+
+A held flight writes ``held-<seed>`` (its process id inside) into the gate folder and waits,
+bounded by :data:`HOLD_TIMEOUT_S`, for a file ``release`` there.  A test can then kill the
+campaign or the worker at a known point (the flights before are stored, the held one is in
+flight), whatever the speed of the machine: no sleep races the work.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+HOLD_TIMEOUT_S = 600.0  #: a held flight gives up after this long [s]
+
+
+def gated(task: Any, gate_dir: str, hold: tuple[int, ...], fn: Any = None) -> dict:
+    """``fn(task)`` (default: the campaign's ``run_task``), held first if ``task.seed`` is in
+    ``hold`` until ``gate_dir/release`` exists."""
+    if fn is None:
+        from airspeed_fdi.campaign.runner import run_task as fn
+    gate = Path(gate_dir)
+    if task.seed in hold and not (gate / "release").exists():
+        (gate / f"held-{task.seed}").write_text(str(os.getpid()))
+        deadline = time.monotonic() + HOLD_TIMEOUT_S
+        while not (gate / "release").exists():
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"flight seed {task.seed}: never released")
+            time.sleep(0.01)
+    return fn(task)
+
+
+def wait_for(predicate: Any, timeout_s: float, what: str) -> None:
+    """Poll ``predicate()`` every 10 ms until true; fail after ``timeout_s`` naming ``what``."""
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout_s:g} s waiting for {what}")
+        time.sleep(0.01)
+
+
+def main(gate_dir: str, hold: str, *argv: str) -> int:
+    """``airspeed-fdi ARGV`` with the campaign's flights gated (``hold``: comma-separated
+    seeds); what the killed process of a CLI resume test runs."""
+    from airspeed_fdi import cli
+    from airspeed_fdi.campaign import runner
+
+    seeds = tuple(int(s) for s in hold.split(","))
+    runner.run_task = functools.partial(gated, gate_dir=gate_dir, hold=seeds,
+                                        fn=runner.run_task)
+    return cli.main(list(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main(*sys.argv[1:]))
