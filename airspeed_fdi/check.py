@@ -90,17 +90,11 @@ def read_csv(path: str | Path) -> dict[str, np.ndarray]:
 
 
 def write_csv(path: str | Path, columns: Mapping[str, np.ndarray]) -> Path:
-    """Write columns (``time`` first) with 17 significant digits; Booleans as 0/1."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    names = ["time", *(n for n in columns if n != "time")]
-    data = [np.asarray(columns[n]) for n in names]
-    with path.open("w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(names)
-        for row in zip(*(d.tolist() for d in data), strict=True):
-            writer.writerow([repr(v) if isinstance(v, float) else int(v) for v in row])
-    return path
+    """Write columns (``time`` first) with :func:`airspeed_fdi.csvio.write_csv`: every float
+    as its round-trip ``repr`` (at most 17 significant digits), Booleans as 0/1."""
+    from airspeed_fdi.csvio import write_csv as write
+
+    return write(path, columns)
 
 
 # ------------------------------------------------------------------ tubes

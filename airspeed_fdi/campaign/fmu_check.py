@@ -1,9 +1,10 @@
 """``--via-fmu-sample K``: run K tasks through the diagnoser FMU and compare with the library.
 
 The same telemetry goes through :class:`airspeed_fdi.Diagnoser` and through
-``build/fmus/AirspeedDiagnoser.fmu`` (fmpy, ``output_interval`` = the sample time, the
-scheme's configuration as start values).  Compared per task: the largest g1..g3, the Weibull
-fit (b_w, k_w) of the fault-free g1, and the first alarm time.
+``build/fmus/AirspeedDiagnoser.fmu`` (:func:`airspeed_fdi.cosim.trace.diagnose_trace`: the
+sample time as communication step, the scheme's configuration as start values).  Compared
+per task: the largest g1..g3, the Weibull fit (b_w, k_w) of the fault-free g1, and the first
+alarm time.
 """
 
 from __future__ import annotations
@@ -17,8 +18,9 @@ import numpy as np
 
 from airspeed_fdi.campaign.backend import DT, make_flight
 from airspeed_fdi.campaign.tasks import FlightTask
+from airspeed_fdi.cosim.trace import DIAGNOSER_FMU
 
-DEFAULT_FMU = Path("build/fmus/AirspeedDiagnoser.fmu")
+DEFAULT_FMU = DIAGNOSER_FMU  #: the one default (airspeed_fdi.cosim.trace.DIAGNOSER_FMU)
 
 
 def pick_sample(tasks: list[FlightTask], k: int) -> list[FlightTask]:
@@ -30,25 +32,11 @@ def pick_sample(tasks: list[FlightTask], k: int) -> list[FlightTask]:
 
 
 def run_fmu(fmu: Path, telemetry: dict[str, np.ndarray], config: Any) -> dict[str, np.ndarray]:
-    """Diagnose a telemetry trace with the FMU; arrays named as OUTPUT_NAMES, one per sample."""
-    import fmpy
+    """Diagnose a telemetry trace with the FMU; arrays named as OUTPUT_NAMES, one per sample
+    (:func:`airspeed_fdi.cosim.trace.diagnose_trace`, stepped with the campaign's ``DT``)."""
+    from airspeed_fdi.cosim.trace import diagnose_trace
 
-    from airspeed_fdi.signals import INPUT_NAMES, OUTPUT_NAMES
-
-    n = len(telemetry["v_pitot"])
-    dtype = [("time", np.float64)] + [(name, np.bool_ if name == "gps_valid" else np.float64)
-                                      for name in INPUT_NAMES]
-    u = np.zeros(n, dtype=dtype)
-    u["time"] = np.arange(n) * DT
-    for name in INPUT_NAMES:
-        if name in telemetry:
-            u[name] = telemetry[name]
-        elif name == "gps_valid":
-            u[name] = True
-    start = {k: v for k, v in config.to_dict().items()}
-    res = fmpy.simulate_fmu(str(fmu), start_time=0.0, stop_time=n * DT, output_interval=DT,
-                            input=u, output=list(OUTPUT_NAMES), start_values=start)
-    return {name: np.asarray(res[name])[1:n + 1] for name in OUTPUT_NAMES}
+    return diagnose_trace(telemetry, DT, config, fmu)
 
 
 def compare(tasks: list[FlightTask], fmu: Path = DEFAULT_FMU) -> dict[str, Any]:

@@ -11,7 +11,6 @@ speed hold is released when the alarm is raised).  Any FMI failure stops the run
 
 from __future__ import annotations
 
-import csv
 import time
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -72,19 +71,11 @@ class CoSimResult:
         return out
 
     def to_csv(self, path: str | Path) -> Path:
-        """Write the columns as CSV (fmpy's dialect: header row, Booleans as 0/1)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        cols = self.columns()
-        names = list(cols)
-        data = [cols[n].astype(np.int64) if cols[n].dtype == np.bool_ else cols[n]
-                for n in names]
-        with path.open("w", newline="") as fh:
-            writer = csv.writer(fh)
-            writer.writerow(names)
-            for row in zip(*(d.tolist() for d in data), strict=True):
-                writer.writerow([repr(v) if isinstance(v, float) else v for v in row])
-        return path
+        """Write the columns as CSV (:func:`airspeed_fdi.csvio.write_csv`: fmpy's dialect,
+        header row, floats at full round-trip precision, Booleans as 0/1)."""
+        from airspeed_fdi.csvio import write_csv
+
+        return write_csv(path, self.columns())
 
 
 class Master:

@@ -1,4 +1,12 @@
-"""Drive one FMU with an input trace (a table with ``time`` and input columns).
+"""Drive one FMU with an input trace (a table with ``time`` and input columns): the one
+path by which the project runs an FMU on a trace (``airspeed-fdi check``, log replay
+``--via-fmu``, the campaigns' ``--via-fmu-sample``, the co-simulation tests).
+
+:func:`simulate_trace` drives any FMU; :func:`diagnose_trace` runs the diagnoser FMU
+(default :data:`DIAGNOSER_FMU`) on telemetry and returns its records lined up with the
+library's ``Diagnoser.run``.  Every input of the FMU must have a column (a missing one is an
+error naming the column and the file, not a silent start value), unless ``required`` says
+otherwise.
 
 Row k of the trace is set as the inputs at t_k, then doStep(t_k, h_k) with
 h_k = t_{k+1} - t_k (the last step repeats the previous one).  A uniformly sampled trace
@@ -20,6 +28,9 @@ import numpy as np
 
 from airspeed_fdi.cosim.fmu import Fmu
 
+#: the diagnoser FMU that ``python build_fmu.py`` builds (relative to the checkout)
+DIAGNOSER_FMU = Path("build") / "fmus" / "AirspeedDiagnoser.fmu"
+
 _DTYPE = {"Real": np.float64, "Integer": np.int64, "Enumeration": np.int64,
           "Boolean": np.bool_}
 
@@ -27,14 +38,21 @@ _DTYPE = {"Real": np.float64, "Integer": np.int64, "Enumeration": np.int64,
 def simulate_trace(fmu_path: str | Path, inputs: Mapping[str, Any],
                    parameters: Mapping[str, Any] | None = None,
                    outputs: Sequence[str] | None = None,
-                   instance_name: str | None = None) -> dict[str, np.ndarray]:
+                   instance_name: str | None = None, *,
+                   required: Sequence[str] | None = None,
+                   step_size: float | None = None,
+                   source: str | Path | None = None) -> dict[str, np.ndarray]:
     """Outputs of the FMU at ``fmu_path`` driven by ``inputs`` (``time`` plus input columns).
 
     Args:
-        inputs: ``time`` [s] (strictly increasing) and one column per FMU input to drive;
-            inputs not given keep their start values.
+        inputs: ``time`` [s] (strictly increasing) and one column per FMU input to drive.
         parameters: parameter values by name, set before initialisation.
         outputs: output names to record (default: every output).
+        required: inputs that must have a column (default: every input of the FMU; ``()``
+            lets the missing ones keep their start values).
+        step_size: a constant communication step h [s] (the rows at ``time[0] + k h``);
+            default: from the time column (see the module docstring).
+        source: the file the trace came from, named in error messages.
 
     Returns:
         ``time`` (N+1 communication points) and one array per recorded output.
@@ -43,17 +61,23 @@ def simulate_trace(fmu_path: str | Path, inputs: Mapping[str, Any],
         ValueError: a column is not an input of the FMU, or the time column is unusable.
         FmuError: an FMI call failed (the message carries the FMU's log).
     """
+    what = f"input trace {source}" if source is not None else "input trace"
     if "time" not in inputs:
-        raise ValueError("input trace: no 'time' column")
+        raise ValueError(f"{what}: no 'time' column")
     time = np.asarray(inputs["time"], dtype=float)
     if time.ndim != 1 or time.size < 1 or not np.all(np.isfinite(time)):
-        raise ValueError("input trace: 'time' must be a finite 1-D column")
+        raise ValueError(f"{what}: 'time' must be a finite 1-D column")
     steps = np.diff(time)
     if np.any(steps <= 0.0):
         k = int(np.flatnonzero(steps <= 0.0)[0])
-        raise ValueError(f"input trace: time is not strictly increasing at row {k + 1} "
+        raise ValueError(f"{what}: time is not strictly increasing at row {k + 1} "
                          f"(t = {time[k + 1]!r} s)")
-    if steps.size == 0:
+    if step_size is not None:
+        if not step_size > 0.0:
+            raise ValueError(f"{what}: step_size must be > 0 s, got {step_size!r}")
+        steps = np.full(time.size, float(step_size))
+        time = time[0] + float(step_size) * np.arange(time.size)
+    elif steps.size == 0:
         steps = np.array([0.1])
     elif np.all(np.abs(steps - steps[0]) <= 1e-9 * steps[0]):
         h = float(f"{float(np.mean(steps)):.12g}")
@@ -64,14 +88,19 @@ def simulate_trace(fmu_path: str | Path, inputs: Mapping[str, Any],
     with Fmu(fmu_path, instance_name) as fmu:
         names = [n for n in inputs if n != "time"]
         for n in names:
-            if fmu.variable(n).causality != "input":
-                raise ValueError(f"input trace: {n!r} is not an input of {Path(fmu_path).name}")
+            if n not in fmu.variables or fmu.variable(n).causality != "input":
+                raise ValueError(f"{what}: {n!r} is not an input of {Path(fmu_path).name}")
+        missing = [n for n in (fmu.names("input") if required is None else required)
+                   if n not in inputs]
+        if missing:
+            raise ValueError(f"{what}: no column {', '.join(repr(n) for n in missing)} "
+                             f"(every input of {Path(fmu_path).name} needs one)")
         out_names = fmu.stream_order(outputs if outputs is not None else fmu.names("output"))
         columns = []
         for n in names:
             col = np.asarray(inputs[n])
             if col.shape != time.shape:
-                raise ValueError(f"input trace: column {n!r} has {col.size} rows, time has "
+                raise ValueError(f"{what}: column {n!r} has {col.size} rows, time has "
                                  f"{time.size}")
             kind = fmu.variable(n).type
             columns.append(col.astype(bool).astype(int).tolist() if kind == "Boolean"
@@ -89,3 +118,35 @@ def simulate_trace(fmu_path: str | Path, inputs: Mapping[str, Any],
             dtype = _DTYPE.get(fmu.variable(n).type, np.float64)
             result[n] = np.array([r[j] for r in rows], dtype=dtype)
     return result
+
+
+def diagnose_trace(telemetry: Mapping[str, Any], dt: float, config: Any,
+                   fmu_path: str | Path = DIAGNOSER_FMU,
+                   source: str | Path | None = None) -> dict[str, np.ndarray]:
+    """The diagnoser FMU's records of ``telemetry``, lined up with ``Diagnoser.run``'s.
+
+    Args:
+        telemetry: ``time`` [s] and every diagnoser input (``INPUT_NAMES``), one row per
+            sample.
+        dt: sample time [s]: the FMU is stepped with exactly this h from ``time[0]``.
+        config: a :class:`airspeed_fdi.config.DiagnoserConfig`; its fields that are FMU
+            parameters are set as start values.
+        fmu_path: the diagnoser FMU (default :data:`DIAGNOSER_FMU`).
+        source: the file the telemetry came from, named in error messages.
+
+    Returns:
+        ``time`` (the telemetry's) and one array per ``OUTPUT_NAMES`` entry, row k being the
+        record after the step that consumed telemetry row k.
+    """
+    from fmpy import read_model_description
+
+    from airspeed_fdi.signals import INPUT_NAMES, OUTPUT_NAMES
+
+    names = {v.name for v in read_model_description(str(fmu_path)).modelVariables}
+    parameters = {k: v for k, v in config.to_dict().items() if k in names}
+    inputs = {"time": np.asarray(telemetry["time"], dtype=float)}
+    inputs.update({k: telemetry[k] for k in INPUT_NAMES if k in telemetry})
+    res = simulate_trace(fmu_path, inputs, parameters, outputs=list(OUTPUT_NAMES),
+                         step_size=dt, source=source)
+    n = inputs["time"].size
+    return {"time": inputs["time"], **{k: res[k][1:n + 1] for k in OUTPUT_NAMES}}

@@ -1,11 +1,10 @@
 """Replay through the diagnoser FMU (``build_fmu.py`` -> ``build/fmus/AirspeedDiagnoser.fmu``).
 
-The telemetry goes to fmpy as an input table (written beside the results as
-``AirspeedDiagnoser_in.csv``, first column ``time``, then the FMU's input names), with
-``output_interval`` = the table's sample time (fmpy would otherwise pick its own step,
-FMI_NOTES trap 1) and the configuration as start values.  Each doStep diagnoses the inputs
-set before it, so fmpy's result row k + 1 is the record of telemetry row k; the rows are
-shifted back to line up with the library's.
+The telemetry becomes an input table (written beside the results as
+``AirspeedDiagnoser_in.csv`` if asked, first column ``time``, then the FMU's input names) and
+goes through :func:`airspeed_fdi.cosim.trace.diagnose_trace`: stepped with the table's
+sample time, the configuration as start values, the records shifted to line up with the
+library's (each doStep diagnoses the inputs set before it).
 """
 
 from __future__ import annotations
@@ -15,10 +14,11 @@ from typing import Any
 
 import numpy as np
 
+from airspeed_fdi.cosim.trace import DIAGNOSER_FMU
 from airspeed_fdi.logs.table import write_table_csv
-from airspeed_fdi.signals import INPUT_NAMES, OUTPUT_NAMES
+from airspeed_fdi.signals import INPUT_NAMES
 
-DEFAULT_FMU = Path("build/fmus/AirspeedDiagnoser.fmu")
+DEFAULT_FMU = DIAGNOSER_FMU  #: the one default (airspeed_fdi.cosim.trace.DIAGNOSER_FMU)
 
 
 class FmuUnavailable(RuntimeError):
@@ -53,34 +53,23 @@ def run_fmu(telemetry: dict[str, np.ndarray], dt: float, config: Any,
             input_csv: str | Path | None = None) -> dict[str, np.ndarray]:
     """Diagnose ``telemetry`` with the FMU; arrays named as ``OUTPUT_NAMES``, one per row.
 
-    Raises :class:`FmuUnavailable` when the FMU is not there or fmpy fails on it.
+    Runs :func:`airspeed_fdi.cosim.trace.diagnose_trace` (the project's one FMU-on-a-trace
+    path).  Raises :class:`FmuUnavailable` when the FMU is not there or fails on the trace.
     """
+    from airspeed_fdi.cosim.fmu import FmuError
+    from airspeed_fdi.cosim.trace import diagnose_trace
+
     fmu_path = Path(fmu_path)
     if not fmu_path.is_file():
         raise FmuUnavailable(f"{fmu_path}: no diagnoser FMU there; build it with "
                              "`python build_fmu.py` (or give --fmu PATH)")
-    try:
-        import fmpy
-    except ImportError as exc:  # pragma: no cover - fmpy is a dependency
-        raise FmuUnavailable(f"fmpy is not installed: {exc}") from exc
     u = input_table(telemetry, dt)
     if input_csv is not None:
         write_table_csv(input_csv, {name: u[name] for name in u.dtype.names})
-    n = len(u)
-    t0 = float(u["time"][0]) if n else 0.0
-    start = config.to_dict()
+    columns = {name: u[name] for name in u.dtype.names}
     try:
-        md = fmpy.read_model_description(str(fmu_path))
-        names = {v.name for v in md.modelVariables}
-        start = {k: v for k, v in start.items() if k in names}
-        res = fmpy.simulate_fmu(str(fmu_path), start_time=t0, stop_time=t0 + n * dt,
-                                output_interval=dt, input=u, output=list(OUTPUT_NAMES),
-                                start_values=start)
-    except Exception as exc:  # fmpy raises plain Exceptions carrying the FMI status
-        raise FmuUnavailable(f"{fmu_path}: fmpy could not simulate the FMU: {exc}") from exc
-    if len(res) < n + 1:
-        raise FmuUnavailable(f"{fmu_path}: fmpy returned {len(res)} rows for {n} samples")
-    out = {"time": np.asarray(telemetry["time"], dtype=float)}
-    for name in OUTPUT_NAMES:
-        out[name] = np.asarray(res[name])[1:n + 1]
+        out = diagnose_trace(columns, dt, config, fmu_path)
+    except (FmuError, ValueError, OSError) as exc:
+        raise FmuUnavailable(f"{fmu_path}: the FMU could not run the trace: {exc}") from exc
+    out["time"] = np.asarray(telemetry["time"], dtype=float)
     return out

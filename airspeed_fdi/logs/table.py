@@ -9,7 +9,6 @@ physical plausibility in one place (:data:`PLAUSIBLE`) and writes a :class:`Read
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -192,29 +191,11 @@ class LogTelemetry:
 
 def write_table_csv(path: str | Path, columns: dict[str, np.ndarray],
                     comment: str | None = None) -> Path:
-    """Write equal-length columns to CSV (time first, floats with 9 significant digits)."""
-    path = Path(path)
-    names = list(columns)
-    if "time" in names:
-        names.remove("time")
-        names.insert(0, "time")
-    cols = []
-    for name in names:
-        col = np.asarray(columns[name])
-        if col.dtype == bool:
-            cols.append(col.astype(int).astype(str))
-        elif np.issubdtype(col.dtype, np.integer):
-            cols.append(col.astype(str))
-        else:
-            cols.append(np.char.mod("%.9g", col.astype(float)))
-    with path.open("w", newline="") as f:
-        if comment:
-            for line in comment.splitlines():
-                f.write(f"# {line}\n")
-        writer = csv.writer(f)
-        writer.writerow(names)
-        writer.writerows(zip(*cols, strict=True))
-    return path
+    """Write equal-length columns to CSV: time first, ``#`` comment lines before the header,
+    floats at full round-trip precision (:func:`airspeed_fdi.csvio.write_csv`)."""
+    from airspeed_fdi.csvio import write_csv
+
+    return write_csv(path, columns, comment)
 
 
 def _median_rate(t: np.ndarray) -> float:

@@ -77,18 +77,13 @@ class Flight:
         return float(self.telemetry["time"][-1])
 
     def to_csv(self, directory: str | Path) -> tuple[Path, Path]:
-        """Write ``telemetry.csv`` and ``truth.csv`` (first column ``time``) to ``directory``."""
+        """Write ``telemetry.csv`` and ``truth.csv`` (first column ``time``) to ``directory``
+        (:func:`airspeed_fdi.csvio.write_csv`: floats at full round-trip precision)."""
+        from airspeed_fdi.csvio import write_csv
+
         directory = Path(directory)
-        directory.mkdir(parents=True, exist_ok=True)
-        paths = []
-        for name, table in (("telemetry", self.telemetry), ("truth", self.truth)):
-            keys = list(table)
-            data = np.column_stack([np.asarray(table[k], dtype=float) for k in keys])
-            path = directory / f"{name}.csv"
-            np.savetxt(path, data, delimiter=",", header=",".join(keys), comments="",
-                       fmt="%.10g")
-            paths.append(path)
-        return paths[0], paths[1]
+        return (write_csv(directory / "telemetry.csv", self.telemetry),
+                write_csv(directory / "truth.csv", self.truth))
 
 
 class AircraftSim:
