@@ -53,6 +53,8 @@ class CampaignRun:
     wall_s: float = 0.0
     hours_computed: float = 0.0
     batches: int = 0  #: batches run by this call
+    #: (seconds since the call started, flight hours finished) after each batch
+    timeline: list[tuple[float, float]] = field(default_factory=list)
 
 
 def _user_error(message: str) -> Exception:
@@ -184,6 +186,7 @@ def run_campaign(tasks: Iterable[FlightTask], outdir: str | Path, fn: TaskFn,
             run.failed[task_id] = line
         run.hours_computed += sum(t.hours for t in batch if t.task_id in run.results)
         run.batches += 1
+        run.timeline.append((time.perf_counter() - start, run.hours_computed))
         done += len(batch)
         bar.update(sum(t.hours for t in batch))
         bar.set_postfix_str(f"flights {done}/{len(all_tasks)}")
