@@ -67,6 +67,11 @@ def test_evaluate_ours_without_config_is_a_user_error(tmp_path, capsys):
     assert "needs --config" in capsys.readouterr().err
 
 
+def test_batch_hours_must_be_positive(tmp_path, capsys):
+    assert main(["calibrate", "--out", str(tmp_path), *TINY_CAL, "--batch-hours", "0"]) == 2
+    assert "--batch-hours 0: must be > 0 flight hours" in capsys.readouterr().err
+
+
 def test_unknown_scenario_key_is_a_clear_error(tmp_path, capsys):
     camp = tmp_path / "c.toml"
     camp.write_text('[calibrate]\nscenario = { "wind.colour" = 1.0 }\n')
