@@ -15,7 +15,7 @@ integers.  Files written with fewer digits before (9 or 10 significant digits) r
 from __future__ import annotations
 
 import csv
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +36,56 @@ def _cells(values: Any, name: str) -> list[Any]:
     if np.issubdtype(col.dtype, np.floating):
         return [repr(v) for v in col.astype(np.float64).tolist()]
     raise ValueError(f"CSV column {name!r}: cannot write values of type {col.dtype}")
+
+
+def cell(value: Any) -> int | str:
+    """One value as :func:`write_csv` writes it: Booleans 0/1, integers as they are, floats
+    as their round-trip ``repr`` (for writers that get their values one row at a time)."""
+    if isinstance(value, bool | np.bool_):
+        return int(value)
+    if isinstance(value, int | np.integer):
+        return int(value)
+    return repr(float(value))
+
+
+class CsvRowWriter:
+    """A file of :func:`write_csv`'s format written row by row (values arriving live).
+
+    ``# `` comment lines and the header at once, then :meth:`write_row` per sample; use as a
+    context manager (or call :meth:`close`).
+    """
+
+    def __init__(self, path: str | Path, names: Sequence[str],
+                 comment: str | None = None) -> None:
+        self.path = Path(path)
+        self.names = list(names)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = self.path.open("w", newline="")
+        if comment:
+            for line in comment.splitlines():
+                self._file.write(f"# {line}\n")
+        self._writer = csv.writer(self._file)
+        self._writer.writerow(self.names)
+
+    def write_row(self, values: Sequence[Any]) -> None:
+        """One row, values in the order of ``names``."""
+        if len(values) != len(self.names):
+            raise ValueError(f"{self.path}: a row of {len(values)} values for "
+                             f"{len(self.names)} columns")
+        self._writer.writerow([cell(v) for v in values])
+
+    def flush(self) -> None:
+        self._file.flush()
+
+    def close(self) -> None:
+        if not self._file.closed:
+            self._file.close()
+
+    def __enter__(self) -> CsvRowWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
 
 def write_csv(path: str | Path, columns: Mapping[str, Any],

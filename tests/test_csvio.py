@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from airspeed_fdi.csvio import read_csv, write_csv
+from airspeed_fdi.csvio import CsvRowWriter, cell, read_csv, write_csv
 
 REFERENCE = Path(__file__).resolve().parent / "reference"
 
@@ -37,6 +37,20 @@ def test_float64_round_trips_exactly(tmp_path):
     np.testing.assert_array_equal(back["code"], cols["code"].astype(float))
     rows = (tmp_path / "a.csv").read_text().splitlines()
     assert rows[1].endswith(",1,-5") and rows[2].endswith(",0,-4")  # Booleans as 0/1
+
+
+def test_row_writer_writes_what_write_csv_writes(tmp_path):
+    x = _hard_floats()[:300]
+    flag = np.arange(x.size) % 2 == 0
+    cols = {"time": 0.1 * np.arange(x.size), "x": x, "flag": flag}
+    write_csv(tmp_path / "whole.csv", cols, comment="c")
+    with CsvRowWriter(tmp_path / "rows.csv", list(cols), comment="c") as w:
+        for row in zip(*(cols[k].tolist() for k in cols), strict=True):
+            w.write_row(row)
+        with pytest.raises(ValueError, match=r"rows\.csv: a row of 1 values for 3 columns"):
+            w.write_row([1.0])
+    assert (tmp_path / "rows.csv").read_bytes() == (tmp_path / "whole.csv").read_bytes()
+    assert [cell(True), cell(np.int64(3)), cell(np.float32(0.5))] == [1, 3, "0.5"]
 
 
 def test_time_goes_first_and_comments_come_before_the_header(tmp_path):
