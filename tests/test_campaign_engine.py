@@ -73,14 +73,15 @@ def test_pack_unpack_round_trips_every_kind_of_value():
                 "code": np.array([1, 3], dtype=np.int64), "ok": np.array(True),
                 "task": "{\"x\": \"\u00e9\"}"},
                {"a": np.float64(np.nan), "ep": np.zeros(0), "code": np.zeros(0, np.int64),
-                "ok": np.array(False), "task": "{}", "only_here": np.arange(2.0)}]
-    back = dict(store.unpack(store.pack(["i0", "i1"], results)))
+                "ok": np.array(False), "task": "{}", "only_here": np.arange(2.0)},
+               {"ep": np.array([2.0]), "task": np.array("{}")}]  # no scalar "a" here
+    back = dict(store.unpack(store.pack(["i0", "i1", "i2"], results)))
     for i, want in enumerate(results):
         got = back[f"i{i}"]
         assert set(got) == set(want)
         for k, v in want.items():
-            if isinstance(v, str):
-                assert got[k] == v
+            if isinstance(v, str) or np.asarray(v).dtype.kind == "U":
+                assert got[k] == str(v)
             else:
                 assert got[k].dtype == np.asarray(v).dtype and got[k].shape == np.shape(v)
                 np.testing.assert_array_equal(got[k], v)

@@ -12,7 +12,8 @@ Layout of a batch file (``OUT/batches/<id>.npz``), for each result name ``k``:
 
 * ``v:k`` the concatenated flattened values (``t:k`` for text, as uint8 UTF-8 bytes),
 * ``o:k`` offsets, ``int64 (n + 1,)``: flight ``i``'s values are ``v:k[o[i]:o[i+1]]``,
-* ``s:k`` shapes, ``int64 (n, ndim)``; a row of -1 marks a flight without ``k``.
+* ``s:k`` ``int64 (n, 1 + ndim)``: 1 and the shape of flight ``i``'s value, or -1s for a
+  flight without ``k``.
 
 plus ``ids`` (the task ids, ``U`` strings) and ``format`` (:data:`FORMAT`).
 
@@ -49,6 +50,15 @@ class CorruptResult(Exception):
 
 
 # ------------------------------------------------------------------ columnar packing
+def _text(v: Any) -> str | None:
+    """``v`` as text if it is a string (or a 0-d numpy string), else None."""
+    if isinstance(v, str):
+        return v
+    if isinstance(v, np.ndarray) and v.ndim == 0 and v.dtype.kind == "U":
+        return str(v)
+    return None
+
+
 def pack(ids: Sequence[str], results: Sequence[Mapping[str, Any]]) -> dict[str, np.ndarray]:
     """Columnar arrays of ``results`` (one mapping per flight, ``ids[i]`` its task id)."""
     if len(ids) != len(results):
@@ -60,36 +70,31 @@ def pack(ids: Sequence[str], results: Sequence[Mapping[str, Any]]) -> dict[str, 
     out: dict[str, np.ndarray] = {"ids": np.array(list(ids), dtype=str),
                                   "format": np.array(FORMAT)}
     for k in names:
-        values: list[np.ndarray] = []
-        text = None
+        values: list[np.ndarray | None] = []
+        kinds = set()
         for r in results:
             if k not in r:
                 values.append(None)
                 continue
-            v = r[k]
-            is_text = isinstance(v, str | bytes) or (isinstance(v, np.ndarray)
-                                                    and v.dtype.kind in "US")
-            if text is None:
-                text = is_text
-            elif text != is_text:
-                raise ValueError(f"pack: result {k!r} is text in some flights, numbers in "
-                                 "others")
-            values.append(np.frombuffer(str(v).encode(), dtype=np.uint8) if is_text
-                          else np.asarray(v))
+            text = _text(r[k])
+            kinds.add(text is not None)
+            values.append(np.asarray(r[k]) if text is None
+                          else np.frombuffer(text.encode(), dtype=np.uint8))
+        if len(kinds) > 1:
+            raise ValueError(f"pack: result {k!r} is text in some flights, numbers in others")
         present = [v for v in values if v is not None]
-        ndim = max(v.ndim for v in present)
+        ndim = present[0].ndim
         if any(v.ndim != ndim for v in present):
             raise ValueError(f"pack: result {k!r} has different dimensions in different "
                              "flights")
-        shapes = np.full((n, ndim), -1, dtype=np.int64)
+        shapes = np.full((n, ndim + 1), -1, dtype=np.int64)  # column 0: present (1) or not
         offsets = np.zeros(n + 1, dtype=np.int64)
         for i, v in enumerate(values):
-            size = 0 if v is None else v.size
-            offsets[i + 1] = offsets[i] + size
+            offsets[i + 1] = offsets[i] + (0 if v is None else v.size)
             if v is not None:
-                shapes[i] = v.shape
-        flat = np.concatenate([v.ravel() for v in present])
-        out[f"{'t' if text else 'v'}:{k}"] = flat
+                shapes[i] = (1, *v.shape)
+        out[f"{'t' if kinds == {True} else 'v'}:{k}"] = np.concatenate(
+            [v.ravel() for v in present])
         out[f"o:{k}"] = offsets
         out[f"s:{k}"] = shapes
     return out
@@ -105,8 +110,8 @@ def unpack(arrays: Mapping[str, np.ndarray]) -> list[tuple[str, Result]]:
         name, text = key[2:], key[0] == "t"
         flat, offsets, shapes = arrays[key], arrays[f"o:{name}"], arrays[f"s:{name}"]
         bounds = offsets.tolist()
-        for i, shape in enumerate(shapes.tolist()):
-            if shape and shape[0] < 0:
+        for i, (present, *shape) in enumerate(shapes.tolist()):
+            if present != 1:
                 continue
             v = flat[bounds[i]:bounds[i + 1]]
             rows[i][name] = v.tobytes().decode() if text else v.reshape(shape)
