@@ -130,8 +130,10 @@ def connect(workers: int, scheduler: str | None, timeout_s: float = 10.0):
         except (OSError, TimeoutError, ValueError) as exc:
             raise _user_error(f"--scheduler {scheduler}: cannot reach the Dask scheduler "
                               f"({type(exc).__name__}: {exc})") from exc
+    # the scheduler always serves HTTP (None does not stop it): loopback, any free port
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR)
+                           host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                           silence_logs=logging.ERROR)
     return Client(cluster)
 
 
