@@ -6,7 +6,12 @@ import numpy as np
 import pytest
 
 from airspeed_fdi.campaign import store
-from airspeed_fdi.campaign.engine import MAX_BATCH_HOURS, plan_batches, run_campaign
+from airspeed_fdi.campaign.engine import (
+    MAX_BATCH_HOURS,
+    MIN_BATCH_HOURS,
+    plan_batches,
+    run_campaign,
+)
 from airspeed_fdi.campaign.tasks import FlightTask
 from airspeed_fdi.cli import UserError
 
@@ -56,16 +61,24 @@ def test_results_written_in_batches_and_resume_skips_finished(tmp_path):
         assert run2.results[t.task_id]["task"] == t.to_json()
 
 
-def test_batch_size_follows_the_campaign_and_the_workers():
-    tasks = _tasks(40)  # 40 x 120 s = 1.33 fh
-    assert [len(b) for b in plan_batches(tasks, 1)] == [10] * 4  # 4 batches per worker
-    assert [len(b) for b in plan_batches(tasks, 2)] == [5] * 8
-    assert sum(len(b) for b in plan_batches(tasks * 100, 2)) == 4000
-    long = [FlightTask(kind="h0", seed=s, duration_s=3600.0) for s in range(100)]
-    assert {len(b) for b in plan_batches(long, 2)} == {int(MAX_BATCH_HOURS)}  # capped
-    assert [len(b) for b in plan_batches(long[:1], 8)] == [1]  # at least one flight
+def test_batches_shrink_towards_the_end_and_follow_the_workers():
+    hourly = [FlightTask(kind="h0", seed=s, duration_s=3600.0) for s in range(200)]
+    for workers in (1, 2, 8):
+        sizes = [len(b) for b in plan_batches(hourly, workers)]
+        assert sum(sizes) == 200 and sizes == sorted(sizes, reverse=True)
+        assert sizes[0] == MAX_BATCH_HOURS and sizes[-1] == MIN_BATCH_HOURS
+        # once fewer than 2 x workers x MAX hours remain, each batch is half a worker's share
+        left = 200 - np.cumsum(sizes)
+        for size, before in zip(sizes[1:], left[:-1], strict=True):
+            assert size == min(MAX_BATCH_HOURS, max(MIN_BATCH_HOURS,
+                                                    int(before / (2 * workers))))
+    assert len(plan_batches(hourly, 8)) > len(plan_batches(hourly, 1))
+    short = _tasks(100)  # 120 s flights: 1 fh per batch at least
+    assert [len(b) for b in plan_batches(short, 2)] == [30, 30, 30, 10]
+    assert [len(b) for b in plan_batches(hourly[:1], 8)] == [1]  # at least one flight
+    assert [len(b) for b in plan_batches(short, 2, batch_hours=0.1)] == [3] * 33 + [1]
     with pytest.raises(ValueError, match="batch_hours must be a positive"):
-        plan_batches(tasks, 1, 0.0)
+        plan_batches(short, 1, 0.0)
 
 
 def test_pack_unpack_round_trips_every_kind_of_value():

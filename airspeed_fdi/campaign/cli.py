@@ -34,8 +34,8 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fmu", type=Path, help="diagnoser FMU (default build/fmus/"
                    "AirspeedDiagnoser.fmu)")
     p.add_argument("--batch-hours", type=float, metavar="H",
-                   help="flight hours per Dask task (default: the campaign's hours / (4 x "
-                   "workers), at most 5)")
+                   help="flight hours per Dask task (default: the hours left / (2 x "
+                   "workers), 1 to 5)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 

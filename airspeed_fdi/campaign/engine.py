@@ -7,10 +7,9 @@
 Flights go to the workers in *batches* (:func:`plan_batches`): one Dask task flies a list of
 flights and returns their summaries packed column-wise (:func:`airspeed_fdi.campaign.store.pack`),
 so the per-task costs of Dask (scheduling, transfer, the client's atomic file write) are paid
-once per batch of several seconds of work, not once per flight.  Batches are sized from the
-task list and the number of workers: about :data:`BATCHES_PER_WORKER` per worker so that the
-workers stay balanced to the end, at most :data:`MAX_BATCH_HOURS` flight hours each so that a
-kill loses little.
+once per batch of seconds of work, not once per flight.  Batches are sized from the task list
+and the number of workers, shrinking towards the end so that the workers finish together
+(:func:`plan_batches`).
 
 Finished flights are found in the store and skipped; each batch is written by the client as
 soon as it arrives (atomically), so killing the campaign loses at most the batches in flight,
@@ -37,8 +36,8 @@ from airspeed_fdi.campaign.tasks import FlightTask
 
 TaskFn = Callable[[FlightTask], Mapping[str, Any]]
 
-BATCHES_PER_WORKER = 4  #: batches per worker at least (balance at the end of a campaign)
-MAX_BATCH_HOURS = 5.0  #: flight hours per batch at most (~2-20 s of work per worker)
+MIN_BATCH_HOURS = 1.0  #: flight hours per batch at least (~0.5-5 s of work), but one flight
+MAX_BATCH_HOURS = 5.0  #: flight hours per batch at most (a kill loses little)
 
 
 @dataclass
@@ -65,27 +64,31 @@ def _user_error(message: str) -> Exception:
 
 def plan_batches(tasks: list[FlightTask], workers: int,
                  batch_hours: float | None = None) -> list[list[FlightTask]]:
-    """Consecutive tasks grouped into batches of about ``batch_hours`` flight hours each.
+    """Consecutive tasks grouped into batches (each holds at least one flight).
 
-    Default size: the campaign's flight hours / (workers x :data:`BATCHES_PER_WORKER`),
-    at most :data:`MAX_BATCH_HOURS`; a batch holds at least one flight.
+    Default (guided): each batch gets the flight hours still to plan / (2 x workers),
+    clamped to [:data:`MIN_BATCH_HOURS`, :data:`MAX_BATCH_HOURS`], so the batches shrink
+    towards the end of the campaign: the workers finish together (the last batches are
+    small) while the early ones amortise Dask's per-task costs.  A given ``batch_hours``
+    makes every batch that size.
     """
-    if not tasks:
-        return []
-    if batch_hours is None:
-        total = sum(t.hours for t in tasks)
-        batch_hours = min(MAX_BATCH_HOURS, total / (max(1, workers) * BATCHES_PER_WORKER))
-    if not batch_hours > 0.0 or not math.isfinite(batch_hours):
+    if batch_hours is not None and not (batch_hours > 0.0 and math.isfinite(batch_hours)):
         raise ValueError(f"batch_hours must be a positive number of flight hours, got "
                          f"{batch_hours!r}")
-    batches: list[list[FlightTask]] = [[]]
-    hours = 0.0
-    for task in tasks:
-        if batches[-1] and hours + task.hours > batch_hours * (1.0 + 1e-9):
-            batches.append([])
-            hours = 0.0
-        batches[-1].append(task)
-        hours += task.hours
+    remaining = sum(t.hours for t in tasks)
+    batches: list[list[FlightTask]] = []
+    i = 0
+    while i < len(tasks):
+        size = batch_hours if batch_hours is not None else min(
+            MAX_BATCH_HOURS, max(MIN_BATCH_HOURS, remaining / (2.0 * max(1, workers))))
+        batch, hours = [tasks[i]], tasks[i].hours
+        i += 1
+        while i < len(tasks) and hours + tasks[i].hours <= size * (1.0 + 1e-9):
+            hours += tasks[i].hours
+            batch.append(tasks[i])
+            i += 1
+        batches.append(batch)
+        remaining -= hours
     return batches
 
 
