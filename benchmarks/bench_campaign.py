@@ -1,9 +1,13 @@
 """Campaign throughput, parallel efficiency and report build time, against in-run baselines.
 
     .venv/bin/python benchmarks/bench_campaign.py [--hours 200] [--eff-hours 100]
-        [--baseline-hours 50] [--report-hours 1000] [--repeats 3] [--skip-run]
+        [--baseline-hours 50] [--report-hours 1000] [--repeats 3] [--engine-flights 2000]
+        [--skip-run]
 
 1. *One flight's split*: plant, each scheme, baselines [s per flight hour] (also the warm-up).
+1b. *Engine cost*: ``--engine-flights`` flights that cost nothing (a real flight's canned
+   summary) through the engine on 2 workers, one Dask task per flight vs batched: the
+   per-flight cost of scheduling, transfer and storing, i.e. the engine's ceiling.
 2. *Throughput*: the evaluation mix of ``models/campaigns/full.toml`` (fault-free hours and
    every fault kind, both schemes ``paper`` and ``ours`` plus both baselines, what
    ``airspeed-fdi evaluate`` flies) scaled to ``--hours`` flight hours, on 2 local workers,
@@ -192,6 +196,36 @@ def bench_report(hours: float, repeats: int) -> None:
                   f"{span(ana)} + report/figures {span(rep)}")
 
 
+_SUMMARY: dict[str, Any] = {}
+
+
+def canned_flight(task: FlightTask) -> dict[str, Any]:
+    """A flight that costs nothing: a real flight's summary (the engine's cost alone)."""
+    return dict(_SUMMARY)
+
+
+def bench_engine(flights: int) -> None:
+    """The engine's own cost per flight: canned summaries, one task per flight vs batched."""
+    global _SUMMARY
+    sch = scheme_pairs(schemes())
+    _SUMMARY = run_task(FlightTask(kind="h0", seed=5, duration_s=900.0, schemes=sch,
+                                   backend="synthetic"))
+    tasks = [FlightTask(kind="h0", seed=s, duration_s=900.0, schemes=sch) for s in
+             range(flights)]
+    print(f"\n== engine cost per flight ({flights} canned 15-min flights, 2 workers, "
+          "start-up included)")
+    for label, kw in (("one Dask task and file per flight", {"batch_hours": 1e-9}),
+                      ("batched", {})):
+        out = tempfile.mkdtemp(prefix="bench_engine_")
+        try:
+            run = run_campaign(tasks, out, canned_flight, workers=2, progress=False, **kw)
+        finally:
+            shutil.rmtree(out, ignore_errors=True)
+        print(f"{label:>34}: {run.wall_s:.1f} s = {1e3 * run.wall_s / flights:.1f} ms per "
+              f"flight ({run.batches} tasks); ceiling "
+              f"{sum(t.hours for t in tasks) / (run.wall_s / 60):.0f} fh/min")
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--hours", type=float, default=200.0, help="throughput run [fh]")
@@ -200,8 +234,12 @@ def main() -> None:
                    help="one-task-per-flight baseline run [fh]")
     p.add_argument("--report-hours", type=float, default=1000.0)
     p.add_argument("--repeats", type=int, default=3, help="repeats of the report build")
+    p.add_argument("--engine-flights", type=int, default=2000,
+                   help="canned flights of the engine-cost benchmark")
     p.add_argument("--skip-run", action="store_true", help="only the report benchmark")
     args = p.parse_args()
+    if args.engine_flights > 0:
+        bench_engine(args.engine_flights)
     if not args.skip_run:
         one = run_task(campaign_tasks(1.0)[1][0])  # warm-up (numba) and the split
         print("one flight [s per flight hour]: " + ", ".join(

@@ -11,9 +11,9 @@ the same scheme configurations and compress ~20x), ``allow_pickle=False`` on rea
 Layout of a batch file (``OUT/batches/<id>.npz``), for each result name ``k``:
 
 * ``v:k`` the concatenated flattened values (``t:k`` for text, as uint8 UTF-8 bytes),
-* ``o:k`` offsets, ``int64 (n + 1,)``: flight ``i``'s values are ``v:k[o[i]:o[i+1]]``,
-* ``s:k`` ``int64 (n, 1 + ndim)``: 1 and the shape of flight ``i``'s value, or -1s for a
-  flight without ``k``.
+* ``i:k`` the index, ``int64 (n, 2 + ndim)``: row ``i`` is the end offset of flight ``i``'s
+  values in ``v:k`` (they start where flight ``i - 1``'s end), then 1 and the shape of its
+  value, or -1s for a flight without ``k``.
 
 plus ``ids`` (the task ids, ``U`` strings) and ``format`` (:data:`FORMAT`).
 
@@ -40,7 +40,7 @@ BATCH_DIR = "batches"
 TASK_DIR = "tasks"  #: one file per task: the store before batches (read only)
 CORRUPT_DIR = "corrupt"
 ERROR_DIR = "errors"
-FORMAT = 1  #: version of the batch layout
+FORMAT = 2  #: version of the batch layout
 
 Result = dict[str, Any]
 
@@ -87,16 +87,17 @@ def pack(ids: Sequence[str], results: Sequence[Mapping[str, Any]]) -> dict[str, 
         if any(v.ndim != ndim for v in present):
             raise ValueError(f"pack: result {k!r} has different dimensions in different "
                              "flights")
-        shapes = np.full((n, ndim + 1), -1, dtype=np.int64)  # column 0: present (1) or not
-        offsets = np.zeros(n + 1, dtype=np.int64)
+        # index row i: end offset of flight i's values, 1 if present (else -1), its shape
+        index = np.full((n, ndim + 2), -1, dtype=np.int64)
+        end = 0
         for i, v in enumerate(values):
-            offsets[i + 1] = offsets[i] + (0 if v is None else v.size)
+            end += 0 if v is None else v.size
+            index[i, 0] = end
             if v is not None:
-                shapes[i] = (1, *v.shape)
+                index[i, 1:] = (1, *v.shape)
         out[f"{'t' if kinds == {True} else 'v'}:{k}"] = np.concatenate(
             [v.ravel() for v in present])
-        out[f"o:{k}"] = offsets
-        out[f"s:{k}"] = shapes
+        out[f"i:{k}"] = index
     return out
 
 
@@ -108,13 +109,13 @@ def unpack(arrays: Mapping[str, np.ndarray]) -> list[tuple[str, Result]]:
         if key[:2] not in ("v:", "t:"):
             continue
         name, text = key[2:], key[0] == "t"
-        flat, offsets, shapes = arrays[key], arrays[f"o:{name}"], arrays[f"s:{name}"]
-        bounds = offsets.tolist()
-        for i, (present, *shape) in enumerate(shapes.tolist()):
-            if present != 1:
-                continue
-            v = flat[bounds[i]:bounds[i + 1]]
-            rows[i][name] = v.tobytes().decode() if text else v.reshape(shape)
+        flat, index = arrays[key], arrays[f"i:{name}"].tolist()
+        start = 0
+        for i, (end, present, *shape) in enumerate(index):
+            if present == 1:
+                v = flat[start:end]
+                rows[i][name] = v.tobytes().decode() if text else v.reshape(shape)
+            start = end
     return list(zip(ids, rows, strict=True))
 
 

@@ -95,7 +95,12 @@ class FlightTask:
         return FAULT_CLASS[self.kind]
 
     def to_json(self) -> str:
-        return json.dumps(dataclasses.asdict(self), sort_keys=True, separators=(",", ":"))
+        """The task as compact, key-sorted JSON (computed once per task object)."""
+        text = self.__dict__.get("_json")
+        if text is None:  # a frozen dataclass: cache beside the fields, not as one
+            text = json.dumps(dataclasses.asdict(self), sort_keys=True, separators=(",", ":"))
+            object.__setattr__(self, "_json", text)
+        return text
 
     @classmethod
     def from_json(cls, text: str) -> FlightTask:
@@ -107,8 +112,12 @@ class FlightTask:
     @property
     def task_id(self) -> str:
         """Stable id: kind plus a hash of every field."""
-        digest = hashlib.sha256(self.to_json().encode()).hexdigest()[:16]
-        return f"{self.kind}-{digest}"
+        task_id = self.__dict__.get("_id")
+        if task_id is None:
+            digest = hashlib.sha256(self.to_json().encode()).hexdigest()[:16]
+            task_id = f"{self.kind}-{digest}"
+            object.__setattr__(self, "_id", task_id)
+        return task_id
 
     @property
     def hours(self) -> float:
