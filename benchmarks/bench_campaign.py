@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import os
 import shutil
 import statistics
 import tempfile
@@ -77,6 +78,16 @@ def rate(run: Any, hours: float) -> tuple[float, float]:
     (t0, h0), (t1, h1) = run.timeline[0], run.timeline[-1]
     steady = (h1 - h0) / ((t1 - t0) / 60.0) if t1 > t0 else math.nan
     return whole, steady
+
+
+def busy(run: Any, workers: int) -> float:
+    """Fraction of the workers' wall time spent flying (sum of the flights' own wall times
+    / (workers x the campaign's wall time)): 1 = the engine never let a worker idle."""
+    return sum(float(r["wall_s"]) for r in run.results.values()) / (workers * run.wall_s)
+
+
+def load() -> str:
+    return "load average {:.1f} {:.1f} {:.1f}".format(*os.getloadavg())
 
 
 def fly(tasks: list[FlightTask], workers: int, **kw: Any) -> tuple[float, float, Any]:
@@ -223,7 +234,7 @@ def bench_engine(flights: int) -> None:
             shutil.rmtree(out, ignore_errors=True)
         print(f"{label:>34}: {run.wall_s:.1f} s = {1e3 * run.wall_s / flights:.1f} ms per "
               f"flight ({run.batches} tasks); ceiling "
-              f"{sum(t.hours for t in tasks) / (run.wall_s / 60):.0f} fh/min")
+              f"{sum(t.hours for t in tasks) / (run.wall_s / 60):.0f} fh/min; {load()}")
 
 
 def main() -> None:
@@ -251,20 +262,23 @@ def main() -> None:
         whole, steady, run = fly(tasks, 2)
         print(f"\n== throughput, 2 workers, {fh:.1f} fh ({len(tasks)} flights, "
               f"{run.batches} batches): {whole:.1f} fh/min with start-up "
-              f"({run.wall_s:.1f} s), {steady:.1f} fh/min steady; goal 300")
+              f"({run.wall_s:.1f} s), {steady:.1f} fh/min steady; goal 300; workers busy "
+              f"{busy(run, 2):.0%}; {load()}")
         _, base = campaign_tasks(args.baseline_hours)
         bh = sum(t.hours for t in base)
         whole_b, steady_b, run_b = fly(base, 2, batch_hours=1e-9)
         whole_n, steady_n, run_n = fly(base, 2)
         print(f"   in-run baseline on {bh:.1f} fh ({len(base)} flights): one Dask task per "
-              f"flight {whole_b:.1f} fh/min ({run_b.wall_s:.1f} s, {run_b.batches} tasks) vs "
-              f"batched {whole_n:.1f} fh/min ({run_n.wall_s:.1f} s, {run_n.batches} tasks)")
+              f"flight {whole_b:.1f} fh/min ({run_b.wall_s:.1f} s, {run_b.batches} tasks, busy "
+              f"{busy(run_b, 2):.0%}) vs batched {whole_n:.1f} fh/min ({run_n.wall_s:.1f} s, "
+              f"{run_n.batches} tasks, busy {busy(run_n, 2):.0%}); {load()}")
         _, eff = campaign_tasks(args.eff_hours)
         eh = sum(t.hours for t in eff)
         rates = {w: fly(eff, w) for w in (1, 2)}
         for w, (wh, st, r) in rates.items():
             print(f"   {eh:.1f} fh on {w} worker(s): {wh:.1f} fh/min with start-up "
-                  f"({r.wall_s:.1f} s), {st:.1f} steady")
+                  f"({r.wall_s:.1f} s), {st:.1f} steady, workers busy {busy(r, w):.0%}; "
+                  f"{load()}")
         for i, label in ((0, "with start-up"), (1, "steady")):
             s = rates[2][i] / rates[1][i]
             print(f"== 1 -> 2 workers on {eh:.0f} fh, {label}: speed-up {s:.2f}, parallel "
