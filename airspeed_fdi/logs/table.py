@@ -45,6 +45,9 @@ UNIT_HINT: dict[str, str] = {
     "h_p": "ft or cm instead of m?", "throttle": "percent instead of 0..1?",
 }
 GPS_SIGNALS = ("v_gps", "psi_gps")
+#: largest table a log may give (2 million rows: 55 h at 10 Hz, 160 MB); a longer time
+#: span means corrupt timestamps, and is an error rather than an out-of-memory crash
+MAX_TABLE_ROWS = 2_000_000
 
 
 class LogError(ValueError):
@@ -66,6 +69,9 @@ class Stream:
     x: np.ndarray
     source: str  #: e.g. ``"ARSP.Airspeed"`` or ``"airspeed.true_airspeed_m_s"``
     note: str = ""  #: e.g. ``"EAS converted to TAS"``
+    #: False: the unit is assumed (a CSV column without a declared unit), so a unit that
+    #: does not fit the other signals is an error rather than a warning
+    declared_unit: bool = True
 
 
 @dataclass
@@ -210,7 +216,8 @@ def _fmt_time(t: float) -> str:
 
 
 def check_plausible(name: str, stream: Stream, t0: float, warnings: list[str],
-                    partial: LogTelemetry | None = None) -> tuple[Stream, int]:
+                    partial: LogTelemetry | None = None, path: str | Path = ""
+                    ) -> tuple[Stream, int]:
     """Drop physically impossible samples of ``stream`` (warning); LogError when most are.
 
     Returns the cleaned stream and the number of samples dropped.
@@ -228,8 +235,9 @@ def check_plausible(name: str, stream: Stream, t0: float, warnings: list[str],
     where = f"{stream.source}, first at sample {first} ({_fmt_time(stream.t[first] - t0)})"
     if n_bad > 0.5 * n_fin:
         unit = BY_NAME[name].unit if name in BY_NAME else ""
+        prefix = f"{path}: " if path else ""
         raise LogError(
-            f"{name} from {where}: {n_bad} of {n_fin} values outside the credible range "
+            f"{prefix}{name} from {where}: {n_bad} of {n_fin} values outside the credible range "
             f"[{lo:g}, {hi:g}] {unit} (median {median:.4g}); wrong unit? "
             f"{UNIT_HINT.get(name, '')}".rstrip(), partial)
     warnings.append(f"{name} from {where}: {n_bad} value(s) outside [{lo:g}, {hi:g}] "
@@ -267,7 +275,7 @@ def build_table(raw: RawLog, path: str | Path, rate_hz: float = DEFAULT_RATE_HZ,
             warnings.append(f"{name} from {s.source}: {issue.n_dropped} sample(s) with bad "
                             f"timestamps dropped ({kind}; first at sample {issue.first_index}, "
                             f"log time {issue.first_time_s:.3f} s)")
-        streams[name] = Stream(t[keep], x[keep], s.source, s.note)
+        streams[name] = Stream(t[keep], x[keep], s.source, s.note, s.declared_unit)
         infos[name] = info
 
     pitot = streams.get("v_pitot")
@@ -278,7 +286,13 @@ def build_table(raw: RawLog, path: str | Path, rate_hz: float = DEFAULT_RATE_HZ,
                        f"(topics seen: {', '.join(raw.topics) or 'none'})")
     t0 = min(float(s.t[0]) for s in base)
     t_end = max(float(s.t[-1]) for s in base)
-    n = int(math.floor((t_end - t0) * rate_hz + 1e-9)) + 1
+    span = (t_end - t0) * rate_hz
+    if not (math.isfinite(span) and span < MAX_TABLE_ROWS):
+        which = "v_pitot" if have_pitot else "the signals"
+        raise LogError(f"{path}: {which} span {t_end - t0:.6g} s of log time "
+                       f"({t0:.6g} to {t_end:.6g} s), more than {MAX_TABLE_ROWS} rows at "
+                       f"{rate_hz:g} Hz: corrupt timestamps, or lower the rate")
+    n = int(math.floor(span + 1e-9)) + 1
     time = np.round(np.arange(n) / rate_hz, 9)
     grid = t0 + time
     report.t0_log_s, report.n_rows = t0, n
@@ -299,7 +313,7 @@ def build_table(raw: RawLog, path: str | Path, rate_hz: float = DEFAULT_RATE_HZ,
         if name == "psi_gps":
             s = Stream(s.t, wrap_pi(s.x), s.source, s.note)
         if name != "gps_valid":
-            s, info.n_implausible = check_plausible(name, s, t0, warnings, partial)
+            s, info.n_implausible = check_plausible(name, s, t0, warnings, partial, path)
         rate = _median_rate(s.t)
         limit = max(limits.get(name, 1.0), HOLD_PERIODS / rate if rate > 0 else 0.0)
         info.n_samples, info.rate_hz, info.hold_limit_s = int(s.t.size), rate, limit
@@ -343,10 +357,46 @@ def build_table(raw: RawLog, path: str | Path, rate_hz: float = DEFAULT_RATE_HZ,
                             f"{info.hold_limit_s:.2g} s, {total:.1f} s in all (first at "
                             f"{_fmt_time(start)}): {what}")
     out = LogTelemetry(telemetry, report)
+    if have_pitot:
+        check_airspeed_unit(telemetry, streams["v_pitot"], path, warnings, out)
     if not have_pitot:
         raise LogError(f"{path}: no airspeed found ({_airspeed_hint(raw.format)}); "
                        f"the other signals were read", out)
     return out
+
+
+#: airspeed / GPS ground speed (median over the flight) outside this band means the
+#: airspeed is not in m/s (wind moves the median about 1; knots give 1.94 in calm air)
+AIRSPEED_RATIO_BAND = (0.6, 1.45)
+#: speed units a wrong airspeed may be in, by their factor to m/s
+SPEED_UNITS = {"knots": 1 / 0.514444, "km/h": 3.6, "mph": 2.23694, "ft/s": 3.28084,
+               "cm/s": 100.0}
+MIN_GROUND_SPEED = 3.0  #: [m/s] ground speeds below are not compared (taxi, hover)
+
+
+def check_airspeed_unit(tel: dict[str, np.ndarray], pitot: Stream, path: str | Path,
+                        warnings: list[str], partial: LogTelemetry | None = None) -> None:
+    """Compare the airspeed with the GPS ground speed: a median ratio outside
+    AIRSPEED_RATIO_BAND means a wrong unit (knots, km/h ...).  LogError naming the signal
+    when the unit was assumed (CSV without a declared unit), a warning otherwise."""
+    v, g = tel["v_pitot"], tel["v_gps"]
+    ok = np.isfinite(v) & np.isfinite(g) & (g > MIN_GROUND_SPEED) & tel["gps_valid"]
+    if np.count_nonzero(ok) < 20:
+        return
+    ratio = float(np.median(v[ok] / g[ok]))
+    lo, hi = AIRSPEED_RATIO_BAND
+    if lo <= ratio <= hi:
+        return
+    unit = min(SPEED_UNITS, key=lambda u: abs(math.log(ratio / SPEED_UNITS[u])))
+    guess = (f"in {unit} (x{SPEED_UNITS[unit]:.3g})?" if ratio > hi
+             else "in another unit?")
+    text = (f"v_pitot from {pitot.source}: the airspeed is {ratio:.3g} times the GPS ground "
+            f"speed (median of {int(np.count_nonzero(ok))} samples), not m/s; {guess}")
+    if pitot.declared_unit:
+        warnings.append(text)
+        return
+    raise LogError(f"{path}: {text} Declare the column's unit, e.g. --column "
+                   f"v_pitot=COLUMN:{unit} (or :m/s to keep it)", partial)
 
 
 def _airspeed_hint(fmt: str) -> str:
