@@ -1,7 +1,8 @@
 """One flight: fly the task, run each diagnoser scheme and both baselines, keep a summary.
 
 The summary (a flat dict of small arrays, see :func:`summarize_method`) is all that the
-calibrate and evaluate steps need, so a task's result file is a few kB however long the flight:
+calibrate and evaluate steps need, a few kB per flight however long (stored column-wise per
+batch of flights by :mod:`airspeed_fdi.campaign.store`):
 
 * ``<m>.ep_<s>``: maxima of the fault-free excursions of each normalised score ``s`` (for
   false-alarm counts and ROC curves at any threshold),
