@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from airspeed_fdi.csvio import CsvRowWriter
 from airspeed_fdi.logs.resample import clean_timestamps, find_gaps, resample_zoh
 from airspeed_fdi.logs.units import wrap_pi
 from airspeed_fdi.signals import BY_NAME, TELEMETRY_NAMES
@@ -202,6 +203,23 @@ def write_table_csv(path: str | Path, columns: dict[str, np.ndarray],
     from airspeed_fdi.csvio import write_csv
 
     return write_csv(path, columns, comment)
+
+
+def csv_cell(value: Any) -> str:
+    """One value as :func:`write_table_csv` writes it (:func:`airspeed_fdi.csvio.cell`):
+    booleans 0/1, integers as they are, floats at full round-trip precision."""
+    from airspeed_fdi.csvio import cell
+
+    return str(cell(value))
+
+
+class TableCsvWriter(CsvRowWriter):
+    """A CSV table written row by row (the format of :func:`write_table_csv`), for results
+    that arrive live: the header and ``#`` comments at once, then :meth:`write_row`."""
+
+    def write_cells(self, rows: Any) -> None:
+        """Rows of already formatted cells."""
+        self._writer.writerows(rows)
 
 
 def _median_rate(t: np.ndarray) -> float:
