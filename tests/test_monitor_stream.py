@@ -70,6 +70,13 @@ HOOK = ("import json, os, sys; json.dump({'argv': sys.argv[1:], 'env': {k: v for
         "os.environ.items() if k.startswith('AIRSPEED_FDI_')}}, open(sys.argv[1], 'w'))")
 
 
+def _digits9(rows: list[list[str]]) -> list[list[str]]:
+    """CSV cells at 9 significant digits: the CSVs keep full float64 precision, where the
+    live h_p (ISA of one float, ``**``) and the offline one (of an array, ``np.power``)
+    differ in the last bit; at 9 digits the rows are the same text."""
+    return [[f"{float(c):.9g}" for c in r] for r in rows]
+
+
 def test_monitor_over_udp_equals_offline_replay(faulted, tmp_path):
     port = _free_port()
     hook_out = tmp_path / "hook.json"
@@ -91,7 +98,7 @@ def test_monitor_over_udp_equals_offline_replay(faulted, tmp_path):
     header = faulted["csv"][0]
     assert live[0][:len(header)] == header
     assert live[0][len(header):] == ["link_ok", "stale", "wall_time"]
-    assert [r[:len(header)] for r in live[1:]] == faulted["csv"][1:]
+    assert _digits9([r[:len(header)] for r in live[1:]]) == _digits9(faulted["csv"][1:])
     assert "ALARM pitot (fault code 1)" in out
     # the hook ran once, with the facts in its environment and its arguments untouched
     deadline = time.monotonic() + 10
@@ -126,7 +133,7 @@ def test_sigint_exits_cleanly_and_keeps_the_log(faulted, tmp_path):
     assert len(rows) - 1 == summary["rows"] > 1000  # every diagnosed row is in the file
     assert rows[-1][0] == f"{(summary['rows'] - 1) / 10:.9g}"  # the last row is whole
     header = faulted["csv"][0]
-    assert [r[:len(header)] for r in rows[1:]] == faulted["csv"][1:len(rows)]
+    assert _digits9([r[:len(header)] for r in rows[1:]]) == _digits9(faulted["csv"][1:len(rows)])
 
 
 @pytest.mark.parametrize("connection, message", [
