@@ -9,7 +9,6 @@ physical plausibility in one place (:data:`PLAUSIBLE`) and writes a :class:`Read
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from airspeed_fdi.csvio import CsvRowWriter
 from airspeed_fdi.logs.resample import clean_timestamps, find_gaps, resample_zoh
 from airspeed_fdi.logs.units import wrap_pi
 from airspeed_fdi.signals import BY_NAME, TELEMETRY_NAMES
@@ -198,70 +198,28 @@ class LogTelemetry:
 
 def write_table_csv(path: str | Path, columns: dict[str, np.ndarray],
                     comment: str | None = None) -> Path:
-    """Write equal-length columns to CSV (time first, floats with 9 significant digits)."""
-    path = Path(path)
-    names = list(columns)
-    if "time" in names:
-        names.remove("time")
-        names.insert(0, "time")
-    cols = []
-    for name in names:
-        col = np.asarray(columns[name])
-        if col.dtype == bool:
-            cols.append(col.astype(int).astype(str))
-        elif np.issubdtype(col.dtype, np.integer):
-            cols.append(col.astype(str))
-        else:
-            cols.append(np.char.mod("%.9g", col.astype(float)))
-    with TableCsvWriter(path, names, comment) as writer:
-        writer.write_cells(zip(*cols, strict=True))
-    return path
+    """Write equal-length columns to CSV: time first, ``#`` comment lines before the header,
+    floats at full round-trip precision (:func:`airspeed_fdi.csvio.write_csv`)."""
+    from airspeed_fdi.csvio import write_csv
+
+    return write_csv(path, columns, comment)
 
 
 def csv_cell(value: Any) -> str:
-    """One value as :func:`write_table_csv` writes it: booleans 0/1, integers as they are,
-    floats with 9 significant digits."""
-    if isinstance(value, bool | np.bool_):
-        return "1" if value else "0"
-    if isinstance(value, int | np.integer):
-        return str(int(value))
-    return f"{float(value):.9g}"  # as np.char.mod("%.9g", ...)
+    """One value as :func:`write_table_csv` writes it (:func:`airspeed_fdi.csvio.cell`):
+    booleans 0/1, integers as they are, floats at full round-trip precision."""
+    from airspeed_fdi.csvio import cell
+
+    return str(cell(value))
 
 
-class TableCsvWriter:
+class TableCsvWriter(CsvRowWriter):
     """A CSV table written row by row (the format of :func:`write_table_csv`), for results
     that arrive live: the header and ``#`` comments at once, then :meth:`write_row`."""
-
-    def __init__(self, path: str | Path, names: list[str], comment: str | None = None) -> None:
-        self.path = Path(path)
-        self.names = list(names)
-        self._file = self.path.open("w", newline="")
-        if comment:
-            for line in comment.splitlines():
-                self._file.write(f"# {line}\n")
-        self._writer = csv.writer(self._file)
-        self._writer.writerow(self.names)
 
     def write_cells(self, rows: Any) -> None:
         """Rows of already formatted cells."""
         self._writer.writerows(rows)
-
-    def write_row(self, values: Any) -> None:
-        """One row of values in the order of ``names`` (formatted by :func:`csv_cell`)."""
-        self._writer.writerow([csv_cell(v) for v in values])
-
-    def flush(self) -> None:
-        self._file.flush()
-
-    def close(self) -> None:
-        if not self._file.closed:
-            self._file.close()
-
-    def __enter__(self) -> TableCsvWriter:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
 
 def _median_rate(t: np.ndarray) -> float:
