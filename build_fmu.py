@@ -4,13 +4,20 @@
                                             # and models/AirspeedFDI.ssp
     python build_fmu.py --dest DIR --ssp P  # elsewhere
     python build_fmu.py --only Passthrough  # the benchmark's reference FMU
+    python build_fmu.py --config my.toml    # diagnoser start values from another aircraft's
+                                            # configuration (default models/diagnoser_banshee.toml)
 
-Each FMU is built by ``pythonfmu build`` in its own process (FMI_NOTES trap 2: the builder
-imports the slave module, and a module stays cached in the process that imported it), with
-the ``airspeed_fdi`` package and the slaves' support module copied into ``resources/``.
-The modelDescription.xml is then completed from :mod:`airspeed_fdi.fmi.variables` (units,
-UnitDefinitions, min/max, enumerations, DefaultExperiment) and validated with
-``fmpy.validation``; any problem fails the build (exit code 1) with the list of problems.
+Each FMU is built by ``pythonfmu build`` in its own process (the builder imports the slave
+module, and a module stays cached in the process that imported it), with the
+``airspeed_fdi`` package and the slaves' support modules copied into ``resources/``.  The
+diagnoser's parameters start at the ``--config`` configuration (copied into the FMU as
+``resources/airspeed_fdi_diagnoser_defaults.toml``).  The modelDescription.xml is then
+completed from :mod:`airspeed_fdi.fmi.variables` (units, UnitDefinitions, min/max,
+variabilities, DefaultExperiment) and validated with ``fmpy.validation``.  On Linux the
+linux64 binary becomes the status shim ``fmu_src/fmi2_status_shim.c`` (compiled with the
+system C compiler) over pythonfmu's binary, renamed ``<id>_pythonfmu.so``: the FMU can then
+return fmi2Error with a message (see fmu_src/README.md).  A build problem exits with code 1,
+an unreadable or invalid ``--config`` with code 2.
 """
 
 from __future__ import annotations
@@ -31,12 +38,17 @@ ROOT = Path(__file__).resolve().parent
 sys.path.insert(0, str(ROOT))
 
 from airspeed_fdi import __version__  # noqa: E402
+from airspeed_fdi.config import DiagnoserConfig  # noqa: E402
 from airspeed_fdi.fmi import variables as tables  # noqa: E402
 from airspeed_fdi.fmi.model_description import complete_model_description  # noqa: E402
 from airspeed_fdi.fmi.ssp import SspComponent, SspConnection, write_ssp  # noqa: E402
 
 FMU_SRC = ROOT / "fmu_src"
 SUPPORT = FMU_SRC / "airspeed_fdi_fmu_support.py"
+NUMBA_SUPPORT = FMU_SRC / "airspeed_fdi_fmu_numba.py"
+SHIM = FMU_SRC / "fmi2_status_shim.c"
+DEFAULT_CONFIG = ROOT / "models" / "diagnoser_banshee.toml"
+DEFAULTS_FILE = "airspeed_fdi_diagnoser_defaults.toml"  # = the slave's DEFAULTS_FILE
 PACKAGE = ROOT / "airspeed_fdi"
 DEFAULT_DEST = ROOT / "build" / "fmus"
 DEFAULT_SSP = ROOT / "models" / "AirspeedFDI.ssp"
@@ -53,10 +65,12 @@ class FmuSpec:
 
     name: str  #: model identifier = slave class name = .fmu file stem
     script: Path
-    variables: Callable[[], tuple[tables.FmuVariable, ...]]
+    variables: Callable[..., tuple[tables.FmuVariable, ...]]
     stop_time: float = 600.0
     variable_step: bool = True  #: canHandleVariableCommunicationStepSize
-    extra_files: tuple[Path, ...] = field(default=(PACKAGE, SUPPORT))
+    extra_files: tuple[Path, ...] = field(default=(PACKAGE, SUPPORT, NUMBA_SUPPORT))
+    #: the start values come from a DiagnoserConfig (``variables(config)``, --config)
+    configurable: bool = False
     #: copy the aircraft models (models/*.toml) to resources/models.  Every FMU carries them:
     #: the first FMU loaded in a process provides ``airspeed_fdi`` to all the others (one
     #: package per process, FMI_NOTES trap 2), and the plant looks for its models beside it.
@@ -66,7 +80,8 @@ class FmuSpec:
 
 SPECS: dict[str, FmuSpec] = {
     "AirspeedDiagnoser": FmuSpec("AirspeedDiagnoser", FMU_SRC / "airspeed_diagnoser_slave.py",
-                                 tables.diagnoser_variables),
+                                 tables.diagnoser_variables, stop_time=300.1,
+                                 configurable=True),
     "AirframeSim": FmuSpec("AirframeSim", FMU_SRC / "airframe_sim_slave.py",
                            tables.airframe_variables, variable_step=False),
     "Passthrough": FmuSpec("Passthrough", FMU_SRC / "passthrough_slave.py",
@@ -75,13 +90,30 @@ SPECS: dict[str, FmuSpec] = {
 DEFAULT_FMUS = ("AirspeedDiagnoser", "AirframeSim")
 
 
-def _pythonfmu_build(spec: FmuSpec, workdir: Path) -> Path:
-    """Run ``pythonfmu build`` for ``spec`` in a subprocess; returns the raw .fmu."""
-    cmd = [sys.executable, "-m", "pythonfmu", "build", "-f", str(spec.script),
+def load_config(path: Path) -> DiagnoserConfig:
+    """The diagnoser configuration in ``path`` (ValueError naming the file and the field)."""
+    return DiagnoserConfig.from_toml(path)
+
+
+def _pythonfmu_build(spec: FmuSpec, workdir: Path, config_file: Path | None = None) -> Path:
+    """Run ``pythonfmu build`` for ``spec`` in a subprocess; returns the raw .fmu.
+
+    With ``config_file`` the slave script is staged beside a copy of it named
+    DEFAULTS_FILE (the builder instantiates the slave from the script's folder) and the
+    copy is bundled into ``resources/``."""
+    script = spec.script
+    extra = [str(p) for p in spec.extra_files]
+    if config_file is not None:
+        stage = workdir / "stage"
+        stage.mkdir()
+        script = Path(shutil.copy2(spec.script, stage))
+        defaults = Path(shutil.copy2(config_file, stage / DEFAULTS_FILE))
+        extra.append(str(defaults))
+    cmd = [sys.executable, "-m", "pythonfmu", "build", "-f", str(script),
            "-d", str(workdir), "--handle-state", "--serialize-state"]
     if not spec.variable_step:
         cmd.append("--no-variable-step")
-    cmd += [str(p) for p in spec.extra_files]
+    cmd += extra
     if spec.bundle_models:  # resources/models/<aircraft>.toml, where the plant looks for it
         models = workdir / "bundle" / "models"
         models.mkdir(parents=True)
@@ -89,7 +121,8 @@ def _pythonfmu_build(spec: FmuSpec, workdir: Path) -> Path:
             shutil.copy2(toml, models)
         cmd.append(str(models))
     # the package is taken from this checkout whatever the install state of the environment
-    pythonpath = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p)
+    pythonpath = os.pathsep.join(p for p in (str(ROOT), str(FMU_SRC), os.environ.get("PYTHONPATH"))
+                                 if p)
     env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1", PYTHONPATH=pythonpath)
     proc = subprocess.run(cmd, capture_output=True, text=True, cwd=workdir, env=env)
     fmu = workdir / f"{spec.name}.fmu"
@@ -99,8 +132,30 @@ def _pythonfmu_build(spec: FmuSpec, workdir: Path) -> Path:
     return fmu
 
 
-def _rewrite(raw: Path, dest: Path, model_description: bytes) -> None:
-    """Copy the archive ``raw`` to ``dest`` with a new modelDescription.xml, no bytecode."""
+def compile_shim(workdir: Path, log: Callable[[str], None] = print) -> bytes | None:
+    """The linux64 status shim (fmu_src/fmi2_status_shim.c) compiled with the system C
+    compiler, or None (with a warning) where there is none or not on Linux."""
+    if not sys.platform.startswith("linux"):
+        return None
+    compiler = shutil.which("cc") or shutil.which("gcc")
+    if compiler is None:
+        log("warning: no C compiler: the FMU keeps pythonfmu's binary (errors become "
+            "fmi2Discard/fmi2Fatal, messages only with loggingOn)")
+        return None
+    out = workdir / "shim.so"
+    proc = subprocess.run([compiler, "-std=gnu99", "-shared", "-fPIC", "-O2", "-Wall",
+                           "-Werror", "-fvisibility=hidden", "-o", str(out), str(SHIM),
+                           "-ldl"], capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise BuildError(f"compiling {SHIM.name} failed:\n{proc.stdout}{proc.stderr}")
+    return out.read_bytes()
+
+
+def _rewrite(raw: Path, dest: Path, model_description: bytes, model_identifier: str,
+             shim: bytes | None = None) -> None:
+    """Copy the archive ``raw`` to ``dest`` with a new modelDescription.xml, no bytecode,
+    and with ``shim`` as the linux64 binary (pythonfmu's renamed <id>_pythonfmu.so)."""
+    binary = f"binaries/linux64/{model_identifier}.so"
     tmp = dest.with_suffix(".fmu.tmp")
     with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
         for item in zin.infolist():
@@ -108,7 +163,14 @@ def _rewrite(raw: Path, dest: Path, model_description: bytes) -> None:
                 continue
             if "__pycache__/" in item.filename or item.filename.endswith(".pyc"):
                 continue
-            zout.writestr(item, zin.read(item.filename))
+            data = zin.read(item.filename)
+            if shim is not None and item.filename == binary:
+                inner = zipfile.ZipInfo(f"binaries/linux64/{model_identifier}_pythonfmu.so",
+                                        item.date_time)
+                inner.external_attr = item.external_attr
+                zout.writestr(inner, data, zipfile.ZIP_DEFLATED)
+                data = shim
+            zout.writestr(item, data, zipfile.ZIP_DEFLATED)
         zout.writestr("modelDescription.xml", model_description)
     tmp.replace(dest)
 
@@ -120,16 +182,21 @@ def validate(fmu: Path) -> list[str]:
     return list(validate_fmu(str(fmu)))
 
 
-def build_one(spec: FmuSpec, dest: Path) -> Path:
-    """Build, complete and validate one FMU into ``dest``; raises BuildError on a problem."""
+def build_one(spec: FmuSpec, dest: Path, config_file: Path = DEFAULT_CONFIG,
+              log: Callable[[str], None] = print) -> Path:
+    """Build, complete and validate one FMU into ``dest``; raises BuildError on a problem.
+    A configurable FMU (the diagnoser) starts its parameters at ``config_file``."""
     dest.mkdir(parents=True, exist_ok=True)
+    variables = spec.variables(load_config(config_file)) if spec.configurable \
+        else spec.variables()
     with tempfile.TemporaryDirectory(prefix=f"build_{spec.name}_") as tmp:
-        raw = _pythonfmu_build(spec, Path(tmp))
+        raw = _pythonfmu_build(spec, Path(tmp), config_file if spec.configurable else None)
+        shim = compile_shim(Path(tmp), log)
         with zipfile.ZipFile(raw) as zf:
             xml = zf.read("modelDescription.xml")
         try:
             completed = complete_model_description(
-                xml, spec.variables(),
+                xml, variables,
                 default_experiment={"startTime": 0.0, "stopTime": spec.stop_time,
                                     "stepSize": STEP_SIZE},
                 cosimulation={"canGetAndSetFMUstate": True, "canSerializeFMUstate": True,
@@ -140,7 +207,7 @@ def build_one(spec: FmuSpec, dest: Path) -> Path:
             raise BuildError(f"{spec.name}: cannot complete modelDescription.xml: {exc}") \
                 from exc
         out = dest / f"{spec.name}.fmu"
-        _rewrite(raw, out, completed)
+        _rewrite(raw, out, completed, spec.name, shim)
     problems = validate(out)
     if problems:
         raise BuildError(f"{spec.name}: fmpy validate found {len(problems)} problem(s):\n  "
@@ -148,14 +215,18 @@ def build_one(spec: FmuSpec, dest: Path) -> Path:
     return out
 
 
-def write_system_ssp(fmus: dict[str, Path], path: Path) -> Path:
+def write_system_ssp(fmus: dict[str, Path], path: Path,
+                     config_file: Path = DEFAULT_CONFIG) -> Path:
     """models/AirspeedFDI.ssp: AirframeSim -> AirspeedDiagnoser by name, open loop (the
-    alarm feedback needs a Boolean negation the SSP masters do not apply)."""
+    alarm feedback needs a Boolean negation the SSP masters do not apply), with the
+    diagnoser's parameter set (``config_file``) as an .ssv referenced from the .ssd."""
     from airspeed_fdi.cosim.system import AIRFRAME, DIAGNOSER, system_connections
 
+    diagnoser_vars = SPECS["AirspeedDiagnoser"].variables(load_config(config_file))
     components = [SspComponent(AIRFRAME, fmus["AirframeSim"], SPECS["AirframeSim"].variables()),
-                  SspComponent(DIAGNOSER, fmus["AirspeedDiagnoser"],
-                               SPECS["AirspeedDiagnoser"].variables())]
+                  SspComponent(DIAGNOSER, fmus["AirspeedDiagnoser"], diagnoser_vars,
+                               parameters=tuple(v for v in diagnoser_vars
+                                                if v.causality == "parameter"))]
     connections = []
     for con in system_connections(feedback=False):
         (src, src_var), (dst, dst_var) = con.source.split(".", 1), con.target.split(".", 1)
@@ -167,17 +238,19 @@ def write_system_ssp(fmus: dict[str, Path], path: Path) -> Path:
 
 
 def build(names: Sequence[str] = DEFAULT_FMUS, dest: Path = DEFAULT_DEST,
-          ssp: Path | None = DEFAULT_SSP, log: Callable[[str], None] = print) -> dict[str, Path]:
-    """Build the FMUs ``names`` into ``dest`` and, when both system FMUs are built, the SSP."""
+          ssp: Path | None = DEFAULT_SSP, log: Callable[[str], None] = print,
+          config_file: Path = DEFAULT_CONFIG) -> dict[str, Path]:
+    """Build the FMUs ``names`` into ``dest`` and, when both system FMUs are built, the SSP.
+    ``config_file``: the diagnoser's start values (a ``[diagnoser]`` TOML)."""
     out = {}
     for name in names:
         if name not in SPECS:
             raise BuildError(f"unknown FMU {name!r}; choose from {', '.join(SPECS)}")
         t0 = time.perf_counter()
-        out[name] = build_one(SPECS[name], Path(dest))
+        out[name] = build_one(SPECS[name], Path(dest), Path(config_file), log)
         log(f"built and validated {out[name]} ({time.perf_counter() - t0:.1f} s)")
     if ssp is not None and {"AirframeSim", "AirspeedDiagnoser"} <= set(out):
-        log(f"wrote {write_system_ssp(out, Path(ssp))}")
+        log(f"wrote {write_system_ssp(out, Path(ssp), Path(config_file))}")
     return out
 
 
@@ -191,11 +264,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--only", nargs="+", choices=sorted(SPECS), default=None,
                         help="build only these FMUs")
     parser.add_argument("--clean", action="store_true", help="empty --dest first")
+    parser.add_argument("--config", type=Path, default=DEFAULT_CONFIG, metavar="PATH",
+                        help="diagnoser configuration ([diagnoser] TOML) whose values become "
+                             "the AirspeedDiagnoser parameters' start values (default "
+                             "models/diagnoser_banshee.toml, the calibrated Banshee one)")
     args = parser.parse_args(argv)
+    try:
+        load_config(args.config)
+    except ValueError as exc:
+        print(f"build_fmu.py: error: --config: {exc}", file=sys.stderr)
+        return 2
     if args.clean and args.dest.exists():
         shutil.rmtree(args.dest)
     try:
-        build(args.only or DEFAULT_FMUS, args.dest, None if args.no_ssp else args.ssp)
+        build(args.only or DEFAULT_FMUS, args.dest, None if args.no_ssp else args.ssp,
+              config_file=args.config)
     except BuildError as exc:
         print(f"build_fmu.py: error: {exc}", file=sys.stderr)
         return 1

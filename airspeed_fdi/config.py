@@ -119,6 +119,16 @@ class DiagnoserConfig:
             object.__setattr__(self, f.name,
                                check_value("DiagnoserConfig", f, getattr(self, f.name), ""))
 
+    # ------------------------------------------------------------------ presets
+    @classmethod
+    def paper(cls) -> DiagnoserConfig:
+        """The paper's scheme (Hansen & Blanke, Section VIII): gamma_1 = 3000, gamma_2 = 100,
+        hold at gamma_i / 2, the one-parameter thrust observer, the 'paper' alarm rule (g1
+        and g2).  Also ``models/presets/paper.toml``.  Equal to the library default
+        ``DiagnoserConfig()`` for now; the calibrated Banshee configuration, which the
+        diagnoser FMU ships with, is ``models/diagnoser_banshee.toml``."""
+        return cls()
+
     # ------------------------------------------------------------------ TOML
     @classmethod
     def from_dict(cls, values: dict[str, Any], source: str = "config") -> DiagnoserConfig:

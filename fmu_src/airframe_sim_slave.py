@@ -10,9 +10,16 @@ See fmu_src/README.md.
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
-from airspeed_fdi_fmu_support import GuardedSlave, check_interface, register_variables
+from airspeed_fdi_fmu_support import (
+    GuardedSlave,
+    StepRefused,
+    check_interface,
+    in_fmu,
+    register_variables,
+)
 from pythonfmu import DefaultExperiment, Fmi2Slave
 from pythonfmu.enums import Fmi2Status
 
@@ -26,8 +33,10 @@ OUTPUTS = tuple(v.name for v in airframe_io() if v.causality == "output")
 STEP_TOLERANCE = 1e-9  # relative mismatch allowed between the step and the sample time
 
 
-def scenario_from_parameters(values: dict[str, Any]) -> Scenario:
-    """The scenario the parameter values describe (ValueError names a bad parameter)."""
+def scenario_from_parameters(values: dict[str, Any],
+                             models_dir: Path | None = None) -> Scenario:
+    """The scenario the parameter values describe (ValueError names a bad parameter);
+    the aircraft model is read from ``models_dir`` (this FMU's ``resources/models``)."""
     data: dict[str, Any] = {"name": "AirframeSim", "aircraft": values["aircraft"]}
     for v in PARAMETERS:
         if "." not in v.name:
@@ -37,7 +46,7 @@ def scenario_from_parameters(values: dict[str, Any]) -> Scenario:
         if v.items:  # a coded choice
             value = v.item_name(value)
         data.setdefault(table, {})[field] = value
-    return Scenario.from_dict(data, source="AirframeSim parameters")
+    return Scenario.from_dict(data, source="AirframeSim parameters", models_dir=models_dir)
 
 
 class AirframeSim(GuardedSlave, Fmi2Slave):
@@ -54,9 +63,23 @@ class AirframeSim(GuardedSlave, Fmi2Slave):
         register_variables(self, PARAMETERS + airframe_io())
         check_interface(self)
         self.sim: AircraftSim | None = None
+        if in_fmu(self):  # compile (or load) the numba dynamics now, not in the first doStep
+            sim = AircraftSim(scenario_from_parameters(
+                {v.name: v.start for v in PARAMETERS}, self._models_dir()))
+            sim.step(True)
+
+    def _models_dir(self) -> Path | None:
+        """This FMU's own aircraft models: the plant's default folder is beside the
+        ``airspeed_fdi`` package that was imported first in the process, which may be
+        another (since deleted) extraction of this FMU."""
+        if not self.resources:
+            return None
+        path = Path(self.resources) / "models"
+        return path if path.is_dir() else None
 
     def initialize(self) -> None:
-        scenario = scenario_from_parameters({v.name: getattr(self, v.name) for v in PARAMETERS})
+        scenario = scenario_from_parameters({v.name: getattr(self, v.name) for v in PARAMETERS},
+                                            self._models_dir())
         self.sim = AircraftSim(scenario)
         self._publish(self.sim.sample)
 
@@ -64,8 +87,8 @@ class AirframeSim(GuardedSlave, Fmi2Slave):
         sim = self.sim
         if sim is None:
             raise RuntimeError("doStep before exitInitializationMode")
-        if abs(step_size - sim.sample_time) > STEP_TOLERANCE * sim.sample_time:
-            raise ValueError(f"communication step {step_size!r} s: AirframeSim advances one "
+        if not abs(step_size - sim.sample_time) <= STEP_TOLERANCE * sim.sample_time:
+            raise StepRefused(f"communication step {step_size!r} s: AirframeSim advances one "
                              f"telemetry sample per step, flight.sample_time_s = "
                              f"{sim.sample_time!r} s")
         if not sim.done:  # after the end of the flight or a loss of control: hold

@@ -2,19 +2,31 @@
 
 Inputs are one telemetry sample, outputs the diagnoser's record for it (residuals R1-R3,
 GLRT statistics, R4, alarm, fault code, estimates); every field of ``DiagnoserConfig`` is a
-parameter with the library default as start value.  Each doStep diagnoses the inputs set
-before it, with the communication step as the sample time.  See fmu_src/README.md.
+parameter whose start value is the configuration the FMU was built with
+(``resources/airspeed_fdi_diagnoser_defaults.toml``, by default the calibrated Banshee
+configuration models/diagnoser_banshee.toml; ``build_fmu.py --config``).  Each doStep
+diagnoses the inputs set before it, with the communication step as the sample time.  The
+thresholds gamma1..3 and hold_fraction are tunable.  See fmu_src/README.md.
 
 The GLRTs use the library's numba kernel where the host's Python can import numba and its
-numpy reference otherwise (the two agree to about 1e-14 relative).
+numpy reference otherwise (the two agree to about 1e-14 relative); the kernels are compiled
+(or loaded from the user's cache) at instantiation, never inside doStep.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import operator
+from pathlib import Path
 
-from airspeed_fdi_fmu_support import GuardedSlave, check_interface, register_variables
+from airspeed_fdi_fmu_support import (
+    GuardedSlave,
+    StepRefused,
+    check_interface,
+    in_fmu,
+    register_variables,
+)
 from pythonfmu import DefaultExperiment, Fmi2Slave
 
 from airspeed_fdi import __version__
@@ -25,6 +37,36 @@ from airspeed_fdi.signals import INPUT_NAMES
 
 CONFIG_FIELDS = tuple(f.name for f in dataclasses.fields(DiagnoserConfig))
 _INPUTS = operator.attrgetter(*INPUT_NAMES)
+#: the start values, written by build_fmu.py beside the slave script
+DEFAULTS_FILE = "airspeed_fdi_diagnoser_defaults.toml"
+#: DefaultExperiment: fmpy's simulate_fmu doubles stepSize while (stop - start) / step >
+#: 1000, so its derived output interval is 0.4 s here; the inputs being discrete, it also
+#: steps to every change of an input, i.e. at each 0.1 s telemetry sample (fmu_src/README.md)
+STOP_TIME = 300.1
+
+
+def default_config(resources: str | None) -> DiagnoserConfig:
+    """The configuration the FMU was built with (its parameters' start values)."""
+    path = Path(resources) / DEFAULTS_FILE if resources else None
+    if path is not None and path.is_file():
+        return DiagnoserConfig.from_toml(path)
+    return DiagnoserConfig()
+
+
+def warm_up(config: DiagnoserConfig, samples: int = 60) -> None:
+    """Run a throw-away Diagnoser over synthetic telemetry so that numba compiles (or loads
+    from its cache) every kernel the step uses, here rather than in the first detection step.
+
+    ``settle_time = 0`` puts every sample through the GLRTs; the samples are a steady flight
+    with a deterministic wobble, a constant stretch (degenerate windows) and a step.
+    """
+    diagnoser = Diagnoser(config.replace(settle_time=0.0))
+    for k in range(samples):
+        wobble = math.sin(0.7 * k) + 0.5 * math.sin(2.3 * k)
+        v_pitot = 50.0 + (0.3 * wobble if k < samples // 3 else 0.0) + (
+            8.0 if k > 2 * samples // 3 else 0.0)
+        diagnoser.step(v_pitot, 48.0 + 0.2 * wobble, 0.3, 0.05, 75.0 + 0.5 * wobble, 0.05,
+                       300.0, True, dt=0.1)
 
 
 def sample_time(step_size: float) -> float:
@@ -40,25 +82,45 @@ class AirspeedDiagnoser(GuardedSlave, Fmi2Slave):
                    "adaptive thrust observer, Cauchy GLRTs, isolation and return to normal")
     version = __version__
     license = "MIT"
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=600.0, step_size=0.1)
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=STOP_TIME, step_size=0.1)
     state_attributes = ("diagnoser",)
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
-        register_variables(self, diagnoser_variables())
+        defaults = default_config(self.resources)
+        register_variables(self, diagnoser_variables(defaults))
         check_interface(self)
         self.diagnoser: Diagnoser | None = None
+        if in_fmu(self):  # not at build time
+            warm_up(defaults)
 
     def initialize(self) -> None:
         values = {name: getattr(self, name) for name in CONFIG_FIELDS}
         try:
             config = DiagnoserConfig(**values)
-        except ValueError as exc:  # the message names the parameter
+        except ValueError as exc:  # the message names the parameter and the bound
             raise ValueError(f"invalid parameter: {exc}") from None
         self.diagnoser = Diagnoser(config)
+
+    def tune(self, changes: dict[str, object]) -> None:
+        """New thresholds / hold fraction for the running diagnoser (checked as a whole)."""
+        diagnoser = self.diagnoser
+        if diagnoser is None:
+            return
+        try:
+            config = diagnoser.config.replace(**changes)
+        except ValueError as exc:
+            raise ValueError(f"invalid parameter: {exc}") from None
+        diagnoser.config = config
+        logic = diagnoser.logic
+        logic.gammas = (config.gamma1, config.gamma2, config.gamma3)
+        logic.hold_levels = tuple(config.hold_fraction * g for g in logic.gammas)
 
     def advance(self, current_time: float, step_size: float) -> None:
         if self.diagnoser is None:
             raise RuntimeError("doStep before exitInitializationMode")
+        if not (step_size > 0.0 and math.isfinite(step_size)):
+            raise StepRefused(f"the communication step must be a positive number of "
+                              f"seconds (the sample time), got {step_size!r}")
         rec = self.diagnoser.step(*_INPUTS(self), dt=sample_time(step_size))
         self.__dict__.update(rec)  # the record's keys are the output names (OUTPUT_NAMES)

@@ -9,6 +9,13 @@ instances exist).  So every method pythonfmu calls is guarded here: a failure is
 status error with the Python message and traceback, the instance is marked failed, and each
 later doStep returns fmi2Discard naming the failure.
 
+The statuses: pythonfmu 0.7 cannot return fmi2Error (an exception becomes fmi2Fatal, a
+refused doStep fmi2Discard) and forwards messages only with loggingOn.  The FMU's linux64
+binary is therefore a small shim over pythonfmu's (``fmi2_status_shim.c``): a failure is
+reported to it with :meth:`GuardedSlave.report` and the current FMI call returns fmi2Error,
+the message going to the host's logger.  Where the shim is absent (win64), the same message
+is logged through pythonfmu and a refused step is fmi2Discard.
+
 Travels in each FMU's ``resources/`` next to the slave script (a module name unique to this
 project, FMI_NOTES trap 2).  It defines no Fmi2Slave subclass, so pythonfmu finds exactly one
 slave class per script.
@@ -16,16 +23,58 @@ slave class per script.
 
 from __future__ import annotations
 
+import ctypes
 import pickle
+import re
+import sys
 import traceback
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Any
 
+import airspeed_fdi_fmu_numba
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
 _FMI_CLASS = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
+_HERE = Path(__file__).resolve().parent
+
+
+def _fmu_version(resources: Path = _HERE) -> str | None:
+    """The ``version`` of the FMU whose resources/ hold this module (None at build time)."""
+    xml = resources.parent / "modelDescription.xml"
+    try:
+        head = xml.read_text(encoding="utf-8", errors="replace")[:4000]
+    except OSError:
+        return None
+    match = re.search(r'<fmiModelDescription[^>]*\sversion="([^"]+)"', head)
+    return match.group(1) if match else None
+
+
+# before the slave imports airspeed_fdi: its kernels are cached in the user's cache folder
+_VERSION = _fmu_version()
+NUMBA_CACHE = airspeed_fdi_fmu_numba.install(_VERSION) if _VERSION else None
+
+
+class StepRefused(ValueError):
+    """A doStep request the slave cannot honour (step size): fmi2Error for that call only;
+    the instance stays as it was and the next valid step proceeds."""
+
+
+def _status_reporter(resources: str | None, model_identifier: str) -> Any:
+    """The shim's ``airspeed_fdi_report(status, message)``, or None without the shim."""
+    if not resources or not sys.platform.startswith("linux"):
+        return None
+    binary = Path(resources).parent / "binaries" / "linux64" / f"{model_identifier}.so"
+    if not binary.is_file():
+        return None
+    try:
+        fn = ctypes.CDLL(str(binary)).airspeed_fdi_report  # the already loaded library
+    except (OSError, AttributeError):
+        return None  # pythonfmu's own binary: no shim
+    fn.argtypes = (ctypes.c_int, ctypes.c_char_p)
+    fn.restype = ctypes.c_int
+    return fn
 
 
 def register_variables(slave: Any, variables: Any) -> None:
@@ -47,10 +96,23 @@ def register_variables(slave: Any, variables: Any) -> None:
             kwargs["initial"] = Fmi2Initial[v.initial]
         slave.register_variable(_FMI_CLASS[v.kind](v.name, **kwargs), nested=False)
     slave._variable_kinds = {v.name: v.kind for v in variables}
+    slave._variabilities = {v.name: v.variability for v in variables
+                            if v.causality == "parameter"}
     # value reference -> attribute name, per FMI type, for the fast get/set paths
     slave._names_by_type = {kind: {} for kind in ("Real", "Integer", "Boolean", "String")}
+    slave._inputs_by_type = {kind: {} for kind in ("Real", "Integer", "Boolean", "String")}
     for vr, var in slave.vars.items():
-        slave._names_by_type[slave._variable_kinds[var.name]][vr] = var.name
+        kind = slave._variable_kinds[var.name]
+        slave._names_by_type[kind][vr] = var.name
+        if var.name not in slave._variabilities:
+            slave._inputs_by_type[kind][vr] = var.name
+
+
+def in_fmu(slave: Any) -> bool:
+    """The slave runs from an FMU's resources/ (False when pythonfmu's builder instantiates
+    it from fmu_src/ to write the modelDescription)."""
+    return bool(slave.resources) and (Path(slave.resources).parent
+                                      / "modelDescription.xml").is_file()
 
 
 def check_interface(slave: Any) -> None:
@@ -105,6 +167,8 @@ class GuardedSlave:
     state_attributes: tuple[str, ...] = ()
     failure: str | None = None  #: why this instance refuses to step, once something failed
     _failure_permanent = False
+    initialized = False  #: exitInitializationMode succeeded: fixed parameters are locked
+    _reporter: Any = None
 
     def initialize(self) -> None:
         """Called by exitInitializationMode; raise ValueError naming a bad parameter."""
@@ -112,11 +176,28 @@ class GuardedSlave:
     def advance(self, current_time: float, step_size: float) -> None:
         raise NotImplementedError
 
+    def tune(self, changes: dict[str, Any]) -> None:
+        """Apply tunable parameters set after initialisation (``name -> new value``); raise
+        ValueError naming a bad value (nothing is applied then)."""
+        raise ValueError(f"{', '.join(changes)}: no tunable parameters")
+
     # ------------------------------------------------------------------ error path
+    def report(self, message: str, status: Fmi2Status = Fmi2Status.error) -> None:
+        """Make the current FMI call return ``status`` (fmi2Error) with ``message``.
+
+        Through the status shim when the FMU has it (the message reaches the host's logger
+        whatever loggingOn); otherwise logged through pythonfmu (status unchanged)."""
+        if self._reporter is None:
+            self._reporter = _status_reporter(self.resources, type(self).__name__) or False
+        if self._reporter and self._reporter(int(status), message.encode("utf-8",
+                                                                       "replace")) == 0:
+            return
+        self.log(message, status)
+
     def _fail(self, where: str, exc: BaseException, permanent: bool = False) -> None:
         self.failure = f"{where}: {type(exc).__name__}: {exc}"
         self._failure_permanent = self._failure_permanent or permanent
-        self.log(describe_exception(where, exc), Fmi2Status.error)
+        self.report(describe_exception(where, exc))
 
     def _guard(self, where: str, fn: Any, *args: Any, default: Any = None) -> Any:
         try:
@@ -128,16 +209,24 @@ class GuardedSlave:
     def exit_initialization_mode(self) -> None:
         try:
             self.initialize()
+        except ValueError as exc:  # a bad parameter: its message names it and the bound
+            self.failure = f"exitInitializationMode: {exc}"
+            self._failure_permanent = True
+            self.report(f"exitInitializationMode: {exc}")
         except Exception as exc:
             self._fail("exitInitializationMode", exc, permanent=True)
+        else:
+            self.initialized = True
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         if self.failure is not None:
-            self.log(f"doStep(t={current_time:g} s) refused: {self.failure}",
-                     Fmi2Status.error)
+            self.report(f"doStep(t={current_time:g} s) refused: {self.failure}")
             return False
         try:
             self.advance(current_time, step_size)
+        except StepRefused as exc:  # nothing was changed: the next valid step proceeds
+            self.report(f"doStep(t={current_time:g} s, h={step_size:g} s) refused: {exc}")
+            return False
         except Exception as exc:
             self._fail(f"doStep(t={current_time:g} s, h={step_size:g} s)", exc)
             return False
@@ -146,7 +235,8 @@ class GuardedSlave:
     # ------------------------------------------------------------------ guarded get/set
     # Fast paths: one attribute lookup per value reference (pythonfmu's own get/set go
     # through a lambda and an isinstance test per variable); a value reference of the wrong
-    # type falls back to pythonfmu's method for its error message.
+    # type falls back to pythonfmu's method for its error message.  After initialisation
+    # the fast set path holds the inputs only: a parameter goes through _set_parameters.
     def _get(self, kind: str, convert: Any, vrs: list[int], default: Any) -> list[Any]:
         names = self._names_by_type[kind]
         try:
@@ -156,13 +246,46 @@ class GuardedSlave:
             return self._guard(f"fmi2Get{kind}", fallback, vrs, default=[default] * len(vrs))
 
     def _set(self, kind: str, vrs: list[int], values: list[Any]) -> None:
-        names = self._names_by_type[kind]
+        names = (self._inputs_by_type if self.initialized else self._names_by_type)[kind]
         try:
             for vr, value in zip(vrs, values, strict=True):
                 setattr(self, names[vr], value)
+        except KeyError:
+            if self.initialized and all(vr in self._names_by_type[kind] for vr in vrs):
+                self._guard(f"fmi2Set{kind}", self._set_parameters, kind, vrs, values)
+            else:
+                self._guard(f"fmi2Set{kind}", getattr(super(), f"set_{kind.lower()}"), vrs,
+                            values)
         except Exception:
             fallback = getattr(super(), f"set_{kind.lower()}")
             self._guard(f"fmi2Set{kind}", fallback, vrs, values)
+
+    def _set_parameters(self, kind: str, vrs: list[int], values: list[Any]) -> None:
+        """fmi2Set* after initialisation with a parameter among ``vrs``: inputs are set,
+        tunable parameters go to :meth:`tune`, a fixed parameter refuses the whole call."""
+        names = self._names_by_type[kind]
+        inputs = self._inputs_by_type[kind]
+        changes = {}
+        for vr, value in zip(vrs, values, strict=True):
+            name = names[vr]
+            if vr in inputs:
+                continue
+            if self._variabilities[name] != "tunable":
+                tunable = sorted(n for n, v in self._variabilities.items() if v == "tunable")
+                self.report(f"fmi2Set{kind}: parameter {name!r} is fixed (FMI 2.0 variability "
+                            f"'fixed'): it cannot change after exitInitializationMode; "
+                            f"tunable: {', '.join(tunable) or 'none'}; value {value!r} "
+                            f"ignored")
+                return
+            changes[name] = value
+        if changes:
+            try:
+                self.tune(changes)
+            except ValueError as exc:
+                self.report(f"fmi2Set{kind}: {exc}; value(s) ignored")
+                return
+        for vr, value in zip(vrs, values, strict=True):
+            setattr(self, names[vr], value)
 
     def get_real(self, vrs: list[int]) -> list[float]:
         return self._get("Real", float, vrs, 0.0)

@@ -21,17 +21,26 @@ from airspeed_fdi.fmi.variables import FmuVariable
 
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
+SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 ET.register_namespace("ssc", SSC)
 ET.register_namespace("ssd", SSD)
+ET.register_namespace("ssv", SSV)
 
 
 @dataclass(frozen=True)
 class SspComponent:
-    """One FMU in the system: instance ``name``, the .fmu file and its variable table."""
+    """One FMU in the system: instance ``name``, the .fmu file and its variable table;
+    ``parameters`` (their ``start`` = the values) become the parameter set
+    ``resources/<name>.ssv`` bound to the component."""
 
     name: str
     fmu: Path
     variables: tuple[FmuVariable, ...]
+    parameters: tuple[FmuVariable, ...] = ()
+
+    @property
+    def parameter_set_path(self) -> str:
+        return f"resources/{self.name}.ssv"
 
 
 @dataclass(frozen=True)
@@ -91,6 +100,12 @@ def system_structure(name: str, components: Sequence[SspComponent],
                 _connector(connectors, v)
                 if v.kind == "Real":
                     units.add(v.unit)
+        if comp.parameters:
+            bindings = ET.SubElement(node, _ssd("ParameterBindings"))
+            ET.SubElement(bindings, _ssd("ParameterBinding"),
+                          type="application/x-ssp-parameter-set",
+                          source=comp.parameter_set_path)
+            units.update(v.unit for v in comp.parameters if v.kind == "Real")
     wires = ET.SubElement(system, _ssd("Connections"))
     for con in connections:
         ET.SubElement(wires, _ssd("Connection"), startElement=con.start_element,
@@ -101,6 +116,27 @@ def system_structure(name: str, components: Sequence[SspComponent],
         node = ET.SubElement(unit_root, _ssc("Unit"), name=unit)
         ET.SubElement(node, _ssc("BaseUnit"), base_unit_attributes(unit))
     ET.SubElement(root, _ssd("DefaultExperiment"), startTime="0.0", stopTime=f"{stop_time:g}")
+    ET.indent(root, space="  ")
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
+
+
+def _ssv(tag: str) -> str:
+    return f"{{{SSV}}}{tag}"
+
+
+def parameter_set(name: str, parameters: Iterable[FmuVariable]) -> bytes:
+    """An SSP 1.0 parameter set (.ssv, UTF-8 bytes): each parameter's ``start`` as its value,
+    names as the component's variable names."""
+    root = ET.Element(_ssv("ParameterSet"), version="1.0", name=name)
+    values = ET.SubElement(root, _ssv("Parameters"))
+    for v in parameters:
+        node = ET.SubElement(values, _ssv("Parameter"), name=v.name)
+        if v.kind == "Real":
+            ET.SubElement(node, _ssv("Real"), value=repr(float(v.start)), unit=v.unit)
+        elif v.kind == "Boolean":
+            ET.SubElement(node, _ssv("Boolean"), value="true" if v.start else "false")
+        else:
+            ET.SubElement(node, _ssv(v.kind), value=str(v.start))
     ET.indent(root, space="  ")
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
 
@@ -121,5 +157,8 @@ def write_ssp(path: str | Path, name: str, components: Sequence[SspComponent],
         zf.writestr("SystemStructure.ssd", ssd)
         for comp in components:
             zf.write(comp.fmu, f"resources/{comp.fmu.name}")
+            if comp.parameters:
+                zf.writestr(comp.parameter_set_path,
+                            parameter_set(f"{comp.name} parameters", comp.parameters))
     tmp.replace(path)
     return path

@@ -41,6 +41,12 @@ class FmuVariable:
     min: float | None = None
     max: float | None = None
     items: tuple[str, ...] = ()
+    #: a parameter the host may change between steps (FMI ``tunable``; else ``fixed``)
+    tunable: bool = False
+    #: an input or output that changes only at the sample instants (FMI ``discrete``): the
+    #: telemetry and everything computed from it.  fmpy's ``simulate_fmu`` steps to every
+    #: change of a discrete input, i.e. once per telemetry sample.
+    sampled: bool = False
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -51,13 +57,16 @@ class FmuVariable:
             raise ValueError(f"{self.name}: a Real needs a unit ('1' if dimensionless)")
         if self.items and self.kind != "Integer":
             raise ValueError(f"{self.name}: only an Integer can code a choice of items")
+        if self.tunable and self.causality != "parameter":
+            raise ValueError(f"{self.name}: only a parameter can be tunable")
 
     @property
     def variability(self) -> str:
-        """FMI variability: parameters are fixed, reals continuous, the rest discrete."""
+        """FMI variability: parameters fixed or tunable; sampled signals and non-reals
+        discrete; other reals continuous."""
         if self.causality == "parameter":
-            return "fixed"
-        return "continuous" if self.kind == "Real" else "discrete"
+            return "tunable" if self.tunable else "fixed"
+        return "continuous" if self.kind == "Real" and not self.sampled else "discrete"
 
     @property
     def initial(self) -> str | None:
@@ -77,6 +86,10 @@ class FmuVariable:
             raise ValueError(f"{self.name}: {code!r} is not one of "
                              + ", ".join(f"{i}={item}" for i, item in enumerate(self.items)))
         return self.items[int(code)]
+
+    def with_start(self, start: Any) -> FmuVariable:
+        """The same variable with another start value."""
+        return dataclasses.replace(self, start=start)
 
 
 # --------------------------------------------------------------------------- signals
@@ -98,21 +111,29 @@ _ZERO = {"Real": 0.0, "Integer": 0, "Boolean": False, "String": ""}
 
 
 def signal_variable(signal: Signal, causality: str, start: Any = None) -> FmuVariable:
-    """An input or output variable for a :class:`~airspeed_fdi.signals.Signal`."""
+    """An input or output variable for a :class:`~airspeed_fdi.signals.Signal` (sampled
+    data: FMI variability ``discrete``)."""
     lo, hi = SIGNAL_BOUNDS.get(signal.name, (None, None))
     unit = (signal.unit or "1") if signal.kind == "Real" else ""
     return FmuVariable(signal.name, signal.kind, causality,
                        _ZERO[signal.kind] if start is None else start,
-                       signal.description, unit, lo, hi)
+                       signal.description, unit, lo, hi, sampled=True)
 
 
 # --------------------------------------------------------------------------- diagnoser
+#: DiagnoserConfig fields a host may change between steps (FMI ``tunable``): the decision
+#: thresholds, useful to sweep in a system test.  Every other field shapes an estimator's
+#: state from the first sample on and is ``fixed`` (set before exitInitializationMode).
+TUNABLE_PARAMETERS = ("gamma1", "gamma2", "gamma3", "hold_fraction")
+
+
 def config_parameters(config: DiagnoserConfig | None = None) -> tuple[FmuVariable, ...]:
     """One parameter per field of :class:`DiagnoserConfig`, start = the config's value.
 
     str fields become String parameters, int fields Integer, float fields Real (unit from the
     field metadata, "1" when dimensionless).  A strict lower bound (``> 0``) is written as the
-    inclusive FMI ``min``; the strict check happens when the FMU initialises.
+    inclusive FMI ``min``; the strict check happens when the FMU initialises.  The fields in
+    :data:`TUNABLE_PARAMETERS` are tunable, the others fixed.
     """
     config = DiagnoserConfig() if config is None else config
     out = []
@@ -129,13 +150,15 @@ def config_parameters(config: DiagnoserConfig | None = None) -> tuple[FmuVariabl
         if meta.get("strict_min"):
             description += f" (> {meta['min']:g})"
         out.append(FmuVariable(f.name, kind, "parameter", value, description, unit,
-                               meta.get("min"), meta.get("max")))
+                               meta.get("min"), meta.get("max"),
+                               tunable=f.name in TUNABLE_PARAMETERS))
     return tuple(out)
 
 
-def diagnoser_io() -> tuple[FmuVariable, ...]:
-    """The diagnoser's inputs and outputs, with the outputs' values before the first step."""
-    defaults = DiagnoserConfig()
+def diagnoser_io(config: DiagnoserConfig | None = None) -> tuple[FmuVariable, ...]:
+    """The diagnoser's inputs and outputs, with the outputs' values before the first step
+    (the estimators' initial values of ``config``, default the library's)."""
+    defaults = DiagnoserConfig() if config is None else config
     output_start = {"pitot_scale": defaults.pitot_scale0, "theta_uu": defaults.theta_uu0,
                     "wind_speed": defaults.wind_speed0, "wind_dir": defaults.wind_dir0,
                     "g1": 1.0, "g2": 1.0, "g3": 1.0}
@@ -146,9 +169,10 @@ def diagnoser_io() -> tuple[FmuVariable, ...]:
     return inputs + outputs
 
 
-def diagnoser_variables() -> tuple[FmuVariable, ...]:
-    """All variables of ``AirspeedDiagnoser.fmu``: parameters, inputs, outputs."""
-    return config_parameters() + diagnoser_io()
+def diagnoser_variables(config: DiagnoserConfig | None = None) -> tuple[FmuVariable, ...]:
+    """All variables of ``AirspeedDiagnoser.fmu``: parameters (start values from ``config``,
+    default the library's :class:`DiagnoserConfig`), inputs, outputs."""
+    return config_parameters(config) + diagnoser_io(config)
 
 
 def passthrough_variables() -> tuple[FmuVariable, ...]:
