@@ -59,8 +59,10 @@ def install(version: str, resources: Path = RESOURCES) -> Path | None:
     except OSError:
         return None
     resources = resources.resolve()
-    mixin = caching._SourceFileBackedLocatorMixin
-    base = caching._CacheLocator
+    mixin = getattr(caching, "_SourceFileBackedLocatorMixin", None)
+    base = getattr(caching, "_CacheLocator", None)
+    if mixin is None or base is None:
+        return None
 
     class FmuResourcesCacheLocator(mixin, base):  # numba's locator protocol
         """Sources under the FMU's resources/ -> the user's airspeed-fdi cache."""
@@ -82,7 +84,10 @@ def install(version: str, resources: Path = RESOURCES) -> Path | None:
                 return None
             return super().from_function(py_func, py_file)
 
-    classes = caching._CacheImpl._locator_classes
+    impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)
+    classes = getattr(impl, "_locator_classes", None)
+    if not isinstance(classes, list):  # a numba without this protocol: its own locators
+        return None
     # one locator per resources folder: drop the one of an earlier extraction of this FMU
     classes[:] = [c for c in classes if c.__name__ != FmuResourcesCacheLocator.__name__]
     classes.insert(0, FmuResourcesCacheLocator)

@@ -33,7 +33,7 @@ CASES: dict[str, tuple[str, dict[str, object]]] = {
     "gps_bias": ("fault_free.toml", {"fault.type": "gps_bias", "fault.onset_s": ONSET_S,
                                      "fault.magnitude": 5.0}),
     "thrust_loss": ("fault_free.toml", {"fault.type": "thrust_loss", "fault.onset_s": ONSET_S,
-                                        "fault.magnitude": 0.3}),
+                                        "fault.magnitude": 0.5}),
 }
 
 
