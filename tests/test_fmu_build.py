@@ -6,6 +6,7 @@ import dataclasses
 import sys
 import xml.etree.ElementTree as ET
 import zipfile
+from pathlib import Path
 
 import pytest
 from conftest import ROOT
@@ -70,6 +71,9 @@ def test_model_description_is_as_rich_as_the_reference_fmus(fmu_dir, name):
 
 
 def test_diagnoser_parameters_are_the_config_fields_with_their_defaults(fmu_dir):
+    """Start values = the calibrated configuration build_fmu.py ships (--config default)."""
+    shipped = DiagnoserConfig.from_toml(Path(__file__).resolve().parents[1] / "models"
+                                        / "diagnoser_banshee.toml")
     root = _xml(fmu_dir / "AirspeedDiagnoser.fmu")
     params = {sv.get("name"): sv for sv in root.iter("ScalarVariable")
               if sv.get("causality") == "parameter"}
@@ -78,13 +82,16 @@ def test_diagnoser_parameters_are_the_config_fields_with_their_defaults(fmu_dir)
     for name, f in fields.items():
         kind = params[name][0]
         start = kind.get("start")
+        value = getattr(shipped, name)
         if isinstance(f.default, str):
-            assert kind.tag == "String" and start == f.default
+            assert kind.tag == "String" and start == value
         elif isinstance(f.default, int):
-            assert kind.tag == "Integer" and int(start) == f.default
+            assert kind.tag == "Integer" and int(start) == value
         else:
-            assert kind.tag == "Real" and float(start) == f.default, name
+            assert kind.tag == "Real" and float(start) == value, name
             assert kind.get("unit") == (f.metadata["unit"] or "1"), name
+        want = "tunable" if name in ("gamma1", "gamma2", "gamma3", "hold_fraction") else "fixed"
+        assert params[name].get("variability") == want, name
         if f.metadata.get("max") is not None:
             assert float(kind.get("max")) == f.metadata["max"], name
     assert params["hold_fraction"][0].get("max") == "1.0"

@@ -22,6 +22,10 @@ from airspeed_fdi.diagnoser import Diagnoser
 from airspeed_fdi.signals import INPUT_NAMES, OUTPUT_NAMES
 from airspeed_fdi.synthetic import synthetic_flight
 
+#: the FMU's start values: the calibrated Banshee configuration (build_fmu.py --config default)
+SHIPPED = DiagnoserConfig.from_toml(Path(__file__).resolve().parents[1] / "models"
+                                    / "diagnoser_banshee.toml")
+
 ROOT = Path(__file__).resolve().parents[1]
 DT = 0.1
 
@@ -43,7 +47,7 @@ def trace() -> dict[str, np.ndarray]:
 
 @pytest.fixture(scope="module")
 def library(trace: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    return Diagnoser(DiagnoserConfig()).run(trace, dt=DT)
+    return Diagnoser(SHIPPED).run(trace, dt=DT)
 
 
 def _inputs(trace: dict[str, np.ndarray], n: int | None = None) -> dict[str, np.ndarray]:
@@ -63,7 +67,8 @@ def _slave_class():
     return _slave_module().AirspeedDiagnoser
 
 
-def test_slave_class_equals_library_exactly(trace, library):
+def test_slave_class_equals_library_exactly(trace):
+    library_default = Diagnoser(DiagnoserConfig()).run(trace, dt=DT)
     slave = _slave_class()(instance_name="direct")
     slave.exit_initialization_mode()
     assert slave.failure is None
@@ -71,8 +76,8 @@ def test_slave_class_equals_library_exactly(trace, library):
         for name in INPUT_NAMES:
             setattr(slave, name, trace[name][k])
         assert slave.do_step(k * DT, DT)
-        for name in OUTPUT_NAMES:
-            assert getattr(slave, name) == library[name][k], (name, k)
+        for name in OUTPUT_NAMES:  # outside an FMU the slave starts at the library default
+            assert getattr(slave, name) == library_default[name][k], (name, k)
 
 
 def test_slave_registers_every_config_field_with_its_default():
@@ -111,13 +116,13 @@ def test_fmu_equals_library_exactly(diagnoser_fmu, trace, library):
 
 
 def test_fmu_parameter_changes_the_diagnosis_as_in_the_library(diagnoser_fmu, trace):
-    config = DiagnoserConfig(gamma1=1500.0, observer_gain=0.8, alarm_rule="two_of_three")
+    config = SHIPPED.replace(gamma1=1500.0, observer_gain=0.8, alarm_rule="paper")
     lib = Diagnoser(config).run(trace, dt=DT)
     out = simulate_trace(diagnoser_fmu, _inputs(trace),
                          parameters={"gamma1": 1500.0, "observer_gain": 0.8,
-                                     "alarm_rule": "two_of_three"})
+                                     "alarm_rule": "paper"})
     _assert_records_equal(out, lib)
-    default = Diagnoser(DiagnoserConfig()).run(trace, dt=DT)
+    default = Diagnoser(SHIPPED).run(trace, dt=DT)
     assert not np.array_equal(lib["r2"], default["r2"])
 
 
@@ -178,8 +183,8 @@ def test_fmu_state_rollback_replays_identically(diagnoser_fmu, trace):
 def test_two_instances_are_independent(diagnoser_fmu, trace):
     other = synthetic_flight(duration=120, fault="none", seed=9)
     n = other["time"].size
-    lib_a = Diagnoser(DiagnoserConfig()).run(_inputs(trace, n), dt=DT)
-    lib_b = Diagnoser(DiagnoserConfig(gamma2=50.0)).run(other, dt=DT)
+    lib_a = Diagnoser(SHIPPED).run(_inputs(trace, n), dt=DT)
+    lib_b = Diagnoser(SHIPPED.replace(gamma2=50.0)).run(other, dt=DT)
     with Fmu(diagnoser_fmu, "a") as a, Fmu(diagnoser_fmu, "b") as b:
         a.initialize()
         b.initialize({"gamma2": 50.0})
@@ -208,7 +213,7 @@ def test_reset_returns_to_the_instantiated_state(diagnoser_fmu, trace, library):
             step(k * DT, DT)
         fmu.reset()
         assert fmu.get(["gamma1", "r1", "g1", "alarm"]) == {
-            "gamma1": 3000.0, "r1": 0.0, "g1": 1.0, "alarm": False}
+            "gamma1": SHIPPED.gamma1, "r1": 0.0, "g1": 1.0, "alarm": False}
         fmu.setup_experiment(0.0)
         fmu.enter_initialization_mode()
         fmu.exit_initialization_mode()
@@ -223,18 +228,17 @@ def test_reset_returns_to_the_instantiated_state(diagnoser_fmu, trace, library):
 
 
 def test_exception_in_a_step_is_an_fmi_error_with_the_python_message(diagnoser_fmu, trace):
-    """doStep with h = 0: the library raises ValueError; the host gets fmi2Discard and the
-    message, the instance stays usable (restore a state and carry on) and frees cleanly."""
+    """doStep with h = 0: refused with fmi2Error and the message; the instance stays usable
+    (the next valid step proceeds) and frees cleanly."""
     with Fmu(diagnoser_fmu) as fmu:
         fmu.initialize()
         fmu.set({n: trace[n][0] for n in INPUT_NAMES})
         state = fmu.get_state()
-        with pytest.raises(FmuError, match=r"(?s)discard.*ValueError: dt: the sample time "
+        with pytest.raises(FmuError, match=r"(?s)error.*refused: the communication step "
                                            r"must be a positive number") as info:
             fmu.do_step(0.0, 0.0)
-        assert info.value.status == 2 and "Traceback" in str(info.value)
-        with pytest.raises(FmuError, match="refused"):
-            fmu.do_step(0.0, DT)
+        assert info.value.status == 3
+        fmu.do_step(0.0, DT)  # one refused step does not poison the next valid one
         fmu.set_state(state)
         fmu.do_step(0.0, DT)
         assert fmu.get(["input_ok"]) == {"input_ok": True}

@@ -1,0 +1,152 @@
+"""The FMUs as a new user drives them with plain fmpy (each in a fresh process, because
+pythonfmu keeps one ``airspeed_fdi`` per process): fmpy's defaults, errors as fmi2Error,
+tunable and fixed parameters, repeated simulations, clean exits.
+
+The exit counts over 50 processes per host are in ``benchmarks/bench_exits.py``; here a
+small count per host kind on every run.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+from conftest import ROOT, project_env
+
+REF = ROOT / "tests" / "reference"
+
+
+def run_script(code: str, *args: str, timeout: float = 300.0) -> subprocess.CompletedProcess:
+    """Run ``code`` in a fresh interpreter that has not imported airspeed_fdi."""
+    env = project_env()
+    env.pop("PYTHONPATH", None)
+    return subprocess.run([sys.executable, "-c", textwrap.dedent(code), *args],
+                          capture_output=True, text=True, timeout=timeout, env=env,
+                          cwd=str(Path(ROOT).parent))
+
+
+def test_fmpy_defaults_reproduce_reference(diagnoser_fmu: Path) -> None:
+    """simulate_fmu(fmu, input=X_in) with nothing else set gives X_ref.csv (0.1 s rows)."""
+    proc = run_script("""
+        import sys, numpy as np, fmpy
+        from fmpy.util import read_csv
+        fmu, ref_dir = sys.argv[1], sys.argv[2]
+        for case in ("fault_free", "pitot_step"):
+            res = fmpy.simulate_fmu(fmu, input=read_csv(f"{ref_dir}/{case}_in.csv"))
+            ref = read_csv(f"{ref_dir}/{case}_ref.csv")
+            assert len(res) == len(ref), (case, len(res), len(ref))
+            assert np.allclose(res["time"], ref["time"], rtol=0, atol=1e-9)
+            for name in ref.dtype.names[1:]:
+                a, b = np.asarray(res[name], float), np.asarray(ref[name], float)
+                assert np.allclose(a, b, rtol=1e-9, atol=1e-9), (case, name)
+            print(case, "ok", int(res["alarm"].max()))
+    """, str(diagnoser_fmu), str(REF))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "fault_free ok 0" in proc.stdout and "pitot_step ok 1" in proc.stdout
+
+
+@pytest.mark.parametrize("bad, needle", [
+    ({"gamma1": -5.0}, "DiagnoserConfig.gamma1: must be >= 1.0, got -5.0"),
+    ({"alarm_rule": "bogus"}, "DiagnoserConfig.alarm_rule: 'bogus' is not one of"),
+    ({"glrt_window": 2}, "DiagnoserConfig.glrt_window: must be >= 3, got 2"),
+])
+def test_invalid_parameter_is_fmi2error(diagnoser_fmu: Path, bad: dict, needle: str) -> None:
+    proc = run_script(f"""
+        import sys, fmpy
+        from fmpy.fmi1 import FMICallException
+        try:
+            fmpy.simulate_fmu(sys.argv[1], start_values={bad!r}, stop_time=1.0)
+        except FMICallException as exc:
+            print("status", exc.status, exc)
+        else:
+            print("no exception")
+    """, str(diagnoser_fmu))
+    assert proc.returncode == 0, proc.stderr
+    assert "status 3" in proc.stdout and "fmi2ExitInitializationMode" in proc.stdout
+    assert needle in proc.stdout  # fmpy's default logger prints the FMU's message
+
+
+SLAVE_LOOP = """
+    import sys, math
+    from fmpy import read_model_description, extract
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+    from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
+    from fmpy.fmi1 import calloc, free
+    from fmpy.logging import addLoggerProxy
+    from ctypes import byref
+    fmu = sys.argv[1]
+    md = read_model_description(fmu)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    messages = []
+    def logger(env, name, status, category, message):
+        messages.append(message.decode())
+    s = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu),
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="a")
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    addLoggerProxy(byref(callbacks))  # formats the variadic message
+    s.instantiate(loggingOn=False, callbacks=callbacks)
+    s.setupExperiment(startTime=0.0)
+    s.setReal([vr["settle_time"], vr["gamma1"]], [0.0, 1.0])  # before initialisation: any
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    def status(call, *args):
+        try:
+            call(*args)
+            return 0
+        except FMICallException as exc:
+            return exc.status
+"""
+
+
+def test_tunable_fixed_and_refused_steps(diagnoser_fmu: Path) -> None:
+    """gamma1 is tunable and takes effect; mass is fixed (fmi2Error, unchanged); a negative
+    step is fmi2Error and the next valid step is fmi2OK."""
+    proc = run_script(SLAVE_LOOP + """
+    reals = [vr[n] for n in ("v_pitot", "v_gps", "psi_gps", "theta", "n_prop", "alpha", "h_p")]
+    sample = [50.0, 48.0, 0.3, 0.05, 75.0, 0.05, 300.0]
+    t = 0.0
+    for k in range(40):
+        s.setReal(reals, [x + 0.01 * math.sin(k) for x in sample])
+        s.doStep(currentCommunicationPoint=t, communicationStepSize=0.1); t += 0.1
+    print("d1 before", s.getBoolean([vr["d1"]])[0])
+    print("fixed", status(s.setReal, [vr["mass"]], [10.0]), s.getReal([vr["mass"]])[0])
+    print("tune", status(s.setReal, [vr["gamma1"]], [1e30]), s.getReal([vr["gamma1"]])[0])
+    print("bad tune", status(s.setReal, [vr["gamma1"]], [-1.0]), s.getReal([vr["gamma1"]])[0])
+    print("negative step", status(s.doStep, t, -0.1))
+    s.setReal(reals, sample)
+    print("next step", status(s.doStep, t, 0.1))
+    print("d1 after", s.getBoolean([vr["d1"]])[0])
+    print("messages", " | ".join(messages))
+    s.terminate(); s.freeInstance()
+    """, str(diagnoser_fmu))
+    out = proc.stdout
+    assert proc.returncode == 0, out + proc.stderr
+    assert "fixed 3 70.0" in out
+    assert "tune 0 1e+30" in out
+    assert "bad tune 3 1e+30" in out
+    assert "negative step 3" in out and "next step 0" in out
+    # g1 >= gamma1 = 1 held before; g1 >= 1e30 cannot: the new threshold is in effect
+    assert "d1 before 1" in out and "d1 after 0" in out
+    assert "parameter 'mass' is fixed" in out and "tunable: gamma1, gamma2, gamma3, " \
+        "hold_fraction" in out
+    assert "DiagnoserConfig.gamma1: must be >= 1.0" in out
+
+
+def test_airframe_twice_per_process(airframe_fmu: Path) -> None:
+    """The second simulate_fmu of AirframeSim reads its aircraft model from its own
+    extraction (the first one is deleted by then)."""
+    proc = run_script("""
+        import sys, fmpy
+        for _ in range(3):
+            r = fmpy.simulate_fmu(sys.argv[1], stop_time=20.0, output_interval=0.1)
+            print("rows", len(r))
+    """, str(airframe_fmu))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert proc.stdout.split().count("201") == 3, proc.stdout
