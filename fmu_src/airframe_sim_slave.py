@@ -17,6 +17,7 @@ from airspeed_fdi_fmu_support import (
     GuardedSlave,
     StepRefused,
     check_interface,
+    compile_off_the_call_stack,
     in_fmu,
     register_variables,
 )
@@ -64,9 +65,13 @@ class AirframeSim(GuardedSlave, Fmi2Slave):
         check_interface(self)
         self.sim: AircraftSim | None = None
         if in_fmu(self):  # compile (or load) the numba dynamics now, not in the first doStep
-            sim = AircraftSim(scenario_from_parameters(
-                {v.name: v.start for v in PARAMETERS}, self._models_dir()))
-            sim.step(True)
+            compile_off_the_call_stack(self._warm_up)
+
+    def _warm_up(self) -> None:
+        """One sample of a default flight: numba compiles (or loads) the dynamics."""
+        sim = AircraftSim(scenario_from_parameters({v.name: v.start for v in PARAMETERS},
+                                                   self._models_dir()))
+        sim.step(True)
 
     def _models_dir(self) -> Path | None:
         """This FMU's own aircraft models: the plant's default folder is beside the

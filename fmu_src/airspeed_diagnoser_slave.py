@@ -24,6 +24,7 @@ from airspeed_fdi_fmu_support import (
     GuardedSlave,
     StepRefused,
     check_interface,
+    compile_off_the_call_stack,
     in_fmu,
     register_variables,
 )
@@ -92,7 +93,7 @@ class AirspeedDiagnoser(GuardedSlave, Fmi2Slave):
         check_interface(self)
         self.diagnoser: Diagnoser | None = None
         if in_fmu(self):  # not at build time
-            warm_up(defaults)
+            compile_off_the_call_stack(warm_up, defaults)
 
     def initialize(self) -> None:
         values = {name: getattr(self, name) for name in CONFIG_FIELDS}

@@ -108,6 +108,36 @@ def register_variables(slave: Any, variables: Any) -> None:
             slave._inputs_by_type[kind][vr] = var.name
 
 
+def compile_off_the_call_stack(fn: Any, *args: Any) -> Any:
+    """Run ``fn(*args)`` in a short-lived Python thread and return its result (re-raising
+    its exception).
+
+    Used for the warm-up that makes numba compile (or load) the library's kernels at
+    instantiation.  Measured (fresh processes, fmpy FMU2Slave host, instantiate + free):
+    numba compiling inside the pythonfmu call that instantiates the slave left the host's
+    heap corrupted, and the process aborted at exit with ``corrupted double-linked list``
+    in 7 of 10 runs (with a one-line ``numba.njit`` function in the slave's __init__ too,
+    2 of 8; without any numba compilation 0 of 8); the same warm-up in a Python thread:
+    0 of 10.  The kernels, once compiled, run in the host's thread without harm.
+    """
+    import threading
+
+    result: dict[str, Any] = {}
+
+    def target() -> None:
+        try:
+            result["value"] = fn(*args)
+        except BaseException as exc:  # handed to the calling thread
+            result["error"] = exc
+
+    thread = threading.Thread(target=target, name="airspeed-fdi-fmu-warm-up")
+    thread.start()
+    thread.join()
+    if "error" in result:
+        raise result["error"]
+    return result.get("value")
+
+
 def in_fmu(slave: Any) -> bool:
     """The slave runs from an FMU's resources/ (False when pythonfmu's builder instantiates
     it from fmu_src/ to write the modelDescription)."""
