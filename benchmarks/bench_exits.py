@@ -28,10 +28,9 @@ SCRIPTS = {
     "simulate_fmu": """
         import sys, fmpy
         from fmpy.util import read_csv
-        fmu, inp = sys.argv[1], sys.argv[2]
-        kw = {"input": read_csv(inp)} if "Diagnoser" in fmu else {"stop_time": 300.0,
-                                                                  "output_interval": 0.1}
-        fmpy.simulate_fmu(fmu, **kw)
+        fmu, inp, stop = sys.argv[1], sys.argv[2], float(sys.argv[3])
+        kw = {"input": read_csv(inp)} if "Diagnoser" in fmu else {"output_interval": 0.1}
+        fmpy.simulate_fmu(fmu, stop_time=stop, **kw)
     """,
     "FMU2Slave": """
         import sys, shutil
@@ -45,7 +44,7 @@ SCRIPTS = {
         s.instantiate(); s.setupExperiment(startTime=0.0)
         s.enterInitializationMode(); s.exitInitializationMode()
         vr = [v.valueReference for v in md.modelVariables if v.name in ("v_pitot", "v_gps")]
-        for k in range(3000):
+        for k in range(round(float(sys.argv[3]) / 0.1)):
             if vr:
                 s.setReal(vr, [50.0 + 0.1 * (k % 7), 48.0 + 0.1 * (k % 5)])
             s.doStep(currentCommunicationPoint=k * 0.1, communicationStepSize=0.1)
@@ -57,35 +56,37 @@ SCRIPTS = {
         from libcosimpy.CosimSlave import CosimLocalSlave
         ex = CosimExecution.from_step_size(step_size=int(0.1e9))
         ex.add_local_slave(CosimLocalSlave(fmu_path=sys.argv[1], instance_name="a"))
-        ex.simulate_until(target_time=int(300e9))
+        ex.simulate_until(target_time=round(float(sys.argv[3]) * 1e9))
     """,
 }
 
 
-def command(host: str, fmu: Path) -> list[str]:
+def command(host: str, fmu: Path, stop: float = 300.0) -> list[str]:
+    """The command line of one fresh host process running ``fmu`` for ``stop`` seconds."""
     if host == "fmpy simulate":
         fmpy = Path(sys.executable).with_name("fmpy")
         args = ["--input-file", str(INPUT)] if "Diagnoser" in fmu.name else [
-            "--stop-time", "300", "--output-interval", "0.1"]
-        return [str(fmpy), "simulate", str(fmu), *args,
+            "--output-interval", "0.1"]
+        return [str(fmpy), "simulate", str(fmu), "--stop-time", f"{stop:g}", *args,
                 "--output-file", os.devnull if os.name != "nt" else "NUL"]
     name = "FMU2Slave" if host.startswith("FMU2Slave") else host
     code = textwrap.dedent(SCRIPTS[name])
     free = "s.terminate(); s.freeInstance(); shutil.rmtree(d, ignore_errors=True)"
     code = code.replace("FREE", "pass" if host == "FMU2Slave (no free)" else free)
-    return [sys.executable, "-c", code, str(fmu), str(INPUT)]
+    return [sys.executable, "-c", code, str(fmu), str(INPUT), f"{stop:g}"]
 
 
 HOSTS = ("fmpy simulate", "simulate_fmu", "FMU2Slave", "FMU2Slave (no free)", "libcosimpy")
 
 
-def run(fmu: Path, host: str, runs: int) -> collections.Counter:
+def run(fmu: Path, host: str, runs: int, stop: float = 300.0) -> collections.Counter:
+    """Exit codes of ``runs`` fresh processes (a signal N counts as 128 + N)."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     codes: collections.Counter = collections.Counter()
     with tempfile.TemporaryDirectory() as cwd:
         for _ in range(runs):
-            proc = subprocess.run(command(host, fmu), capture_output=True, env=env, cwd=cwd,
-                                  timeout=900)
+            proc = subprocess.run(command(host, fmu, stop), capture_output=True, env=env,
+                                  cwd=cwd, timeout=900)
             codes[proc.returncode if proc.returncode >= 0 else 128 - proc.returncode] += 1
     return codes
 
@@ -97,12 +98,13 @@ def main() -> int:
     parser.add_argument("--fmus", nargs="+", default=["AirspeedDiagnoser", "AirframeSim",
                                                        "Passthrough"])
     parser.add_argument("--hosts", nargs="+", default=list(HOSTS), choices=HOSTS)
+    parser.add_argument("--stop", type=float, default=300.0, help="simulated time [s]")
     args = parser.parse_args()
     print(f"{'FMU':20s} {'host':22s} exit codes over {args.runs} fresh processes")
     for name in args.fmus:
         fmu = args.fmu_dir / f"{name}.fmu"
         for host in args.hosts:
-            codes = run(fmu, host, args.runs)
+            codes = run(fmu, host, args.runs, args.stop)
             text = ", ".join(f"{code}: {n}" for code, n in sorted(codes.items()))
             print(f"{name:20s} {host:22s} {text}", flush=True)
     return 0

@@ -150,3 +150,20 @@ def test_airframe_twice_per_process(airframe_fmu: Path) -> None:
     """, str(airframe_fmu))
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert proc.stdout.split().count("201") == 3, proc.stdout
+
+
+@pytest.mark.parametrize("host", ["fmpy simulate", "simulate_fmu", "FMU2Slave",
+                                  "FMU2Slave (no free)", "libcosimpy"])
+def test_hosts_exit_cleanly(host: str, diagnoser_fmu: Path, airframe_fmu: Path) -> None:
+    """A few fresh processes per host kind and FMU exit 0 (50 each: bench_exits.py).  20 s
+    of flight: the diagnoser's kernels are compiled and run by the instantiate warm-up."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        from bench_exits import run
+    finally:
+        sys.path.pop(0)
+    if host == "libcosimpy":
+        pytest.importorskip("libcosimpy")
+    for fmu, runs in ((diagnoser_fmu, 2), (airframe_fmu, 1)):
+        codes = run(fmu, host, runs, stop=20.0)
+        assert codes == {0: runs}, (fmu.name, host, dict(codes))
