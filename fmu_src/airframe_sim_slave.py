@@ -3,7 +3,7 @@
 Its parameters are the scalar fields of a scenario's [flight] [wind] [autopilot] [fault]
 tables, named ``table.field`` (the scenario's override keys), plus ``aircraft``, a model
 bundled in the FMU.  Each doStep advances exactly one telemetry sample: the communication
-step must equal ``flight.sample_time_s`` (another step is refused with fmi2Discard).  The
+step must equal ``flight.sample_time_s`` (another step is refused with fmi2Error).  The
 outputs carry the telemetry under the diagnoser's input names, the throttle and the truth.
 See fmu_src/README.md.
 """

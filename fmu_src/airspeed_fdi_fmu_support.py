@@ -7,7 +7,7 @@ fmi2Fatal and releases the Python instance; freeing that FMU instance later rele
 second time and crashes the host process (measured: segfault on fmi2FreeInstance once two
 instances exist).  So every method pythonfmu calls is guarded here: a failure is logged at
 status error with the Python message and traceback, the instance is marked failed, and each
-later doStep returns fmi2Discard naming the failure.
+later doStep is refused (fmi2Error with the shim, else fmi2Discard) naming the failure.
 
 The statuses: pythonfmu 0.7 cannot return fmi2Error (an exception becomes fmi2Fatal, a
 refused doStep fmi2Discard) and forwards messages only with loggingOn.  The FMU's linux64

@@ -266,3 +266,10 @@ STATUS(fmi2GetRealStatus, fmi2Real)
 STATUS(fmi2GetIntegerStatus, fmi2Integer)
 STATUS(fmi2GetBooleanStatus, fmi2Boolean)
 STATUS(fmi2GetStringStatus, fmi2String)
+
+/* pythonfmu's own export: a non-Python host calls it after fmi2FreeInstance so that the
+ * interpreter pythonfmu started is finalised before the process exits */
+EXPORT void finalizePythonInterpreter(void) {
+    void (*fn)(void) = (void (*)(void))sym("finalizePythonInterpreter");
+    if (fn != NULL) fn();
+}
