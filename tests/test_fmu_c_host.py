@@ -113,8 +113,8 @@ def test_c_host_gets_the_same_outputs_as_fmpy(host, diagnoser_fmu, tmp_path):
 
 
 def test_c_host_reports_an_fmu_error(host, diagnoser_fmu, tmp_path):
-    """A doStep of zero length fails inside the FMU: the C host gets the status and the
-    Python message through the logger, and exits cleanly."""
+    """A doStep of zero length is refused: the C host gets fmi2Error and the message
+    through its logger (the status shim; loggingOn does not matter), and exits cleanly."""
     fmu_dir = tmp_path / "bad"
     fmu_dir.mkdir()
     data = read_csv(INPUT)
@@ -134,5 +134,5 @@ def test_c_host_reports_an_fmu_error(host, diagnoser_fmu, tmp_path):
          str(fmu_dir / "out.txt"), str(len(INPUT_NAMES) - 1), "1", "1", "0", "0",
          *map(str, vrs)], capture_output=True, text=True, env=host_env(), timeout=300)
     assert proc.returncode == 1
-    assert "ValueError: dt: the sample time must be a positive number" in proc.stderr
-    assert "do_step(c, t, h, 1) failed (status 2" in proc.stderr
+    assert "refused: the communication step must be a positive number" in proc.stderr
+    assert "do_step(c, t, h, 1) failed (status 3" in proc.stderr
