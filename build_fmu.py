@@ -45,7 +45,6 @@ from airspeed_fdi.fmi.ssp import SspComponent, SspConnection, write_ssp  # noqa:
 
 FMU_SRC = ROOT / "fmu_src"
 SUPPORT = FMU_SRC / "airspeed_fdi_fmu_support.py"
-NUMBA_SUPPORT = FMU_SRC / "airspeed_fdi_fmu_numba.py"
 SHIM = FMU_SRC / "fmi2_status_shim.c"
 DEFAULT_CONFIG = ROOT / "models" / "diagnoser_banshee.toml"
 DEFAULTS_FILE = "airspeed_fdi_diagnoser_defaults.toml"  # = the slave's DEFAULTS_FILE
@@ -68,7 +67,7 @@ class FmuSpec:
     variables: Callable[..., tuple[tables.FmuVariable, ...]]
     stop_time: float = 600.0
     variable_step: bool = True  #: canHandleVariableCommunicationStepSize
-    extra_files: tuple[Path, ...] = field(default=(PACKAGE, SUPPORT, NUMBA_SUPPORT))
+    extra_files: tuple[Path, ...] = field(default=(PACKAGE, SUPPORT))
     #: the start values come from a DiagnoserConfig (``variables(config)``, --config)
     configurable: bool = False
     #: copy the aircraft models (models/*.toml) to resources/models.  Every FMU carries them:

@@ -115,7 +115,7 @@ def stall(fmu: Path, cache: Path, steps: int) -> dict[str, float]:
     """Instantiate time and the largest doStep of ``steps`` in a fresh plain-fmpy process
     (nothing of airspeed_fdi imported) with the kernel cache in ``cache``."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    env["AIRSPEED_FDI_CACHE_DIR"] = str(cache)
+    env["NUMBA_CACHE_DIR"] = str(cache)  # the library's kernel cache goes below it
     out = subprocess.run([sys.executable, "-c", STALL_SCRIPT, str(fmu), str(TRACE),
                           str(steps)], capture_output=True, text=True, env=env, check=True,
                          cwd=tempfile.gettempdir())

@@ -25,35 +25,17 @@ from __future__ import annotations
 
 import ctypes
 import pickle
-import re
 import sys
 import traceback
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Any
 
-import airspeed_fdi_fmu_numba
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
 _FMI_CLASS = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
 _HERE = Path(__file__).resolve().parent
-
-
-def _fmu_version(resources: Path = _HERE) -> str | None:
-    """The ``version`` of the FMU whose resources/ hold this module (None at build time)."""
-    xml = resources.parent / "modelDescription.xml"
-    try:
-        head = xml.read_text(encoding="utf-8", errors="replace")[:4000]
-    except OSError:
-        return None
-    match = re.search(r'<fmiModelDescription[^>]*\sversion="([^"]+)"', head)
-    return match.group(1) if match else None
-
-
-# before the slave imports airspeed_fdi: its kernels are cached in the user's cache folder
-_VERSION = _fmu_version()
-NUMBA_CACHE = airspeed_fdi_fmu_numba.install(_VERSION) if _VERSION else None
 
 
 class StepRefused(ValueError):
