@@ -26,7 +26,6 @@ from pythonfmu.enums import Fmi2Status
 
 from airspeed_fdi import __version__
 from airspeed_fdi.fmi.variables import airframe_io, airframe_parameters
-from airspeed_fdi.plant.flight import AircraftSim
 from airspeed_fdi.plant.scenario import Scenario
 
 PARAMETERS = airframe_parameters()
@@ -63,12 +62,14 @@ class AirframeSim(GuardedSlave, Fmi2Slave):
         super().__init__(**kwargs)
         register_variables(self, PARAMETERS + airframe_io())
         check_interface(self)
-        self.sim: AircraftSim | None = None
+        self.sim = None  # the airspeed_fdi.plant.flight.AircraftSim, at initialisation
         if in_fmu(self):  # compile (or load) the numba dynamics now, not in the first doStep
             compile_off_the_call_stack(self._warm_up)
 
     def _warm_up(self) -> None:
         """One sample of a default flight: numba compiles (or loads) the dynamics."""
+        from airspeed_fdi.plant.flight import AircraftSim  # its import loads the kernels
+
         sim = AircraftSim(scenario_from_parameters({v.name: v.start for v in PARAMETERS},
                                                    self._models_dir()))
         sim.step(True)
@@ -85,6 +86,8 @@ class AirframeSim(GuardedSlave, Fmi2Slave):
     def initialize(self) -> None:
         scenario = scenario_from_parameters({v.name: getattr(self, v.name) for v in PARAMETERS},
                                             self._models_dir())
+        from airspeed_fdi.plant.flight import AircraftSim
+
         self.sim = AircraftSim(scenario)
         self._publish(self.sim.sample)
 

@@ -32,7 +32,6 @@ from pythonfmu import DefaultExperiment, Fmi2Slave
 
 from airspeed_fdi import __version__
 from airspeed_fdi.config import DiagnoserConfig
-from airspeed_fdi.diagnoser import Diagnoser
 from airspeed_fdi.fmi.variables import diagnoser_variables
 from airspeed_fdi.signals import INPUT_NAMES, OUTPUT_NAMES
 
@@ -46,6 +45,15 @@ DEFAULTS_FILE = "airspeed_fdi_diagnoser_defaults.toml"
 STOP_TIME = 300.1
 
 
+def diagnoser_class() -> type:
+    """:class:`airspeed_fdi.diagnoser.Diagnoser`, imported on first use: importing it loads
+    (or compiles) the numba kernels, which must not happen on pythonfmu's call stack (see
+    ``compile_off_the_call_stack``), so the slave module does not import it at the top."""
+    from airspeed_fdi.diagnoser import Diagnoser
+
+    return Diagnoser
+
+
 def default_config(resources: str | None) -> DiagnoserConfig:
     """The configuration the FMU was built with (its parameters' start values)."""
     path = Path(resources) / DEFAULTS_FILE if resources else None
@@ -55,19 +63,27 @@ def default_config(resources: str | None) -> DiagnoserConfig:
 
 
 def warm_up(config: DiagnoserConfig, samples: int = 60) -> None:
-    """Run a throw-away Diagnoser over synthetic telemetry so that numba compiles (or loads
-    from its cache) every kernel the step uses, here rather than in the first detection step.
+    """Run throw-away Diagnosers over synthetic telemetry so that numba compiles (or loads
+    from its cache) every kernel a step can use, here rather than inside a doStep.
 
     ``settle_time = 0`` puts every sample through the GLRTs; the samples are a steady flight
-    with a deterministic wobble, a constant stretch (degenerate windows) and a step.
+    with a deterministic wobble, a constant stretch (degenerate windows) and a step.  Both
+    engines run: the compiled whole-step kernel and the objects (whose GLRTs have their own
+    kernel, used for a sample the compiled kernel hands back); reading a component half-way
+    also exercises the switch between the two.
     """
-    diagnoser = Diagnoser(config.replace(settle_time=0.0))
-    for k in range(samples):
-        wobble = math.sin(0.7 * k) + 0.5 * math.sin(2.3 * k)
-        v_pitot = 50.0 + (0.3 * wobble if k < samples // 3 else 0.0) + (
-            8.0 if k > 2 * samples // 3 else 0.0)
-        diagnoser.step(v_pitot, 48.0 + 0.2 * wobble, 0.3, 0.05, 75.0 + 0.5 * wobble, 0.05,
-                       300.0, True, dt=0.1)
+    config = config.replace(settle_time=0.0)
+    diagnoser_cls = diagnoser_class()
+    for engine in ("auto", "reference"):
+        diagnoser = diagnoser_cls(config, engine=engine)
+        for k in range(samples):
+            wobble = math.sin(0.7 * k) + 0.5 * math.sin(2.3 * k)
+            v_pitot = 50.0 + (0.3 * wobble if k < samples // 3 else 0.0) + (
+                8.0 if k > 2 * samples // 3 else 0.0)
+            diagnoser.step_values(v_pitot, 48.0 + 0.2 * wobble, 0.3, 0.05,
+                                  75.0 + 0.5 * wobble, 0.05, 300.0, True, dt=0.1)
+            if k == samples // 2:
+                diagnoser.logic  # noqa: B018 - the objects become current (a tune does this)
 
 
 def sample_time(step_size: float) -> float:
@@ -91,7 +107,7 @@ class AirspeedDiagnoser(GuardedSlave, Fmi2Slave):
         defaults = default_config(self.resources)
         register_variables(self, diagnoser_variables(defaults))
         check_interface(self)
-        self.diagnoser: Diagnoser | None = None
+        self.diagnoser = None  # the airspeed_fdi.diagnoser.Diagnoser, at initialisation
         if in_fmu(self):  # not at build time
             compile_off_the_call_stack(warm_up, defaults)
 
@@ -101,7 +117,7 @@ class AirspeedDiagnoser(GuardedSlave, Fmi2Slave):
             config = DiagnoserConfig(**values)
         except ValueError as exc:  # the message names the parameter and the bound
             raise ValueError(f"invalid parameter: {exc}") from None
-        self.diagnoser = Diagnoser(config)
+        self.diagnoser = diagnoser_class()(config)
 
     def tune(self, changes: dict[str, object]) -> None:
         """New thresholds / hold fraction for the running diagnoser (checked as a whole)."""

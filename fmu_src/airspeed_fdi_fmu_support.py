@@ -122,9 +122,10 @@ def compile_off_the_call_stack(fn: Any, *args: Any) -> Any:
 
 def in_fmu(slave: Any) -> bool:
     """The slave runs from an FMU's resources/ (False when pythonfmu's builder instantiates
-    it from fmu_src/ to write the modelDescription)."""
-    return bool(slave.resources) and (Path(slave.resources).parent
-                                      / "modelDescription.xml").is_file()
+    it from the script's folder to write the modelDescription).  Told by pythonfmu's
+    ``resources/slavemodule.txt``: fmpy's ``simulate_fmu`` extracts only resources/ and
+    binaries/, so modelDescription.xml is not always beside them."""
+    return bool(slave.resources) and (Path(slave.resources) / "slavemodule.txt").is_file()
 
 
 def check_interface(slave: Any) -> None:
