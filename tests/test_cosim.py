@@ -31,10 +31,10 @@ def test_connection_table_is_checked_against_the_fmus(fmu_dir):
 
 def test_master_stops_cleanly_on_an_fmu_error_with_its_log(fmu_dir):
     master = system_master(fmu_dir, step_size=0.05)  # the airframe samples at 0.1 s
-    with pytest.raises(FmuError, match=r"(?s)airframe: fmi2DoStep failed with status discard"
+    with pytest.raises(FmuError, match=r"(?s)airframe: fmi2DoStep failed with status error"
                                        r".*communication step 0.05 s") as info:
         master.run(1.0)
-    assert info.value.instance == "airframe" and info.value.status == 2
+    assert info.value.instance == "airframe" and info.value.status == 3  # fmi2Error
 
 
 def test_master_result_rows_and_csv(fmu_dir, tmp_path):
