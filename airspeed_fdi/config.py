@@ -14,10 +14,18 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from airspeed_fdi.channels import (
+    ChannelConfig,
+    DetectorConfig,
+    detectors_from_json,
+    detectors_to_json,
+    flat_from_tables,
+    legacy_channels,
+)
+from airspeed_fdi.decision import ALARM_RULES
 from airspeed_fdi.params import check_value, param
 from airspeed_fdi.propeller import BANSHEE_DIAMETER_M, BANSHEE_K_T0, BANSHEE_K_T1
 
-ALARM_RULES = ("paper", "two_of_three")
 ISOLATIONS = ("table", "direction")
 OBSERVER_MODELS = ("one", "two")
 NULL_SCALES = ("h1", "refit")
@@ -111,13 +119,35 @@ class DiagnoserConfig:
     # --- input validity
     v_max: float = param(150.0, "m/s", "largest credible airspeed / ground speed", 0.0,
                       strict_lo=True)
+    # --- channels: detectors beside each channel's Cauchy GLRT (TOML tables
+    # [diagnoser.channels.rN], see airspeed_fdi.channels); kept as canonical JSON so that it
+    # is one FMU String parameter like the others; "" = none (the paper's scheme)
+    extra_detectors: str = param(
+        "", "", "detectors beside the channels' GLRTs (streaming path), JSON "
+        "[[channel, {kind, threshold, option: value, ...}], ...]; '' = none")
 
     def __post_init__(self) -> None:
         # one check for every field from its metadata (type, finite, bounds, choices),
         # raising ValueError naming DiagnoserConfig.<field>; ints and floats are normalised
+        extras = self.extra_detectors
+        if not isinstance(extras, str):  # (channel, DetectorConfig) pairs from Python
+            object.__setattr__(self, "extra_detectors", detectors_to_json(extras))
         for f in dataclasses.fields(self):
             object.__setattr__(self, f.name,
                                check_value("DiagnoserConfig", f, getattr(self, f.name), ""))
+        # canonical form, validated (ValueError naming the entry and option)
+        object.__setattr__(self, "extra_detectors", detectors_to_json(
+            detectors_from_json(self.extra_detectors, "DiagnoserConfig.extra_detectors")))
+
+    @property
+    def extra_detector_configs(self) -> tuple[tuple[str, DetectorConfig], ...]:
+        """The detectors beside the channels' GLRTs as (channel name, DetectorConfig)."""
+        return detectors_from_json(self.extra_detectors, "DiagnoserConfig.extra_detectors")
+
+    @property
+    def channels(self) -> tuple[ChannelConfig, ...]:
+        """The residual channels R1..R3 (residual, whitening, detectors, thresholds)."""
+        return legacy_channels(self)
 
     # ------------------------------------------------------------------ presets
     @classmethod
@@ -133,10 +163,25 @@ class DiagnoserConfig:
     @classmethod
     def from_dict(cls, values: dict[str, Any], source: str = "config") -> DiagnoserConfig:
         """Build from a mapping; unknown keys raise ValueError naming the key and source."""
+        values = dict(values)
         names = {f.name for f in dataclasses.fields(cls)}
+        tables = values.pop("channels", None)
         unknown = sorted(set(values) - names)
         if unknown:
             raise ValueError(f"{source}: unknown DiagnoserConfig key(s): {', '.join(unknown)}")
+        if tables is not None:
+            flat, extras = flat_from_tables(tables, source)
+            both = sorted(set(flat) & set(values))
+            for key in both:
+                if flat[key] != values[key]:
+                    raise ValueError(f"{source}: {key} = {values[key]!r} and the channel "
+                                     f"tables' {flat[key]!r} disagree")
+            values.update(flat)
+            if extras:
+                if values.get("extra_detectors"):
+                    raise ValueError(f"{source}: give the extra detectors either as "
+                                     f"extra_detectors or in the channel tables, not both")
+                values["extra_detectors"] = extras
         return cls(**values)
 
     @classmethod

@@ -139,5 +139,7 @@ class AirspeedDiagnoser(GuardedSlave, Fmi2Slave):
         if not (step_size > 0.0 and math.isfinite(step_size)):
             raise StepRefused(f"the communication step must be a positive number of "
                               f"seconds (the sample time), got {step_size!r}")
-        values = self.diagnoser.step_values(*_INPUTS(self), dt=sample_time(step_size))
+        inputs = dict(zip(INPUT_NAMES, _INPUTS(self), strict=True))  # the inputs by name
+        values = self.diagnoser.step_values(**inputs, dt=sample_time(step_size))
+        self.__dict__.update(zip(OUTPUT_NAMES, values, strict=True))  # the outputs by name
         self.__dict__.update(zip(OUTPUT_NAMES, values, strict=True))  # the outputs by name

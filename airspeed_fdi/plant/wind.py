@@ -20,7 +20,10 @@ altitude between 1000 and 2000 ft.
 Patchiness (optional): real turbulence comes in patches; the three components can be
 multiplied by a common envelope exp(lambda z - lambda^2), z a unit Gauss-Markov process of
 correlation length ``patch_length_m``. E[envelope^2] = 1, so the intensities are kept and the
-spectra change only below V / patch_length; the marginal becomes heavy-tailed.
+spectra change only below V / patch_length; the marginal becomes heavy-tailed. The envelope
+of each flight is in its truth (``turbulence_envelope``, ``in_patch``: see
+:mod:`airspeed_fdi.plant.conditions`); with lambda = 0.8 the patchy "moderate" is at severe
+intensity or worse ~10 % of the time (docs/conditions.md).
 
 Mean wind: speed_ref at reference altitude, power-law profile W(h) = W_ref (h / h_ref)^p,
 ``direction`` = the direction TOWARDS which it blows (rad from north, as the diagnoser's psi_w).
@@ -194,9 +197,19 @@ class Turbulence:
 
     def block(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The next ``n`` samples of (u_g, v_g, w_g) [m/s]."""
+        u, v, w, _ = self.block_with_envelope(n)
+        return u, v, w
+
+    def block_with_envelope(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                   np.ndarray]:
+        """The next ``n`` samples of (u_g, v_g, w_g) [m/s] and of the patch envelope [1].
+
+        The envelope is the factor exp(lambda z - lambda^2) on the nominal Dryden intensities
+        (ones without patches or without turbulence); the draws are those of :meth:`block`.
+        """
         if not self.active:
             z = np.zeros(n)
-            return z, z, z
+            return z, z, z, np.ones(n)
         noise = self.rng.standard_normal((3, n)) * math.sqrt(math.pi / self.dt)
         out = []
         for i, (b, a) in enumerate(self.filters):
@@ -210,7 +223,9 @@ class Turbulence:
             lam = self.intermittency
             env = np.exp(lam * z - lam * lam)
             out = [y * env for y in out]
-        return out[0], out[1], out[2]
+        else:
+            env = np.ones(n)
+        return out[0], out[1], out[2], env
 
 
 def mean_wind(spec: WindSpec, h: float) -> tuple[float, float, float, float]:
