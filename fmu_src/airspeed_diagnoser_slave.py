@@ -142,4 +142,3 @@ class AirspeedDiagnoser(GuardedSlave, Fmi2Slave):
         inputs = dict(zip(INPUT_NAMES, _INPUTS(self), strict=True))  # the inputs by name
         values = self.diagnoser.step_values(**inputs, dt=sample_time(step_size))
         self.__dict__.update(zip(OUTPUT_NAMES, values, strict=True))  # the outputs by name
-        self.__dict__.update(zip(OUTPUT_NAMES, values, strict=True))  # the outputs by name
