@@ -49,20 +49,6 @@ def scenario_from_parameters(values: dict[str, Any],
     return Scenario.from_dict(data, source="AirframeSim parameters", models_dir=models_dir)
 
 
-def make_sim(scenario: Scenario) -> Any:
-    """The step-able flight: :class:`CompiledAircraftSim` (each step one compiled call,
-    bit-identical to :class:`AircraftSim`, 3-4x faster) when the scenario's backend resolves
-    to numba, else the :class:`AircraftSim` step loop (a host without numba)."""
-    from airspeed_fdi.plant import backend
-    from airspeed_fdi.plant.flight import AircraftSim
-
-    if backend.resolve(scenario.flight.backend) == "numba":
-        from airspeed_fdi.plant.compiled_sim import CompiledAircraftSim
-
-        return CompiledAircraftSim(scenario)
-    return AircraftSim(scenario)
-
-
 class AirframeSim(GuardedSlave, Fmi2Slave):
     author = "airspeed-fdi"
     description = ("Fixed-wing UAV (Banshee-class) flight simulation: 6-DOF-reduced dynamics, "
@@ -82,8 +68,10 @@ class AirframeSim(GuardedSlave, Fmi2Slave):
 
     def _warm_up(self) -> None:
         """One sample of a default flight: numba compiles (or loads) the dynamics."""
-        sim = make_sim(scenario_from_parameters({v.name: v.start for v in PARAMETERS},
-                                                self._models_dir()))
+        from airspeed_fdi.plant.flight import AircraftSim  # its import loads the kernels
+
+        sim = AircraftSim(scenario_from_parameters({v.name: v.start for v in PARAMETERS},
+                                                   self._models_dir()))
         sim.step(True)
 
     def _models_dir(self) -> Path | None:
@@ -98,7 +86,9 @@ class AirframeSim(GuardedSlave, Fmi2Slave):
     def initialize(self) -> None:
         scenario = scenario_from_parameters({v.name: getattr(self, v.name) for v in PARAMETERS},
                                             self._models_dir())
-        self.sim = make_sim(scenario)
+        from airspeed_fdi.plant.flight import AircraftSim
+
+        self.sim = AircraftSim(scenario)
         self._publish(self.sim.sample)
 
     def advance(self, current_time: float, step_size: float) -> None:
