@@ -14,6 +14,8 @@ import warnings
 from pathlib import Path
 from typing import Any
 
+from airspeed_fdi.logs.cli import add_table_options
+
 
 def add_log_options(p: argparse.ArgumentParser, calibrate: bool = False) -> None:
     """Options shared by ``fit`` and ``calibrate --logs`` for reading logs (``calibrate``:
@@ -29,15 +31,7 @@ def add_log_options(p: argparse.ArgumentParser, calibrate: bool = False) -> None
     p.add_argument("--start", type=finite, metavar="S",
                    help="use each log from this time [s] (unless it names LOG@START:STOP)")
     p.add_argument("--stop", type=finite, metavar="S", help="use each log up to this time [s]")
-    p.add_argument("--format", choices=("ulog", "dataflash", "tlog", "csv"),
-                   help="log format (default: detected from the content)")
-    p.add_argument("--rate", type=positive, default=10.0, metavar="HZ",
-                   help="rate of the resampled table (default 10 Hz)")
-    p.add_argument("--columns", type=Path, metavar="TOML",
-                   help="CSV column mapping ([columns] signal = 'column:unit')")
-    p.add_argument("--column", action="append", default=[], metavar="SIGNAL=COLUMN[:UNIT]",
-                   help="one CSV column mapping entry, e.g. v_pitot=ias:knots; overrides "
-                   "only that signal (repeatable)")
+    add_table_options(p)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -9,7 +9,7 @@ from pathlib import Path
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    from airspeed_fdi.cli import finite, positive
+    from airspeed_fdi.cli import finite
 
     p = subparsers.add_parser(
         "replay", help="replay a flight log through the diagnoser",
@@ -29,6 +29,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="run the diagnoser FMU through fmpy instead of the library")
     p.add_argument("--fmu", type=Path, default=None, metavar="PATH",
                    help="the FMU for --via-fmu (default build/fmus/AirspeedDiagnoser.fmu)")
+    add_table_options(p)
+    p.add_argument("--nprop-fit", metavar="START:STOP",
+                   help="fault-free stretch [s] for the throttle -> n_prop fallback")
+    p.add_argument("--start", type=finite, metavar="S", help="replay from this time [s]")
+    p.add_argument("--stop", type=finite, metavar="S", help="replay up to this time [s]")
+    p.add_argument("--no-plot", action="store_true", help="do not draw the figure")
+    p.set_defaults(func=run)
+
+
+def add_table_options(p: argparse.ArgumentParser) -> None:
+    """The options that say how a log becomes a telemetry table (format, rate, CSV column
+    mapping), shared by ``replay``, ``fit`` and ``calibrate --logs``."""
+    from airspeed_fdi.cli import positive
+
     p.add_argument("--format", choices=("ulog", "dataflash", "tlog", "csv"),
                    help="log format (default: detected from the content)")
     p.add_argument("--rate", type=positive, default=10.0, metavar="HZ",
@@ -38,15 +52,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--column", action="append", default=[], metavar="SIGNAL=COLUMN[:UNIT]",
                    help="one CSV column mapping entry, e.g. v_pitot=ias:knots; overrides "
                         "only that signal (repeatable)")
-    p.add_argument("--nprop-fit", metavar="START:STOP",
-                   help="fault-free stretch [s] for the throttle -> n_prop fallback")
-    p.add_argument("--start", type=finite, metavar="S", help="replay from this time [s]")
-    p.add_argument("--stop", type=finite, metavar="S", help="replay up to this time [s]")
-    p.add_argument("--no-plot", action="store_true", help="do not draw the figure")
-    p.set_defaults(func=run)
 
 
-def _window(text: str) -> tuple[float, float]:
+def parse_window(text: str) -> tuple[float, float]:
+    """``--nprop-fit START:STOP`` [s] as (start, stop); ValueError naming the option."""
     try:
         a, b = (float(x) for x in text.split(":"))
     except ValueError:
@@ -86,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         config = DiagnoserConfig.from_toml(args.config) if args.config else DiagnoserConfig()
         fault = parse_fault(args.inject) if args.inject else None
-        fit = _window(args.nprop_fit) if args.nprop_fit else None
+        fit = parse_window(args.nprop_fit) if args.nprop_fit else None
         columns = _columns(args)
         log = read_log(args.log, format=args.format, rate_hz=args.rate, columns=columns,
                        config=config, fit_window=fit)

@@ -14,6 +14,8 @@ import signal
 import sys
 from pathlib import Path
 
+from airspeed_fdi.logs.cli import parse_window
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     from airspeed_fdi.cli import positive, positive_int
@@ -61,16 +63,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _window(text: str) -> tuple[float, float]:
-    try:
-        a, b = (float(x) for x in text.split(":"))
-    except ValueError:
-        raise ValueError(f"--nprop-fit {text!r}: expected START:STOP in seconds") from None
-    if not b > a:
-        raise ValueError(f"--nprop-fit {text!r}: STOP must be after START")
-    return a, b
-
-
 def _map(text: str):
     from airspeed_fdi.logs.nprop_fallback import ThrottleMap
 
@@ -92,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
 
     try:  # every user error is a ValueError naming the option, file or connection
         config = DiagnoserConfig.from_toml(args.config) if args.config else DiagnoserConfig()
-        window = _window(args.nprop_fit) if args.nprop_fit else None
+        window = parse_window(args.nprop_fit) if args.nprop_fit else None
         fmap = _map(args.nprop_map) if args.nprop_map else None
         hook = AlarmHook(args.on_alarm) if args.on_alarm else None
         key_text = args.signing_key or environment_key()
