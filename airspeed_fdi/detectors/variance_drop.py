@@ -151,12 +151,7 @@ class VarianceDrop:
         rho = np.cumsum(self._sq[:n]) / (lengths * self.reference_power)
         rho = np.maximum(rho, 1e-300)
         llr = np.where(rho < 1.0, 0.5 * lengths * (rho - 1.0 - np.log(rho)), 0.0)
-        llr[: p.min_samples - 1] = 0.0
-        a = int(np.argmax(llr))
-        self.statistic = float(llr[a])
-        self.onset = a
-        self.estimate = float(rho[a]) if self.statistic > 0.0 else 1.0
-        return self.statistic
+        return self._take_max(llr, rho)
 
     def _update_external(self, d: float, dy: float) -> float:
         p = self.params
@@ -172,7 +167,12 @@ class VarianceDrop:
         sy = np.maximum(np.cumsum(self._ref_sq[:n]) * p.reference_gain ** 2, 1e-300)
         rho = np.maximum(np.cumsum(self._sq[:n]) / sy, 1e-300)
         llr = np.where(rho < 1.0, lengths * np.log((1.0 + rho) / (2.0 * np.sqrt(rho))), 0.0)
-        llr[: p.min_samples - 1] = 0.0
+        return self._take_max(llr, rho)
+
+    def _take_max(self, llr: np.ndarray, rho: np.ndarray) -> float:
+        """Maximise the LLR over the onset (the first min_samples - 1 lengths excluded): set
+        statistic, onset and the variance-ratio estimate; returns the statistic."""
+        llr[: self.params.min_samples - 1] = 0.0
         a = int(np.argmax(llr))
         self.statistic = float(llr[a])
         self.onset = a
