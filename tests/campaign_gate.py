@@ -25,7 +25,10 @@ def gated(task: Any, gate_dir: str, hold: tuple[int, ...], fn: Any = None) -> di
         from airspeed_fdi.campaign.runner import run_task as fn
     gate = Path(gate_dir)
     if task.seed in hold and not (gate / "release").exists():
-        (gate / f"held-{task.seed}").write_text(str(os.getpid()))
+        # Written whole, then renamed: a reader that sees the file sees the pid in it.
+        partial = gate / f".held-{task.seed}.{os.getpid()}"
+        partial.write_text(str(os.getpid()))
+        os.replace(partial, gate / f"held-{task.seed}")
         deadline = time.monotonic() + HOLD_TIMEOUT_S
         while not (gate / "release").exists():
             if time.monotonic() > deadline:
