@@ -23,7 +23,10 @@ from __future__ import annotations
 
 import logging
 import math
+import os
+import socket
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Callable, Iterable, Mapping
@@ -54,6 +57,42 @@ class CampaignRun:
     batches: int = 0  #: batches run by this call
     #: (seconds since the call started, flight hours finished) after each batch
     timeline: list[tuple[float, float]] = field(default_factory=list)
+    #: one :class:`BatchTiming` per batch run by this call, in the order they finished
+    batch_log: list[BatchTiming] = field(default_factory=list)
+    #: id -> CPU time of the flight's own thread [s] (flights run by this call)
+    flight_cpu_s: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class BatchTiming:
+    """Where and how long one batch ran (clocks of the worker that ran it).
+
+    ``cpu_s`` is the CPU time of the thread that flew the batch, ``process_cpu_s`` that of
+    the whole worker process meanwhile (Dask's own threads included), ``wait_s`` the time the
+    flying thread was ready to run but waited for a core (Linux ``schedstat``; NaN
+    elsewhere): the share of the wall time that other load on the machine took.
+    """
+
+    worker: str  #: ``host:pid`` of the worker process
+    start: float  #: wall clock (``time.time()``) at the start [s]
+    stop: float  #: ... and at the end [s]
+    cpu_s: float
+    process_cpu_s: float
+    wait_s: float
+    flights: int
+
+    @property
+    def wall_s(self) -> float:
+        return self.stop - self.start
+
+
+def _run_queue_wait_s() -> float:
+    """Time this thread has spent runnable but waiting for a CPU [s] (NaN if unknown)."""
+    try:
+        with open(f"/proc/self/task/{threading.get_native_id()}/schedstat") as fh:
+            return int(fh.read().split()[1]) * 1e-9
+    except (OSError, ValueError, IndexError):
+        return math.nan
 
 
 def _user_error(message: str) -> Exception:
@@ -96,20 +135,32 @@ def run_batch(fn: TaskFn, tasks: list[FlightTask]) -> dict[str, Any]:
     """Fly a batch (what a Dask worker runs): packed results and the failures.
 
     Returns ``{"packed": store.pack(...) of the flights that worked (with their ``task``
-    JSON), "failed": [(task id, one-line error, traceback)]}``.
+    JSON), "failed": [(task id, one-line error, traceback)], "timing": BatchTiming,
+    "flight_cpu_s": {task id: CPU time of the flight [s]}}``.
     """
-    ids, results, failed = [], [], []
+    start, cpu0, proc0 = time.time(), time.thread_time(), time.process_time()
+    wait0 = _run_queue_wait_s()
+    ids, results, failed, flight_cpu = [], [], [], {}
     for task in tasks:
+        c0 = time.thread_time()
         try:
             result = dict(fn(task))
         except Exception as exc:  # noqa: BLE001 - recorded, campaign goes on
             line = f"{type(exc).__name__}: {exc}".splitlines()[0]
             failed.append((task.task_id, line, traceback.format_exc()))
             continue
+        finally:
+            flight_cpu[task.task_id] = time.thread_time() - c0
         result["task"] = task.to_json()
         ids.append(task.task_id)
         results.append(result)
-    return {"packed": store.pack(ids, results) if ids else None, "failed": failed}
+    packed = store.pack(ids, results) if ids else None
+    timing = BatchTiming(worker=f"{socket.gethostname()}:{os.getpid()}", start=start,
+                         stop=time.time(), cpu_s=time.thread_time() - cpu0,
+                         process_cpu_s=time.process_time() - proc0,
+                         wait_s=_run_queue_wait_s() - wait0, flights=len(tasks))
+    return {"packed": packed, "failed": failed, "timing": timing,
+            "flight_cpu_s": flight_cpu}
 
 
 def _progress(tasks: list[FlightTask], n_total: int, n_done: int, enabled: bool):
@@ -191,6 +242,9 @@ def run_campaign(tasks: Iterable[FlightTask], outdir: str | Path, fn: TaskFn,
             run.failed[task_id] = line
         run.hours_computed += sum(t.hours for t in batch if t.task_id in run.results)
         run.batches += 1
+        if out.get("timing") is not None:
+            run.batch_log.append(out["timing"])
+            run.flight_cpu_s.update(out["flight_cpu_s"])
         run.timeline.append((time.perf_counter() - start, run.hours_computed))
         done += len(batch)
         bar.update(sum(t.hours for t in batch))
