@@ -4,7 +4,9 @@
         [--baseline-hours 50] [--report-hours 1000] [--repeats 3] [--engine-flights 2000]
         [--skip-run]
 
-1. *One flight's split*: plant, each scheme, baselines [s per flight hour] (also the warm-up).
+1. *One flight's split*: plant, each scheme, baselines [s per flight hour], on the first
+   flight of a process (imports, numba caches: what a worker pays once) and on the next
+   ones of the mix (the steady cost per flight hour).
 1b. *Engine cost*: ``--engine-flights`` flights that cost nothing (a real flight's canned
    summary) through the engine on 2 workers, one Dask task per flight vs batched: the
    per-flight cost of scheduling, transfer and storing, i.e. the engine's ceiling.
@@ -15,7 +17,16 @@
    the same flights with one Dask task and one file per flight (the scheduling before
    batches).  Flight hours per minute are given including the cluster's start-up and in the
    steady state (from the first to the last finished batch).
-3. *Parallel efficiency*: ``--eff-hours`` of the same mix on 1 and on 2 workers.
+3. *Parallel efficiency*: ``--eff-hours`` of the same mix on 1 and on 2 workers.  On a
+   shared machine the wall clock mostly measures the other users' load, so the efficiency is
+   also given from CPU-time accounting (:func:`accounting`): each batch records the CPU time
+   of its worker process and the time its thread waited for a core (Linux ``schedstat``).
+   Efficiency = (CPU per flight hour on 1 worker / CPU per flight hour on 2: the work that
+   parallel running adds) x (utilisation on 2 / utilisation on 1: the time workers sat
+   without a batch).  That is the speed-up two otherwise idle cores would give.
+
+Every throughput line also gives the CPU seconds per flight hour (flights' threads and the
+worker processes), the run-queue wait per flight hour, the steal and the load average.
 4. *Report*: a synthetic store of ``--report-hours`` flight hours (the evaluation mix; each
    flight's summary drawn like a real one of its kind: the same names, shapes and sizes) is
    written in batches; then load + ``analyse_evaluation`` + ``evaluation_report`` (figures
@@ -90,12 +101,55 @@ def load() -> str:
     return "load average {:.1f} {:.1f} {:.1f}".format(*os.getloadavg())
 
 
+def accounting(run: Any, workers: int) -> dict[str, float]:
+    """CPU-time accounting of a campaign run from its batch log [s per flight hour, fractions].
+
+    ``cpu``: CPU of the flights' threads; ``process_cpu``: CPU of the worker processes while
+    they flew (Dask's own threads included); ``wait``: time the flying threads were ready but
+    waited for a core (other load); ``utilisation``: the share of the workers' time (from the
+    first batch's start to the last batch's end, per worker slot) spent with a batch, less
+    the waits, over that time less the waits: 1 = no worker ever sat idle for want of work.
+    """
+    log = run.batch_log
+    fh = run.hours_computed
+    t0 = min(b.start for b in log)
+    t1 = max(b.stop for b in log)
+    wait = sum(b.wait_s for b in log)
+    busy = sum(b.wall_s for b in log)
+    span = workers * (t1 - t0)
+    return {"cpu": sum(run.flight_cpu_s.values()) / fh,
+            "process_cpu": sum(b.process_cpu_s for b in log) / fh,
+            "wait": wait / fh, "utilisation": (busy - wait) / (span - wait),
+            "workers_seen": float(len({b.worker for b in log}))}
+
+
+def cpu_line(acc: dict[str, float]) -> str:
+    return (f"CPU {acc['cpu']:.3f} s/fh in the flights, {acc['process_cpu']:.3f} in the "
+            f"worker processes, run-queue wait {acc['wait']:.3f} s/fh, utilisation "
+            f"{acc['utilisation']:.0%}")
+
+
+def _stat() -> list[int]:
+    with open("/proc/stat") as fh:
+        return [int(x) for x in fh.readline().split()[1:]]
+
+
+def steal_share(before: list[int], after: list[int]) -> str:
+    """The machine's CPU time split over a run (user+nice, system, idle, steal)."""
+    d = [b - a for a, b in zip(before, after, strict=True)]
+    total = max(1, sum(d[:8]))
+    return (f"machine: user {(d[0] + d[1]) / total:.0%}, system {d[2] / total:.0%}, idle "
+            f"{d[3] / total:.0%}, steal {d[7] / total:.0%}")
+
+
 def fly(tasks: list[FlightTask], workers: int, **kw: Any) -> tuple[float, float, Any]:
     out = tempfile.mkdtemp(prefix="bench_campaign_")
+    before = _stat()
     try:
         run = run_campaign(tasks, out, run_task, workers=workers, progress=False, **kw)
     finally:
         shutil.rmtree(out, ignore_errors=True)
+    run.machine = steal_share(before, _stat())
     if run.failed:
         raise SystemExit(f"{len(run.failed)} flights failed: {next(iter(run.failed.values()))}")
     whole, steady = rate(run, sum(t.hours for t in tasks))
@@ -207,6 +261,32 @@ def bench_report(hours: float, repeats: int) -> None:
                   f"{span(ana)} + report/figures {span(rep)}")
 
 
+def split(hours: float) -> None:
+    """Where a flight's time goes, in this process: the first flight (imports, numba caches
+    loaded: what every worker pays once) and the next ``hours`` of the mix [s per fh]."""
+    _, tasks = campaign_tasks(hours)
+
+    def parts(r: dict[str, Any]) -> dict[str, float]:
+        return {k.replace(".wall_s", "").replace("_wall_s", ""): float(v)
+                for k, v in r.items() if k.endswith("wall_s")}
+
+    c0 = time.process_time()
+    first = run_task(tasks[0])
+    first_cpu = time.process_time() - c0
+    print(f"first flight of a process ({tasks[0].hours:.2f} fh): " + ", ".join(
+        f"{k} {v:.2f} s" for k, v in parts(first).items()) + f"; CPU {first_cpu:.2f} s")
+    total: dict[str, float] = {}
+    c0 = time.process_time()
+    for task in tasks[1:]:
+        for k, v in parts(run_task(task)).items():
+            total[k] = total.get(k, 0.0) + v
+    cpu = time.process_time() - c0
+    fh = sum(t.hours for t in tasks[1:])
+    print(f"next {fh:.1f} fh of the mix ({len(tasks) - 1} flights) [s per flight hour]: "
+          + ", ".join(f"{k} {v / fh:.3f}" for k, v in total.items())
+          + f"; CPU {cpu / fh:.3f}; {load()}")
+
+
 _SUMMARY: dict[str, Any] = {}
 
 
@@ -247,23 +327,26 @@ def main() -> None:
     p.add_argument("--repeats", type=int, default=3, help="repeats of the report build")
     p.add_argument("--engine-flights", type=int, default=2000,
                    help="canned flights of the engine-cost benchmark")
+    p.add_argument("--eff-repeats", type=int, default=2,
+                   help="repeats of the 1- and 2-worker efficiency runs (alternating order)")
+    p.add_argument("--split-hours", type=float, default=5.0,
+                   help="flight hours of the mix flown in-process for the split")
     p.add_argument("--skip-run", action="store_true", help="only the report benchmark")
     args = p.parse_args()
     if args.engine_flights > 0:
         bench_engine(args.engine_flights)
     if not args.skip_run:
-        one = run_task(campaign_tasks(1.0)[1][0])  # warm-up (numba) and the split
-        print("one flight [s per flight hour]: " + ", ".join(
-            f"{k.replace('.wall_s', '').replace('_wall_s', '')} "
-            f"{float(v) / (float(one['end_s']) / 3600.0):.3f}"
-            for k, v in one.items() if k.endswith("wall_s")))
+        split(args.split_hours)
         _, tasks = campaign_tasks(args.hours)
         fh = sum(t.hours for t in tasks)
         whole, steady, run = fly(tasks, 2)
+        acc = accounting(run, 2)
         print(f"\n== throughput, 2 workers, {fh:.1f} fh ({len(tasks)} flights, "
               f"{run.batches} batches): {whole:.1f} fh/min with start-up "
               f"({run.wall_s:.1f} s), {steady:.1f} fh/min steady; goal 300; workers busy "
-              f"{busy(run, 2):.0%}; {load()}")
+              f"{busy(run, 2):.0%}; {load()}\n   {cpu_line(acc)}; {run.machine}\n"
+              f"   two idle cores at this CPU cost and utilisation: "
+              f"{120.0 * acc['utilisation'] / acc['process_cpu']:.0f} fh/min")
         _, base = campaign_tasks(args.baseline_hours)
         bh = sum(t.hours for t in base)
         whole_b, steady_b, run_b = fly(base, 2, batch_hours=1e-9)
@@ -274,15 +357,27 @@ def main() -> None:
               f"{run_n.batches} tasks, busy {busy(run_n, 2):.0%}); {load()}")
         _, eff = campaign_tasks(args.eff_hours)
         eh = sum(t.hours for t in eff)
-        rates = {w: fly(eff, w) for w in (1, 2)}
-        for w, (wh, st, r) in rates.items():
-            print(f"   {eh:.1f} fh on {w} worker(s): {wh:.1f} fh/min with start-up "
-                  f"({r.wall_s:.1f} s), {st:.1f} steady, workers busy {busy(r, w):.0%}; "
-                  f"{load()}")
-        for i, label in ((0, "with start-up"), (1, "steady")):
-            s = rates[2][i] / rates[1][i]
-            print(f"== 1 -> 2 workers on {eh:.0f} fh, {label}: speed-up {s:.2f}, parallel "
-                  f"efficiency {s / 2:.0%} (goal 80 %)")
+        effs: dict[str, list[float]] = {"wall": [], "steady": [], "cpu": []}
+        for rep in range(args.eff_repeats):
+            order = (1, 2) if rep % 2 == 0 else (2, 1)
+            rates = {w: fly(eff, w) for w in order}
+            accs = {w: accounting(rates[w][2], w) for w in order}
+            for w in (1, 2):
+                wh, st, r = rates[w]
+                print(f"   {eh:.1f} fh on {w} worker(s): {wh:.1f} fh/min with start-up "
+                      f"({r.wall_s:.1f} s), {st:.1f} steady, workers busy {busy(r, w):.0%}; "
+                      f"{load()}\n      {cpu_line(accs[w])}; {r.machine}")
+            effs["wall"].append(rates[2][0] / rates[1][0] / 2)
+            effs["steady"].append(rates[2][1] / rates[1][1] / 2)
+            effs["cpu"].append(accs[1]["process_cpu"] / accs[2]["process_cpu"]
+                               * accs[2]["utilisation"] / accs[1]["utilisation"])
+            print(f"   repeat {rep + 1}: efficiency by wall clock {effs['wall'][-1]:.0%} "
+                  f"(steady {effs['steady'][-1]:.0%}), by CPU accounting "
+                  f"{effs['cpu'][-1]:.0%}")
+        print(f"== 1 -> 2 workers on {eh:.0f} fh, {args.eff_repeats} repeat(s): parallel "
+              f"efficiency by CPU accounting {span([100 * e for e in effs['cpu']], '.0f')} %, "
+              f"by wall clock {span([100 * e for e in effs['wall']], '.0f')} % with start-up, "
+              f"{span([100 * e for e in effs['steady']], '.0f')} % steady (goal 80 %)")
     bench_report(args.report_hours, args.repeats)
 
 
