@@ -27,6 +27,9 @@
 
 Every throughput line also gives the CPU seconds per flight hour (flights' threads and the
 worker processes), the run-queue wait per flight hour, the steal and the load average.
+3b. *Dask's profiler*: ``--profiler-hours`` of the mix on 2 workers, alternating the
+   engine's workers (statistical profiler off) with Dask's default (on, the old path):
+   the CPU time the worker processes spend beside the flights, per flight hour.
 4. *Report*: a synthetic store of ``--report-hours`` flight hours (the evaluation mix; each
    flight's summary drawn like a real one of its kind: the same names, shapes and sizes) is
    written in batches; then load + ``analyse_evaluation`` + ``evaluation_report`` (figures
@@ -331,6 +334,8 @@ def main() -> None:
                    help="repeats of the 1- and 2-worker efficiency runs (alternating order)")
     p.add_argument("--split-hours", type=float, default=5.0,
                    help="flight hours of the mix flown in-process for the split")
+    p.add_argument("--profiler-hours", type=float, default=10.0,
+                   help="flight hours of each profiler on/off run (0: skip)")
     p.add_argument("--skip-run", action="store_true", help="only the report benchmark")
     args = p.parse_args()
     if args.engine_flights > 0:
@@ -378,7 +383,32 @@ def main() -> None:
               f"efficiency by CPU accounting {span([100 * e for e in effs['cpu']], '.0f')} %, "
               f"by wall clock {span([100 * e for e in effs['wall']], '.0f')} % with start-up, "
               f"{span([100 * e for e in effs['steady']], '.0f')} % steady (goal 80 %)")
+    if args.profiler_hours > 0 and not args.skip_run:
+        bench_profiler(args.profiler_hours, args.repeats)
     bench_report(args.report_hours, args.repeats)
+
+
+def bench_profiler(hours: float, repeats: int) -> None:
+    """Worker-process CPU beside the flights, profiler off (engine) vs on (Dask default)."""
+    from airspeed_fdi.campaign import engine
+
+    _, tasks = campaign_tasks(hours)
+    fh = sum(t.hours for t in tasks)
+    print(f"\n== Dask's statistical profiler, {fh:.1f} fh on 2 workers, {repeats} alternating "
+          "pairs [s per fh]")
+    mine = dict(engine.LOCAL_WORKER_CONFIG)
+    extra: dict[str, list[float]] = {"off": [], "on": []}
+    try:
+        for rep in range(repeats):
+            for label in (("off", "on") if rep % 2 == 0 else ("on", "off")):
+                engine.LOCAL_WORKER_CONFIG = mine if label == "off" else {}
+                acc = accounting(fly(tasks, 2)[2], 2)
+                extra[label].append(acc["process_cpu"] - acc["cpu"])
+                print(f"   profiler {label:>3}: {cpu_line(acc)}; {load()}")
+    finally:
+        engine.LOCAL_WORKER_CONFIG = mine
+    print(f"   worker processes beyond the flights: profiler off {span(extra['off'], '.3f')}"
+          f" s/fh, on (Dask default) {span(extra['on'], '.3f')} s/fh")
 
 
 if __name__ == "__main__":

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+import time
+
 import numpy as np
 import pytest
 
@@ -179,3 +182,49 @@ def test_unreachable_scheduler_is_a_clear_user_error(tmp_path):
     with pytest.raises(UserError, match=r"--scheduler tcp://127\.0\.0\.1:9: cannot reach"):
         run_campaign(_tasks(1), tmp_path, fake_run, scheduler="tcp://127.0.0.1:9",
                      progress=False, connect_timeout_s=1.0)
+
+
+def busy_run(task: FlightTask) -> dict:
+    """A flight that burns a known amount of CPU (a few ms per seed unit)."""
+    t0 = time.thread_time()
+    x = 0.0
+    while time.thread_time() - t0 < 0.002 * (1 + task.seed % 3):
+        x += 1.0
+    return {"value": x, "ff_hours": task.hours}
+
+
+def test_batches_account_their_cpu_time_and_waits(tmp_path):
+    tasks = _tasks(6)
+    run = run_campaign(tasks, tmp_path, busy_run, workers=0, progress=False,
+                       batch_hours=2 * 120.0 / 3600.0)
+    assert run.batches == 3 and len(run.batch_log) == 3
+    assert sorted(run.flight_cpu_s) == sorted(t.task_id for t in tasks)
+    for t in tasks:  # each flight's own CPU time, at least what it burned
+        assert run.flight_cpu_s[t.task_id] >= 0.002 * (1 + t.seed % 3)
+    for i, b in enumerate(run.batch_log):  # in this process the batches run in order
+        own = sum(run.flight_cpu_s[t.task_id] for t in tasks[2 * i:2 * i + 2])
+        assert b.flights == 2 and b.stop >= b.start
+        assert own - 1e-6 <= b.cpu_s <= b.process_cpu_s + 1e-3
+        assert b.wait_s >= 0.0 or math.isnan(b.wait_s)
+    again = run_campaign(tasks, tmp_path, busy_run, workers=0, progress=False)
+    assert not again.batch_log and not again.flight_cpu_s  # nothing flown: nothing timed
+
+
+def _profiler_enabled() -> bool:
+    import dask
+
+    return bool(dask.config.get("distributed.worker.profile.enabled"))
+
+
+def test_local_workers_run_without_the_statistical_profiler():
+    """The local cluster's workers get LOCAL_WORKER_CONFIG (the profiler costs CPU time)."""
+    from airspeed_fdi.campaign.engine import connect
+
+    client = connect(1, None)
+    try:
+        assert set(client.run(_profiler_enabled).values()) == {False}
+    finally:
+        cluster = client.cluster
+        client.close()
+        cluster.close()
+    assert _profiler_enabled()  # the calling process's own setting is left as it was

@@ -41,6 +41,9 @@ TaskFn = Callable[[FlightTask], Mapping[str, Any]]
 
 MIN_BATCH_HOURS = 1.0  #: flight hours per batch at least (~0.5-5 s of work), but one flight
 MAX_BATCH_HOURS = 5.0  #: flight hours per batch at most (a kill loses little)
+#: Dask settings of the local cluster's workers (``--scheduler`` workers: set it there, e.g.
+#: ``DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False dask worker ...``)
+LOCAL_WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
 
 
 @dataclass
@@ -184,10 +187,15 @@ def connect(workers: int, scheduler: str | None, timeout_s: float = 10.0):
         except (OSError, TimeoutError, ValueError) as exc:
             raise _user_error(f"--scheduler {scheduler}: cannot reach the Dask scheduler "
                               f"({type(exc).__name__}: {exc})") from exc
-    # the scheduler always serves HTTP (None does not stop it): loopback, any free port
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                           silence_logs=logging.ERROR)
+    import dask
+
+    # the scheduler always serves HTTP (None does not stop it): loopback, any free port.
+    # The workers' statistical profiler is off (LOCAL_WORKER_CONFIG): it samples the flying
+    # thread's stack every 10 ms and cost about 15 % on top of the flights' own CPU time
+    with dask.config.set(LOCAL_WORKER_CONFIG):
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                               silence_logs=logging.ERROR)
     return Client(cluster)
 
 
