@@ -2,7 +2,9 @@
 
     .venv/bin/python benchmarks/bench_campaign.py [--hours 200] [--eff-hours 100]
         [--baseline-hours 50] [--report-hours 1000] [--repeats 3] [--engine-flights 2000]
-        [--skip-run]
+        [--eff-repeats 2] [--split-hours 5] [--profiler-hours 10] [--skip-run]
+
+(a part given 0 hours, or 0 flights, is skipped).
 
 1. *One flight's split*: plant, each scheme, baselines [s per flight hour], on the first
    flight of a process (imports, numba caches: what a worker pays once) and on the next
@@ -340,8 +342,10 @@ def main() -> None:
     args = p.parse_args()
     if args.engine_flights > 0:
         bench_engine(args.engine_flights)
-    if not args.skip_run:
+    run_sections = not args.skip_run
+    if run_sections and args.split_hours > 0:
         split(args.split_hours)
+    if run_sections and args.hours > 0:
         _, tasks = campaign_tasks(args.hours)
         fh = sum(t.hours for t in tasks)
         whole, steady, run = fly(tasks, 2)
@@ -352,6 +356,7 @@ def main() -> None:
               f"{busy(run, 2):.0%}; {load()}\n   {cpu_line(acc)}; {run.machine}\n"
               f"   two idle cores at this CPU cost and utilisation: "
               f"{120.0 * acc['utilisation'] / acc['process_cpu']:.0f} fh/min")
+    if run_sections and args.baseline_hours > 0:
         _, base = campaign_tasks(args.baseline_hours)
         bh = sum(t.hours for t in base)
         whole_b, steady_b, run_b = fly(base, 2, batch_hours=1e-9)
@@ -360,6 +365,7 @@ def main() -> None:
               f"flight {whole_b:.1f} fh/min ({run_b.wall_s:.1f} s, {run_b.batches} tasks, busy "
               f"{busy(run_b, 2):.0%}) vs batched {whole_n:.1f} fh/min ({run_n.wall_s:.1f} s, "
               f"{run_n.batches} tasks, busy {busy(run_n, 2):.0%}); {load()}")
+    if run_sections and args.eff_hours > 0 and args.eff_repeats > 0:
         _, eff = campaign_tasks(args.eff_hours)
         eh = sum(t.hours for t in eff)
         effs: dict[str, list[float]] = {"wall": [], "steady": [], "cpu": []}
@@ -383,9 +389,10 @@ def main() -> None:
               f"efficiency by CPU accounting {span([100 * e for e in effs['cpu']], '.0f')} %, "
               f"by wall clock {span([100 * e for e in effs['wall']], '.0f')} % with start-up, "
               f"{span([100 * e for e in effs['steady']], '.0f')} % steady (goal 80 %)")
-    if args.profiler_hours > 0 and not args.skip_run:
+    if run_sections and args.profiler_hours > 0:
         bench_profiler(args.profiler_hours, args.repeats)
-    bench_report(args.report_hours, args.repeats)
+    if args.report_hours > 0:
+        bench_report(args.report_hours, args.repeats)
 
 
 def bench_profiler(hours: float, repeats: int) -> None:
