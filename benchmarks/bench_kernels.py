@@ -14,6 +14,10 @@ on that telemetry, pinned to one core, after a warm-up (numba caches loaded):
 * the GLRT kernel alone (``glrt_update_into``) on the three prewhitened residuals of each
   scheme's run [CPU microseconds per update].
 
+and, in this one process, both revisions' GLRT kernels alternately on the same residual
+streams (the baseline's module loaded from the unpacked file), their outputs compared bit
+for bit: the steadiest comparison on a loaded machine.
+
 It also checks that both revisions give the same outputs (every Real output to 1e-9
 relative, the discrete ones exactly) and prints how many differ at all (bit for bit).
 Ranges are over the repeats; each repeat's speed-up is new / baseline of that repeat.  The
@@ -25,10 +29,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -128,6 +134,23 @@ def flight(hours: float, path: Path) -> int:
     return int(tel["time"].size)
 
 
+def residual_streams(saved: Path) -> dict[str, np.ndarray]:
+    """The prewhitened r1..r3 of each scheme's run (what its GLRTs were fed after settling)."""
+    from airspeed_fdi import DiagnoserConfig
+    from airspeed_fdi.whitening import ARWhitener
+
+    data = np.load(saved)
+    out = {}
+    for scheme, cfg in (("paper", DiagnoserConfig()), ("ours", DiagnoserConfig.from_toml(OURS))):
+        fed = data[f"{scheme}:time"] > cfg.settle_time
+        for j, c in enumerate(((cfg.r1_ar1, cfg.r1_ar2), (cfg.r2_ar1, cfg.r2_ar2),
+                               (cfg.r3_ar1, cfg.r3_ar2))):
+            w = ARWhitener(c)
+            out[f"{scheme}{j + 1}"] = np.array(
+                [w.update(x) for x in data[f"{scheme}:r{j + 1}"][fed].tolist()])
+    return out
+
+
 def compare(new: Path, old: Path) -> tuple[float, int, int]:
     """(largest relative difference of Real outputs, values differing at all, values)."""
     from airspeed_fdi.signals import BY_NAME
@@ -147,6 +170,66 @@ def compare(new: Path, old: Path) -> tuple[float, int, int]:
         if ok.any():
             worst = max(worst, float(np.max(np.abs(x[ok] - y[ok]) / np.abs(y[ok]))))
     return worst, differ, total
+
+
+def same_process_glrt(old_root: Path, streams: dict[str, np.ndarray], repeats: int
+                      ) -> tuple[list[float], list[float], int, int]:
+    """Both GLRT kernels in this process, alternating: (new, old CPU-us per update per
+    repeat, updates whose outputs differ, updates)."""
+    import importlib.util
+    import time
+
+    import numba
+
+    from airspeed_fdi import _glrt_kernel as new_gk
+
+    spec = importlib.util.spec_from_file_location(
+        "baseline_glrt_kernel", old_root / "airspeed_fdi" / "_glrt_kernel.py")
+    old_gk = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(old_gk)
+
+    def make(gk: Any) -> Any:
+        upd = gk.glrt_update_into
+
+        @numba.njit
+        def loop(e, n_win, refit, out):  # noqa: ANN001, ANN202
+            buf = np.zeros(n_win)
+            z = np.empty(n_win)
+            a = np.empty(n_win)
+            x0 = 0.0
+            beta = 0.0
+            n = 0
+            head = 0
+            for k in range(e.size):
+                buf[head] = e[k]
+                head = head + 1 if head + 1 < n_win else 0
+                if n < n_win:
+                    n += 1
+                if n < 3:
+                    continue
+                st, x0, beta, b0, lg = upd(buf, n, x0, beta, refit, z, a)
+                out[k, 0] = st
+                out[k, 1] = x0
+                out[k, 2] = beta
+                out[k, 3] = b0
+                out[k, 4] = lg
+            return 0
+        return loop
+
+    loops = {"new": make(new_gk), "old": make(old_gk)}
+    outs = {k: {name: np.zeros((e.size, 5)) for name, e in streams.items()} for k in loops}
+    times: dict[str, list[float]] = {"new": [], "old": []}
+    n_upd = sum(e.size for e in streams.values())
+    for r in range(repeats + 1):  # the first round compiles
+        for k in (("new", "old") if r % 2 == 0 else ("old", "new")):
+            c0 = time.process_time()
+            for name, e in streams.items():
+                loops[k](e, 25, name.startswith("ours"), outs[k][name])
+            if r:
+                times[k].append((time.process_time() - c0) / n_upd * 1e6)
+    differ = sum(int(np.sum(np.any(outs["new"][m] != outs["old"][m], axis=1)))
+                 for m in streams)
+    return times["new"], times["old"], differ, n_upd
 
 
 def main() -> int:
@@ -171,6 +254,8 @@ def main() -> int:
                 runs[label].append(json.loads(out.stdout.strip().splitlines()[-1]))
             print(f"repeat {r + 1}: load {runs['new'][-1]['load']:.1f}", flush=True)
         worst, differ, total = compare(d / "new.npz", d / "baseline.npz")
+        streams = residual_streams(d / "new.npz")
+        g_new, g_old, g_differ, g_n = same_process_glrt(old_root, streams, args.repeats)
     print(f"\nDiagnoser on a {args.hours:g} h plant flight ({n} samples), one core, this "
           f"checkout vs {args.baseline_rev}, {args.repeats} alternating fresh processes "
           "(ranges)")
@@ -182,9 +267,15 @@ def main() -> int:
             gain = [(a / b if key.startswith("run") else b / a) for a, b in
                     zip(new, old, strict=True)]
             print(f"  {scheme:>5} {unit:>24}: new {span(new, fmt)}, baseline "
-                  f"{span(old, fmt)}; speed-up {span(gain, '.2f')}x")
+                  f"{span(old, fmt)}; speed-up {span(gain, '.2f')}x (median "
+                  f"{statistics.median(gain):.2f})")
     print(f"  outputs vs the baseline: {differ} of {total} values differ at all, largest "
           f"relative difference {worst:.1e} (discrete outputs equal)")
+    gain = [b / a for a, b in zip(g_new, g_old, strict=True)]
+    print(f"  GLRT kernels in one process, alternating, both schemes' residuals ({g_n} "
+          f"updates): new {span(g_new, '.2f')}, baseline {span(g_old, '.2f')} CPU-us per "
+          f"update; speed-up {span(gain, '.2f')}x (median {statistics.median(gain):.2f}); "
+          f"updates with any output different: {g_differ}")
     return 0 if worst <= 1e-9 else 1
 
 
