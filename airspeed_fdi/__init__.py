@@ -20,6 +20,8 @@ _EXPORTS = {
     "isa_density": "airspeed_fdi.atmosphere",
     "DiagnoserConfig": "airspeed_fdi.config",
     "Diagnoser": "airspeed_fdi.diagnoser",
+    "detector_statistics": "airspeed_fdi.diagnoser",
+    "v2_detector_names": "airspeed_fdi.v2_channels",
     "CauchyGLRT": "airspeed_fdi.glrt",
     "cauchy_glr": "airspeed_fdi.glrt",
     "cauchy_mle": "airspeed_fdi.glrt",

@@ -96,6 +96,7 @@ from airspeed_fdi._diagnoser_state import (
     OBS_S,
     OS_INITIALISED,
     OS_SUBSTEPS,
+    OUT_INPUT_OK,
     PD_CONFIRM,
     PD_GAMMA1,
     PD_GAMMA2,
@@ -619,7 +620,7 @@ if AVAILABLE:
     @njit
     def _reject(F):  # noqa: ANN001, ANN202
         """A rejected sample: the previous record with input_ok False."""
-        F[T_LAST + N_OUT - 1] = 0.0
+        F[T_LAST + OUT_INPUT_OK] = 0.0
         return OK
 
     @njit
@@ -766,6 +767,10 @@ if AVAILABLE:
         out[19] = g2 >= P[PT_GAMMA2]
         out[20] = g3 >= P[PT_GAMMA3]
         out[21] = 1.0
+        # the v2 outputs of a "paper" configuration: factor 1, no clog channel, no sizes
+        out[22] = 1.0
+        for k in range(23, N_OUT):
+            out[k] = 0.0
         return OK
 
     @njit
@@ -788,7 +793,8 @@ if AVAILABLE:
         # kinds as airspeed_fdi.signals.OUTPUT_NAMES (asserted in the tests)
         return status, (o[0], o[1], o[2], o[3], o[4], o[5], o[6], o[7] != 0.0, int(o[8]),
                         o[9] != 0.0, o[10] != 0.0, o[11], o[12], o[13], o[14], o[15], o[16],
-                        o[17], o[18] != 0.0, o[19] != 0.0, o[20] != 0.0, o[21] != 0.0)
+                        o[17], o[18] != 0.0, o[19] != 0.0, o[20] != 0.0, o[21] != 0.0,
+                        o[22], o[23], o[24], o[25] != 0.0, o[26], o[27], o[28])
 
     @njit
     def run_trace(P, L, F, S, X, gps, dt, start, out):  # noqa: ANN001, ANN202

@@ -35,6 +35,7 @@ from airspeed_fdi.wind_ekf import WindEKF
 
 N_CHANNELS = 3  #: residual channels R1, R2, R3 (whitener, GLRT, slope each)
 N_OUT = len(OUTPUT_NAMES)
+OUT_INPUT_OK = OUTPUT_NAMES.index("input_ok")  #: the record's input_ok slot
 #: output kinds as codes for the kernel's record: 0 Real, 1 Boolean, 2 Integer
 OUTPUT_KINDS = tuple({"Real": 0, "Boolean": 1, "Integer": 2}[BY_NAME[n].kind]
                      for n in OUTPUT_NAMES)

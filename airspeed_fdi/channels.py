@@ -230,7 +230,32 @@ def legacy_channels(config: Any) -> tuple[ChannelConfig, ...]:
     return tuple(out)
 
 
-_CHANNEL_KEYS = ("residual", "whitening", "threshold", "detectors")
+_CHANNEL_KEYS = ("residual", "whitening", "threshold", "sigma", "detectors")
+#: the v2 detectors of each channel table (airspeed_fdi.v2_channels.V2_DETECTORS; repeated
+#: here because that module imports the detectors, which this registry must not need)
+V2_TABLE_DETECTORS: dict[str, tuple[str, ...]] = {
+    "r1": ("step_huber", "ramp_huber", "step_kf"),
+    "r2": ("step_huber", "ramp_huber", "step_kf"),
+    "r3": ("step_huber", "ramp_huber"),
+    "clog": ("variance_drop",),
+}
+_CLOG_KEYS = ("ratio", "detectors")
+
+
+def _v2_detector_tables(name: str, detectors: Mapping, here: str) -> dict[str, Any]:
+    """Flat ``threshold_<channel>_<detector>`` keys of ``[...channels.<name>.detectors.<d>]``
+    tables (each ``threshold = <nats>``)."""
+    flat: dict[str, Any] = {}
+    known = V2_TABLE_DETECTORS[name]
+    for det, entry in detectors.items():
+        at = f"{here}.detectors.{det}"
+        if det not in known:
+            raise ValueError(f"{at}: unknown v2 detector {det!r} (channel {name}: "
+                             f"{', '.join(known)})")
+        if not isinstance(entry, Mapping) or set(entry) != {"threshold"}:
+            raise ValueError(f"{at}: expected a table with only threshold = <nats>")
+        flat[f"threshold_{name}_{det}"] = entry["threshold"]
+    return flat
 
 
 def flat_from_tables(tables: Any, source: str) -> tuple[dict[str, Any],
@@ -240,8 +265,13 @@ def flat_from_tables(tables: Any, source: str) -> tuple[dict[str, Any],
     Each table may give ``whitening = [a1, a2]``, ``threshold`` (the Cauchy GLRT's gamma_i)
     and ``detectors = [{kind = ..., threshold = ..., <options>}, ...]``; the first
     ``cauchy_glrt`` entry is the primary detector (its ``window`` and ``null_scale`` are the
-    shared ``glrt_window`` / ``null_scale``), the others run beside it.  Raises ValueError
-    naming the table and key for an unknown channel, key, detector kind or bad option.
+    shared ``glrt_window`` / ``null_scale``), the others run beside it.  For the v2
+    detection a table may give ``sigma`` (``r<i>_sigma``) and, as sub-tables
+    ``[diagnoser.channels.r<i>.detectors.<detector>] threshold = <nats>``, the thresholds of
+    its v2 detectors (flat ``threshold_r<i>_<detector>``); the table
+    ``[diagnoser.channels.clog]`` gives ``ratio`` (``clog_ratio``) and
+    ``[...clog.detectors.variance_drop] threshold``.  Raises ValueError naming the table and
+    key for an unknown channel, key, detector kind or bad option.
     """
     where = f"{source}: diagnoser.channels"
     if not isinstance(tables, Mapping):
@@ -250,9 +280,24 @@ def flat_from_tables(tables: Any, source: str) -> tuple[dict[str, Any],
     extras: list[tuple[str, DetectorConfig]] = []
     for name, table in tables.items():
         here = f"{where}.{name}"
+        if name == "clog":  # the v2 clog channel: its ratio and detector threshold
+            if not isinstance(table, Mapping):
+                raise ValueError(f"{here}: expected a table")
+            unknown = sorted(set(table) - set(_CLOG_KEYS))
+            if unknown:
+                raise ValueError(f"{here}.{unknown[0]}: unknown key "
+                                 f"(keys: {', '.join(_CLOG_KEYS)})")
+            if "ratio" in table:
+                flat["clog_ratio"] = table["ratio"]
+            dets = table.get("detectors", {})
+            if not isinstance(dets, Mapping):
+                raise ValueError(f"{here}.detectors: expected tables "
+                                 f"[...clog.detectors.variance_drop]")
+            flat.update(_v2_detector_tables(name, dets, here))
+            continue
         if name not in BUILTIN_CHANNELS:
             raise ValueError(f"{here}: unknown channel {name!r} "
-                             f"(channels: {', '.join(BUILTIN_CHANNELS)})")
+                             f"(channels: {', '.join(BUILTIN_CHANNELS)}, clog)")
         if not isinstance(table, Mapping):
             raise ValueError(f"{here}: expected a table")
         unknown = sorted(set(table) - set(_CHANNEL_KEYS))
@@ -273,8 +318,14 @@ def flat_from_tables(tables: Any, source: str) -> tuple[dict[str, Any],
             flat[f"{name}_ar1"], flat[f"{name}_ar2"] = w
         if "threshold" in table:
             flat[f"gamma{i}"] = table["threshold"]
+        if "sigma" in table:
+            flat[f"{name}_sigma"] = table["sigma"]
+        detectors = table.get("detectors", ())
+        if isinstance(detectors, Mapping):  # v2: [diagnoser.channels.rN.detectors.<name>]
+            flat.update(_v2_detector_tables(name, detectors, here))
+            detectors = ()
         primary_seen = False
-        for k, entry in enumerate(table.get("detectors", ())):
+        for k, entry in enumerate(detectors):
             at = f"{here}.detectors[{k}]"
             if not isinstance(entry, Mapping) or "kind" not in entry \
                     or "threshold" not in entry:

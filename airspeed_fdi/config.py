@@ -29,6 +29,9 @@ from airspeed_fdi.propeller import BANSHEE_DIAMETER_M, BANSHEE_K_T0, BANSHEE_K_T
 ISOLATIONS = ("table", "direction")
 OBSERVER_MODELS = ("one", "two")
 NULL_SCALES = ("h1", "refit")
+#: "paper": the Cauchy GLRTs of the paper (42); "v2": matched Huber GLRs, floating
+#: thresholds, the clog channel and ray isolation (docs/v2-design.md section 4)
+DETECTIONS = ("paper", "v2")
 
 
 @dataclass(frozen=True)
@@ -126,6 +129,65 @@ class DiagnoserConfig:
         "", "", "detectors beside the channels' GLRTs (streaming path), JSON "
         "[[channel, {kind, threshold, option: value, ...}], ...]; '' = none")
 
+    # --- diagnoser v2 (docs/v2-design.md section 4; airspeed_fdi.v2_channels)
+    detection: str = param(
+        "paper", "", "'paper' = the Cauchy GLRTs (42) of the paper; 'v2' = matched Huber step/"
+        "ramp GLRs, floating thresholds, clog channel, ray isolation", choices=DETECTIONS)
+    v2_sample_time: float = param(
+        0.1, "s", "nominal telemetry sample period: turns the v2 windows and time constants "
+        "into samples and gives the observer's step gain L dt", 0.0, strict_lo=True)
+    v2_step_window_s: float = param(10.0, "s", "candidate onsets of the matched step GLRs "
+                                    "(the goal's detection horizon)", 0.0, strict_lo=True)
+    v2_ramp_window_s: float = param(30.0, "s", "candidate onsets of the matched ramp GLRs",
+                                    0.0, strict_lo=True)
+    v2_huber_c: float = param(1.345, "1", "Huber clip c of the matched GLRs' score (95 % "
+                              "Gaussian efficiency)", 0.0, strict_lo=True)
+    v2_gust_tau_s: float = param(5.0, "s", "time constant of the on-line gust intensity "
+                                 "(floating thresholds)", 0.0, strict_lo=True)
+    v2_gust_clip: float = param(3.0, "1", "gust intensity: each squared difference clipped "
+                                "at clip^2 times the current power", 1.0)
+    v2_gust_p_ref: float = param(
+        0.297, "m/s", "reference std of the pitot's first differences (fault-free flights); "
+        "turbulence_factor = max(1, power / p_ref^2)", 0.0, strict_lo=True)
+    r1_sigma: float = param(0.281, "m/s", "H0 scale of the whitened R1 (1.4826 MAD, "
+                            "fault-free)", 0.0, strict_lo=True)
+    r2_sigma: float = param(0.259, "m/s", "H0 scale of the whitened R2 (1.4826 MAD, "
+                            "fault-free)", 0.0, strict_lo=True)
+    r3_sigma: float = param(0.0625, "m/s", "H0 scale of the whitened R3 (1.4826 MAD, "
+                            "fault-free)", 0.0, strict_lo=True)
+    clog_ratio: float = param(
+        1.265, "1", "clog channel: fault-free ratio of the std of the pitot's to the GPS "
+        "ground speed's block-mean differences", 0.0, strict_lo=True)
+    clog_block_s: float = param(1.0, "s", "clog channel: block over which samples are "
+                                "averaged before differencing", 0.0, strict_lo=True)
+    clog_min_window_s: float = param(10.0, "s", "clog channel: shortest window tested", 0.0,
+                                     strict_lo=True)
+    clog_max_window_s: float = param(120.0, "s", "clog channel: longest window tested", 0.0,
+                                     strict_lo=True)
+    gamma_clog: float = param(1.0, "1", "alarm threshold on g_clog (clog channel)", 1.0)
+    # per-detector thresholds [nats], on the statistic divided by the turbulence factor
+    # (the channel tables [diagnoser.channels.<ch>.detectors.<detector>] give the same keys)
+    threshold_r1_step_huber: float = param(40.0, "nats", "R1 matched step GLR threshold",
+                                           0.0, strict_lo=True)
+    threshold_r1_ramp_huber: float = param(40.0, "nats", "R1 matched ramp GLR threshold",
+                                           0.0, strict_lo=True)
+    threshold_r1_step_kf: float = param(40.0, "nats", "R1 step GLR through the EKF's gain "
+                                        "(innovation signature) threshold", 0.0,
+                                        strict_lo=True)
+    threshold_r2_step_huber: float = param(40.0, "nats", "R2 matched step GLR threshold",
+                                           0.0, strict_lo=True)
+    threshold_r2_ramp_huber: float = param(40.0, "nats", "R2 matched ramp GLR threshold",
+                                           0.0, strict_lo=True)
+    threshold_r2_step_kf: float = param(40.0, "nats", "R2 step GLR through the observer's "
+                                        "gain (innovation signature) threshold", 0.0,
+                                        strict_lo=True)
+    threshold_r3_step_huber: float = param(40.0, "nats", "R3 matched step GLR threshold",
+                                           0.0, strict_lo=True)
+    threshold_r3_ramp_huber: float = param(40.0, "nats", "R3 matched ramp GLR threshold",
+                                           0.0, strict_lo=True)
+    threshold_clog_variance_drop: float = param(50.0, "nats", "clog channel variance-drop "
+                                                "GLR threshold", 0.0, strict_lo=True)
+
     def __post_init__(self) -> None:
         # one check for every field from its metadata (type, finite, bounds, choices),
         # raising ValueError naming DiagnoserConfig.<field>; ints and floats are normalised
@@ -138,6 +200,10 @@ class DiagnoserConfig:
         # canonical form, validated (ValueError naming the entry and option)
         object.__setattr__(self, "extra_detectors", detectors_to_json(
             detectors_from_json(self.extra_detectors, "DiagnoserConfig.extra_detectors")))
+        if self.detection == "v2":
+            from airspeed_fdi.v2_channels import check_v2_config
+
+            check_v2_config(self)  # window lengths in samples (ValueError naming the field)
 
     @property
     def extra_detector_configs(self) -> tuple[tuple[str, DetectorConfig], ...]:

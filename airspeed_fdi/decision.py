@@ -58,8 +58,15 @@ DIRECTIONS: dict[int, tuple[float, float, float]] = {
     FAULT_PROPULSION: (0.0, -1.0, -1.0),
 }
 ISOLATIONS = ("table", "direction")
-#: "paper": R1 and R2 both decided H1; "two_of_three": any two of R1..R3
-ALARM_RULES = ("paper", "two_of_three")
+#: "paper": R1 and R2 both decided H1; "two_of_three": any two of R1..R3; "any": any one
+#: channel (the v2 design: each detector's threshold carries its own false-alarm budget)
+ALARM_RULES = ("paper", "two_of_three", "any")
+#: the clog channel's number in a set of fired channels (R1..R3 are 1..3).  A clog is a
+#: pitot fault: the clog channel deciding H1 is evidence for the pitot column of Table II
+#: and raises the alarm under every rule.
+CLOG = 4
+#: |cos| below which the ray isolation calls a fault undetermined (as isolate_direction)
+MIN_COS = 0.9
 
 
 def check_alarm_rule(alarm_rule: str) -> str:
@@ -71,22 +78,31 @@ def check_alarm_rule(alarm_rule: str) -> str:
 
 def alarm_due(fired: set[int] | frozenset[int], alarm_rule: str) -> bool:
     """The alarm rule on the set of residuals (1..3) that decided H1 in one episode."""
+    if CLOG in fired:
+        return True
     if alarm_rule == "paper":
         return 1 in fired and 2 in fired
     if alarm_rule == "two_of_three":
         return len(fired) >= 2
+    if alarm_rule == "any":
+        return len(fired) >= 1
     check_alarm_rule(alarm_rule)
     return False  # pragma: no cover - check_alarm_rule raised
 
 
 def combined_score(scores: np.ndarray, alarm_rule: str) -> np.ndarray:
-    """The alarm rule on normalised scores ``g_i / gamma_i`` (shape (3, N)): the value that
-    reaches 1 when :func:`alarm_due` would (min of R1, R2 for ``"paper"``, the second largest
-    of three for ``"two_of_three"``)."""
+    """The alarm rule on normalised scores ``g_i / gamma_i`` (shape (3, N), or (4, N) with
+    the clog channel last): the value that reaches 1 when :func:`alarm_due` would (min of R1,
+    R2 for ``"paper"``, the second largest of three for ``"two_of_three"``, the largest for
+    ``"any"``; the clog row counts on its own)."""
     m = np.asarray(scores, dtype=float)
+    check_alarm_rule(alarm_rule)
+    if m.shape[0] == CLOG:  # a fourth row is the clog channel: it alarms on its own
+        return np.maximum(combined_score(m[:3], alarm_rule), m[3])
     if alarm_rule == "paper":
         return np.minimum(m[0], m[1])
-    check_alarm_rule(alarm_rule)
+    if alarm_rule == "any":
+        return np.max(m, axis=0)
     return np.sort(m, axis=0)[1]
 
 
@@ -172,6 +188,59 @@ def isolate_direction(offsets: tuple[float, float, float], min_cos: float = 0.9)
     return best
 
 
+def signature_rays(k1: float, k2: float) -> tuple[tuple[int, tuple[float, float, float]], ...]:
+    """The v2 isolation rays in (R1, R2, R3), unit length, with their fault codes.
+
+    Table II with signs (:data:`DIRECTIONS`): pitot (1, 1, 0), GPS/wind (-1, 0, 1), thrust
+    model (0, -1, -1); and the *absorbed pitot* ray (1/K1, 1/K2, 1/K2 - 1/K1): a slow pitot
+    fault of rate rho is followed by the wind EKF (steady gain K1) and the thrust observer
+    (K2 = L dt) with the steady lags rho/K1 on R1 and rho/K2 on R2, and R3 = R2 - R1
+    (docs/v2-design.md 3c).  ``k1``, ``k2`` in (0, 1].
+    """
+    if not (0.0 < k1 <= 1.0 and 0.0 < k2 <= 1.0):
+        raise ValueError(f"gains: the estimator gains K1, K2 must lie in (0, 1], got "
+                         f"{k1!r}, {k2!r}")
+    rays = [(FAULT_PITOT, DIRECTIONS[FAULT_PITOT]),
+            (FAULT_PITOT, (1.0 / k1, 1.0 / k2, 1.0 / k2 - 1.0 / k1)),
+            (FAULT_GPS_WIND, DIRECTIONS[FAULT_GPS_WIND]),
+            (FAULT_PROPULSION, DIRECTIONS[FAULT_PROPULSION])]
+    out = []
+    for code, d in rays:
+        n = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+        out.append((code, (d[0] / n, d[1] / n, d[2] / n)))
+    return tuple(out)
+
+
+def isolate_rays(sizes: tuple[float, float, float],
+                 rays: tuple[tuple[int, tuple[float, float, float]], ...],
+                 min_cos: float = MIN_COS) -> tuple[int, float]:
+    """(fault code, confidence) of a fault-size vector (R1, R2, R3) [m/s] by its direction.
+
+    The ray with the largest |cos| to ``sizes`` wins (a fault may have either sign); below
+    ``min_cos`` the fault is undetermined.  The confidence is that |cos| minus the largest
+    |cos| of a ray of another fault code (0..1): the margin by which the decision beats the
+    best competing hypothesis (two rays of the same code do not compete).  A zero vector is
+    undetermined with confidence 0.
+    """
+    s0, s1, s2 = sizes
+    norm = math.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
+    if not norm > 0.0:
+        return FAULT_UNDETERMINED, 0.0
+    cos = [abs(s0 * d[0] + s1 * d[1] + s2 * d[2]) / norm for _, d in rays]
+    best = 0
+    for k in range(1, len(rays)):
+        if cos[k] > cos[best]:
+            best = k
+    code = rays[best][0]
+    rival = 0.0
+    for k, (other, _) in enumerate(rays):
+        if other != code and cos[k] > rival:
+            rival = cos[k]
+    if cos[best] < min_cos:
+        return FAULT_UNDETERMINED, cos[best] - rival
+    return code, cos[best] - rival
+
+
 @dataclass
 class Decision:
     """Outcome of one sample of :class:`DecisionLogic`."""
@@ -182,6 +251,7 @@ class Decision:
     hold_observer: bool
     normal_restored: bool
     r4: float
+    confidence: float = 0.0  #: isolation confidence (ray isolation), 0 without an alarm
 
 
 class DecisionLogic:
@@ -290,3 +360,95 @@ class DecisionLogic:
                 self.normal_time = 0.0
         return Decision(self.alarm, self.fault_code, self.hold_ekf, self.hold_observer,
                         self.normal_restored, r4)
+
+
+class RayDecisionLogic(DecisionLogic):
+    """The v2 decision: :class:`DecisionLogic` over four channels (R1, R2, R3, clog) with
+    isolation by the direction of the fault-size vector (:func:`isolate_rays`).
+
+    * hold: the EKF at ``hold_fraction * gamma_1``, the observer at ``hold_fraction *
+      gamma_2`` (as the paper); a statistic of R3 or the clog channel at its hold level
+      keeps the suspicion episode open;
+    * alarm: :func:`alarm_due` on the channels fired in the episode (``"any"`` for v2; the
+      clog channel alone always);
+    * isolation: the clog channel alone -> pitot (confidence 1: no other hypothesis explains
+      a pitot that stops seeing the gusts the GPS sees); else the rays of ``rays`` on the
+      size vector, re-evaluated every sample for ``isolation_time`` s after the onset;
+    * return to normal: R4 (48) <= 1 and all four channels below their thresholds together
+      for ``confirm_time`` s.
+
+    Args:
+        gammas: (gamma_1, gamma_2, gamma_3, gamma_clog).
+        rays: :func:`signature_rays`.
+        the others as :class:`DecisionLogic`.
+    """
+
+    def __init__(self, gammas: tuple[float, float, float, float], hold_fraction: float,
+                 alarm_rule: str, r_axis: float, rdot_axis: float, confirm_time: float,
+                 rays: tuple[tuple[int, tuple[float, float, float]], ...],
+                 isolation_time: float = 0.0) -> None:
+        if len(gammas) != CLOG:
+            raise ValueError(f"gammas: expected 4 thresholds (R1, R2, R3, clog), got "
+                             f"{len(gammas)}")
+        self.rays = tuple((int(c), tuple(float(v) for v in d)) for c, d in rays)
+        super().__init__(gammas[:3], hold_fraction, alarm_rule, r_axis, rdot_axis,
+                         confirm_time, "direction", isolation_time)
+        self.gammas = tuple(float(g) for g in gammas)
+        self.hold_levels = tuple(hold_fraction * g for g in self.gammas)
+
+    def reset(self) -> None:
+        super().reset()
+        self.confidence = 0.0
+
+    def _fire(self, g: tuple[float, ...]) -> None:
+        for i, (gi, gamma) in enumerate(zip(g, self.gammas, strict=True), 1):
+            if gi >= gamma:
+                self.fired.add(i)
+
+    def _isolate_sizes(self, sizes: tuple[float, float, float]) -> None:
+        if self.fired == {CLOG}:
+            self.fault_code, self.confidence = FAULT_PITOT, 1.0
+        else:
+            self.fault_code, self.confidence = isolate_rays(sizes, self.rays)
+
+    def update(self, g: tuple[float, ...], r1: float, r1_dot: float, r2: float,  # type: ignore[override]
+               r2_dot: float, dt: float,
+               sizes: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Decision:
+        """Advance one sample: ``g`` = (g1, g2, g3, g_clog) (normalised: 1 = threshold),
+        residual levels and slopes [m/s, m/s^2], ``sizes`` the fault-size vector [m/s]."""
+        r4 = self.r4(r1, r1_dot, r2, r2_dot)
+        levels = self.hold_levels
+        if not self.alarm:
+            self.hold_ekf = g[0] >= levels[0]
+            self.hold_observer = g[1] >= levels[1]
+            if self.hold_ekf or self.hold_observer or g[2] >= levels[2] or g[3] >= levels[3]:
+                self._fire(g)
+            else:
+                self.fired.clear()  # the suspicion episode ended without an alarm
+            if self._alarm_due():
+                self.alarm = True
+                self.alarm_count += 1
+                self.normal_restored = False
+                self._isolate_sizes(sizes)
+                self.hold_ekf = self.hold_observer = True
+                self.normal_time = 0.0
+                self.alarm_time = 0.0
+        else:
+            self.alarm_time += dt
+            if self.alarm_time <= self.isolation_time:
+                self._fire(g)
+                self._isolate_sizes(sizes)
+            # Section IX with every channel, the clog channel included
+            h0 = g[0] < self.gammas[0] and g[1] < self.gammas[1] and \
+                g[2] < self.gammas[2] and g[3] < self.gammas[3]
+            self.normal_time = self.normal_time + dt if (r4 <= 1.0 and h0) else 0.0
+            if self.normal_time >= self.confirm_time:
+                self.alarm = False
+                self.fault_code = FAULT_NONE
+                self.confidence = 0.0
+                self.hold_ekf = self.hold_observer = False
+                self.normal_restored = True
+                self.fired.clear()
+                self.normal_time = 0.0
+        return Decision(self.alarm, self.fault_code, self.hold_ekf, self.hold_observer,
+                        self.normal_restored, r4, self.confidence)

@@ -30,6 +30,7 @@ from airspeed_fdi.config import DiagnoserConfig
 from airspeed_fdi.decision import (
     DecisionLogic,
     InnovationGates,
+    RayDecisionLogic,
     channel_decisions,
     channel_statistic,
     detecting,
@@ -38,6 +39,7 @@ from airspeed_fdi.propeller import PropellerModel
 from airspeed_fdi.reset import SlopeEstimator
 from airspeed_fdi.signals import BY_NAME, INPUT_NAMES, OUTPUT_NAMES
 from airspeed_fdi.thrust_observer import ThrustObserver
+from airspeed_fdi.v2_channels import V2_DETECTORS, V2Channels, v2_detector_names
 from airspeed_fdi.whitening import ARWhitener
 from airspeed_fdi.wind_ekf import WindEKF
 
@@ -56,6 +58,13 @@ _INPUT_OK = OUTPUT_NAMES.index("input_ok")
 
 
 _BY_OUTPUT_NAME = operator.itemgetter(*OUTPUT_NAMES)
+
+
+#: the v2 outputs of a "paper" configuration (and of every record before the first sample)
+_NO_V2 = {"turbulence_factor": 1.0, "isolation_confidence": 0.0, "g_clog": 0.0,
+          "d_clog": False, "fault_size_r1": 0.0, "fault_size_r2": 0.0, "fault_size_r3": 0.0}
+#: first detector of each residual channel in v2_detector_names order
+_V2_OFFSETS = (0, len(V2_DETECTORS["r1"]), len(V2_DETECTORS["r1"]) + len(V2_DETECTORS["r2"]))
 
 
 def _record(**values: Any) -> tuple[Any, ...]:
@@ -161,22 +170,33 @@ class Diagnoser:
         # per channel: how its residual is taken from the generators, whether it needs GPS
         self._taps = tuple((RESIDUAL_KINDS[ch.residual].value, ch.needs_gps)
                            for ch in self._channels)
-        self._logic = DecisionLogic(
-            gammas=tuple(ch.threshold for ch in self._channels),
-            hold_fraction=c.hold_fraction,
-            alarm_rule=c.alarm_rule, r_axis=c.r4_r_axis, rdot_axis=c.r4_rdot_axis,
-            confirm_time=c.reset_confirm_time, isolation=c.isolation,
-            isolation_time=c.isolation_time)
+        # detection "v2": matched GLRs, floating thresholds, clog channel, ray isolation
+        self._v2 = V2Channels(c) if c.detection == "v2" else None
+        if self._v2 is not None:
+            self._logic = RayDecisionLogic(
+                gammas=(c.gamma1, c.gamma2, c.gamma3, c.gamma_clog),
+                hold_fraction=c.hold_fraction, alarm_rule=c.alarm_rule,
+                r_axis=c.r4_r_axis, rdot_axis=c.r4_rdot_axis,
+                confirm_time=c.reset_confirm_time, rays=self._v2.design.rays,
+                isolation_time=c.isolation_time)
+        else:
+            self._logic = DecisionLogic(
+                gammas=tuple(ch.threshold for ch in self._channels),
+                hold_fraction=c.hold_fraction,
+                alarm_rule=c.alarm_rule, r_axis=c.r4_r_axis, rdot_axis=c.r4_rdot_axis,
+                confirm_time=c.reset_confirm_time, isolation=c.isolation,
+                isolation_time=c.isolation_time)
         self._gates = InnovationGates(c.gate_timeout)
         self._time = 0.0
         self._pending_dt = 0.0  # time spanned by rejected samples, integrated later [s]
         x = self._ekf.x
+        g0 = 0.0 if self._v2 is not None else 1.0  # v2: normalised statistics start at 0
         self._last = _record(
-            r1=0.0, r2=0.0, r3=0.0, g1=1.0, g2=1.0, g3=1.0, r4=0.0, alarm=False, fault_code=0,
+            r1=0.0, r2=0.0, r3=0.0, g1=g0, g2=g0, g3=g0, r4=0.0, alarm=False, fault_code=0,
             adaptation_hold=False, normal_restored=False, wind_speed=float(x[0]),
             wind_dir=float(x[1]), pitot_scale=float(x[2]), u_hat=0.0,
             theta_uu=float(c.theta_uu0), v_gps2air=0.0, v_thrust=0.0,
-            d1=False, d2=False, d3=False, input_ok=False)
+            d1=False, d2=False, d3=False, input_ok=False, **_NO_V2)
         self._objects_current = True  # the objects hold the state
         self._arrays: tuple[np.ndarray, ...] | None = None  # (P, L, F, S) if current
         self._kernel_blocked = False  # the objects cannot be packed (e.g. a numpy GLRT)
@@ -200,7 +220,7 @@ class Diagnoser:
         if arrays is not None:
             return arrays
         if self.engine == "reference" or self._kernel_blocked or not kernel_available() \
-                or self._has_extra:  # the kernel has only the built-in detector kinds
+                or self._has_extra or self._v2 is not None:  # built-in kinds only
             return None
         try:
             arrays = _diagnoser_state.pack(self)
@@ -380,6 +400,8 @@ class Diagnoser:
         # --- channels: residual -> whitening (Fig. 8) -> detectors (42); slopes (47)
         sample = ResidualSample(r_ekf, r_obs, v_gps2air, v_thrust)
         feed = detecting(self._time, c.settle_time)
+        if self._v2 is not None:
+            return self._step_v2(sample, feed, gps_valid, v_pitot, v_gps, dt)
         r, g, levels, slopes = [], [], [], []
         for ch, (value, needs_gps), det, white, slope, extra in zip(
                 self._channels, self._taps, self._glrts, self._whiteners, self._slopes,
@@ -411,7 +433,45 @@ class Diagnoser:
             fault_code=d.fault_code, adaptation_hold=d.hold_ekf or d.hold_observer,
             normal_restored=d.normal_restored, wind_speed=ekf.v_w, wind_dir=ekf.psi_w,
             pitot_scale=ekf.a, u_hat=obs.u_hat, theta_uu=obs.theta_uu, v_gps2air=v_gps2air,
-            v_thrust=v_thrust, d1=d1, d2=d2, d3=d3, input_ok=True)
+            v_thrust=v_thrust, d1=d1, d2=d2, d3=d3, input_ok=True, **_NO_V2)
+        return self._last
+
+    def _step_v2(self, sample: ResidualSample, feed: bool, gps_valid: bool, v_pitot: float,
+                 v_gps: float, dt: float) -> tuple[Any, ...]:
+        """The channels and decision of ``detection = "v2"`` (airspeed_fdi.v2_channels)."""
+        v2, logic = self._v2, self._logic
+        v2.feed_gust(v_pitot)  # the floating-threshold factor follows every good sample
+        r, levels, slopes = [], [], []
+        for j, ((value, needs_gps), white, slope) in enumerate(zip(
+                self._taps, self._whiteners, self._slopes, strict=True)):
+            live = gps_valid or not needs_gps  # a GPS channel without GPS keeps its state
+            x = value(sample) if live else 0.0
+            if feed and live:
+                v2.feed_residual(j, white.update(x))
+            slopes.append(slope.update(self._time, x) if live else 0.0)
+            r.append(x)
+            levels.append(slope.level)
+        if feed and gps_valid:  # the clog channel compares the pitot with the GPS
+            v2.feed_clog(v_pitot, v_gps)
+        g, sizes = [], []
+        for j in range(3):
+            gj, size = v2.channel(j, _V2_OFFSETS[j])
+            g.append(gj)
+            sizes.append(size)
+        g_clog = v2.clog_statistic()
+        d = logic.update((g[0], g[1], g[2], g_clog), levels[0], slopes[0], levels[1],
+                         slopes[1], dt, (sizes[0], sizes[1], sizes[2]))
+        d1, d2, d3, d_clog = channel_decisions((g[0], g[1], g[2], g_clog), logic.gammas)
+        ekf, obs = self._ekf, self._observer
+        self._last = _record(
+            r1=r[0], r2=r[1], r3=r[2], g1=g[0], g2=g[1], g3=g[2], r4=d.r4, alarm=d.alarm,
+            fault_code=d.fault_code, adaptation_hold=d.hold_ekf or d.hold_observer,
+            normal_restored=d.normal_restored, wind_speed=ekf.v_w, wind_dir=ekf.psi_w,
+            pitot_scale=ekf.a, u_hat=obs.u_hat, theta_uu=obs.theta_uu,
+            v_gps2air=sample.v_gps2air, v_thrust=sample.v_thrust, d1=d1, d2=d2, d3=d3,
+            input_ok=True, turbulence_factor=v2.factor, isolation_confidence=d.confidence,
+            g_clog=g_clog, d_clog=d_clog, fault_size_r1=sizes[0], fault_size_r2=sizes[1],
+            fault_size_r3=sizes[2])
         return self._last
 
     # ------------------------------------------------------------------ whole trace
@@ -424,13 +484,44 @@ class Diagnoser:
         the compiled kernel the whole trace runs in one compiled loop; the results are those
         of ``step`` sample by sample.
         """
+        return self._run(telemetry, dt, None)
+
+    def run_with_statistics(self, telemetry: Mapping[str, Any], dt: float
+                            ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """:meth:`run`, and each v2 detector's statistic over the turbulence factor [nats]
+        per sample, keyed ``"<channel>.<detector>"`` (:func:`v2_detector_names`), NaN while
+        the detectors are not fed (before ``settle_time``).  ValueError for a configuration
+        whose ``detection`` is not ``"v2"``."""
+        if self._v2 is None:
+            raise ValueError(f"detection: detector statistics need detection = 'v2', got "
+                             f"{self.config.detection!r}")
+        stats: list[np.ndarray] = []
+        out = self._run(telemetry, dt, stats)
+        table = stats[0]
+        return out, {name: table[:, k].copy()
+                     for k, name in enumerate(v2_detector_names(self.config))}
+
+    def _run(self, telemetry: Mapping[str, Any], dt: float,
+             stats: list[np.ndarray] | None) -> dict[str, np.ndarray]:
+        """:meth:`run`; with ``stats`` (a list) the v2 statistics table (n, detectors) is
+        appended to it."""
         columns, gps = _input_columns(telemetry)
         n = gps.size
         arrays = self._compiled() if n else None
         if arrays is None:
             self._touch()
             rows = zip(*(c.tolist() for c in columns), gps.tolist(), strict=True)
-            records = np.array([self._step(*row, dt) for row in rows], dtype=float)
+            if stats is None:
+                records = np.array([self._step(*row, dt) for row in rows], dtype=float)
+            else:
+                table = np.full((n, len(v2_detector_names(self.config))), np.nan)
+                records = np.empty((n, len(OUTPUT_NAMES)))
+                settle = self.config.settle_time
+                for k, row in enumerate(rows):
+                    records[k] = self._step(*row, dt)
+                    if detecting(self._time, settle):
+                        table[k] = self._v2.statistics()
+                stats.append(table)
         else:
             if not (dt > 0.0 and dt < _INF):
                 raise ValueError(f"dt: the sample time must be a positive number of seconds, "
@@ -490,3 +581,14 @@ def _input_columns(telemetry: Mapping[str, Any]) -> tuple[list[np.ndarray], np.n
         columns.append(np.ascontiguousarray(col))
     gps = columns.pop(INPUT_NAMES.index("gps_valid"))
     return columns, gps
+
+
+def detector_statistics(config: DiagnoserConfig, telemetry: Mapping[str, Any],
+                        dt: float) -> dict[str, np.ndarray]:
+    """Per-sample statistic of every v2 detector over the turbulence factor [nats], keyed
+    ``"<channel>.<detector>"`` (:func:`airspeed_fdi.v2_detector_names`), from one run of a
+    fresh :class:`Diagnoser` with ``config`` over ``telemetry`` (the run whose record the
+    same call would give), NaN before ``settle_time``.  Thresholds are fitted on these:
+    ``threshold_<channel>_<detector>`` compares against them.  ``config.detection`` must be
+    ``"v2"`` (ValueError otherwise)."""
+    return Diagnoser(config).run_with_statistics(telemetry, dt)[1]

@@ -34,9 +34,12 @@ DIAGNOSER_OUTPUTS: tuple[Signal, ...] = (
     Signal("r1", "m/s", "Real", "R1 (17): pitot minus GPS+wind airspeed (EKF innovation)"),
     Signal("r2", "m/s", "Real", "R2 (37): pitot minus thrust-observer airspeed"),
     Signal("r3", "m/s", "Real", "R3 (38): GPS+wind airspeed minus thrust airspeed"),
-    Signal("g1", "1", "Real", "GLRT statistic L_G (42) on R1"),
-    Signal("g2", "1", "Real", "GLRT statistic L_G (42) on R2"),
-    Signal("g3", "1", "Real", "GLRT statistic L_G (42) on R3"),
+    Signal("g1", "1", "Real", "GLRT statistic L_G (42) on R1 (v2: largest detector "
+           "statistic over its threshold, 1 = threshold)"),
+    Signal("g2", "1", "Real", "GLRT statistic L_G (42) on R2 (v2: largest detector "
+           "statistic over its threshold, 1 = threshold)"),
+    Signal("g3", "1", "Real", "GLRT statistic L_G (42) on R3 (v2: largest detector "
+           "statistic over its threshold, 1 = threshold)"),
     Signal("r4", "1", "Real", "return-to-normal test quantity R4 (48), max over R1 and R2"),
     Signal("alarm", "", "Boolean", "latched fault alarm"),
     Signal("fault_code", "", "Integer", FAULT_CODE_DESCRIPTION),
@@ -53,6 +56,20 @@ DIAGNOSER_OUTPUTS: tuple[Signal, ...] = (
     Signal("d2", "", "Boolean", "R2's own decision: g2 >= gamma2 (H1)"),
     Signal("d3", "", "Boolean", "R3's own decision: g3 >= gamma3 (H1)"),
     Signal("input_ok", "", "Boolean", "this sample's inputs were finite and physical"),
+    # diagnoser v2 (docs/v2-design.md); for detection = "paper": 1, 0, 0, false, 0, 0, 0
+    Signal("turbulence_factor", "1", "Real", "floating thresholds: every v2 threshold is "
+           "currently raised x this factor (>= 1) by the on-line gust intensity"),
+    Signal("isolation_confidence", "1", "Real", "|cos| margin of the isolated fault's ray "
+           "over the best ray of another fault (0..1); 0 with no alarm"),
+    Signal("g_clog", "1", "Real", "clog channel statistic (variance drop of the pitot "
+           "against GPS), 1 = calibrated threshold"),
+    Signal("d_clog", "", "Boolean", "clog channel's own decision: g_clog >= gamma_clog"),
+    Signal("fault_size_r1", "m/s", "Real", "fault size on R1 estimated by its strongest "
+           "detector (isolation vector)"),
+    Signal("fault_size_r2", "m/s", "Real", "fault size on R2 estimated by its strongest "
+           "detector (isolation vector)"),
+    Signal("fault_size_r3", "m/s", "Real", "fault size on R3 estimated by its strongest "
+           "detector (isolation vector)"),
 )
 
 #: telemetry the simulator and log readers provide (the diagnoser's inputs plus these)

@@ -7,8 +7,9 @@ Method (everything seeded; calibration and evaluation seeds disjoint):
 
 1. fault-free flights of models/scenarios/fault_free_light.toml and fault_free.toml
    (moderate, patchy), calibration seeds CAL_SEEDS, evaluation seeds EVAL_SEEDS;
-2. today's Diagnoser (models/diagnoser_banshee.toml) with infinite thresholds (no hold, no
-   alarm) gives the raw residuals r1..r3 and today's statistics g1..g3 (ln g, nats);
+2. the paper-scheme Diagnoser (models/presets/paper_banshee.toml, the shipped file before
+   v2) with infinite thresholds (no hold, no alarm) gives the raw residuals r1..r3 and
+   today's statistics g1..g3 (ln g, nats);
 3. calibration (pooled over both levels, one operating point for the mixture): AR(2)
    whitening of each residual (:func:`airspeed_fdi.whitening.fit_ar`), its robust scale
    sigma = 1.4826 MAD of the whitened residual, the gust reference (median power of the pitot's
@@ -455,7 +456,7 @@ def main(argv: list[str] | None = None) -> None:
     n = 1 if args.quick else args.flights
     cal_seeds = tuple(CAL_SEEDS[0] + k for k in range(n))
     eval_seeds = tuple(EVAL_SEEDS[0] + k for k in range(n))
-    cfg = DiagnoserConfig.from_toml(ROOT / "models" / "diagnoser_banshee.toml")
+    cfg = DiagnoserConfig.from_toml(ROOT / "models" / "presets" / "paper_banshee.toml")
     settle = cfg.settle_time + 3.0
     onsets = [float(x) for x in np.arange(300.0, duration - 90.0, ONSET_EVERY_S)]
     t0 = time.perf_counter()

@@ -20,7 +20,9 @@ from airspeed_fdi.diagnoser import Diagnoser, kernel_available
 from airspeed_fdi.synthetic import synthetic_flight
 
 ROOT = Path(__file__).resolve().parents[1]
-BANSHEE = ROOT / "models" / "diagnoser_banshee.toml"
+# the paper scheme calibrated for the Banshee (the shipped file before v2): the channel
+# mapping of the paper detection
+BANSHEE = ROOT / "models" / "presets" / "paper_banshee.toml"
 DT = 0.1
 
 

@@ -91,12 +91,14 @@ def test_alarm_rule(fired, paper, two):
 
 
 def test_unknown_alarm_rule_is_a_value_error_naming_the_field():
-    with pytest.raises(ValueError, match="alarm_rule: 'any' is not one of paper, two_of_three"):
-        alarm_due({1, 2}, "any")
+    # ("any" became a rule with the v2 design; "anyone" is still unknown)
+    with pytest.raises(ValueError,
+                       match="alarm_rule: 'anyone' is not one of paper, two_of_three, any"):
+        alarm_due({1, 2}, "anyone")
     with pytest.raises(ValueError, match="alarm_rule"):
-        logic(rule="any")
+        logic(rule="anyone")
     with pytest.raises(ValueError, match="alarm_rule"):
-        combined_score(np.ones((3, 4)), "any")
+        combined_score(np.ones((3, 4)), "anyone")
 
 
 @pytest.mark.parametrize("rule", ALARM_RULES)

@@ -13,7 +13,9 @@ from airspeed_fdi.identify.simcheck import compare, equilibrium_airspeed, force_
 from airspeed_fdi.plant.scenario import MODELS_DIR
 
 SCENARIO = MODELS_DIR / "scenarios" / "fault_free_kestrel.toml"
-BASE = MODELS_DIR / "diagnoser_banshee.toml"  #: the shipped design (tuned on the Banshee)
+#: the paper design tuned on the Banshee (the shipped file before v2: identify.calibrate fits
+#: the paper scheme's gamma_i, not yet the v2 thresholds)
+BASE = MODELS_DIR / "presets" / "paper_banshee.toml"
 STEPS = (-6.0, -4.0, 4.0, 6.0)  #: pitot steps added to the held-out flights [m/s]
 #: stated limits of "within what the true parameters give"
 P_D_LOSS = 0.25  #: detection probability of each step size at most this much lower

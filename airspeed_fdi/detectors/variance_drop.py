@@ -28,6 +28,9 @@ both variances unknown (the two-sample F test), is
     rho(L) = S_x / (g^2 S_y),   l(L) = L ln((1 + rho) / (2 sqrt(rho)))   for rho < 1,
 
 so a turbulence patch, which raises both powers, cancels; leaving a patch is no drop.
+``reference_clip`` c > 0 clips each squared reference difference at c^2 times the mean of
+the window's before it enters, so that one jump of the reference (a GPS velocity step, which
+would inflate S_y and fake a drop of the pitot) adds at most c^2 times the level.
 
 ``block`` > 1 tests the means of consecutive blocks of inputs instead of single samples:
 the sensor's white noise (sigma_n per sample) averages down to sigma_n / sqrt(block) while
@@ -68,6 +71,10 @@ class VarianceDropParams:
                            choices=("self", "external"))
     reference_gain: float = param(1.0, "-", "external: fault-free ratio g of the std of the "
                                   "tested samples to the reference's", lo=0.0, strict_lo=True)
+    reference_clip: float = param(
+        0.0, "-", "external: each squared reference difference clipped at clip^2 times the "
+        "mean of the window's (one jump of the reference, e.g. a GPS step, cannot fake a "
+        "drop); 0 = off", lo=0.0)
 
     def __post_init__(self) -> None:
         validate(self)
@@ -155,10 +162,16 @@ class VarianceDrop:
 
     def _update_external(self, d: float, dy: float) -> float:
         p = self.params
+        dy2 = dy * dy
+        n = self._count
+        if p.reference_clip > 0.0 and n >= p.min_samples:
+            # the window's sum in sequence (np.cumsum, not the pairwise np.sum)
+            level = float(np.cumsum(self._ref_sq[:n])[-1]) / n
+            dy2 = min(dy2, p.reference_clip * p.reference_clip * level)
         self._sq[1:] = self._sq[:-1]
         self._sq[0] = d * d
         self._ref_sq[1:] = self._ref_sq[:-1]
-        self._ref_sq[0] = dy * dy
+        self._ref_sq[0] = dy2
         self._count = min(self._count + 1, p.window)
         n = self._count
         if n < p.min_samples:

@@ -1,0 +1,241 @@
+"""Diagnoser v2 channels: matched Huber GLRs on R1..R3, floating thresholds, the clog channel.
+
+docs/v2-design.md section 4.  Per sample, for ``detection = "v2"``:
+
+* **channels R1, R2, R3**: the AR(2)-whitened residual (the channel's whitener, Fig. 8) feeds
+  a Huber (c = ``v2_huber_c``) matched step GLR (window ``v2_step_window_s``,
+  :class:`~airspeed_fdi.detectors.StepGLR`), a matched ramp GLR (``v2_ramp_window_s``,
+  :class:`~airspeed_fdi.detectors.RampGLR`) and, on R1 and R2, a step GLR whose signature is
+  the estimator's innovation after a unit step, (1 - K)^k, through the same whitening
+  (Willsky & Jones 1976; Basseville & Nikiforov 1993, 7.2).  K is derived, not a parameter:
+  K1 = P / (P + r), P = (q + sqrt(q^2 + 4 q r)) / 2, the steady Riccati gain of the wind EKF's
+  random-walk wind state (q = ``ekf_q_wind_speed``, r = ``ekf_r``); K2 = L dt, the thrust
+  observer's output injection per sample (L = ``observer_gain``, dt = ``v2_sample_time``);
+* **floating thresholds** (Balzano, Fravolini et al. 2018): a
+  :class:`~airspeed_fdi.detectors.GustIntensity` on the pitot's first differences gives
+  ``factor`` = max(1, P / P_ref) >= 1; every statistic is divided by it;
+* **clog channel**: :class:`~airspeed_fdi.detectors.VarianceDrop` of the pitot's block means
+  against the GPS ground speed's over the same window (two-sample F form), blocks of
+  ``clog_block_s``, windows ``clog_min_window_s``..``clog_max_window_s``.
+
+A channel's statistic g is the largest of ``stat_d / (factor * threshold_d)`` over its
+detectors (1 = the calibrated threshold), and its fault size that detector's size estimate:
+the step b [m/s], or the ramp's rate times its age (onset + 1 samples) [m/s].  The decision
+(hold, alarm, ray isolation, return to normal) is :class:`airspeed_fdi.decision.
+RayDecisionLogic`; the detector names ``"<channel>.<detector>"`` (:func:`v2_detector_names`)
+are the keys of :func:`airspeed_fdi.detector_statistics` and, as ``threshold_<channel>_
+<detector>``, the configuration's threshold fields.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from airspeed_fdi.decision import signature_rays
+from airspeed_fdi.detectors import (
+    GustIntensity,
+    GustIntensityParams,
+    MatchedGLRParams,
+    RampGLR,
+    StepGLR,
+    VarianceDrop,
+    VarianceDropParams,
+    kalman_innovation_signature,
+    whiten_signature,
+)
+
+#: residual channels and the clog channel, with their detectors, in output order
+V2_DETECTORS: dict[str, tuple[str, ...]] = {
+    "r1": ("step_huber", "ramp_huber", "step_kf"),
+    "r2": ("step_huber", "ramp_huber", "step_kf"),
+    "r3": ("step_huber", "ramp_huber"),
+    "clog": ("variance_drop",),
+}
+RESIDUAL_CHANNELS = ("r1", "r2", "r3")
+#: the detector kinds of a residual channel: "step" (size b), "ramp" (size rate x age)
+STEP, RAMP = 0, 1
+_KINDS = {"step_huber": STEP, "ramp_huber": RAMP, "step_kf": STEP}
+
+
+def threshold_field(channel: str, detector: str) -> str:
+    """The DiagnoserConfig field holding a detector's threshold [nats]."""
+    return f"threshold_{channel}_{detector}"
+
+
+def v2_detector_names(config: Any = None) -> tuple[str, ...]:
+    """The v2 detectors as ``"<channel>.<detector>"``, in the order of
+    :func:`airspeed_fdi.detector_statistics` (the same for every v2 configuration)."""
+    return tuple(f"{ch}.{det}" for ch, dets in V2_DETECTORS.items() for det in dets)
+
+
+def estimator_gains(config: Any) -> tuple[float, float]:
+    """(K1, K2): the steady gains through which a pitot step reaches R1 and R2.
+
+    K1 = P / (P + r) with P = (q + sqrt(q^2 + 4 q r)) / 2, the steady-state Riccati solution
+    of the wind EKF's airspeed channel (a random-walk wind speed, process noise q =
+    ``ekf_q_wind_speed`` per sample, measurement variance r = ``ekf_r``); K2 = L dt, the
+    thrust observer's output injection (32) over one sample.
+    """
+    q, r = config.ekf_q_wind_speed, config.ekf_r
+    p = 0.5 * (q + math.sqrt(q * q + 4.0 * q * r))
+    return p / (p + r), config.observer_gain * config.v2_sample_time
+
+
+def _samples(config: Any, name: str, per: float | None = None) -> int:
+    """A duration field in samples of ``per`` seconds (default the sample time)."""
+    return int(round(getattr(config, name) / (per or config.v2_sample_time)))
+
+
+def check_v2_config(config: Any) -> None:
+    """ValueError naming the field when a v2 configuration cannot be built: a window of
+    fewer than 3 samples, a block shorter than a sample, derived gains outside (0, 1], or
+    detectors beside the paper's GLRTs (``extra_detectors``, not used by v2)."""
+    where = "DiagnoserConfig"
+    for name in ("v2_step_window_s", "v2_ramp_window_s"):
+        n = _samples(config, name)
+        if n < 3:
+            raise ValueError(f"{where}.{name}: the window must hold at least 3 samples of "
+                             f"v2_sample_time = {config.v2_sample_time:g} s, got {n}")
+    if config.v2_gust_tau_s < config.v2_sample_time:
+        raise ValueError(f"{where}.v2_gust_tau_s: must be at least one sample "
+                         f"({config.v2_sample_time:g} s), got {config.v2_gust_tau_s!r}")
+    if _samples(config, "clog_block_s") < 1:
+        raise ValueError(f"{where}.clog_block_s: must be at least one sample "
+                         f"({config.v2_sample_time:g} s), got {config.clog_block_s!r}")
+    lo = _samples(config, "clog_min_window_s", config.clog_block_s)
+    hi = _samples(config, "clog_max_window_s", config.clog_block_s)
+    if lo < 3:
+        raise ValueError(f"{where}.clog_min_window_s: the window must hold at least 3 blocks "
+                         f"of clog_block_s = {config.clog_block_s:g} s, got {lo}")
+    if hi < lo:
+        raise ValueError(f"{where}.clog_max_window_s: must be >= clog_min_window_s "
+                         f"({config.clog_min_window_s:g} s), got {config.clog_max_window_s!r}")
+    k1, k2 = estimator_gains(config)
+    if not k1 > 0.0:
+        raise ValueError(f"{where}.ekf_q_wind_speed: v2 derives the EKF's gain from it; "
+                         f"must be > 0, got {config.ekf_q_wind_speed!r}")
+    if not k2 <= 1.0:
+        raise ValueError(f"{where}.observer_gain: observer_gain * v2_sample_time must be "
+                         f"<= 1 (a per-sample gain), got {k2!r}")
+    if config.extra_detectors:
+        raise ValueError(f"{where}.extra_detectors: detectors beside the paper's GLRTs are "
+                         f"not used with detection = 'v2'; leave it empty")
+
+
+@dataclass(frozen=True)
+class V2Design:
+    """Everything the v2 channels derive from a configuration (numbers the kernel packs)."""
+
+    step_window: int  #: samples
+    ramp_window: int  #: samples
+    gains: tuple[float, float]  #: (K1, K2)
+    #: per residual channel: (whitening a1, a2), sigma [m/s]
+    whitening: tuple[tuple[float, float], ...]
+    sigmas: tuple[float, float, float]
+    #: thresholds [nats] in v2_detector_names order
+    thresholds: tuple[float, ...]
+    gust: GustIntensityParams
+    clog: VarianceDropParams
+    rays: tuple[tuple[int, tuple[float, float, float]], ...]
+
+
+def v2_design(config: Any) -> V2Design:
+    """The derived v2 numbers of a configuration (windows, gains, thresholds, rays)."""
+    check_v2_config(config)
+    k1, k2 = estimator_gains(config)
+    whitening = tuple((getattr(config, f"{ch}_ar1"), getattr(config, f"{ch}_ar2"))
+                      for ch in RESIDUAL_CHANNELS)
+    sigmas = tuple(getattr(config, f"{ch}_sigma") for ch in RESIDUAL_CHANNELS)
+    thresholds = tuple(getattr(config, threshold_field(*name.split(".")))
+                       for name in v2_detector_names(config))
+    gust = GustIntensityParams(tau=config.v2_gust_tau_s / config.v2_sample_time,
+                               sigma_ref=config.v2_gust_p_ref, clip=config.v2_gust_clip,
+                               difference=True)
+    clog = VarianceDropParams(
+        window=_samples(config, "clog_max_window_s", config.clog_block_s),
+        min_samples=_samples(config, "clog_min_window_s", config.clog_block_s),
+        block=_samples(config, "clog_block_s"), reference="external",
+        reference_gain=config.clog_ratio, reference_clip=config.v2_gust_clip,
+        difference=True)
+    return V2Design(_samples(config, "v2_step_window_s"), _samples(config, "v2_ramp_window_s"),
+                    (k1, k2), whitening, sigmas, thresholds, gust, clog,
+                    signature_rays(k1, k2))
+
+
+def _detector(config: Any, design: V2Design, j: int, name: str) -> StepGLR | RampGLR:
+    ar, sigma = design.whitening[j], design.sigmas[j]
+    if name == "ramp_huber":
+        return RampGLR(MatchedGLRParams(window=design.ramp_window, sigma=sigma, ar=ar,
+                                        robust="huber", huber_c=config.v2_huber_c))
+    signature: tuple = ()
+    if name == "step_kf":  # the step as the estimator lets it through, then whitened
+        n = design.step_window
+        signature = tuple(float(v) for v in whiten_signature(
+            kalman_innovation_signature(design.gains[j], n), ar))
+    return StepGLR(MatchedGLRParams(window=design.step_window, sigma=sigma, ar=ar,
+                                    robust="huber", huber_c=config.v2_huber_c,
+                                    signature=signature))
+
+
+class V2Channels:
+    """The v2 detectors of one diagnoser (module docstring): streaming reference objects.
+
+    ``feed_gust`` every accepted sample, ``feed_residual`` per residual channel with its
+    whitened sample (after settling, with a GPS fix where the channel needs one),
+    ``feed_clog`` with the pitot reading and the GPS ground speed; then ``channel`` and
+    ``clog_statistic`` give the normalised statistics and sizes.  Picklable.
+    """
+
+    def __init__(self, config: Any) -> None:
+        self.design = design = v2_design(config)
+        self.detectors = tuple(tuple(_detector(config, design, j, name)
+                                     for name in V2_DETECTORS[ch])
+                               for j, ch in enumerate(RESIDUAL_CHANNELS))
+        self.kinds = tuple(tuple(_KINDS[name] for name in V2_DETECTORS[ch])
+                           for ch in RESIDUAL_CHANNELS)
+        self.thresholds = design.thresholds
+        self.gust = GustIntensity(design.gust)
+        self.clog = VarianceDrop(design.clog)
+
+    @property
+    def factor(self) -> float:
+        """The floating-threshold factor max(1, P / P_ref) >= 1."""
+        return self.gust.factor
+
+    def feed_gust(self, v_pitot: float) -> None:
+        self.gust.update(v_pitot)
+
+    def feed_residual(self, j: int, e: float) -> None:
+        """Channel ``j`` (0..2): one whitened residual sample [m/s] to each detector."""
+        for det in self.detectors[j]:
+            det.update(e)
+
+    def feed_clog(self, v_pitot: float, v_gps: float) -> None:
+        self.clog.set_reference(v_gps)
+        self.clog.update(v_pitot)
+
+    def statistics(self) -> list[float]:
+        """Every detector's statistic over the factor [nats], v2_detector_names order."""
+        f = self.factor
+        out = [det.statistic / f for dets in self.detectors for det in dets]
+        out.append(self.clog.statistic / f)
+        return out
+
+    def channel(self, j: int, offset: int) -> tuple[float, float]:
+        """(g, size) of residual channel ``j``: the largest stat / (factor threshold) over
+        its detectors (``offset``: index of its first detector in the names) and that
+        detector's size estimate [m/s]."""
+        f = self.factor
+        g, size = -1.0, 0.0
+        for k, (det, kind) in enumerate(zip(self.detectors[j], self.kinds[j], strict=True)):
+            v = det.statistic / f / self.thresholds[offset + k]
+            if v > g:
+                g = v
+                size = det.estimate * (det.onset + 1) if kind == RAMP else det.estimate
+        return g, size
+
+    def clog_statistic(self) -> float:
+        """g_clog: the clog statistic over factor and threshold."""
+        return self.clog.statistic / self.factor / self.thresholds[-1]
