@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 
-from airspeed_fdi import _glrt_kernel
+from airspeed_fdi import _glrt_kernel, _v2_kernel
 from airspeed_fdi._diagnoser_state import (
     D_ALARM_TIME,
     D_NORMAL_TIME,
@@ -81,6 +81,11 @@ from airspeed_fdi._diagnoser_state import (
     L_SO,
     L_SS,
     L_SW,
+    L_V2,
+    L_V2F,
+    L_V2P,
+    L_V2S,
+    L_V2W,
     L_W,
     LOGIC_F,
     LOGIC_P,
@@ -148,6 +153,17 @@ from airspeed_fdi._diagnoser_state import (
     T_PENDING_DT,
     T_TIME,
     TS_GATES_RELEASED,
+    V2_P,
+    V2_S,
+    VC_SQ,
+    VF_CLOG,
+    VF_CONF,
+    VP_GAMMA,
+    VS_ALARM,
+    VS_FAULT,
+    VS_HOLD_EKF,
+    VS_HOLD_OBS,
+    VS_RESTORED,
     WH_S,
     WS_COUNT,
 )
@@ -173,7 +189,7 @@ try:
 except ImportError:  # pragma: no cover - exercised only without numba
     numba = None
 
-AVAILABLE = numba is not None and _glrt_kernel.AVAILABLE
+AVAILABLE = numba is not None and _glrt_kernel.AVAILABLE and _v2_kernel.AVAILABLE
 OK, BAIL = 0, 1  #: status of one sample: done, or handed back to the reference path
 HALF_PI = 0.5 * math.pi
 #: Table II fault directions of codes 1, 2, 3, taken from airspeed_fdi.decision (compile-time
@@ -577,7 +593,10 @@ if AVAILABLE:
             else:
                 s[DS_FIRED] = 0  # the suspicion episode ended without an alarm
             fired = s[DS_FIRED]
-            if p[PD_RULE_TWO] != 0.0:
+            rule = p[PD_RULE_TWO]  # alarm-rule code: 0 paper, 1 two_of_three, 2 any
+            if rule == 2.0:
+                due = fired != 0
+            elif rule == 1.0:
                 due = ((fired >> 1) & 1) + ((fired >> 2) & 1) + ((fired >> 3) & 1) >= 2
             else:
                 due = (fired & 6) == 6
@@ -621,6 +640,86 @@ if AVAILABLE:
     def _reject(F):  # noqa: ANN001, ANN202
         """A rejected sample: the previous record with input_ok False."""
         F[T_LAST + OUT_INPUT_OK] = 0.0
+        return OK
+
+    @njit
+    def _step_v2(P, L, F, S, v_pitot, v_gps, gps_valid, r1, r2, r3, v_gps2air, v_thrust, dt,  # noqa: ANN001, ANN202
+                 ef, of, ds):
+        """:meth:`Diagnoser._step_v2` from the residuals on: gust factor, whitening and the
+        matched GLRs, the clog channel, slopes (47), :class:`RayDecisionLogic`, the record.
+        ``ds``: the paper logic's S segment (its holds gate the estimators); the v2 logic
+        keeps it in step."""
+        f0, s0, p0, w = L[L_V2F], L[L_V2S], L[L_V2P], L[L_V2W]
+        vf = F[f0:f0 + VF_CLOG + VC_SQ + 2 * w]
+        vs = S[s0:s0 + V2_S]
+        vp = P[p0:p0 + V2_P]
+        _v2_kernel.gust_update(vf, vs, vp, v_pitot)
+        order = L[L_ORDER]
+        fw, sw, pw = L[L_FW], L[L_SW], L[L_PW]
+        feed = F[T_TIME] > P[PT_SETTLE]
+        if feed:
+            if gps_valid:
+                e = whiten(F[fw:fw + order], S[sw:sw + WH_S], P[pw:pw + order], r1)
+                _v2_kernel.feed_residual(F, S, P, L, 0, e)
+            e = whiten(F[fw + order:fw + 2 * order], S[sw + WH_S:sw + 2 * WH_S],
+                       P[pw + order:pw + 2 * order], r2)
+            _v2_kernel.feed_residual(F, S, P, L, 1, e)
+            if gps_valid:
+                e = whiten(F[fw + 2 * order:fw + 3 * order], S[sw + 2 * WH_S:sw + 3 * WH_S],
+                           P[pw + 2 * order:pw + 3 * order], r3)
+                _v2_kernel.feed_residual(F, S, P, L, 2, e)
+        swin = L[L_W]
+        fs, ss = L[L_FS], L[L_SS]
+        ssize = SL_BUF + 2 * swin
+        time = F[T_TIME]
+        s0f, s0s = F[fs:fs + ssize], S[ss:ss + SLOPE_S]
+        s1f, s1s = F[fs + ssize:fs + 2 * ssize], S[ss + SLOPE_S:ss + 2 * SLOPE_S]
+        s2f, s2s = F[fs + 2 * ssize:fs + 3 * ssize], S[ss + 2 * SLOPE_S:ss + 3 * SLOPE_S]
+        r1_dot = 0.0
+        if gps_valid:
+            r1_dot, ok = slope_update(s0f, s0s, swin, time, r1)
+            if not ok:
+                return BAIL
+        r2_dot, ok = slope_update(s1f, s1s, swin, time, r2)
+        if not ok:
+            return BAIL
+        if gps_valid:
+            _, ok = slope_update(s2f, s2s, swin, time, r3)
+            if not ok:
+                return BAIL
+        if feed and gps_valid:
+            _v2_kernel.clog_update(vf, vs, vp, w, v_pitot, v_gps)
+        g1, z1 = _v2_kernel.channel(F, S, P, L, vf, vp, 0)
+        g2, z2 = _v2_kernel.channel(F, S, P, L, vf, vp, 1)
+        g3, z3 = _v2_kernel.channel(F, S, P, L, vf, vp, 2)
+        factor = _v2_kernel.gust_factor(vf, vp)
+        gc = vf[VF_CLOG + _v2_kernel.VC_STAT] / factor / vp[_v2_kernel.VP_THRESHOLDS + 8]
+        _v2_kernel.floated(F, L, vf, vp)
+        r4 = _v2_kernel.decide_v2(vf, vs, vp, g1, g2, g3, gc, s0f[SL_LEVEL], r1_dot,
+                                  s1f[SL_LEVEL], r2_dot, dt, z1, z2, z3)
+        # the estimators' holds are read from the paper logic's segment: keep it in step
+        ds[DS_HOLD_EKF] = vs[VS_HOLD_EKF]
+        ds[DS_HOLD_OBS] = vs[VS_HOLD_OBS]
+        out = F[T_LAST:T_LAST + N_OUT]
+        out[0], out[1], out[2] = r1, r2, r3
+        out[3], out[4], out[5] = g1, g2, g3
+        out[6] = r4
+        out[7] = vs[VS_ALARM]
+        out[8] = vs[VS_FAULT]
+        out[9] = vs[VS_HOLD_EKF] != 0 or vs[VS_HOLD_OBS] != 0
+        out[10] = vs[VS_RESTORED]
+        out[11], out[12], out[13] = ef[E_VW], ef[E_PSIW], ef[E_A]
+        out[14], out[15] = of[O_U_HAT], of[O_THETA_UU]
+        out[16], out[17] = v_gps2air, v_thrust
+        out[18] = g1 >= vp[VP_GAMMA]
+        out[19] = g2 >= vp[VP_GAMMA + 1]
+        out[20] = g3 >= vp[VP_GAMMA + 2]
+        out[21] = 1.0
+        out[22] = factor
+        out[23] = vf[VF_CONF]
+        out[24] = gc
+        out[25] = gc >= vp[VP_GAMMA + 3]
+        out[26], out[27], out[28] = z1, z2, z3
         return OK
 
     @njit
@@ -701,6 +800,9 @@ if AVAILABLE:
             r1 = 0.0
             r3 = 0.0
 
+        if L[L_V2] != 0:
+            return _step_v2(P, L, F, S, v_pitot, v_gps, gps_valid, r1, r2, r3, v_gps2air,
+                            v_thrust, dt, ef, of, ds)
         fw, sw, pw = L[L_FW], L[L_SW], L[L_PW]
         fg, sg, fs, ss = L[L_FG], L[L_SG], L[L_FS], L[L_SS]
         gsize = G_BUF + window
@@ -795,6 +897,34 @@ if AVAILABLE:
                         o[9] != 0.0, o[10] != 0.0, o[11], o[12], o[13], o[14], o[15], o[16],
                         o[17], o[18] != 0.0, o[19] != 0.0, o[20] != 0.0, o[21] != 0.0,
                         o[22], o[23], o[24], o[25] != 0.0, o[26], o[27], o[28])
+
+    @njit
+    def run_trace_stats(P, L, F, S, X, gps, dt, start, out, stats):  # noqa: ANN001, ANN202
+        """:func:`run_trace` of a v2 configuration, also writing each sample's floated
+        detector statistics to ``stats`` (n, 9) (NaN while the detectors are not fed)."""
+        n = X.shape[1]
+        F0 = np.empty_like(F)
+        S0 = np.empty_like(S)
+        W = np.empty(2 * L[L_N])
+        nd = stats.shape[1]
+        fl = L[L_V2F] + _v2_kernel.VF_FLOATED
+        for k in range(start, n):
+            _copy(F, F0)
+            _copy(S, S0)
+            status = diagnoser_step(P, L, F, S, W, X[0, k], X[1, k], X[2, k], X[3, k], X[4, k],
+                                    X[5, k], X[6, k], gps[k], dt)
+            if status != OK:
+                _copy(F0, F)
+                _copy(S0, S)
+                return k
+            _copy(F[T_LAST:T_LAST + N_OUT], out[k])
+            if F[T_TIME] > P[PT_SETTLE]:
+                for j in range(nd):
+                    stats[k, j] = F[fl + j]
+            else:
+                for j in range(nd):
+                    stats[k, j] = np.nan
+        return n
 
     @njit
     def run_trace(P, L, F, S, X, gps, dt, start, out):  # noqa: ANN001, ANN202

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from airspeed_fdi.decision import DecisionLogic
+from airspeed_fdi.decision import CLOG, MIN_COS, DecisionLogic, RayDecisionLogic
 from airspeed_fdi.glrt import CauchyGLRT
 from airspeed_fdi.reset import SlopeEstimator
 from airspeed_fdi.signals import BY_NAME, OUTPUT_NAMES
@@ -94,13 +94,55 @@ PD_GAMMA1, PD_GAMMA2, PD_GAMMA3, PD_HOLD1, PD_HOLD2, PD_HOLD3, PD_R_AXIS, PD_RDO
     PD_CONFIRM, PD_ISO_TIME, PD_RULE_TWO, PD_ISO_DIRECTION, PD_R4_EXPONENT = range(13)
 LOGIC_P = 13
 
+# ------------------------------------------------------------------ v2 segments
+# (detection = "v2", airspeed_fdi.v2_channels; offsets within the v2 segment of F, S, P)
+# F: gust power, last pitot sample, gust statistic and estimate; decision: confidence,
+# normal time, alarm time; the floated statistics (one per detector, v2_detector_names
+# order); the clog detector's scalars, then its two windows of W floats
+(VF_G_POWER, VF_G_LAST, VF_G_STAT, VF_G_EST, VF_CONF, VF_NORMAL_TIME, VF_ALARM_TIME) = range(7)
+VF_FLOATED = 7
+N_V2_DETECTORS = 9  #: 8 matched GLRs (r1: 3, r2: 3, r3: 2) and the clog detector
+N_MATCHED = 8
+VF_CLOG = VF_FLOATED + N_V2_DETECTORS
+(VC_LAST, VC_ACC, VC_REF_ACC, VC_REF_LAST, VC_REF_POWER, VC_STAT, VC_EST) = range(7)
+VC_SQ = 7  # then sq[W], ref_sq[W]
+# S: gust has-last; decision: alarm, fault, hold_ekf, hold_obs, restored, fired bits, count;
+# clog: count, has-last, block count, onset
+(VS_G_HAS_LAST, VS_ALARM, VS_FAULT, VS_HOLD_EKF, VS_HOLD_OBS, VS_RESTORED, VS_FIRED,
+ VS_ALARM_COUNT, VS_C_COUNT, VS_C_HAS_LAST, VS_C_N_ACC, VS_C_ONSET) = range(12)
+V2_S = 12
+# P: gust tau, sigma_ref, clip; decision: gammas (4), hold levels (4), R4 axes, confirm time,
+# isolation time, alarm rule code, R4 exponent (2.0, see PD_R4_EXPONENT), min |cos|; rays
+# (4 x code, d0, d1, d2); thresholds (9); clog: block, window, min samples, gain^2, clip
+(VP_G_TAU, VP_G_SIGMA, VP_G_CLIP) = range(3)
+VP_GAMMA = 3  # 4 values
+VP_HOLD = 7  # 4 values
+(VP_R_AXIS, VP_RDOT_AXIS, VP_CONFIRM, VP_ISO_TIME, VP_RULE, VP_R4_EXPONENT,
+ VP_MIN_COS) = range(11, 18)
+VP_RAYS = 18  # 4 x 4
+N_RAYS = 4
+VP_THRESHOLDS = VP_RAYS + 4 * N_RAYS  # 9
+VP_CLOG = VP_THRESHOLDS + N_V2_DETECTORS
+(VCP_BLOCK, VCP_WINDOW, VCP_MIN, VCP_GAIN2, VCP_CLIP) = range(5)
+V2_P = VP_CLOG + 5
+# a matched GLR: F statistic, estimate, then num[M], ls[M]; S count, onset; P sigma, Huber
+# c, kind (0 step, 1 ramp), then signature[M], den[M], scale[M]
+MF_STAT, MF_EST, MF_NUM = 0, 1, 2
+MS_COUNT, MS_ONSET = 0, 1
+MATCHED_S = 2
+MP_SIGMA, MP_C, MP_KIND, MP_SIG = 0, 1, 2, 3
+#: alarm-rule codes of the decision segments
+RULE_CODES = {"paper": 0, "two_of_three": 1, "any": 2}
+
 # ------------------------------------------------------------------ L (layout) entries
 (L_N, L_W, L_ORDER, L_REFIT0, L_REFIT1, L_REFIT2,
  L_FE, L_FO, L_FW, L_FG, L_FS, L_FD,  # F offsets: EKF, observer, whiteners, GLRTs, slopes, logic
  L_SE, L_SO, L_SW, L_SG, L_SS, L_SD,  # S offsets
  L_PE, L_PO, L_PW, L_PD,  # P offsets: EKF, observer, whiteners, logic
- L_NF, L_NS, L_NP) = range(25)
-N_LAYOUT = 25
+ L_NF, L_NS, L_NP,
+ L_V2, L_V2F, L_V2S, L_V2P, L_V2W) = range(30)  # v2: flag, segment offsets, clog window W
+L_V2M = 30  #: per matched GLR: F, S, P offsets and window M (4 entries each)
+N_LAYOUT = L_V2M + 4 * N_MATCHED
 
 
 class Incompatible(Exception):
@@ -134,6 +176,26 @@ def layout(window: int, slope_window: int, order: int,
     return lay
 
 
+def v2_layout(lay: np.ndarray, windows: tuple[int, ...], clog_window: int) -> np.ndarray:
+    """``lay`` extended by the v2 segments: the matched GLRs' windows M (v2_detector_names
+    order) and the clog detector's window W."""
+    lay = lay.copy()
+    f, s, p = int(lay[L_NF]), int(lay[L_NS]), int(lay[L_NP])
+    lay[L_V2], lay[L_V2W] = 1, clog_window
+    lay[L_V2F], lay[L_V2S], lay[L_V2P] = f, s, p
+    f += VF_CLOG + VC_SQ + 2 * clog_window
+    s += V2_S
+    p += V2_P
+    for k, m in enumerate(windows):
+        base = L_V2M + 4 * k
+        lay[base:base + 4] = (f, s, p, m)
+        f += MF_NUM + 2 * m
+        s += MATCHED_S
+        p += MP_SIG + 3 * m
+    lay[L_NF], lay[L_NS], lay[L_NP] = f, s, p
+    return lay
+
+
 # ------------------------------------------------------------------ objects -> arrays
 def pack(d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(P, L, F, S)`` of a :class:`~airspeed_fdi.Diagnoser` (its components and clock).
@@ -143,8 +205,10 @@ def pack(d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     c = d.config
     ekf, obs, whs, glrts, slopes, logic = (d._ekf, d._observer, d._whiteners, d._glrts,
                                            d._slopes, d._logic)
+    v2 = d._v2
+    logic_type = DecisionLogic if v2 is None else RayDecisionLogic
     if not (type(ekf) is WindEKF and type(obs) is ThrustObserver
-            and type(logic) is DecisionLogic and len(whs) == len(glrts) == len(slopes) == 3
+            and type(logic) is logic_type and len(whs) == len(glrts) == len(slopes) == 3
             and all(type(w) is ARWhitener for w in whs)
             and all(type(g) is CauchyGLRT and g._kernel_allowed for g in glrts)
             and all(type(s) is SlopeEstimator for s in slopes)):
@@ -153,12 +217,17 @@ def pack(d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     if any(len(w.coeffs) != order for w in whs) or len({g.window for g in glrts}) != 1 \
             or len({s.window for s in slopes}) != 1:
         raise Incompatible("channels differ in AR order or window lengths")
-    if obs.model not in ("one", "two") or logic.alarm_rule not in ("paper", "two_of_three"):
+    if obs.model not in ("one", "two") or logic.alarm_rule not in RULE_CODES:
         raise Incompatible("unknown observer model or alarm rule")
     if any(g.method not in METHODS and g.method != "" for g in glrts):
         raise Incompatible("unknown GLRT method")
     n, w = glrts[0].window, slopes[0].window
     lay = layout(n, w, order, tuple(g._refit for g in glrts))
+    if v2 is not None:
+        if order != 2:
+            raise Incompatible("v2 needs AR(2) whitening")
+        lay = v2_layout(lay, tuple(det.params.window for dets in v2.detectors
+                                   for det in dets), v2.clog.params.window)
     P = np.zeros(lay[L_NP])
     F = np.zeros(lay[L_NF])
     S = np.zeros(lay[L_NS], dtype=np.int64)
@@ -171,10 +240,11 @@ def pack(d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         obs._tnn_per_rho, obs._tnu_per_rho, 1.0 if obs.model == "two" else 0.0)
     for j, wh in enumerate(whs):
         P[lay[L_PW] + j * order:lay[L_PW] + (j + 1) * order] = wh.coeffs
-    P[lay[L_PD]:lay[L_PD] + LOGIC_P] = (
-        *logic.gammas, *logic.hold_levels, logic.r_axis, logic.rdot_axis, logic.confirm_time,
-        logic.isolation_time, 1.0 if logic.alarm_rule == "two_of_three" else 0.0,
-        1.0 if logic.isolation == "direction" else 0.0, 2.0)
+    if v2 is None:
+        P[lay[L_PD]:lay[L_PD] + LOGIC_P] = (
+            *logic.gammas, *logic.hold_levels, logic.r_axis, logic.rdot_axis,
+            logic.confirm_time, logic.isolation_time, float(RULE_CODES[logic.alarm_rule]),
+            1.0 if logic.isolation == "direction" else 0.0, 2.0)
 
     F[T_TIME], F[T_PENDING_DT], F[T_GATED_TIME] = d._time, d._pending_dt, d._gated_time
     F[T_LAST:T_LAST + N_OUT] = [float(v) for v in d._last]
@@ -201,14 +271,120 @@ def pack(d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         F[fs + SL_BUF:fs + SL_BUF + w] = sl._t
         F[fs + SL_BUF + w:fs + SL_BUF + 2 * w] = sl._r
         S[ss + SS_HEAD], S[ss + SS_N], S[ss + SS_SINCE] = sl._head, sl.n, sl._since
+    channels = (1, 2, 3) if v2 is None else (1, 2, 3, CLOG)
+    fired = sum(1 << i for i in logic.fired if i in channels)
+    if fired != sum(1 << i for i in set(logic.fired)):
+        raise Incompatible("decision logic: fired channels outside 1..3 (4: clog)")
+    if v2 is not None:
+        _pack_v2(v2, logic, fired, lay, P, F, S)
+        # the estimators read their holds from the paper logic's segment (kept in step)
+        sd = lay[L_SD]
+        S[sd + DS_HOLD_EKF], S[sd + DS_HOLD_OBS] = logic.hold_ekf, logic.hold_observer
+        return P, lay, F, S
     fd, sd = lay[L_FD], lay[L_SD]
     F[fd + D_NORMAL_TIME], F[fd + D_ALARM_TIME] = logic.normal_time, logic.alarm_time
-    fired = sum(1 << i for i in logic.fired if i in (1, 2, 3))
-    if fired != sum(1 << i for i in set(logic.fired)):
-        raise Incompatible("decision logic: fired residuals outside 1..3")
     S[sd:sd + LOGIC_S] = (logic.alarm, logic.fault_code, logic.hold_ekf, logic.hold_observer,
                           logic.normal_restored, fired, logic.alarm_count)
     return P, lay, F, S
+
+
+def _matched(v2: Any) -> list[Any]:
+    return [det for dets in v2.detectors for det in dets]
+
+
+def _pack_v2(v2: Any, logic: Any, fired: int, lay: np.ndarray, P: np.ndarray, F: np.ndarray,
+             S: np.ndarray) -> None:
+    """The v2 channels (V2Channels) and the RayDecisionLogic into their segments."""
+    f0, s0, p0, w = int(lay[L_V2F]), int(lay[L_V2S]), int(lay[L_V2P]), int(lay[L_V2W])
+    gust, clog = v2.gust, v2.clog
+    gp, cp = gust.params, clog.params
+    if not (gp.difference and cp.difference and cp.reference == "external"
+            and clog._ref_pending is None and len(logic.rays) == N_RAYS):
+        raise Incompatible("v2: not the kernel's gust/clog form")
+    P[p0 + VP_G_TAU], P[p0 + VP_G_SIGMA], P[p0 + VP_G_CLIP] = gp.tau, gp.sigma_ref, gp.clip
+    P[p0 + VP_GAMMA:p0 + VP_GAMMA + 4] = logic.gammas
+    P[p0 + VP_HOLD:p0 + VP_HOLD + 4] = logic.hold_levels
+    P[p0 + VP_R_AXIS:p0 + VP_MIN_COS + 1] = (
+        logic.r_axis, logic.rdot_axis, logic.confirm_time, logic.isolation_time,
+        float(RULE_CODES[logic.alarm_rule]), 2.0, MIN_COS)
+    for k, (code, ray) in enumerate(logic.rays):
+        P[p0 + VP_RAYS + 4 * k:p0 + VP_RAYS + 4 * k + 4] = (float(code), *ray)
+    P[p0 + VP_THRESHOLDS:p0 + VP_THRESHOLDS + N_V2_DETECTORS] = v2.thresholds
+    P[p0 + VP_CLOG:p0 + VP_CLOG + 5] = (cp.block, cp.window, cp.min_samples,
+                                        cp.reference_gain ** 2, cp.reference_clip)
+    F[f0 + VF_G_POWER] = gust.power
+    F[f0 + VF_G_LAST] = 0.0 if gust._last is None else gust._last
+    F[f0 + VF_G_STAT], F[f0 + VF_G_EST] = gust.statistic, gust.estimate
+    S[s0 + VS_G_HAS_LAST] = gust._last is not None
+    F[f0 + VF_CONF] = logic.confidence
+    F[f0 + VF_NORMAL_TIME], F[f0 + VF_ALARM_TIME] = logic.normal_time, logic.alarm_time
+    S[s0 + VS_ALARM:s0 + VS_ALARM_COUNT + 1] = (
+        logic.alarm, logic.fault_code, logic.hold_ekf, logic.hold_observer,
+        logic.normal_restored, fired, logic.alarm_count)
+    F[f0 + VF_FLOATED:f0 + VF_FLOATED + N_V2_DETECTORS] = v2.statistics()
+    c = f0 + VF_CLOG
+    F[c + VC_LAST] = 0.0 if clog._last is None else clog._last
+    F[c + VC_REF_LAST] = 0.0 if clog._ref_last is None else clog._ref_last
+    F[c + VC_ACC], F[c + VC_REF_ACC] = clog._acc, clog._ref_acc
+    F[c + VC_REF_POWER], F[c + VC_STAT] = clog.reference_power, clog.statistic
+    F[c + VC_EST] = clog.estimate
+    F[c + VC_SQ:c + VC_SQ + w] = clog._sq
+    F[c + VC_SQ + w:c + VC_SQ + 2 * w] = clog._ref_sq
+    if (clog._last is None) != (clog._ref_last is None):
+        raise Incompatible("v2: clog reference out of step")
+    S[s0 + VS_C_COUNT], S[s0 + VS_C_HAS_LAST] = clog._count, clog._last is not None
+    S[s0 + VS_C_N_ACC], S[s0 + VS_C_ONSET] = clog._n_acc, clog.onset
+    for k, (det, kind) in enumerate(zip(_matched(v2), [x for ks in v2.kinds for x in ks],
+                                        strict=True)):
+        fm, sm, pm, m = (int(v) for v in lay[L_V2M + 4 * k:L_V2M + 4 * k + 4])
+        mp = det.params
+        if mp.robust != "huber" or det._sig.size != m:
+            raise Incompatible("v2: a matched GLR not of the kernel's form")
+        P[pm + MP_SIGMA], P[pm + MP_C], P[pm + MP_KIND] = mp.sigma, mp.huber_c, float(kind)
+        P[pm + MP_SIG:pm + MP_SIG + m] = det._sig
+        P[pm + MP_SIG + m:pm + MP_SIG + 2 * m] = det._den
+        P[pm + MP_SIG + 2 * m:pm + MP_SIG + 3 * m] = det._scale
+        F[fm + MF_STAT], F[fm + MF_EST] = det.statistic, det.estimate
+        F[fm + MF_NUM:fm + MF_NUM + m] = det._num
+        F[fm + MF_NUM + m:fm + MF_NUM + 2 * m] = det._ls
+        S[sm + MS_COUNT], S[sm + MS_ONSET] = det._count, det.onset
+
+
+def _unpack_v2(d: Any, lay: np.ndarray, F: np.ndarray, S: np.ndarray) -> None:
+    """The v2 segments back into the V2Channels and RayDecisionLogic (exact copies)."""
+    v2, logic = d._v2, d._logic
+    f, s = F.tolist(), S.tolist()
+    f0, s0, w = int(lay[L_V2F]), int(lay[L_V2S]), int(lay[L_V2W])
+    gust, clog = v2.gust, v2.clog
+    gust.power, gust.statistic, gust.estimate = f[f0 + VF_G_POWER], f[f0 + VF_G_STAT], \
+        f[f0 + VF_G_EST]
+    gust._last = f[f0 + VF_G_LAST] if s[s0 + VS_G_HAS_LAST] else None
+    logic.confidence = f[f0 + VF_CONF]
+    logic.normal_time, logic.alarm_time = f[f0 + VF_NORMAL_TIME], f[f0 + VF_ALARM_TIME]
+    alarm, fault, hold_ekf, hold_obs, restored, fired, count = \
+        s[s0 + VS_ALARM:s0 + VS_ALARM_COUNT + 1]
+    logic.alarm, logic.fault_code = bool(alarm), fault
+    logic.hold_ekf, logic.hold_observer = bool(hold_ekf), bool(hold_obs)
+    logic.normal_restored, logic.alarm_count = bool(restored), count
+    logic.fired.clear()
+    logic.fired.update(i for i in (1, 2, 3, CLOG) if fired >> i & 1)
+    c = f0 + VF_CLOG
+    has = bool(s[s0 + VS_C_HAS_LAST])
+    clog._last = f[c + VC_LAST] if has else None
+    clog._ref_last = f[c + VC_REF_LAST] if has else None
+    clog._acc, clog._ref_acc = f[c + VC_ACC], f[c + VC_REF_ACC]
+    clog.reference_power, clog.statistic, clog.estimate = f[c + VC_REF_POWER], \
+        f[c + VC_STAT], f[c + VC_EST]
+    clog._sq[:] = F[c + VC_SQ:c + VC_SQ + w]
+    clog._ref_sq[:] = F[c + VC_SQ + w:c + VC_SQ + 2 * w]
+    clog._count, clog._n_acc, clog.onset = s[s0 + VS_C_COUNT], s[s0 + VS_C_N_ACC], \
+        s[s0 + VS_C_ONSET]
+    for k, det in enumerate(_matched(v2)):
+        fm, sm, _, m = (int(v) for v in lay[L_V2M + 4 * k:L_V2M + 4 * k + 4])
+        det.statistic, det.estimate = f[fm + MF_STAT], f[fm + MF_EST]
+        det._num[:] = F[fm + MF_NUM:fm + MF_NUM + m]
+        det._ls[:] = F[fm + MF_NUM + m:fm + MF_NUM + 2 * m]
+        det._count, det.onset = s[sm + MS_COUNT], s[sm + MS_ONSET]
 
 
 # ------------------------------------------------------------------ arrays -> objects
@@ -251,6 +427,9 @@ def unpack(d: Any, lay: np.ndarray, F: np.ndarray, S: np.ndarray) -> None:
         sl._t = f[fs + SL_BUF:fs + SL_BUF + w]
         sl._r = f[fs + SL_BUF + w:fs + SL_BUF + 2 * w]
         sl._head, sl.n, sl._since = s[ss + SS_HEAD], s[ss + SS_N], s[ss + SS_SINCE]
+    if lay[L_V2]:
+        _unpack_v2(d, lay, F, S)
+        return
     logic, fd, sd = d._logic, int(lay[L_FD]), int(lay[L_SD])
     logic.normal_time, logic.alarm_time = f[fd + D_NORMAL_TIME], f[fd + D_ALARM_TIME]
     alarm, fault, hold_ekf, hold_obs, restored, fired, count = s[sd:sd + LOGIC_S]

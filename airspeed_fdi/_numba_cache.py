@@ -23,7 +23,7 @@ from pathlib import Path
 
 _HERE = Path(__file__).resolve().parent
 #: the modules whose functions are cached this way
-KERNEL_MODULES = ("_glrt_kernel.py", "_diagnoser_kernel.py")
+KERNEL_MODULES = ("_glrt_kernel.py", "_diagnoser_kernel.py", "_v2_kernel.py")
 #: every source whose code or constants the kernels compile in
 KERNEL_SOURCES = (*KERNEL_MODULES, "_diagnoser_state.py", "glrt.py", "atmosphere.py",
                   "thrust_observer.py", "wind_ekf.py", "signals.py", "decision.py", "faults.py",

@@ -220,7 +220,7 @@ class Diagnoser:
         if arrays is not None:
             return arrays
         if self.engine == "reference" or self._kernel_blocked or not kernel_available() \
-                or self._has_extra or self._v2 is not None:  # built-in kinds only
+                or self._has_extra:  # the kernel has only the built-in detector kinds
             return None
         try:
             arrays = _diagnoser_state.pack(self)
@@ -260,6 +260,8 @@ class Diagnoser:
     glrts = _component("glrts", "The Cauchy GLRTs (42) on R1, R2, R3.")
     slopes = _component("slopes", "The least-squares slopes (47) of R1, R2, R3.")
     logic = _component("logic", "The hold/alarm/isolation/return-to-normal logic.")
+    v2 = _component("v2", "The v2 channels (airspeed_fdi.v2_channels.V2Channels) of a "
+                    "detection = 'v2' configuration, else None.")
     del _component
 
     # the gates' state under the names the state arrays use (airspeed_fdi._diagnoser_state)
@@ -526,7 +528,11 @@ class Diagnoser:
             if not (dt > 0.0 and dt < _INF):
                 raise ValueError(f"dt: the sample time must be a positive number of seconds, "
                                  f"got {dt!r}")
-            records = self._run_compiled(arrays, np.stack(columns), gps, float(dt))
+            table = None
+            if stats is not None:
+                table = np.full((n, len(v2_detector_names(self.config))), np.nan)
+                stats.append(table)
+            records = self._run_compiled(arrays, np.stack(columns), gps, float(dt), table)
         out: dict[str, np.ndarray] = {}
         if "time" in telemetry:
             out["time"] = np.asarray(telemetry["time"], dtype=float)
@@ -536,23 +542,32 @@ class Diagnoser:
         return out
 
     def _run_compiled(self, arrays: tuple[np.ndarray, ...], X: np.ndarray, gps: np.ndarray,
-                      dt: float) -> np.ndarray:
-        """The trace through the kernel; a sample it hands back goes through the objects."""
+                      dt: float, stats: np.ndarray | None = None) -> np.ndarray:
+        """The trace through the kernel; a sample it hands back goes through the objects.
+        ``stats``: the v2 statistics table to fill (n, detectors), or None."""
         n = gps.size
         records = np.empty((n, len(OUTPUT_NAMES)))
+        settle = self.config.settle_time
         k = 0
         while True:
-            k = _KERNEL.run_trace(*arrays, X, gps, dt, k, records)
+            if stats is None:
+                k = _KERNEL.run_trace(*arrays, X, gps, dt, k, records)
+            else:
+                k = _KERNEL.run_trace_stats(*arrays, X, gps, dt, k, records, stats)
             self._objects_current = False
             if k >= n:
                 return records
             self._touch()
             records[k] = self._step(*X[:, k].tolist(), bool(gps[k]), dt)
+            if stats is not None and detecting(self._time, settle):
+                stats[k] = self._v2.statistics()
             k += 1
             arrays = self._compiled()
             if arrays is None:  # cannot happen for objects the kernel packed before
-                rows = zip(*(c.tolist() for c in X[:, k:]), gps[k:].tolist(), strict=True)
-                records[k:] = [self._step(*row, dt) for row in rows]
+                for j in range(k, n):
+                    records[j] = self._step(*X[:, j].tolist(), bool(gps[j]), dt)
+                    if stats is not None and detecting(self._time, settle):
+                        stats[j] = self._v2.statistics()
                 return records
 
 

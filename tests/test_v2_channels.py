@@ -343,12 +343,12 @@ def test_v2_run_equals_step_loop_and_pickles_mid_flight(flight):
 def test_a_bad_sample_changes_no_v2_state(flight, field, bad):
     d = Diagnoser(V2)
     d.run({k: v[:1300] for k, v in flight.items()}, DT)
-    before = pickle.dumps(d._v2), pickle.dumps(d.logic)
+    before = pickle.dumps(d.v2), pickle.dumps(d.logic)
     sample = {n: flight[n][1300] for n in INPUT_NAMES}
     sample[field] = bad
     rec = d.step(**sample, dt=DT)
     assert rec["input_ok"] is False
-    assert (pickle.dumps(d._v2), pickle.dumps(d.logic)) == before
+    assert (pickle.dumps(d.v2), pickle.dumps(d.logic)) == before
 
 
 # ------------------------------------------------------------------ configuration

@@ -1,0 +1,392 @@
+"""numba kernel of the v2 channels and decision (``detection = "v2"``), called by
+:mod:`airspeed_fdi._diagnoser_kernel` for each sample.
+
+The same mathematics, in the same floating-point order, as the reference objects:
+:class:`~airspeed_fdi.detectors.GustIntensity` (the floating-threshold factor),
+:class:`~airspeed_fdi.detectors.MatchedGLR` (Huber score, the step, ramp and innovation
+signatures), :class:`~airspeed_fdi.detectors.VarianceDrop` (external reference, blocks,
+differences, reference clip), :meth:`~airspeed_fdi.v2_channels.V2Channels.channel` and
+:class:`~airspeed_fdi.decision.RayDecisionLogic`, composed as in
+:meth:`airspeed_fdi.diagnoser.Diagnoser._step_v2`.  The state is the v2 segments of
+:mod:`airspeed_fdi._diagnoser_state`.  Elementwise numpy operations of the reference are
+loops here (the same operations per element, in order); ``np.cumsum`` is a sequential sum
+as the loops; ``np.log``/``np.sqrt`` of the clog detector may differ from libm in the last
+bit (the results agree to about 1e-15 relative, the tested bound is 1e-9).
+
+``AVAILABLE`` is False without numba; the functions are then undefined.
+"""
+
+from __future__ import annotations
+
+import math
+
+from airspeed_fdi._diagnoser_state import (
+    L_V2M,
+    MF_EST,
+    MF_NUM,
+    MF_STAT,
+    MP_C,
+    MP_KIND,
+    MP_SIG,
+    MP_SIGMA,
+    MS_COUNT,
+    MS_ONSET,
+    N_MATCHED,
+    N_RAYS,
+    N_V2_DETECTORS,
+    VC_ACC,
+    VC_EST,
+    VC_LAST,
+    VC_REF_ACC,
+    VC_REF_LAST,
+    VC_SQ,
+    VC_STAT,
+    VCP_BLOCK,
+    VCP_CLIP,
+    VCP_GAIN2,
+    VCP_MIN,
+    VF_ALARM_TIME,
+    VF_CLOG,
+    VF_CONF,
+    VF_FLOATED,
+    VF_G_EST,
+    VF_G_LAST,
+    VF_G_POWER,
+    VF_G_STAT,
+    VF_NORMAL_TIME,
+    VP_CLOG,
+    VP_CONFIRM,
+    VP_G_CLIP,
+    VP_G_SIGMA,
+    VP_G_TAU,
+    VP_GAMMA,
+    VP_HOLD,
+    VP_ISO_TIME,
+    VP_MIN_COS,
+    VP_R4_EXPONENT,
+    VP_R_AXIS,
+    VP_RAYS,
+    VP_RDOT_AXIS,
+    VP_RULE,
+    VP_THRESHOLDS,
+    VS_ALARM,
+    VS_ALARM_COUNT,
+    VS_C_COUNT,
+    VS_C_HAS_LAST,
+    VS_C_N_ACC,
+    VS_C_ONSET,
+    VS_FAULT,
+    VS_FIRED,
+    VS_G_HAS_LAST,
+    VS_HOLD_EKF,
+    VS_HOLD_OBS,
+    VS_RESTORED,
+)
+from airspeed_fdi.decision import CLOG
+from airspeed_fdi.faults import FAULT_PITOT, FAULT_UNDETERMINED
+
+try:
+    import numba
+except ImportError:  # pragma: no cover - exercised only without numba
+    numba = None
+
+AVAILABLE = numba is not None
+#: first matched GLR of each residual channel and their counts (v2_detector_names order)
+CHANNEL_FIRST = (0, 3, 6)
+CHANNEL_COUNT = (3, 3, 2)
+CLOG_BIT = 1 << CLOG
+
+if AVAILABLE:
+    from airspeed_fdi import _numba_cache
+
+    _numba_cache.install()
+    njit = numba.njit(cache=True, nogil=True)
+
+    # -------------------------------------------------------------- detectors
+    @njit
+    def gust_update(f, s, p, x):  # noqa: ANN001, ANN202
+        """:meth:`GustIntensity.update` on first differences (v2 F/S/P segments)."""
+        if s[VS_G_HAS_LAST] == 0:
+            f[VF_G_LAST] = x
+            s[VS_G_HAS_LAST] = 1
+            return
+        d = x - f[VF_G_LAST]
+        f[VF_G_LAST] = x
+        clip = p[VP_G_CLIP]
+        power = f[VF_G_POWER]
+        sq = d * d
+        cap = clip * clip * power
+        if cap < sq:
+            sq = cap
+        power += (sq - power) / p[VP_G_TAU]
+        if power < 1e-300:
+            power = 1e-300
+        f[VF_G_POWER] = power
+        sigma = p[VP_G_SIGMA]
+        rho = power / (sigma * sigma)
+        n_eff = 2.0 * p[VP_G_TAU] - 1.0
+        f[VF_G_STAT] = 0.5 * n_eff * (rho - 1.0 - math.log(rho)) if rho > 1.0 else 0.0
+        f[VF_G_EST] = math.sqrt(power)
+
+    @njit
+    def gust_factor(f, p):  # noqa: ANN001, ANN202
+        """:attr:`GustIntensity.factor` = max(1, P / sigma_ref^2)."""
+        sigma = p[VP_G_SIGMA]
+        rho = f[VF_G_POWER] / (sigma * sigma)
+        return rho if rho > 1.0 else 1.0
+
+    @njit
+    def matched_update(f, s, p, m, x):  # noqa: ANN001, ANN202
+        """:meth:`MatchedGLR.update` (Huber score) on one detector's segments."""
+        sigma = p[MP_SIGMA]
+        c = p[MP_C]
+        z = x / sigma
+        psi = z
+        if psi < -c:
+            psi = -c
+        if psi > c:
+            psi = c
+        num = f[MF_NUM:MF_NUM + m]
+        ls = f[MF_NUM + m:MF_NUM + 2 * m]
+        sig = p[MP_SIG:MP_SIG + m]
+        den = p[MP_SIG + m:MP_SIG + 2 * m]
+        scale = p[MP_SIG + 2 * m:MP_SIG + 3 * m]
+        for k in range(m - 1, 0, -1):
+            num[k] = num[k - 1] + psi * sig[k]
+            ls[k] = ls[k - 1] + x * sig[k]
+        num[0] = psi * sig[0]
+        ls[0] = x * sig[0]
+        n = s[MS_COUNT] + 1
+        if n > m:
+            n = m
+        s[MS_COUNT] = n
+        best = 0
+        best_llr = num[0] * num[0] * scale[0]
+        for k in range(1, n):
+            v = num[k] * num[k] * scale[k]
+            if v > best_llr:
+                best_llr = v
+                best = k
+        f[MF_STAT] = best_llr
+        s[MS_ONSET] = best
+        f[MF_EST] = ls[best] / den[best]
+
+    @njit
+    def clog_update(f, s, p, w, x, y):  # noqa: ANN001, ANN202
+        """:meth:`VarianceDrop.update` with ``reference = "external"`` (set_reference(y)),
+        blocks, first differences and the reference clip; ``f``/``s``/``p`` the v2
+        segments, ``w`` the window."""
+        c = VF_CLOG
+        cp = VP_CLOG
+        block = int(p[cp + VCP_BLOCK])
+        if block > 1:
+            f[c + VC_ACC] += x
+            f[c + VC_REF_ACC] += y
+            s[VS_C_N_ACC] += 1
+            if s[VS_C_N_ACC] < block:
+                return
+            x = f[c + VC_ACC] / block
+            f[c + VC_ACC] = 0.0
+            s[VS_C_N_ACC] = 0
+            y = f[c + VC_REF_ACC] / block
+            f[c + VC_REF_ACC] = 0.0
+        if s[VS_C_HAS_LAST] == 0:
+            f[c + VC_LAST] = x
+            f[c + VC_REF_LAST] = y
+            s[VS_C_HAS_LAST] = 1
+            return
+        d = x - f[c + VC_LAST]
+        dy = y - f[c + VC_REF_LAST]
+        f[c + VC_LAST] = x
+        f[c + VC_REF_LAST] = y
+        sq = f[c + VC_SQ:c + VC_SQ + w]
+        ref_sq = f[c + VC_SQ + w:c + VC_SQ + 2 * w]
+        min_samples = int(p[cp + VCP_MIN])
+        clip = p[cp + VCP_CLIP]
+        dy2 = dy * dy
+        n = s[VS_C_COUNT]
+        if clip > 0.0 and n >= min_samples:
+            total = 0.0
+            for k in range(n):
+                total += ref_sq[k]
+            cap = clip * clip * (total / n)
+            if cap < dy2:
+                dy2 = cap
+        for k in range(w - 1, 0, -1):
+            sq[k] = sq[k - 1]
+            ref_sq[k] = ref_sq[k - 1]
+        sq[0] = d * d
+        ref_sq[0] = dy2
+        n = n + 1 if n + 1 < w else w
+        s[VS_C_COUNT] = n
+        if n < min_samples:
+            return
+        gain2 = p[cp + VCP_GAIN2]
+        sx = 0.0
+        sy_sum = 0.0
+        best = 0
+        best_llr = 0.0
+        best_rho = 1.0
+        for k in range(n):
+            sx += sq[k]
+            sy_sum += ref_sq[k]
+            sy = sy_sum * gain2
+            if sy < 1e-300:
+                sy = 1e-300
+            rho = sx / sy
+            if rho < 1e-300:
+                rho = 1e-300
+            llr = (k + 1.0) * math.log((1.0 + rho) / (2.0 * math.sqrt(rho))) \
+                if rho < 1.0 else 0.0
+            if k < min_samples - 1:
+                llr = 0.0
+            if k == 0:
+                best_llr = llr
+                best_rho = rho
+            elif llr > best_llr:
+                best_llr = llr
+                best = k
+                best_rho = rho
+        f[c + VC_STAT] = best_llr
+        s[VS_C_ONSET] = best
+        f[c + VC_EST] = best_rho if best_llr > 0.0 else 1.0
+
+    # -------------------------------------------------------------- decision
+    @njit
+    def isolate_rays(p, s0, s1, s2):  # noqa: ANN001, ANN202
+        """:func:`airspeed_fdi.decision.isolate_rays` -> (code, confidence)."""
+        norm = math.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
+        if not norm > 0.0:
+            return FAULT_UNDETERMINED, 0.0
+        best = 0
+        best_cos = -1.0
+        for k in range(N_RAYS):
+            r = VP_RAYS + 4 * k
+            cos = abs(s0 * p[r + 1] + s1 * p[r + 2] + s2 * p[r + 3]) / norm
+            if k == 0 or cos > best_cos:
+                best_cos = cos
+                best = k
+        code = int(p[VP_RAYS + 4 * best])
+        rival = 0.0
+        for k in range(N_RAYS):
+            r = VP_RAYS + 4 * k
+            if int(p[r]) != code:
+                cos = abs(s0 * p[r + 1] + s1 * p[r + 2] + s2 * p[r + 3]) / norm
+                if cos > rival:
+                    rival = cos
+        if best_cos < p[VP_MIN_COS]:
+            return FAULT_UNDETERMINED, best_cos - rival
+        return code, best_cos - rival
+
+    @njit
+    def _fire(p, g1, g2, g3, gc):  # noqa: ANN001, ANN202
+        bits = 0
+        if g1 >= p[VP_GAMMA]:
+            bits |= 2
+        if g2 >= p[VP_GAMMA + 1]:
+            bits |= 4
+        if g3 >= p[VP_GAMMA + 2]:
+            bits |= 8
+        if gc >= p[VP_GAMMA + 3]:
+            bits |= CLOG_BIT
+        return bits
+
+    @njit
+    def _isolate(f, s, p, s0, s1, s2):  # noqa: ANN001, ANN202
+        if s[VS_FIRED] == CLOG_BIT:
+            s[VS_FAULT] = FAULT_PITOT
+            f[VF_CONF] = 1.0
+        else:
+            code, conf = isolate_rays(p, s0, s1, s2)
+            s[VS_FAULT] = code
+            f[VF_CONF] = conf
+
+    @njit
+    def decide_v2(f, s, p, g1, g2, g3, gc, r1, r1_dot, r2, r2_dot, dt, s0, s1, s2):  # noqa: ANN001, ANN202
+        """:meth:`RayDecisionLogic.update` on the v2 segments; returns R4 (48)."""
+        two = p[VP_R4_EXPONENT]
+        a = (r1 / p[VP_R_AXIS]) ** two + (r1_dot / p[VP_RDOT_AXIS]) ** two
+        b = (r2 / p[VP_R_AXIS]) ** two + (r2_dot / p[VP_RDOT_AXIS]) ** two
+        r4 = a if a > b else b
+        if s[VS_ALARM] == 0:
+            hold_ekf = g1 >= p[VP_HOLD]
+            hold_obs = g2 >= p[VP_HOLD + 1]
+            s[VS_HOLD_EKF] = hold_ekf
+            s[VS_HOLD_OBS] = hold_obs
+            if hold_ekf or hold_obs or g3 >= p[VP_HOLD + 2] or gc >= p[VP_HOLD + 3]:
+                s[VS_FIRED] |= _fire(p, g1, g2, g3, gc)
+            else:
+                s[VS_FIRED] = 0
+            fired = s[VS_FIRED]
+            rule = p[VP_RULE]
+            if fired & CLOG_BIT:
+                due = True
+            elif rule == 2.0:
+                due = fired != 0
+            elif rule == 1.0:
+                due = ((fired >> 1) & 1) + ((fired >> 2) & 1) + ((fired >> 3) & 1) >= 2
+            else:
+                due = (fired & 6) == 6
+            if due:
+                s[VS_ALARM] = 1
+                s[VS_ALARM_COUNT] += 1
+                s[VS_RESTORED] = 0
+                _isolate(f, s, p, s0, s1, s2)
+                s[VS_HOLD_EKF] = 1
+                s[VS_HOLD_OBS] = 1
+                f[VF_NORMAL_TIME] = 0.0
+                f[VF_ALARM_TIME] = 0.0
+        else:
+            f[VF_ALARM_TIME] += dt
+            if f[VF_ALARM_TIME] <= p[VP_ISO_TIME]:
+                s[VS_FIRED] |= _fire(p, g1, g2, g3, gc)
+                _isolate(f, s, p, s0, s1, s2)
+            h0 = g1 < p[VP_GAMMA] and g2 < p[VP_GAMMA + 1] and g3 < p[VP_GAMMA + 2] \
+                and gc < p[VP_GAMMA + 3]
+            f[VF_NORMAL_TIME] = f[VF_NORMAL_TIME] + dt if (r4 <= 1.0 and h0) else 0.0
+            if f[VF_NORMAL_TIME] >= p[VP_CONFIRM]:
+                s[VS_ALARM] = 0
+                s[VS_FAULT] = 0
+                f[VF_CONF] = 0.0
+                s[VS_HOLD_EKF] = 0
+                s[VS_HOLD_OBS] = 0
+                s[VS_RESTORED] = 1
+                s[VS_FIRED] = 0
+                f[VF_NORMAL_TIME] = 0.0
+        return r4
+
+    # -------------------------------------------------------------- the channels
+    @njit
+    def feed_residual(F, S, P, L, j, e):  # noqa: ANN001, ANN202
+        """:meth:`V2Channels.feed_residual`: channel ``j``'s whitened sample to its GLRs."""
+        for k in range(CHANNEL_FIRST[j], CHANNEL_FIRST[j] + CHANNEL_COUNT[j]):
+            b = L_V2M + 4 * k
+            fm, sm, pm, m = L[b], L[b + 1], L[b + 2], L[b + 3]
+            matched_update(F[fm:fm + MF_NUM + 2 * m], S[sm:sm + 2],
+                           P[pm:pm + MP_SIG + 3 * m], m, e)
+
+    @njit
+    def channel(F, S, P, L, f, p, j):  # noqa: ANN001, ANN202
+        """:meth:`V2Channels.channel` -> (g, size [m/s]) of residual channel ``j``."""
+        factor = gust_factor(f, p)
+        g = -1.0
+        size = 0.0
+        for k in range(CHANNEL_FIRST[j], CHANNEL_FIRST[j] + CHANNEL_COUNT[j]):
+            b = L_V2M + 4 * k
+            fm, sm, pm = L[b], L[b + 1], L[b + 2]
+            v = F[fm + MF_STAT] / factor / p[VP_THRESHOLDS + k]
+            if v > g:
+                g = v
+                if P[pm + MP_KIND] == 1.0:  # ramp: rate x age
+                    size = F[fm + MF_EST] * (S[sm + MS_ONSET] + 1)
+                else:
+                    size = F[fm + MF_EST]
+        return g, size
+
+    @njit
+    def floated(F, L, f, p):  # noqa: ANN001, ANN202
+        """:meth:`V2Channels.statistics` into the floated slots of ``f``."""
+        factor = gust_factor(f, p)
+        for k in range(N_MATCHED):
+            f[VF_FLOATED + k] = F[L[L_V2M + 4 * k] + MF_STAT] / factor
+        f[VF_FLOATED + N_V2_DETECTORS - 1] = f[VF_CLOG + VC_STAT] / factor
