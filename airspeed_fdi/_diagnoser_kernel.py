@@ -83,6 +83,7 @@ from airspeed_fdi._diagnoser_state import (
     L_SW,
     L_V2,
     L_V2F,
+    L_V2H,
     L_V2P,
     L_V2S,
     L_V2W,
@@ -650,10 +651,12 @@ if AVAILABLE:
         ``ds``: the paper logic's S segment (its holds gate the estimators); the v2 logic
         keeps it in step."""
         f0, s0, p0, w = L[L_V2F], L[L_V2S], L[L_V2P], L[L_V2W]
-        vf = F[f0:f0 + VF_CLOG + VC_SQ + 2 * w]
+        hn = L[L_V2H]
+        vf = F[f0:f0 + VF_CLOG + VC_SQ + 2 * w + 3 * hn]
         vs = S[s0:s0 + V2_S]
         vp = P[p0:p0 + V2_P]
         _v2_kernel.gust_update(vf, vs, vp, v_pitot)
+        _v2_kernel.remember(vf, vs, w, hn, ef[E_VW], ef[E_PSIW], ef[E_A])
         order = L[L_ORDER]
         fw, sw, pw = L[L_FW], L[L_SW], L[L_PW]
         feed = F[T_TIME] > P[PT_SETTLE]
@@ -689,14 +692,16 @@ if AVAILABLE:
                 return BAIL
         if feed and gps_valid:
             _v2_kernel.clog_update(vf, vs, vp, w, v_pitot, v_gps)
-        g1, z1 = _v2_kernel.channel(F, S, P, L, vf, vp, 0)
-        g2, z2 = _v2_kernel.channel(F, S, P, L, vf, vp, 1)
-        g3, z3 = _v2_kernel.channel(F, S, P, L, vf, vp, 2)
+        g1, z1, a1 = _v2_kernel.channel(F, S, P, L, vf, vp, 0)
+        g2, z2, a2 = _v2_kernel.channel(F, S, P, L, vf, vp, 1)
+        g3, z3, a3 = _v2_kernel.channel(F, S, P, L, vf, vp, 2)
         factor = _v2_kernel.gust_factor(vf, vp)
         gc = vf[VF_CLOG + _v2_kernel.VC_STAT] / factor / vp[_v2_kernel.VP_THRESHOLDS + 8]
         _v2_kernel.floated(F, L, vf, vp)
-        r4 = _v2_kernel.decide_v2(vf, vs, vp, g1, g2, g3, gc, s0f[SL_LEVEL], r1_dot,
-                                  s1f[SL_LEVEL], r2_dot, dt, z1, z2, z3)
+        r4, rollback = _v2_kernel.decide_v2(vf, vs, vp, g1, g2, g3, gc, s0f[SL_LEVEL], r1_dot,
+                                            s1f[SL_LEVEL], r2_dot, dt, z1, z2, z3, a1, a2, a3)
+        if rollback > 0:  # the wind EKF back to its state before the fault's onset
+            ef[E_VW], ef[E_PSIW], ef[E_A] = _v2_kernel.recall(vf, vs, w, rollback)
         # the estimators' holds are read from the paper logic's segment: keep it in step
         ds[DS_HOLD_EKF] = vs[VS_HOLD_EKF]
         ds[DS_HOLD_OBS] = vs[VS_HOLD_OBS]

@@ -109,19 +109,21 @@ VC_SQ = 7  # then sq[W], ref_sq[W]
 # S: gust has-last; decision: alarm, fault, hold_ekf, hold_obs, restored, fired bits, count;
 # clog: count, has-last, block count, onset
 (VS_G_HAS_LAST, VS_ALARM, VS_FAULT, VS_HOLD_EKF, VS_HOLD_OBS, VS_RESTORED, VS_FIRED,
- VS_ALARM_COUNT, VS_C_COUNT, VS_C_HAS_LAST, VS_C_N_ACC, VS_C_ONSET) = range(12)
-V2_S = 12
+ VS_ALARM_COUNT, VS_C_COUNT, VS_C_HAS_LAST, VS_C_N_ACC, VS_C_ONSET, VS_H_COUNT) = range(13)
+V2_S = 13  # VS_H_COUNT: EKF states kept in the history (after the clog windows in F: H x 3)
 # P: gust tau, sigma_ref, clip; decision: gammas (4), hold levels (4), R4 axes, confirm time,
 # isolation time, alarm rule code, R4 exponent (2.0, see PD_R4_EXPONENT), min |cos|; rays
-# (4 x code, d0, d1, d2); thresholds (9); clog: block, window, min samples, gain^2, clip
+# (4 x code, d0, d1, d2, used at the onset only); thresholds (9); clog: block, window, min
+# samples, gain^2, clip
 (VP_G_TAU, VP_G_SIGMA, VP_G_CLIP) = range(3)
 VP_GAMMA = 3  # 4 values
 VP_HOLD = 7  # 4 values
 (VP_R_AXIS, VP_RDOT_AXIS, VP_CONFIRM, VP_ISO_TIME, VP_RULE, VP_R4_EXPONENT,
  VP_MIN_COS) = range(11, 18)
-VP_RAYS = 18  # 4 x 4
+VP_RAYS = 18  # 4 x 5
 N_RAYS = 4
-VP_THRESHOLDS = VP_RAYS + 4 * N_RAYS  # 9
+RAY_P = 5
+VP_THRESHOLDS = VP_RAYS + RAY_P * N_RAYS  # 9
 VP_CLOG = VP_THRESHOLDS + N_V2_DETECTORS
 (VCP_BLOCK, VCP_WINDOW, VCP_MIN, VCP_GAIN2, VCP_CLIP) = range(5)
 V2_P = VP_CLOG + 5
@@ -140,8 +142,9 @@ RULE_CODES = {"paper": 0, "two_of_three": 1, "any": 2}
  L_SE, L_SO, L_SW, L_SG, L_SS, L_SD,  # S offsets
  L_PE, L_PO, L_PW, L_PD,  # P offsets: EKF, observer, whiteners, logic
  L_NF, L_NS, L_NP,
- L_V2, L_V2F, L_V2S, L_V2P, L_V2W) = range(30)  # v2: flag, segment offsets, clog window W
-L_V2M = 30  #: per matched GLR: F, S, P offsets and window M (4 entries each)
+ # v2: flag, segment offsets, clog window W, EKF history length H
+ L_V2, L_V2F, L_V2S, L_V2P, L_V2W, L_V2H) = range(31)
+L_V2M = 31  #: per matched GLR: F, S, P offsets and window M (4 entries each)
 N_LAYOUT = L_V2M + 4 * N_MATCHED
 
 
@@ -176,14 +179,15 @@ def layout(window: int, slope_window: int, order: int,
     return lay
 
 
-def v2_layout(lay: np.ndarray, windows: tuple[int, ...], clog_window: int) -> np.ndarray:
+def v2_layout(lay: np.ndarray, windows: tuple[int, ...], clog_window: int,
+              history: int) -> np.ndarray:
     """``lay`` extended by the v2 segments: the matched GLRs' windows M (v2_detector_names
-    order) and the clog detector's window W."""
+    order), the clog detector's window W and the EKF history's length H."""
     lay = lay.copy()
     f, s, p = int(lay[L_NF]), int(lay[L_NS]), int(lay[L_NP])
-    lay[L_V2], lay[L_V2W] = 1, clog_window
+    lay[L_V2], lay[L_V2W], lay[L_V2H] = 1, clog_window, history
     lay[L_V2F], lay[L_V2S], lay[L_V2P] = f, s, p
-    f += VF_CLOG + VC_SQ + 2 * clog_window
+    f += VF_CLOG + VC_SQ + 2 * clog_window + 3 * history
     s += V2_S
     p += V2_P
     for k, m in enumerate(windows):
@@ -227,7 +231,8 @@ def pack(d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         if order != 2:
             raise Incompatible("v2 needs AR(2) whitening")
         lay = v2_layout(lay, tuple(det.params.window for dets in v2.detectors
-                                   for det in dets), v2.clog.params.window)
+                                   for det in dets), v2.clog.params.window,
+                        v2.history.shape[0])
     P = np.zeros(lay[L_NP])
     F = np.zeros(lay[L_NF])
     S = np.zeros(lay[L_NS], dtype=np.int64)
@@ -308,7 +313,8 @@ def _pack_v2(v2: Any, logic: Any, fired: int, lay: np.ndarray, P: np.ndarray, F:
         logic.r_axis, logic.rdot_axis, logic.confirm_time, logic.isolation_time,
         float(RULE_CODES[logic.alarm_rule]), 2.0, MIN_COS)
     for k, (code, ray) in enumerate(logic.rays):
-        P[p0 + VP_RAYS + 4 * k:p0 + VP_RAYS + 4 * k + 4] = (float(code), *ray)
+        P[p0 + VP_RAYS + RAY_P * k:p0 + VP_RAYS + RAY_P * k + RAY_P] = (
+            float(code), *ray, 1.0 if k in logic.onset_only else 0.0)
     P[p0 + VP_THRESHOLDS:p0 + VP_THRESHOLDS + N_V2_DETECTORS] = v2.thresholds
     P[p0 + VP_CLOG:p0 + VP_CLOG + 5] = (cp.block, cp.window, cp.min_samples,
                                         cp.reference_gain ** 2, cp.reference_clip)
@@ -330,6 +336,9 @@ def _pack_v2(v2: Any, logic: Any, fired: int, lay: np.ndarray, P: np.ndarray, F:
     F[c + VC_EST] = clog.estimate
     F[c + VC_SQ:c + VC_SQ + w] = clog._sq
     F[c + VC_SQ + w:c + VC_SQ + 2 * w] = clog._ref_sq
+    h = v2.history
+    F[c + VC_SQ + 2 * w:c + VC_SQ + 2 * w + h.size] = h.ravel()
+    S[s0 + VS_H_COUNT] = v2.history_count
     if (clog._last is None) != (clog._ref_last is None):
         raise Incompatible("v2: clog reference out of step")
     S[s0 + VS_C_COUNT], S[s0 + VS_C_HAS_LAST] = clog._count, clog._last is not None
@@ -377,6 +386,9 @@ def _unpack_v2(d: Any, lay: np.ndarray, F: np.ndarray, S: np.ndarray) -> None:
         f[c + VC_STAT], f[c + VC_EST]
     clog._sq[:] = F[c + VC_SQ:c + VC_SQ + w]
     clog._ref_sq[:] = F[c + VC_SQ + w:c + VC_SQ + 2 * w]
+    h = v2.history
+    h[:] = F[c + VC_SQ + 2 * w:c + VC_SQ + 2 * w + h.size].reshape(h.shape)
+    v2.history_count = s[s0 + VS_H_COUNT]
     clog._count, clog._n_acc, clog.onset = s[s0 + VS_C_COUNT], s[s0 + VS_C_N_ACC], \
         s[s0 + VS_C_ONSET]
     for k, det in enumerate(_matched(v2)):

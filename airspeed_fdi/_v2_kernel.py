@@ -34,6 +34,7 @@ from airspeed_fdi._diagnoser_state import (
     N_MATCHED,
     N_RAYS,
     N_V2_DETECTORS,
+    RAY_P,
     VC_ACC,
     VC_EST,
     VC_LAST,
@@ -78,6 +79,7 @@ from airspeed_fdi._diagnoser_state import (
     VS_FAULT,
     VS_FIRED,
     VS_G_HAS_LAST,
+    VS_H_COUNT,
     VS_HOLD_EKF,
     VS_HOLD_OBS,
     VS_RESTORED,
@@ -253,23 +255,28 @@ if AVAILABLE:
 
     # -------------------------------------------------------------- decision
     @njit
-    def isolate_rays(p, s0, s1, s2):  # noqa: ANN001, ANN202
-        """:func:`airspeed_fdi.decision.isolate_rays` -> (code, confidence)."""
+    def isolate_rays(p, s0, s1, s2, onset):  # noqa: ANN001, ANN202
+        """:func:`airspeed_fdi.decision.isolate_rays` -> (code, confidence) over the rays
+        (those marked onset-only only when ``onset``)."""
         norm = math.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
         if not norm > 0.0:
             return FAULT_UNDETERMINED, 0.0
-        best = 0
+        best = -1
         best_cos = -1.0
         for k in range(N_RAYS):
-            r = VP_RAYS + 4 * k
+            r = VP_RAYS + RAY_P * k
+            if p[r + 4] != 0.0 and not onset:
+                continue
             cos = abs(s0 * p[r + 1] + s1 * p[r + 2] + s2 * p[r + 3]) / norm
-            if k == 0 or cos > best_cos:
+            if best < 0 or cos > best_cos:
                 best_cos = cos
                 best = k
-        code = int(p[VP_RAYS + 4 * best])
+        code = int(p[VP_RAYS + RAY_P * best])
         rival = 0.0
         for k in range(N_RAYS):
-            r = VP_RAYS + 4 * k
+            r = VP_RAYS + RAY_P * k
+            if p[r + 4] != 0.0 and not onset:
+                continue
             if int(p[r]) != code:
                 cos = abs(s0 * p[r + 1] + s1 * p[r + 2] + s2 * p[r + 3]) / norm
                 if cos > rival:
@@ -292,18 +299,21 @@ if AVAILABLE:
         return bits
 
     @njit
-    def _isolate(f, s, p, s0, s1, s2):  # noqa: ANN001, ANN202
+    def _isolate(f, s, p, s0, s1, s2, onset):  # noqa: ANN001, ANN202
         if s[VS_FIRED] == CLOG_BIT:
             s[VS_FAULT] = FAULT_PITOT
             f[VF_CONF] = 1.0
         else:
-            code, conf = isolate_rays(p, s0, s1, s2)
+            code, conf = isolate_rays(p, s0, s1, s2, onset)
             s[VS_FAULT] = code
             f[VF_CONF] = conf
 
     @njit
-    def decide_v2(f, s, p, g1, g2, g3, gc, r1, r1_dot, r2, r2_dot, dt, s0, s1, s2):  # noqa: ANN001, ANN202
-        """:meth:`RayDecisionLogic.update` on the v2 segments; returns R4 (48)."""
+    def decide_v2(f, s, p, g1, g2, g3, gc, r1, r1_dot, r2, r2_dot, dt, s0, s1, s2, a1, a2,  # noqa: ANN001, ANN202
+                  a3):
+        """:meth:`RayDecisionLogic.update` on the v2 segments (``a1..a3``: the channels'
+        onsets) -> (R4 (48), roll-back samples)."""
+        rollback = 0
         two = p[VP_R4_EXPONENT]
         a = (r1 / p[VP_R_AXIS]) ** two + (r1_dot / p[VP_RDOT_AXIS]) ** two
         b = (r2 / p[VP_R_AXIS]) ** two + (r2_dot / p[VP_RDOT_AXIS]) ** two
@@ -331,16 +341,23 @@ if AVAILABLE:
                 s[VS_ALARM] = 1
                 s[VS_ALARM_COUNT] += 1
                 s[VS_RESTORED] = 0
-                _isolate(f, s, p, s0, s1, s2)
+                _isolate(f, s, p, s0, s1, s2, True)
                 s[VS_HOLD_EKF] = 1
                 s[VS_HOLD_OBS] = 1
                 f[VF_NORMAL_TIME] = 0.0
                 f[VF_ALARM_TIME] = 0.0
+                fired = s[VS_FIRED]
+                if fired & 2 and a1 + 1 > rollback:
+                    rollback = a1 + 1
+                if fired & 4 and a2 + 1 > rollback:
+                    rollback = a2 + 1
+                if fired & 8 and a3 + 1 > rollback:
+                    rollback = a3 + 1
         else:
             f[VF_ALARM_TIME] += dt
             if f[VF_ALARM_TIME] <= p[VP_ISO_TIME]:
                 s[VS_FIRED] |= _fire(p, g1, g2, g3, gc)
-                _isolate(f, s, p, s0, s1, s2)
+                _isolate(f, s, p, s0, s1, s2, False)
             h0 = g1 < p[VP_GAMMA] and g2 < p[VP_GAMMA + 1] and g3 < p[VP_GAMMA + 2] \
                 and gc < p[VP_GAMMA + 3]
             f[VF_NORMAL_TIME] = f[VF_NORMAL_TIME] + dt if (r4 <= 1.0 and h0) else 0.0
@@ -353,7 +370,7 @@ if AVAILABLE:
                 s[VS_RESTORED] = 1
                 s[VS_FIRED] = 0
                 f[VF_NORMAL_TIME] = 0.0
-        return r4
+        return r4, rollback
 
     # -------------------------------------------------------------- the channels
     @njit
@@ -371,17 +388,38 @@ if AVAILABLE:
         factor = gust_factor(f, p)
         g = -1.0
         size = 0.0
+        onset = 0
         for k in range(CHANNEL_FIRST[j], CHANNEL_FIRST[j] + CHANNEL_COUNT[j]):
             b = L_V2M + 4 * k
             fm, sm, pm = L[b], L[b + 1], L[b + 2]
             v = F[fm + MF_STAT] / factor / p[VP_THRESHOLDS + k]
             if v > g:
                 g = v
+                onset = S[sm + MS_ONSET]
                 if P[pm + MP_KIND] == 1.0:  # ramp: rate x age
-                    size = F[fm + MF_EST] * (S[sm + MS_ONSET] + 1)
+                    size = F[fm + MF_EST] * (onset + 1)
                 else:
                     size = F[fm + MF_EST]
-        return g, size
+        return g, size, onset
+
+    @njit
+    def remember(f, s, w, hn, v_w, psi_w, a):  # noqa: ANN001, ANN202
+        """:meth:`V2Channels.remember`: the EKF state into the history (newest first)."""
+        h = f[VF_CLOG + VC_SQ + 2 * w:VF_CLOG + VC_SQ + 2 * w + 3 * hn]
+        for k in range(3 * hn - 1, 2, -1):
+            h[k] = h[k - 3]
+        h[0] = v_w
+        h[1] = psi_w
+        h[2] = a
+        n = s[VS_H_COUNT] + 1
+        s[VS_H_COUNT] = n if n < hn else hn
+
+    @njit
+    def recall(f, s, w, back):  # noqa: ANN001, ANN202
+        """:meth:`V2Channels.recall` -> (v_w, psi_w, a) ``back`` samples ago (capped)."""
+        k = back if back < s[VS_H_COUNT] - 1 else s[VS_H_COUNT] - 1
+        i = VF_CLOG + VC_SQ + 2 * w + 3 * k
+        return f[i], f[i + 1], f[i + 2]
 
     @njit
     def floated(F, L, f, p):  # noqa: ANN001, ANN202

@@ -167,26 +167,26 @@ class DiagnoserConfig:
     gamma_clog: float = param(1.0, "1", "alarm threshold on g_clog (clog channel)", 1.0)
     # per-detector thresholds [nats], on the statistic divided by the turbulence factor
     # (the channel tables [diagnoser.channels.<ch>.detectors.<detector>] give the same keys)
-    threshold_r1_step_huber: float = param(40.0, "nats", "R1 matched step GLR threshold",
+    threshold_r1_step_huber: float = param(40.0, "1", "R1 matched step GLR threshold (nats)",
                                            0.0, strict_lo=True)
-    threshold_r1_ramp_huber: float = param(40.0, "nats", "R1 matched ramp GLR threshold",
+    threshold_r1_ramp_huber: float = param(40.0, "1", "R1 matched ramp GLR threshold (nats)",
                                            0.0, strict_lo=True)
-    threshold_r1_step_kf: float = param(40.0, "nats", "R1 step GLR through the EKF's gain "
-                                        "(innovation signature) threshold", 0.0,
+    threshold_r1_step_kf: float = param(40.0, "1", "R1 step GLR through the EKF's gain "
+                                        "(innovation signature) threshold (nats)", 0.0,
                                         strict_lo=True)
-    threshold_r2_step_huber: float = param(40.0, "nats", "R2 matched step GLR threshold",
+    threshold_r2_step_huber: float = param(40.0, "1", "R2 matched step GLR threshold (nats)",
                                            0.0, strict_lo=True)
-    threshold_r2_ramp_huber: float = param(40.0, "nats", "R2 matched ramp GLR threshold",
+    threshold_r2_ramp_huber: float = param(40.0, "1", "R2 matched ramp GLR threshold (nats)",
                                            0.0, strict_lo=True)
-    threshold_r2_step_kf: float = param(40.0, "nats", "R2 step GLR through the observer's "
-                                        "gain (innovation signature) threshold", 0.0,
+    threshold_r2_step_kf: float = param(40.0, "1", "R2 step GLR through the observer's "
+                                        "gain (innovation signature) threshold (nats)", 0.0,
                                         strict_lo=True)
-    threshold_r3_step_huber: float = param(40.0, "nats", "R3 matched step GLR threshold",
+    threshold_r3_step_huber: float = param(40.0, "1", "R3 matched step GLR threshold (nats)",
                                            0.0, strict_lo=True)
-    threshold_r3_ramp_huber: float = param(40.0, "nats", "R3 matched ramp GLR threshold",
+    threshold_r3_ramp_huber: float = param(40.0, "1", "R3 matched ramp GLR threshold (nats)",
                                            0.0, strict_lo=True)
-    threshold_clog_variance_drop: float = param(50.0, "nats", "clog channel variance-drop "
-                                                "GLR threshold", 0.0, strict_lo=True)
+    threshold_clog_variance_drop: float = param(50.0, "1", "clog channel variance-drop "
+                                                "GLR threshold (nats)", 0.0, strict_lo=True)
 
     def __post_init__(self) -> None:
         # one check for every field from its metadata (type, finite, bounds, choices),

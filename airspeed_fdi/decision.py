@@ -67,6 +67,8 @@ ALARM_RULES = ("paper", "two_of_three", "any")
 CLOG = 4
 #: |cos| below which the ray isolation calls a fault undetermined (as isolate_direction)
 MIN_COS = 0.9
+#: index of the absorbed-pitot ray in :func:`signature_rays`
+ABSORBED_RAY = 1
 
 
 def check_alarm_rule(alarm_rule: str) -> str:
@@ -252,6 +254,9 @@ class Decision:
     normal_restored: bool
     r4: float
     confidence: float = 0.0  #: isolation confidence (ray isolation), 0 without an alarm
+    #: at the alarm onset (ray isolation): roll the wind EKF back this many samples, to its
+    #: state before the earliest onset of the fired channels' detectors (0 = no roll-back)
+    rollback: int = 0
 
 
 class DecisionLogic:
@@ -373,7 +378,13 @@ class RayDecisionLogic(DecisionLogic):
       clog channel alone always);
     * isolation: the clog channel alone -> pitot (confidence 1: no other hypothesis explains
       a pitot that stops seeing the gusts the GPS sees); else the rays of ``rays`` on the
-      size vector, re-evaluated every sample for ``isolation_time`` s after the onset;
+      size vector at the onset, re-evaluated every sample for ``isolation_time`` s after it
+      without the rays of ``onset_only`` (the absorbed-pitot ray: once the wind EKF is rolled
+      back to before the fault and held, a pitot fault grows along Table II's pitot ray, and
+      the absorbed ray, at |cos| 0.965 to the thrust ray, would only confuse thrust faults);
+    * roll-back: at the alarm onset :attr:`Decision.rollback` asks for the wind EKF's state
+      from before the earliest onset of the fired residual channels' detectors (the wind it
+      had before it absorbed part of a slow fault: the frozen reference of issue 13);
     * return to normal: R4 (48) <= 1 and all four channels below their thresholds together
       for ``confirm_time`` s.
 
@@ -386,11 +397,14 @@ class RayDecisionLogic(DecisionLogic):
     def __init__(self, gammas: tuple[float, float, float, float], hold_fraction: float,
                  alarm_rule: str, r_axis: float, rdot_axis: float, confirm_time: float,
                  rays: tuple[tuple[int, tuple[float, float, float]], ...],
-                 isolation_time: float = 0.0) -> None:
+                 isolation_time: float = 0.0, onset_only: tuple[int, ...] = ()) -> None:
         if len(gammas) != CLOG:
             raise ValueError(f"gammas: expected 4 thresholds (R1, R2, R3, clog), got "
                              f"{len(gammas)}")
         self.rays = tuple((int(c), tuple(float(v) for v in d)) for c, d in rays)
+        self.onset_only = tuple(int(k) for k in onset_only)
+        #: the rays of the re-evaluation after the onset (the wind EKF rolled back and held)
+        self.held_rays = tuple(r for k, r in enumerate(self.rays) if k not in self.onset_only)
         super().__init__(gammas[:3], hold_fraction, alarm_rule, r_axis, rdot_axis,
                          confirm_time, "direction", isolation_time)
         self.gammas = tuple(float(g) for g in gammas)
@@ -405,19 +419,23 @@ class RayDecisionLogic(DecisionLogic):
             if gi >= gamma:
                 self.fired.add(i)
 
-    def _isolate_sizes(self, sizes: tuple[float, float, float]) -> None:
+    def _isolate_sizes(self, sizes: tuple[float, float, float], onset: bool) -> None:
         if self.fired == {CLOG}:
             self.fault_code, self.confidence = FAULT_PITOT, 1.0
         else:
-            self.fault_code, self.confidence = isolate_rays(sizes, self.rays)
+            self.fault_code, self.confidence = isolate_rays(
+                sizes, self.rays if onset else self.held_rays)
 
     def update(self, g: tuple[float, ...], r1: float, r1_dot: float, r2: float,  # type: ignore[override]
                r2_dot: float, dt: float,
-               sizes: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Decision:
+               sizes: tuple[float, float, float] = (0.0, 0.0, 0.0),
+               onsets: tuple[int, int, int] = (0, 0, 0)) -> Decision:
         """Advance one sample: ``g`` = (g1, g2, g3, g_clog) (normalised: 1 = threshold),
-        residual levels and slopes [m/s, m/s^2], ``sizes`` the fault-size vector [m/s]."""
+        residual levels and slopes [m/s, m/s^2], ``sizes`` the fault-size vector [m/s],
+        ``onsets`` the onset (samples ago) of each residual channel's strongest detector."""
         r4 = self.r4(r1, r1_dot, r2, r2_dot)
         levels = self.hold_levels
+        rollback = 0
         if not self.alarm:
             self.hold_ekf = g[0] >= levels[0]
             self.hold_observer = g[1] >= levels[1]
@@ -429,15 +447,20 @@ class RayDecisionLogic(DecisionLogic):
                 self.alarm = True
                 self.alarm_count += 1
                 self.normal_restored = False
-                self._isolate_sizes(sizes)
+                self._isolate_sizes(sizes, True)
                 self.hold_ekf = self.hold_observer = True
+                # the wind EKF absorbed part of a slow fault before the hold: its state
+                # from before the earliest onset of the fired channels is the clean one
+                for i in (1, 2, 3):
+                    if i in self.fired and onsets[i - 1] + 1 > rollback:
+                        rollback = onsets[i - 1] + 1
                 self.normal_time = 0.0
                 self.alarm_time = 0.0
         else:
             self.alarm_time += dt
             if self.alarm_time <= self.isolation_time:
                 self._fire(g)
-                self._isolate_sizes(sizes)
+                self._isolate_sizes(sizes, False)
             # Section IX with every channel, the clog channel included
             h0 = g[0] < self.gammas[0] and g[1] < self.gammas[1] and \
                 g[2] < self.gammas[2] and g[3] < self.gammas[3]
@@ -451,4 +474,4 @@ class RayDecisionLogic(DecisionLogic):
                 self.fired.clear()
                 self.normal_time = 0.0
         return Decision(self.alarm, self.fault_code, self.hold_ekf, self.hold_observer,
-                        self.normal_restored, r4, self.confidence)
+                        self.normal_restored, r4, self.confidence, rollback)

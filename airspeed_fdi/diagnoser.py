@@ -14,6 +14,7 @@ repeated; the time it spans is integrated by the observer at the next good sampl
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import operator
 import os
@@ -28,6 +29,7 @@ from airspeed_fdi.channels import RESIDUAL_KINDS, ResidualSample
 from airspeed_fdi.channels import residual_r3 as residual_r3  # re-exported: its old home
 from airspeed_fdi.config import DiagnoserConfig
 from airspeed_fdi.decision import (
+    ABSORBED_RAY,
     DecisionLogic,
     InnovationGates,
     RayDecisionLogic,
@@ -39,7 +41,7 @@ from airspeed_fdi.propeller import PropellerModel
 from airspeed_fdi.reset import SlopeEstimator
 from airspeed_fdi.signals import BY_NAME, INPUT_NAMES, OUTPUT_NAMES
 from airspeed_fdi.thrust_observer import ThrustObserver
-from airspeed_fdi.v2_channels import V2_DETECTORS, V2Channels, v2_detector_names
+from airspeed_fdi.v2_channels import V2_DETECTORS, V2Channels, v2_design, v2_detector_names
 from airspeed_fdi.whitening import ARWhitener
 from airspeed_fdi.wind_ekf import WindEKF
 
@@ -178,7 +180,7 @@ class Diagnoser:
                 hold_fraction=c.hold_fraction, alarm_rule=c.alarm_rule,
                 r_axis=c.r4_r_axis, rdot_axis=c.r4_rdot_axis,
                 confirm_time=c.reset_confirm_time, rays=self._v2.design.rays,
-                isolation_time=c.isolation_time)
+                isolation_time=c.isolation_time, onset_only=(ABSORBED_RAY,))
         else:
             self._logic = DecisionLogic(
                 gammas=tuple(ch.threshold for ch in self._channels),
@@ -263,6 +265,27 @@ class Diagnoser:
     v2 = _component("v2", "The v2 channels (airspeed_fdi.v2_channels.V2Channels) of a "
                     "detection = 'v2' configuration, else None.")
     del _component
+
+    def set_thresholds(self, config: DiagnoserConfig) -> None:
+        """Apply the decision thresholds of ``config`` to the running diagnoser, its state
+        kept: gamma_1..3 (and gamma_clog), the hold levels at ``hold_fraction`` of them and,
+        for ``detection = "v2"``, every detector's threshold (the FMU's tunable parameters).
+        ``config`` must differ from the current one in these fields only (ValueError)."""
+        keys = {"gamma1", "gamma2", "gamma3", "gamma_clog", "hold_fraction",
+                *(f.name for f in dataclasses.fields(config)
+                  if f.name.startswith("threshold_"))}
+        other = [f.name for f in dataclasses.fields(config) if f.name not in keys
+                 and getattr(config, f.name) != getattr(self.config, f.name)]
+        if other:
+            raise ValueError(f"{other[0]}: only thresholds can change while diagnosing")
+        logic = self.logic  # the objects become current; the kernel re-packs them
+        self.config = config
+        if self._v2 is None:
+            logic.gammas = (config.gamma1, config.gamma2, config.gamma3)
+        else:
+            logic.gammas = (config.gamma1, config.gamma2, config.gamma3, config.gamma_clog)
+            self._v2.thresholds = v2_design(config).thresholds
+        logic.hold_levels = tuple(config.hold_fraction * g for g in logic.gammas)
 
     # the gates' state under the names the state arrays use (airspeed_fdi._diagnoser_state)
     @property
@@ -441,8 +464,9 @@ class Diagnoser:
     def _step_v2(self, sample: ResidualSample, feed: bool, gps_valid: bool, v_pitot: float,
                  v_gps: float, dt: float) -> tuple[Any, ...]:
         """The channels and decision of ``detection = "v2"`` (airspeed_fdi.v2_channels)."""
-        v2, logic = self._v2, self._logic
+        v2, logic, ekf = self._v2, self._logic, self._ekf
         v2.feed_gust(v_pitot)  # the floating-threshold factor follows every good sample
+        v2.remember(ekf.v_w, ekf.psi_w, ekf.a)
         r, levels, slopes = [], [], []
         for j, ((value, needs_gps), white, slope) in enumerate(zip(
                 self._taps, self._whiteners, self._slopes, strict=True)):
@@ -455,16 +479,20 @@ class Diagnoser:
             levels.append(slope.level)
         if feed and gps_valid:  # the clog channel compares the pitot with the GPS
             v2.feed_clog(v_pitot, v_gps)
-        g, sizes = [], []
+        g, sizes, onsets = [], [], []
         for j in range(3):
-            gj, size = v2.channel(j, _V2_OFFSETS[j])
+            gj, size, onset = v2.channel(j, _V2_OFFSETS[j])
             g.append(gj)
             sizes.append(size)
+            onsets.append(onset)
         g_clog = v2.clog_statistic()
         d = logic.update((g[0], g[1], g[2], g_clog), levels[0], slopes[0], levels[1],
-                         slopes[1], dt, (sizes[0], sizes[1], sizes[2]))
+                         slopes[1], dt, (sizes[0], sizes[1], sizes[2]),
+                         (onsets[0], onsets[1], onsets[2]))
+        if d.rollback:  # the wind EKF back to its state before the fault's onset
+            ekf.v_w, ekf.psi_w, ekf.a = v2.recall(d.rollback)
         d1, d2, d3, d_clog = channel_decisions((g[0], g[1], g[2], g_clog), logic.gammas)
-        ekf, obs = self._ekf, self._observer
+        obs = self._observer
         self._last = _record(
             r1=r[0], r2=r[1], r3=r[2], g1=g[0], g2=g[1], g3=g[2], r4=d.r4, alarm=d.alarm,
             fault_code=d.fault_code, adaptation_hold=d.hold_ekf or d.hold_observer,

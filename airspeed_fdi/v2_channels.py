@@ -33,6 +33,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from airspeed_fdi.decision import signature_rays
 from airspeed_fdi.detectors import (
     GustIntensity,
@@ -198,6 +200,22 @@ class V2Channels:
         self.thresholds = design.thresholds
         self.gust = GustIntensity(design.gust)
         self.clog = VarianceDrop(design.clog)
+        # the wind EKF's recent states (v_w, psi_w, a), newest first, for the roll-back at
+        # the alarm onset: long enough to reach before the oldest candidate onset
+        self.history = np.zeros((design.ramp_window + 2, 3))
+        self.history_count = 0
+
+    def remember(self, v_w: float, psi_w: float, a: float) -> None:
+        """Keep the wind EKF's state after this sample (newest first)."""
+        h = self.history
+        h[1:] = h[:-1]
+        h[0, 0], h[0, 1], h[0, 2] = v_w, psi_w, a
+        self.history_count = min(self.history_count + 1, h.shape[0])
+
+    def recall(self, back: int) -> tuple[float, float, float]:
+        """The EKF state ``back`` samples before the newest (capped at the oldest kept)."""
+        k = min(back, self.history_count - 1)
+        return float(self.history[k, 0]), float(self.history[k, 1]), float(self.history[k, 2])
 
     @property
     def factor(self) -> float:
@@ -223,18 +241,19 @@ class V2Channels:
         out.append(self.clog.statistic / f)
         return out
 
-    def channel(self, j: int, offset: int) -> tuple[float, float]:
-        """(g, size) of residual channel ``j``: the largest stat / (factor threshold) over
-        its detectors (``offset``: index of its first detector in the names) and that
-        detector's size estimate [m/s]."""
+    def channel(self, j: int, offset: int) -> tuple[float, float, int]:
+        """(g, size, onset) of residual channel ``j``: the largest stat / (factor threshold)
+        over its detectors (``offset``: index of its first detector in the names), that
+        detector's size estimate [m/s] and its onset (samples ago)."""
         f = self.factor
-        g, size = -1.0, 0.0
+        g, size, onset = -1.0, 0.0, 0
         for k, (det, kind) in enumerate(zip(self.detectors[j], self.kinds[j], strict=True)):
             v = det.statistic / f / self.thresholds[offset + k]
             if v > g:
                 g = v
                 size = det.estimate * (det.onset + 1) if kind == RAMP else det.estimate
-        return g, size
+                onset = det.onset
+        return g, size, onset
 
     def clog_statistic(self) -> float:
         """g_clog: the clog statistic over factor and threshold."""

@@ -146,9 +146,12 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--write", type=Path, help="write the configuration to this TOML file")
     ap.add_argument("--hours", type=float, default=HOURS_PER_FLIGHT,
                     help="hours per flight (default %(default)s)")
+    ap.add_argument("--base", type=Path, default=ROOT / "models" / "diagnoser_banshee.toml",
+                    help="configuration whose estimator settings are kept "
+                         "(default %(default)s)")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
-    base = DiagnoserConfig.from_toml(ROOT / "models" / "diagnoser_banshee.toml").replace(
+    base = DiagnoserConfig.from_toml(args.base).replace(
         gamma1=1.0, gamma2=1.0, gamma3=1.0, gamma_clog=1.0, alarm_rule="any")
     flights = [fly(level, seed, 3600.0 * args.hours) for level in LEVELS for seed in SEEDS]
     print(f"{len(flights)} flights ({time.perf_counter() - t0:.0f} s)")

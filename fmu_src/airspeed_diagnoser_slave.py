@@ -6,7 +6,8 @@ parameter whose start value is the configuration the FMU was built with
 (``resources/airspeed_fdi_diagnoser_defaults.toml``, by default the calibrated Banshee
 configuration models/diagnoser_banshee.toml; ``build_fmu.py --config``).  Each doStep
 diagnoses the inputs set before it, with the communication step as the sample time.  The
-thresholds gamma1..3 and hold_fraction are tunable.  See fmu_src/README.md.
+thresholds gamma1..3, gamma_clog, hold_fraction and the v2 detectors' threshold_* are
+tunable.  See fmu_src/README.md.
 
 The GLRTs use the library's numba kernel where the host's Python can import numba and its
 numpy reference otherwise (the two agree to about 1e-14 relative); the kernels are compiled
@@ -96,7 +97,8 @@ def sample_time(step_size: float) -> float:
 class AirspeedDiagnoser(GuardedSlave, Fmi2Slave):
     author = "airspeed-fdi"
     description = ("Airspeed-sensor fault diagnosis for small UAVs (Hansen & Blanke): wind EKF, "
-                   "adaptive thrust observer, Cauchy GLRTs, isolation and return to normal")
+                   "adaptive thrust observer, Cauchy GLRTs or the v2 matched GLRs with "
+                   "floating thresholds and clog channel, isolation and return to normal")
     version = __version__
     license = "MIT"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=STOP_TIME, step_size=0.1)
@@ -120,7 +122,8 @@ class AirspeedDiagnoser(GuardedSlave, Fmi2Slave):
         self.diagnoser = diagnoser_class()(config)
 
     def tune(self, changes: dict[str, object]) -> None:
-        """New thresholds / hold fraction for the running diagnoser (checked as a whole)."""
+        """New thresholds (gamma_i, gamma_clog, the v2 detectors' thresholds) / hold fraction
+        for the running diagnoser (checked as a whole)."""
         diagnoser = self.diagnoser
         if diagnoser is None:
             return
@@ -128,10 +131,7 @@ class AirspeedDiagnoser(GuardedSlave, Fmi2Slave):
             config = diagnoser.config.replace(**changes)
         except ValueError as exc:
             raise ValueError(f"invalid parameter: {exc}") from None
-        diagnoser.config = config
-        logic = diagnoser.logic
-        logic.gammas = (config.gamma1, config.gamma2, config.gamma3)
-        logic.hold_levels = tuple(config.hold_fraction * g for g in logic.gammas)
+        diagnoser.set_thresholds(config)
 
     def advance(self, current_time: float, step_size: float) -> None:
         if self.diagnoser is None:

@@ -90,7 +90,8 @@ def test_diagnoser_parameters_are_the_config_fields_with_their_defaults(fmu_dir)
         else:
             assert kind.tag == "Real" and float(start) == value, name
             assert kind.get("unit") == (f.metadata["unit"] or "1"), name
-        want = "tunable" if name in ("gamma1", "gamma2", "gamma3", "hold_fraction") else "fixed"
+        thresholds = ("gamma1", "gamma2", "gamma3", "hold_fraction", "gamma_clog")
+        want = "tunable" if name in thresholds or name.startswith("threshold_") else "fixed"
         assert params[name].get("variability") == want, name
         if f.metadata.get("max") is not None:
             assert float(kind.get("max")) == f.metadata["max"], name

@@ -269,12 +269,13 @@ def test_the_floating_factor_divides_every_statistic():
     stats = ch.statistics()
     raw = [d.statistic for dets in ch.detectors for d in dets] + [ch.clog.statistic]
     np.testing.assert_array_equal(stats, [s / f for s in raw])
-    g, size = ch.channel(1, 3)
+    g, size, onset = ch.channel(1, 3)
     per = [raw[3 + k] / f / ch.thresholds[3 + k] for k in range(3)]
     assert g == max(per)
     k = int(np.argmax(per))
     best = ch.detectors[1][k]
     assert size == (best.estimate * (best.onset + 1) if k == 1 else best.estimate)
+    assert onset == best.onset
 
 
 def test_one_fault_jump_barely_floats_the_threshold():
@@ -421,3 +422,42 @@ def test_step_glr_objects_of_the_bank_pickle_with_their_state():
     for a, b in zip(ch.detectors[0], again.detectors[0], strict=True):
         assert isinstance(a, type(b)) and a.statistic == b.statistic
     assert isinstance(ch.detectors[0][0], StepGLR)
+
+
+def test_alarm_rolls_the_wind_ekf_back_before_the_earliest_fired_onset():
+    lg = ray_logic()
+    d = lg.update((0.1, 0.2, 0.1, 0.1), 0.0, 0.0, 0.0, 0.0, DT, (0.0, 0.0, 0.0), (90, 3, 7))
+    assert not d.alarm and d.rollback == 0
+    d = lg.update((1.2, 1.5, 0.4, 0.1), 0.0, 0.0, 0.0, 0.0, DT, (4.0, 4.0, 0.0), (12, 37, 250))
+    assert d.alarm and d.rollback == 38  # R3 did not fire: its onset does not count
+    d = lg.update((1.2, 1.5, 0.4, 0.1), 0.0, 0.0, 0.0, 0.0, DT, (4.0, 4.0, 0.0), (13, 38, 251))
+    assert d.rollback == 0  # only at the onset
+
+
+def test_reevaluation_drops_the_absorbed_ray():
+    """At the onset the absorbed-pitot ray counts; after it (the EKF rolled back and held)
+    only Table II's rays do, so a thrust-like vector is not taken for an absorbed pitot."""
+    absorbed = tuple(10.0 * v for v in RAYS[1][1])
+    lg = RayDecisionLogic((1.0, 1.0, 1.0, 1.0), 0.5, "any", 2.0, 1.0, 1.0, RAYS,
+                          isolation_time=1.0, onset_only=(1,))
+    d = lg.update((0.1, 2.0, 0.1, 0.1), 0.0, 0.0, 0.0, 0.0, DT, absorbed)
+    assert d.fault_code == FAULT_PITOT
+    d = lg.update((0.1, 2.0, 0.1, 0.1), 0.0, 0.0, 0.0, 0.0, DT, (-1.0, -12.0, -10.0))
+    assert d.fault_code == FAULT_PROPULSION
+    assert d.confidence == isolate_rays((-1.0, -12.0, -10.0), lg.held_rays)[1]
+
+
+def test_diagnoser_applies_the_roll_back_to_the_ekf(flight):
+    """At the alarm sample the record's wind is the EKF's state from before the earliest
+    onset of the fired channels (its history, newest first, holds this sample at 0)."""
+    out = Diagnoser(V2, engine="reference").run(flight, DT)
+    k = int(np.argmax(out["alarm"]))
+    d = Diagnoser(V2, engine="reference")
+    d.run({n: v[:k] for n, v in flight.items()}, DT)
+    rec = d.step(**{n: flight[n][k] for n in INPUT_NAMES}, dt=DT)
+    assert rec["alarm"] and rec["wind_speed"] == out["wind_speed"][k]
+    v2, fired = d.v2, d.logic.fired
+    back = max(v2.channel(j, o)[2] + 1 for j, o in enumerate((0, 3, 6)) if j + 1 in fired)
+    assert back >= 2
+    assert rec["wind_speed"] == v2.history[min(back, v2.history_count - 1), 0]
+    assert rec["wind_speed"] != v2.history[0, 0]  # the EKF's own state was replaced

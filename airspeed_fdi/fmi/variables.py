@@ -124,7 +124,12 @@ def signal_variable(signal: Signal, causality: str, start: Any = None) -> FmuVar
 #: DiagnoserConfig fields a host may change between steps (FMI ``tunable``): the decision
 #: thresholds, useful to sweep in a system test.  Every other field shapes an estimator's
 #: state from the first sample on and is ``fixed`` (set before exitInitializationMode).
-TUNABLE_PARAMETERS = ("gamma1", "gamma2", "gamma3", "hold_fraction")
+TUNABLE_PARAMETERS = ("gamma1", "gamma2", "gamma3", "hold_fraction", "gamma_clog",
+                      "threshold_r1_step_huber", "threshold_r1_ramp_huber",
+                      "threshold_r1_step_kf", "threshold_r2_step_huber",
+                      "threshold_r2_ramp_huber", "threshold_r2_step_kf",
+                      "threshold_r3_step_huber", "threshold_r3_ramp_huber",
+                      "threshold_clog_variance_drop")
 
 
 def config_parameters(config: DiagnoserConfig | None = None) -> tuple[FmuVariable, ...]:
@@ -159,9 +164,10 @@ def diagnoser_io(config: DiagnoserConfig | None = None) -> tuple[FmuVariable, ..
     """The diagnoser's inputs and outputs, with the outputs' values before the first step
     (the estimators' initial values of ``config``, default the library's)."""
     defaults = DiagnoserConfig() if config is None else config
+    g0 = 0.0 if defaults.detection == "v2" else 1.0  # v2: normalised statistics start at 0
     output_start = {"pitot_scale": defaults.pitot_scale0, "theta_uu": defaults.theta_uu0,
                     "wind_speed": defaults.wind_speed0, "wind_dir": defaults.wind_dir0,
-                    "g1": 1.0, "g2": 1.0, "g3": 1.0}
+                    "g1": g0, "g2": g0, "g3": g0, "turbulence_factor": 1.0}
     inputs = tuple(signal_variable(s, "input", True if s.name == "gps_valid" else None)
                    for s in DIAGNOSER_INPUTS)
     outputs = tuple(signal_variable(s, "output", output_start.get(s.name))
