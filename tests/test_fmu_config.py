@@ -64,6 +64,7 @@ def test_ssp_carries_the_diagnoser_parameter_set(system_ssp: Path,
         ssv = ET.fromstring(zf.read("resources/diagnoser.ssv"))
     values = {p.get("name"): p[0].get("value") for p in ssv.iter(f"{SSV}Parameter")}
     assert set(values) == set(shipped.to_dict())
-    assert float(values["gamma1"]) == shipped.gamma1 and values["alarm_rule"] == "two_of_three"
+    assert float(values["gamma1"]) == shipped.gamma1 and values["alarm_rule"] == \
+        shipped.alarm_rule
     starts = _starts(diagnoser_fmu)
     assert float(starts["gamma2"]) == float(values["gamma2"])

@@ -213,7 +213,8 @@ def test_reset_returns_to_the_instantiated_state(diagnoser_fmu, trace, library):
             step(k * DT, DT)
         fmu.reset()
         assert fmu.get(["gamma1", "r1", "g1", "alarm"]) == {
-            "gamma1": SHIPPED.gamma1, "r1": 0.0, "g1": 1.0, "alarm": False}
+            "gamma1": SHIPPED.gamma1, "r1": 0.0,
+            "g1": 0.0 if SHIPPED.detection == "v2" else 1.0, "alarm": False}
         fmu.setup_experiment(0.0)
         fmu.enter_initialization_mode()
         fmu.exit_initialization_mode()

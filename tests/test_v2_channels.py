@@ -461,3 +461,24 @@ def test_diagnoser_applies_the_roll_back_to_the_ekf(flight):
     assert back >= 2
     assert rec["wind_speed"] == v2.history[min(back, v2.history_count - 1), 0]
     assert rec["wind_speed"] != v2.history[0, 0]  # the EKF's own state was replaced
+
+
+@pytest.mark.parametrize("engine", ["auto", "reference"])
+def test_set_thresholds_retunes_the_running_diagnoser(flight, engine):
+    """The FMU's tunable parameters: a doubled threshold halves the channel statistic from
+    the next sample on, the state kept; anything but a threshold is refused."""
+    half = {n: v[:1250] for n, v in flight.items()}
+    a, b = Diagnoser(V2, engine=engine), Diagnoser(V2, engine=engine)
+    a.run(half, DT)
+    b.run(half, DT)
+    sample = {n: flight[n][1250] for n in INPUT_NAMES}
+    doubled = {f: 2.0 * getattr(V2, f) for f in ("threshold_r2_step_huber",
+                                                 "threshold_r2_ramp_huber",
+                                                 "threshold_r2_step_kf")}
+    b.set_thresholds(V2.replace(gamma_clog=3.0, **doubled))
+    ra, rb = a.step(**sample, dt=DT), b.step(**sample, dt=DT)
+    assert rb["g2"] == pytest.approx(ra["g2"] / 2.0, rel=1e-12)
+    assert rb["g1"] == ra["g1"] and rb["r2"] == ra["r2"]
+    assert b.logic.gammas[3] == 3.0 and b.logic.hold_levels[3] == 1.5
+    with pytest.raises(ValueError, match="r2_sigma: only thresholds can change"):
+        b.set_thresholds(b.config.replace(r2_sigma=1.0))
