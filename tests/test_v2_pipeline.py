@@ -104,7 +104,8 @@ def test_fault_family_is_detected_and_isolated_without_false_return(runs, family
     onsets = rising_edges(out["alarm"])
     assert len(onsets) == 1, f"{family}: alarms at {t[onsets]}"
     k = int(onsets[0])
-    assert ONSET_S <= t[k] <= ONSET_S + horizon, f"{family}: alarm at {t[k]}"
+    # detected while the fault persists (not at its removal), within the horizon
+    assert ONSET_S <= t[k] <= min(ONSET_S + horizon, end), f"{family}: alarm at {t[k]}"
     # isolation: the code once re-evaluation ends (isolation_time after the onset)
     frozen = k + int(round(SHIPPED.isolation_time / DT)) + 1
     assert out["fault_code"][frozen] == code, f"{family}: code {out['fault_code'][frozen]}"
