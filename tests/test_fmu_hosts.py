@@ -94,6 +94,9 @@ SLAVE_LOOP = """
     s.instantiate(loggingOn=False, callbacks=callbacks)
     s.setupExperiment(startTime=0.0)
     s.setReal([vr["settle_time"], vr["gamma1"]], [0.0, 1.0])  # before initialisation: any
+    # the paper's statistic L_G >= 1 makes g1 >= gamma1 = 1 on any input (the shipped v2
+    # statistic is normalised and starts at 0)
+    s.setString([vr["detection"]], ["paper"])
     s.enterInitializationMode()
     s.exitInitializationMode()
     def status(call, *args):
@@ -135,7 +138,7 @@ def test_tunable_fixed_and_refused_steps(diagnoser_fmu: Path) -> None:
     # g1 >= gamma1 = 1 held before; g1 >= 1e30 cannot: the new threshold is in effect
     assert "d1 before 1" in out and "d1 after 0" in out
     assert "parameter 'mass' is fixed" in out and "tunable: gamma1, gamma2, gamma3, " \
-        "hold_fraction" in out
+        "gamma_clog, hold_fraction, threshold_clog_variance_drop" in out
     assert "DiagnoserConfig.gamma1: must be >= 1.0" in out
 
 
