@@ -8,7 +8,9 @@ observer.ThrustObserver` (32)-(37), :class:`~airspeed_fdi.whitening.ARWhitener` 
 DecisionLogic` (48), composed as in :meth:`Diagnoser._step`.  The state is the flat arrays of
 :mod:`airspeed_fdi._diagnoser_state`; each component is a small function on its own segment
 (``ekf_update``, ``observer_update``, ``whiten``, ``glrt_update``, ``slope_update``,
-``decide``), so they can be re-composed (e.g. over a list of residual channels).
+``decide``), so they can be re-composed (e.g. over a list of residual channels).  For
+``detection = "v2"`` the detection and decision part is ``_step_v2`` over the functions of
+:mod:`airspeed_fdi._v2_kernel` (matched GLRs, gust factor, clog detector, ray decision).
 
 A sample the kernel cannot finish exactly as the reference would is handed back ("bail"):
 the state is restored to before the sample and the caller runs that sample through the

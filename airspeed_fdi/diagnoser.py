@@ -4,8 +4,11 @@ telemetry -> :class:`WindEKF` (R1, (17)) and :class:`ThrustObserver` (R2, (37)) 
 residual channels of :attr:`DiagnoserConfig.channels` (:mod:`airspeed_fdi.channels`: R1, R2,
 R3 (38), each whitened (Fig. 8) and fed to its :class:`CauchyGLRT` (42) and any detectors
 beside it) -> :mod:`airspeed_fdi.decision` (innovation gates, settling, hold, alarm rule,
-isolation, return to normal (47)-(48)).  This module only wires them; the record is bound by
-name to :data:`airspeed_fdi.signals.OUTPUT_NAMES`.
+isolation, return to normal (47)-(48)).  With ``detection = "v2"`` the channels are those of
+:mod:`airspeed_fdi.v2_channels` (matched Huber GLRs, floating thresholds, the clog channel)
+and the decision :class:`~airspeed_fdi.decision.RayDecisionLogic` (``_step_v2``).  This
+module only wires them; the record is bound by name to
+:data:`airspeed_fdi.signals.OUTPUT_NAMES`.
 
 A sample whose inputs are non-finite or physically impossible is flagged ``input_ok = False``:
 no estimator or detector state is updated from it and the previous (finite) outputs are
