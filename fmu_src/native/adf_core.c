@@ -1,0 +1,953 @@
+/* airspeed-fdi native core (see adf_core.h).  C99 + libm; no allocation.
+ *
+ * Each component is written in the same floating-point order as its Python reference, so
+ * the results agree to round-off (the equality tests state the tolerances).
+ */
+#include "adf_core.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#define ADF_MAGIC 0x41444631u  /* "ADF1" */
+#define PI 3.14159265358979323846
+#define TAU (2.0 * PI)
+#define HALF_PI (0.5 * PI)
+#define G_M_S2 9.80665
+#define V_REL_FLOOR 1e-3       /* wind_ekf.V_REL_FLOOR_M_S */
+#define RK4_MAX_STEP 1.0       /* thrust_observer.RK4_MAX_STEP */
+#define MAX_SUBSTEPS 1000      /* thrust_observer.MAX_SUBSTEPS */
+#define MAX_SUBSTEP 0.5        /* diagnoser.MAX_SUBSTEP [s] */
+#define H_P_LO (-1000.0)       /* diagnoser.H_P_RANGE [m] */
+#define H_P_HI 20000.0
+
+static int fail(char *msg, size_t len, const char *fmt, const char *name, double value) {
+    if (msg && len) snprintf(msg, len, fmt, name, value);
+    return ADF_BAD_CONFIG;
+}
+
+/* ------------------------------------------------------------------ atmosphere */
+/* airspeed_fdi.atmosphere.isa_density: ISA (ICAO Doc 7488), rho = p / (R T). */
+double adf_isa_density(double h) {
+    const double g0 = 9.80665, r_air = 287.05287, t0 = 288.15, p0 = 101325.0,
+                 lapse = 0.0065, h_tropo = 11000.0;
+    const double t11 = t0 - lapse * h_tropo;
+    const double ex = g0 / (r_air * lapse);
+    if (h <= h_tropo) {
+        double t = t0 - lapse * h;
+        return p0 * pow(t / t0, ex) / (r_air * t);
+    }
+    {
+        double p11 = p0 * pow(t11 / t0, ex);
+        double hs = r_air * t11 / g0;
+        return p11 * exp(-(h - h_tropo) / hs) / (r_air * t11);
+    }
+}
+
+/* airspeed_fdi.diagnoser.inputs_ok */
+int adf_inputs_ok(const adf_inputs *in, double v_max, double n_max) {
+    const double v[7] = {in->v_pitot, in->v_gps, in->psi_gps, in->theta, in->n_prop,
+                         in->alpha, in->h_p};
+    int i;
+    for (i = 0; i < 7; i++)
+        if (!isfinite(v[i])) return 0;
+    return 0.0 <= in->v_pitot && in->v_pitot <= v_max && 0.0 <= in->v_gps &&
+           in->v_gps <= v_max && 0.0 <= in->n_prop && in->n_prop <= n_max &&
+           fabs(in->theta) <= HALF_PI && fabs(in->alpha) <= HALF_PI && H_P_LO <= in->h_p &&
+           in->h_p <= H_P_HI;
+}
+
+/* ------------------------------------------------------------------ wind EKF (5)-(17) */
+double adf_wrap_angle(double a) {  /* wind_ekf.wrap_angle: to (-pi, pi] */
+    double w = remainder(a, TAU);
+    return w <= -PI ? w + TAU : w;
+}
+
+void adf_ekf_init(adf_ekf *e, const double q[3], double r, const double x0[3],
+                  const double p0[3]) {
+    memset(e, 0, sizeof *e);
+    e->q_vw = q[0]; e->q_psiw = q[1]; e->q_a = q[2]; e->r = r;
+    e->v_w = x0[0]; e->psi_w = adf_wrap_angle(x0[1]); e->a = x0[2];
+    e->p00 = p0[0]; e->p11 = p0[1]; e->p22 = p0[2];
+    e->innovation_var = NAN;
+    e->v_gps2air = NAN;
+}
+
+/* WindEKF.update: one step (11)-(16); returns R1 (17). */
+double adf_ekf_update(adf_ekf *e, double v_pitot, double v_gps, double psi_gps, int hold,
+                      int gps_valid, double gate) {
+    double v_w, a, d, c, s, r2, root, h, innov, h0, h1, h2;
+    double p00, p01, p02, p11, p12, p22, b0, b1, b2, S, k0, k1, k2, psi_w;
+    if (!gps_valid) {
+        e->innovation = 0.0;
+        e->last_update_skipped = 1;
+        if (!hold) {  /* (12) */
+            e->p00 += e->q_vw; e->p11 += e->q_psiw; e->p22 += e->q_a;
+        }
+        return 0.0;
+    }
+    e->last_update_skipped = 0;
+    v_w = e->v_w; a = e->a;
+    d = e->psi_w - psi_gps;
+    c = cos(d); s = sin(d);
+    r2 = v_w * v_w + v_gps * v_gps - 2.0 * v_gps * v_w * c;  /* (5) */
+    root = r2 > V_REL_FLOOR * V_REL_FLOOR ? sqrt(r2) : V_REL_FLOOR;
+    h = a * root;                                              /* (9) */
+    innov = v_pitot - h;                                       /* (13), (17) */
+    h0 = a * (v_w - v_gps * c) / root;                         /* (10) */
+    h1 = a * v_w * v_gps * s / root;
+    h2 = root;
+    p00 = e->p00; p01 = e->p01; p02 = e->p02; p11 = e->p11; p12 = e->p12; p22 = e->p22;
+    if (!hold) { p00 += e->q_vw; p11 += e->q_psiw; p22 += e->q_a; }  /* (11), (12) */
+    b0 = p00 * h0 + p01 * h1 + p02 * h2;
+    b1 = p01 * h0 + p11 * h1 + p12 * h2;
+    b2 = p02 * h0 + p12 * h1 + p22 * h2;
+    S = h0 * b0 + h1 * b1 + h2 * b2 + e->r;
+    e->innovation = innov;
+    e->innovation_var = S;
+    e->v_gps2air = h;
+    e->gated = gate > 0.0 && innov * innov > gate * gate * S;
+    if (hold) return innov;
+    if (e->gated) { e->p00 = p00; e->p11 = p11; e->p22 = p22; return innov; }
+    k0 = b0 / S; k1 = b1 / S; k2 = b2 / S;                     /* (14) */
+    v_w += k0 * innov;                                         /* (15) */
+    psi_w = e->psi_w + k1 * innov;
+    e->a = a + k2 * innov;
+    p00 += (S * k0 - 2.0 * b0) * k0;                           /* (16) Joseph form */
+    p11 += (S * k1 - 2.0 * b1) * k1;
+    p22 += (S * k2 - 2.0 * b2) * k2;
+    p01 += S * k0 * k1 - k0 * b1 - b0 * k1;
+    p02 += S * k0 * k2 - k0 * b2 - b0 * k2;
+    p12 += S * k1 * k2 - k1 * b2 - b1 * k2;
+    if (v_w < 0.0) { v_w = -v_w; psi_w += PI; p01 = -p01; p02 = -p02; }
+    if (psi_w > PI || psi_w <= -PI) psi_w = adf_wrap_angle(psi_w);
+    e->v_w = v_w; e->psi_w = psi_w;
+    e->p00 = p00; e->p01 = p01; e->p02 = p02; e->p11 = p11; e->p12 = p12; e->p22 = p22;
+    return innov;
+}
+
+/* ------------------------------------------------------------------ thrust observer */
+void adf_observer_init(adf_observer *o, double mass, double wing_area, double diameter,
+                       double k_t0, double k_t1, double gain, int model, double theta_uu0,
+                       double theta_uualpha0, double adaptation_gain) {
+    memset(o, 0, sizeof *o);
+    o->mass = mass; o->wing_area = wing_area; o->gain = gain; o->model = model;
+    o->adaptation_gain = adaptation_gain;
+    o->theta_uu = theta_uu0;
+    o->theta_uualpha = model == ADF_OBSERVER_TWO ? theta_uualpha0 : 0.0;
+    o->u_hat = NAN; o->v_thrust = NAN;
+    o->tnn_per_rho = k_t0 * pow(diameter, 4.0);  /* (3) T_nn = k_T0 d^4 rho */
+    o->tnu_per_rho = k_t1 * pow(diameter, 3.0);  /*     T_nu = k_T1 d^3 rho */
+    o->sqrt_ga = sqrt(adaptation_gain);
+}
+
+/* ThrustObserver.update: RK4 of (32)-(34) over dt; *innov = R2 (37).  Returns 0, or -1
+ * (state untouched) when the step would make the state non-finite. */
+int adf_observer_update(adf_observer *o, double v_pitot, double theta, double n, double dt,
+                        double rho, double alpha, int hold, double *innov_out) {
+    double m = o->mass, u, t1, t2, innov, L, ga, al, c0, c1, kf, f1, lam, osc, h, v;
+    int ns = 1, k;
+    if (!(dt > 0.0) || !(rho > 0.0)) return -1;
+    if (!o->initialised) { o->u_hat = v_pitot; o->initialised = 1; }
+    u = o->u_hat;
+    t1 = o->theta_uu; t2 = o->theta_uualpha;
+    innov = v_pitot - u;                                       /* (37) */
+    if (hold) { L = 0.0; ga = 0.0; } else { L = o->gain; ga = o->adaptation_gain; }
+    al = o->model == ADF_OBSERVER_TWO ? alpha : 0.0;
+    c0 = -G_M_S2 * sin(theta) + o->tnn_per_rho * rho * n * n / m;
+    c1 = o->tnu_per_rho * rho * n / m;
+    kf = rho * o->wing_area / (2.0 * m);                       /* (31) */
+    f1 = kf * u * u;
+    lam = fabs(c1 + 2.0 * kf * u * (t1 + al * t2) - L);
+    osc = ga == 0.0 ? 0.0 : o->sqrt_ga * sqrt((1.0 + al * al) * f1 *
+                                              (f1 + 2.0 * kf * fabs(u * innov)));
+    if ((lam + osc) * dt > RK4_MAX_STEP) {
+        double want = ceil((lam + osc) * dt / RK4_MAX_STEP);
+        ns = want < MAX_SUBSTEPS ? (int)want : MAX_SUBSTEPS;
+    }
+    h = dt / ns;
+    v = v_pitot;
+    for (k = 0; k < ns; k++) {  /* classic RK4 of (32)/(33) */
+        double e, du1, du2, du3, du4, g1, g2, g3, g4, ua, t1a, t2a, dth;
+        f1 = kf * u * u; e = v - u;
+        du1 = c0 + c1 * u + f1 * (t1 + al * t2) + L * e;       /* (32) */
+        g1 = ga * f1 * e;                                      /* (33) */
+        ua = u + 0.5 * h * du1; t1a = t1 + 0.5 * h * g1; t2a = t2 + 0.5 * h * g1 * al;
+        f1 = kf * ua * ua; e = v - ua;
+        du2 = c0 + c1 * ua + f1 * (t1a + al * t2a) + L * e;
+        g2 = ga * f1 * e;
+        ua = u + 0.5 * h * du2; t1a = t1 + 0.5 * h * g2; t2a = t2 + 0.5 * h * g2 * al;
+        f1 = kf * ua * ua; e = v - ua;
+        du3 = c0 + c1 * ua + f1 * (t1a + al * t2a) + L * e;
+        g3 = ga * f1 * e;
+        ua = u + h * du3; t1a = t1 + h * g3; t2a = t2 + h * g3 * al;
+        f1 = kf * ua * ua; e = v - ua;
+        du4 = c0 + c1 * ua + f1 * (t1a + al * t2a) + L * e;
+        g4 = ga * f1 * e;
+        u += h / 6.0 * (du1 + 2.0 * du2 + 2.0 * du3 + du4);
+        dth = h / 6.0 * (g1 + 2.0 * g2 + 2.0 * g3 + g4);
+        t1 += dth;
+        t2 += dth * al;
+    }
+    if (!(isfinite(u) && isfinite(t1) && isfinite(t2))) return -1;
+    o->innovation = innov;
+    o->v_thrust = o->u_hat;
+    o->u_hat = u; o->theta_uu = t1; o->theta_uualpha = t2;
+    o->last_substeps = ns;
+    *innov_out = innov;
+    return 0;
+}
+
+/* ------------------------------------------------------------------ whitening (Fig. 8) */
+void adf_whitener_init(adf_whitener *w, double a1, double a2) {
+    memset(w, 0, sizeof *w);
+    w->a[0] = a1; w->a[1] = a2;
+}
+
+/* ARWhitener.update: e_k = r_k - a_1 r_{k-1} - a_2 r_{k-2} (pass-through for the first 2) */
+double adf_whitener_update(adf_whitener *w, double r) {
+    double e = r;
+    if (w->count >= 2) { e -= w->a[0] * w->past[0]; e -= w->a[1] * w->past[1]; }
+    else w->count++;
+    w->past[1] = w->past[0];
+    w->past[0] = r;
+    return e;
+}
+
+/* ------------------------------------------------------------------ slope (47) */
+void adf_slope_init(adf_slope *sl, int window) {
+    memset(sl, 0, sizeof *sl);
+    sl->window = window;
+}
+
+static void slope_recompute(adf_slope *sl) {
+    int oldest = sl->n == sl->window ? sl->head : 0, i;
+    double st = 0.0, stt = 0.0, sr = 0.0, s_tr = 0.0;
+    sl->t_ref = sl->t[oldest];
+    for (i = 0; i < sl->n; i++) {
+        double tau = sl->t[i] - sl->t_ref;
+        st += tau; stt += tau * tau; sr += sl->r[i]; s_tr += tau * sl->r[i];
+    }
+    sl->st = st; sl->stt = stt; sl->sr = sr; sl->str_ = s_tr;
+    sl->since = 0;
+}
+
+/* SlopeEstimator.update: least-squares slope (47) over the last window samples. */
+double adf_slope_update(adf_slope *sl, double t, double r) {
+    int n;
+    double den;
+    if (sl->n == sl->window) {
+        double tau_old = sl->t[sl->head] - sl->t_ref, r_old = sl->r[sl->head];
+        sl->st -= tau_old; sl->stt -= tau_old * tau_old; sl->sr -= r_old;
+        sl->str_ -= tau_old * r_old;
+    } else {
+        sl->n++;
+    }
+    sl->t[sl->head] = t;
+    sl->r[sl->head] = r;
+    sl->head = (sl->head + 1) % sl->window;
+    sl->since++;
+    if (sl->n == 1 || sl->since >= sl->window) {
+        slope_recompute(sl);
+    } else {
+        double tau = t - sl->t_ref;
+        sl->st += tau; sl->stt += tau * tau; sl->sr += r; sl->str_ += tau * r;
+    }
+    n = sl->n;
+    den = n * sl->stt - sl->st * sl->st;
+    if (n < 2 || !(den > 1e-12 * n * sl->stt)) sl->slope = 0.0;
+    else sl->slope = (n * sl->str_ - sl->st * sl->sr) / den;  /* (47) */
+    sl->level = (sl->sr + sl->slope * (n * (t - sl->t_ref) - sl->st)) / n;
+    return sl->slope;
+}
+
+/* ------------------------------------------------------------------ matched GLR */
+/* matched_glr.huber_information: E[clip(z, -c, c)^2], z ~ N(0, 1) */
+double adf_huber_information(double c) {
+    double phi = exp(-0.5 * c * c) / sqrt(2.0 * PI);
+    double upper = 0.5 * erfc(c / sqrt(2.0));
+    return (1.0 - 2.0 * upper) - 2.0 * c * phi + 2.0 * c * c * upper;
+}
+
+/* whiten_signature in place: s_k = f_k - a_1 f_{k-1} - a_2 f_{k-2} (f before the onset 0) */
+static void whiten_signature(const double *f, int n, const double ar[2], double *s) {
+    int k, i;
+    for (k = 0; k < n; k++) s[k] = f[k];
+    for (i = 1; i <= 2; i++) {
+        if (i >= n) continue;
+        for (k = i; k < n; k++) s[k] -= ar[i - 1] * f[k - i];
+    }
+}
+
+/* MatchedGLR.__post_init__ (StepGLR: shape 0, RampGLR: shape 1, explicit signature: 2).
+ * Returns 0, or -1 when the window is out of range or the signature starts with zero. */
+int adf_glr_init(adf_glr *g, int window, double sigma, const double ar[2], int robust,
+                 double huber_c, int shape, const double *sig) {
+    int k;
+    double info, acc = 0.0;
+    double f[ADF_MAX_GLR];  /* scratch (stack) */
+    if (window < 3 || window > ADF_MAX_GLR) return -1;
+    memset(g, 0, sizeof *g);
+    g->window = window; g->sigma = sigma; g->robust = robust; g->huber_c = huber_c;
+    if (shape == 2) {
+        for (k = 0; k < window; k++) g->sig[k] = sig[k];
+    } else {
+        for (k = 0; k < window; k++) f[k] = shape == 0 ? 1.0 : (double)(k + 1);
+        whiten_signature(f, window, ar, g->sig);
+    }
+    for (k = 0; k < window; k++) {  /* np.cumsum(sig * sig) */
+        acc += g->sig[k] * g->sig[k];
+        g->den[k] = acc;
+        if (!(acc > 0.0)) return -1;
+    }
+    info = robust == ADF_SCORE_GAUSS ? 1.0 : robust == ADF_SCORE_HUBER
+           ? adf_huber_information(huber_c) : 0.5;
+    for (k = 0; k < window; k++) g->scale[k] = 1.0 / (2.0 * info * g->den[k]);
+    return 0;
+}
+
+void adf_glr_reset(adf_glr *g) {
+    memset(g->num, 0, sizeof g->num);
+    memset(g->ls, 0, sizeof g->ls);
+    g->count = 0; g->statistic = 0.0; g->estimate = 0.0; g->onset = 0;
+}
+
+/* MatchedGLR.update: statistic = max over onsets a of (sum psi s)^2 / (2 I sum s^2). */
+double adf_glr_update(adf_glr *g, double x) {
+    double z = x / g->sigma, psi, best = -1.0;
+    int m = g->window, k, a = 0, n;
+    if (g->robust == ADF_SCORE_GAUSS) psi = z;
+    else if (g->robust == ADF_SCORE_HUBER)
+        psi = z < -g->huber_c ? -g->huber_c : (z > g->huber_c ? g->huber_c : z);
+    else psi = 2.0 * z / (1.0 + z * z);
+    for (k = m - 1; k >= 1; k--) {
+        g->num[k] = g->num[k - 1] + psi * g->sig[k];
+        g->ls[k] = g->ls[k - 1] + x * g->sig[k];
+    }
+    g->num[0] = psi * g->sig[0];
+    g->ls[0] = x * g->sig[0];
+    g->count = g->count + 1 < m ? g->count + 1 : m;
+    n = g->count;
+    for (k = 0; k < n; k++) {  /* np.argmax: the first maximum */
+        double l = g->num[k] * g->num[k] * g->scale[k];
+        if (l > best) { best = l; a = k; }
+    }
+    g->statistic = best;
+    g->onset = a;
+    g->estimate = g->ls[a] / g->den[a];
+    return g->statistic;
+}
+
+/* ------------------------------------------------------------------ gust intensity */
+void adf_gust_init(adf_gust *g, double tau, double sigma_ref, double clip, int difference) {
+    memset(g, 0, sizeof *g);
+    g->tau = tau; g->sigma_ref = sigma_ref; g->clip = clip; g->difference = difference;
+    g->power = sigma_ref * sigma_ref;
+    g->estimate = sigma_ref;
+}
+
+/* GustIntensity.update: P += (min(d^2, c^2 P) - P) / tau; statistic n_eff/2 (rho-1-ln rho) */
+double adf_gust_update(adf_gust *g, double x) {
+    double d, sq, rho, n_eff, cap;
+    if (g->difference) {
+        double last = g->last;
+        int had = g->has_last;
+        g->last = x; g->has_last = 1;
+        if (!had) return g->statistic;
+        d = x - last;
+    } else {
+        d = x;
+    }
+    cap = g->clip * g->clip * g->power;
+    sq = d * d < cap ? d * d : cap;
+    g->power += (sq - g->power) / g->tau;
+    if (g->power < 1e-300) g->power = 1e-300;
+    rho = g->power / (g->sigma_ref * g->sigma_ref);
+    n_eff = 2.0 * g->tau - 1.0;
+    g->statistic = rho > 1.0 ? 0.5 * n_eff * (rho - 1.0 - log(rho)) : 0.0;
+    g->estimate = sqrt(g->power);
+    return g->statistic;
+}
+
+double adf_gust_factor(const adf_gust *g) {
+    double rho = g->power / (g->sigma_ref * g->sigma_ref);
+    return rho > 1.0 ? rho : 1.0;
+}
+
+/* ------------------------------------------------------------------ variance drop */
+int adf_vdrop_init(adf_vdrop *v, int window, int min_samples, double sigma_ref,
+                   double reference_tau, double freeze_llr, int difference, int block,
+                   int external, double reference_gain) {
+    if (window < 3 || window > ADF_MAX_VD || min_samples < 3 || min_samples > window ||
+        block < 1)
+        return -1;
+    memset(v, 0, sizeof *v);
+    v->window = window; v->min_samples = min_samples; v->sigma_ref = sigma_ref;
+    v->reference_tau = reference_tau; v->freeze_llr = freeze_llr;
+    v->difference = difference; v->block = block; v->external = external;
+    v->reference_gain = reference_gain;
+    v->reference_power = sigma_ref * sigma_ref;
+    v->estimate = 1.0;
+    return 0;
+}
+
+static void shift_in(double *a, int n, double value) {
+    memmove(a + 1, a, (size_t)(n - 1) * sizeof *a);
+    a[0] = value;
+}
+
+/* VarianceDrop._take_max: onsets below min_samples - 1 excluded, first maximum */
+static double vdrop_take_max(adf_vdrop *v, const double *llr, const double *rho, int n) {
+    int k, a = 0;
+    double best = -1.0;
+    for (k = 0; k < n; k++) {
+        double l = k < v->min_samples - 1 ? 0.0 : llr[k];
+        if (l > best) { best = l; a = k; }
+    }
+    v->statistic = best;
+    v->onset = a;
+    v->estimate = best > 0.0 ? rho[a] : 1.0;
+    return v->statistic;
+}
+
+/* VarianceDrop.update (x monitored, y the external reference when external). */
+double adf_vdrop_update(adf_vdrop *v, double x, double y) {
+    double d, dy, llr[ADF_MAX_VD], rho[ADF_MAX_VD], sx = 0.0, sy = 0.0;
+    int n, k;
+    if (v->block > 1) {
+        v->acc += x;
+        v->ref_acc += v->external ? y : 0.0;
+        v->n_acc++;
+        if (v->n_acc < v->block) return v->statistic;
+        x = v->acc / v->block; v->acc = 0.0; v->n_acc = 0;
+        y = v->external ? v->ref_acc / v->block : 0.0; v->ref_acc = 0.0;
+    }
+    if (v->difference) {
+        double last = v->last, last_y = v->ref_last;
+        int had = v->has_last;
+        v->last = x; v->has_last = 1;
+        v->ref_last = y; v->has_ref_last = 1;
+        if (!had) return v->statistic;
+        d = x - last;
+        dy = v->external ? y - last_y : 0.0;
+    } else {
+        d = x;
+        dy = v->external ? y : 0.0;
+    }
+    if (v->external) {
+        shift_in(v->sq, v->window, d * d);
+        shift_in(v->ref_sq, v->window, dy * dy);
+        v->count = v->count + 1 < v->window ? v->count + 1 : v->window;
+        n = v->count;
+        if (n < v->min_samples) return v->statistic;
+        for (k = 0; k < n; k++) {
+            double syk, r;
+            sx += v->sq[k];
+            sy += v->ref_sq[k];
+            syk = sy * (v->reference_gain * v->reference_gain);
+            if (syk < 1e-300) syk = 1e-300;
+            r = sx / syk;
+            if (r < 1e-300) r = 1e-300;
+            rho[k] = r;
+            llr[k] = r < 1.0 ? (k + 1.0) * log((1.0 + r) / (2.0 * sqrt(r))) : 0.0;
+        }
+        return vdrop_take_max(v, llr, rho, n);
+    }
+    if (v->count == v->window && v->statistic < v->freeze_llr) {
+        double leaving = v->sq[v->window - 1];
+        v->reference_power += (leaving - v->reference_power) / v->reference_tau;
+    }
+    shift_in(v->sq, v->window, d * d);
+    v->count = v->count + 1 < v->window ? v->count + 1 : v->window;
+    n = v->count;
+    if (n < v->min_samples) return v->statistic;
+    for (k = 0; k < n; k++) {
+        double r, len = k + 1.0;
+        sx += v->sq[k];
+        r = sx / (len * v->reference_power);
+        if (r < 1e-300) r = 1e-300;
+        rho[k] = r;
+        llr[k] = r < 1.0 ? 0.5 * len * (r - 1.0 - log(r)) : 0.0;
+    }
+    return vdrop_take_max(v, llr, rho, n);
+}
+
+/* ------------------------------------------------------------------ configuration */
+void adf_config_default(adf_config *c) {
+    int i;
+    memset(c, 0, sizeof *c);
+    c->mass = 70.0; c->wing_area = 2.0; c->prop_diameter = 0.6604;
+    c->k_t0 = 0.36833333333333335; c->k_t1 = -0.2833333333333333;
+    c->observer_model = ADF_OBSERVER_ONE; c->observer_gain = 0.5; c->theta_uu0 = -0.035;
+    c->theta_uualpha0 = 0.0; c->adaptation_gain = 1e-5; c->n_max = 150.0; c->u_max = 80.0;
+    c->theta_uu_max = 0.1; c->theta_uualpha_max = 0.5; c->alpha_max = 0.3;
+    c->observer_gate = 3.0; c->ekf_gate = 5.0; c->gate_timeout = 5.0;
+    c->ekf_q_wind_speed = 0.01; c->ekf_q_wind_dir = 1e-5; c->ekf_q_scale = 1e-9;
+    c->ekf_r = 0.25; c->pitot_scale0 = 1.0;
+    c->ekf_p0_wind_speed = 25.0; c->ekf_p0_wind_dir = 3.0; c->ekf_p0_scale = 1e-5;
+    c->settle_time = 150.0;
+    c->ar[0][0] = 0.401; c->ar[0][1] = 0.276; c->ar[1][0] = 0.476; c->ar[1][1] = 0.332;
+    c->ar[2][0] = 0.784; c->ar[2][1] = 0.179;
+    for (i = 0; i < 3; i++) c->gamma[i] = 1.0;
+    c->hold_fraction = 0.5; c->isolation_time = 10.0;
+    c->slope_window = 20; c->r4_r_axis = 2.0; c->r4_rdot_axis = 1.0;
+    c->reset_confirm_time = 10.0; c->v_max = 150.0;
+    c->v2_step_window_s = 10.0; c->v2_ramp_window_s = 30.0; c->v2_huber_c = 1.345;
+    c->v2_gust_tau_s = 5.0; c->v2_gust_clip = 3.0; c->v2_gust_p_ref = 0.4;
+    c->sigma[0] = 0.281; c->sigma[1] = 0.259; c->sigma[2] = 0.0625;
+    for (i = 0; i < 3; i++) { c->thr_step_huber[i] = 25.0; c->thr_ramp_huber[i] = 25.0; }
+    c->thr_step_kf[0] = 25.0; c->thr_step_kf[1] = 25.0;
+    c->clog_ratio = 1.265; c->clog_block_s = 1.0; c->clog_min_window_s = 10.0;
+    c->clog_max_window_s = 120.0; c->thr_clog = 50.5;
+    c->min_cos = 0.9;
+}
+
+#define CHECK(cond, name, value, what)                                                    \
+    do {                                                                                   \
+        if (!(isfinite(value) && (cond)))                                                  \
+            return fail(msg, len, "DiagnoserConfig.%s: must be " what ", got %.17g", name, \
+                        value);                                                            \
+    } while (0)
+
+int adf_config_check(const adf_config *c, char *msg, size_t len) {
+    static const char *ar_names[3][2] = {{"r1_ar1", "r1_ar2"}, {"r2_ar1", "r2_ar2"},
+                                         {"r3_ar1", "r3_ar2"}};
+    static const char *gamma_names[3] = {"gamma1", "gamma2", "gamma3"};
+    static const char *sigma_names[3] = {"r1_sigma", "r2_sigma", "r3_sigma"};
+    static const char *step_names[3] = {"threshold_r1_step_huber", "threshold_r2_step_huber",
+                                        "threshold_r3_step_huber"};
+    static const char *ramp_names[3] = {"threshold_r1_ramp_huber", "threshold_r2_ramp_huber",
+                                        "threshold_r3_ramp_huber"};
+    static const char *kf_names[2] = {"threshold_r1_step_kf", "threshold_r2_step_kf"};
+    int i;
+    CHECK(c->mass > 0.0, "mass", c->mass, "> 0");
+    CHECK(c->wing_area > 0.0, "wing_area", c->wing_area, "> 0");
+    CHECK(c->prop_diameter > 0.0, "prop_diameter", c->prop_diameter, "> 0");
+    CHECK(1, "k_t0", c->k_t0, "finite");
+    CHECK(1, "k_t1", c->k_t1, "finite");
+    CHECK(c->observer_gain > 0.0, "observer_gain", c->observer_gain, "> 0");
+    CHECK(1, "theta_uu0", c->theta_uu0, "finite");
+    CHECK(1, "theta_uualpha0", c->theta_uualpha0, "finite");
+    CHECK(c->adaptation_gain >= 0.0, "adaptation_gain", c->adaptation_gain, ">= 0");
+    CHECK(c->n_max > 0.0, "n_max", c->n_max, "> 0");
+    CHECK(c->u_max > 0.0, "u_max", c->u_max, "> 0");
+    CHECK(c->theta_uu_max >= 0.0, "theta_uu_max", c->theta_uu_max, ">= 0");
+    CHECK(c->theta_uualpha_max >= 0.0, "theta_uualpha_max", c->theta_uualpha_max, ">= 0");
+    CHECK(c->alpha_max >= 0.0, "alpha_max", c->alpha_max, ">= 0");
+    CHECK(c->observer_gate >= 0.0, "observer_gate", c->observer_gate, ">= 0");
+    CHECK(c->ekf_gate >= 0.0, "ekf_gate", c->ekf_gate, ">= 0");
+    CHECK(c->gate_timeout >= 0.0, "gate_timeout", c->gate_timeout, ">= 0");
+    CHECK(c->ekf_q_wind_speed >= 0.0, "ekf_q_wind_speed", c->ekf_q_wind_speed, ">= 0");
+    CHECK(c->ekf_q_wind_dir >= 0.0, "ekf_q_wind_dir", c->ekf_q_wind_dir, ">= 0");
+    CHECK(c->ekf_q_scale >= 0.0, "ekf_q_scale", c->ekf_q_scale, ">= 0");
+    CHECK(c->ekf_r > 0.0, "ekf_r", c->ekf_r, "> 0");
+    CHECK(c->wind_speed0 >= 0.0, "wind_speed0", c->wind_speed0, ">= 0");
+    CHECK(1, "wind_dir0", c->wind_dir0, "finite");
+    CHECK(c->pitot_scale0 > 0.0, "pitot_scale0", c->pitot_scale0, "> 0");
+    CHECK(c->ekf_p0_wind_speed >= 0.0, "ekf_p0_wind_speed", c->ekf_p0_wind_speed, ">= 0");
+    CHECK(c->ekf_p0_wind_dir >= 0.0, "ekf_p0_wind_dir", c->ekf_p0_wind_dir, ">= 0");
+    CHECK(c->ekf_p0_scale >= 0.0, "ekf_p0_scale", c->ekf_p0_scale, ">= 0");
+    CHECK(c->settle_time >= 0.0, "settle_time", c->settle_time, ">= 0");
+    for (i = 0; i < 3; i++) {
+        CHECK(c->ar[i][0] >= -2.0 && c->ar[i][0] <= 2.0, ar_names[i][0], c->ar[i][0],
+              "in [-2, 2]");
+        CHECK(c->ar[i][1] >= -1.0 && c->ar[i][1] <= 1.0, ar_names[i][1], c->ar[i][1],
+              "in [-1, 1]");
+        CHECK(c->gamma[i] > 0.0, gamma_names[i], c->gamma[i], "> 0");
+        CHECK(c->sigma[i] > 0.0, sigma_names[i], c->sigma[i], "> 0");
+        CHECK(c->thr_step_huber[i] > 0.0, step_names[i], c->thr_step_huber[i], "> 0");
+        CHECK(c->thr_ramp_huber[i] > 0.0, ramp_names[i], c->thr_ramp_huber[i], "> 0");
+        if (i < 2)
+            CHECK(c->thr_step_kf[i] > 0.0, kf_names[i], c->thr_step_kf[i], "> 0");
+    }
+    CHECK(c->hold_fraction > 0.0 && c->hold_fraction <= 1.0, "hold_fraction",
+          c->hold_fraction, "in (0, 1]");
+    CHECK(c->isolation_time >= 0.0, "isolation_time", c->isolation_time, ">= 0");
+    CHECK(c->slope_window >= 3 && c->slope_window <= ADF_MAX_SLOPE, "slope_window",
+          (double)c->slope_window, "in [3, 1024]");
+    CHECK(c->r4_r_axis > 0.0, "r4_r_axis", c->r4_r_axis, "> 0");
+    CHECK(c->r4_rdot_axis > 0.0, "r4_rdot_axis", c->r4_rdot_axis, "> 0");
+    CHECK(c->reset_confirm_time >= 0.0, "reset_confirm_time", c->reset_confirm_time, ">= 0");
+    CHECK(c->v_max > 0.0, "v_max", c->v_max, "> 0");
+    CHECK(c->v2_step_window_s > 0.0, "v2_step_window_s", c->v2_step_window_s, "> 0");
+    CHECK(c->v2_ramp_window_s > 0.0, "v2_ramp_window_s", c->v2_ramp_window_s, "> 0");
+    CHECK(c->v2_huber_c > 0.0, "v2_huber_c", c->v2_huber_c, "> 0");
+    CHECK(c->v2_gust_tau_s > 0.0, "v2_gust_tau_s", c->v2_gust_tau_s, "> 0");
+    CHECK(c->v2_gust_clip >= 1.0, "v2_gust_clip", c->v2_gust_clip, ">= 1");
+    CHECK(c->v2_gust_p_ref > 0.0, "v2_gust_p_ref", c->v2_gust_p_ref, "> 0");
+    CHECK(c->clog_ratio > 0.0, "clog_ratio", c->clog_ratio, "> 0");
+    CHECK(c->clog_block_s > 0.0, "clog_block_s", c->clog_block_s, "> 0");
+    CHECK(c->clog_min_window_s > 0.0, "clog_min_window_s", c->clog_min_window_s, "> 0");
+    CHECK(c->clog_max_window_s >= c->clog_min_window_s, "clog_max_window_s",
+          c->clog_max_window_s, ">= clog_min_window_s");
+    CHECK(c->thr_clog > 0.0, "threshold_clog_variance_drop", c->thr_clog, "> 0");
+    if (c->observer_model != ADF_OBSERVER_ONE && c->observer_model != ADF_OBSERVER_TWO)
+        return fail(msg, len, "DiagnoserConfig.%s: must be 'one' or 'two' (code %g)",
+                    "observer_model", (double)c->observer_model);
+    return ADF_OK;
+}
+
+/* ------------------------------------------------------------------ the diagnoser */
+static void initial_record(adf_state *s) {
+    adf_outputs *o = &s->last;
+    memset(o, 0, sizeof *o);
+    o->wind_speed = s->ekf.v_w; o->wind_dir = s->ekf.psi_w; o->pitot_scale = s->ekf.a;
+    o->theta_uu = s->cfg.theta_uu0;
+    o->turbulence_factor = 1.0;
+}
+
+void adf_reset(adf_state *s) {
+    const adf_config *c = &s->cfg;
+    const double q[3] = {c->ekf_q_wind_speed, c->ekf_q_wind_dir, c->ekf_q_scale};
+    const double x0[3] = {c->wind_speed0, c->wind_dir0, c->pitot_scale0};
+    const double p0[3] = {c->ekf_p0_wind_speed, c->ekf_p0_wind_dir, c->ekf_p0_scale};
+    int i;
+    adf_ekf_init(&s->ekf, q, c->ekf_r, x0, p0);
+    adf_observer_init(&s->obs, c->mass, c->wing_area, c->prop_diameter, c->k_t0, c->k_t1,
+                      c->observer_gain, c->observer_model, c->theta_uu0, c->theta_uualpha0,
+                      c->adaptation_gain);
+    for (i = 0; i < 3; i++) {
+        adf_whitener_init(&s->white[i], c->ar[i][0], c->ar[i][1]);
+        adf_slope_init(&s->slope[i], c->slope_window);
+    }
+    s->gates.timeout = c->gate_timeout; s->gates.gated_time = 0.0; s->gates.released = 0;
+    s->built = 0;  /* the detectors are sized by the first step's dt */
+    s->dt0 = 0.0;
+    s->alarm = s->fault_code = s->hold_ekf = s->hold_observer = 0;
+    s->normal_restored = s->alarm_count = 0;
+    s->normal_time = s->alarm_time = s->confidence = 0.0;
+    s->size[0] = s->size[1] = s->size[2] = 0.0;
+    s->time = 0.0; s->pending_dt = 0.0;
+    initial_record(s);
+}
+
+int adf_init(adf_state *s, const adf_config *cfg, char *msg, size_t len) {
+    int rc = adf_config_check(cfg, msg, len);
+    if (rc != ADF_OK) return rc;
+    memset(s, 0, sizeof *s);
+    s->magic = ADF_MAGIC; s->version = ADF_VERSION; s->nbytes = (unsigned)sizeof *s;
+    s->cfg = *cfg;
+    adf_reset(s);
+    return ADF_OK;
+}
+
+int adf_retune(adf_state *s, const adf_config *cfg, char *msg, size_t len) {
+    int rc = adf_config_check(cfg, msg, len);
+    if (rc != ADF_OK) return rc;
+    s->cfg.gamma[0] = cfg->gamma[0]; s->cfg.gamma[1] = cfg->gamma[1];
+    s->cfg.gamma[2] = cfg->gamma[2]; s->cfg.hold_fraction = cfg->hold_fraction;
+    return ADF_OK;
+}
+
+size_t adf_state_size(void) { return sizeof(adf_state); }
+
+static int samples(double seconds, double dt) {  /* a window in seconds -> samples */
+    double n = floor(seconds / dt + 0.5);
+    return n < 1.0 ? 1 : (n > 1e6 ? 1000000 : (int)n);
+}
+
+/* Steady gains through which a pitot step reaches R1 and R2 (docs/v2-design.md 4.1):
+ * R1: scalar Riccati gain of the EKF's wind state, P = (q + sqrt(q^2 + 4 q r)) / 2,
+ * K1 = P / (P + r); R2: the observer's output injection, K2 = L dt. */
+static void derive_gains(adf_state *s, double dt) {
+    double q = s->cfg.ekf_q_wind_speed, r = s->cfg.ekf_r;
+    double p = 0.5 * (q + sqrt(q * q + 4.0 * q * r));
+    s->gain_k[0] = p / (p + r);
+    s->gain_k[1] = s->cfg.observer_gain * dt;
+}
+
+static void set_ray(adf_state *s, int i, int code, double a, double b, double c) {
+    double n = sqrt(a * a + b * b + c * c);
+    s->ray_code[i] = code;
+    s->rays[i][0] = a / n; s->rays[i][1] = b / n; s->rays[i][2] = c / n;
+}
+
+/* Size the detectors with the first sample time dt (windows in seconds -> samples). */
+static int build_detectors(adf_state *s, double dt, char *msg, size_t len) {
+    const adf_config *c = &s->cfg;
+    int i, k, m_step = samples(c->v2_step_window_s, dt), m_ramp = samples(c->v2_ramp_window_s, dt);
+    int block = samples(c->clog_block_s, dt);
+    int vd_max = samples(c->clog_max_window_s, block * dt);
+    int vd_min = samples(c->clog_min_window_s, block * dt);
+    double kf_sig[ADF_MAX_GLR], kf_shape[ADF_MAX_GLR];
+    if (m_step < 3 || m_step > ADF_MAX_GLR || m_ramp < 3 || m_ramp > ADF_MAX_GLR) {
+        if (msg) snprintf(msg, len, "v2_step_window_s / v2_ramp_window_s: windows of %d and %d "
+                          "samples at dt = %g s; the native core takes 3..%d", m_step,
+                          m_ramp, dt, ADF_MAX_GLR);
+        return ADF_BAD_CONFIG;
+    }
+    if (vd_max > ADF_MAX_VD || vd_min < 3) {
+        if (msg) snprintf(msg, len, "clog_min_window_s / clog_max_window_s: %d..%d blocks of "
+                          "%d samples; the native core takes 3..%d", vd_min, vd_max, block,
+                          ADF_MAX_VD);
+        return ADF_BAD_CONFIG;
+    }
+    derive_gains(s, dt);
+    for (i = 0; i < 3; i++) {
+        adf_glr_init(&s->step[i], m_step, c->sigma[i], c->ar[i], ADF_SCORE_HUBER,
+                     c->v2_huber_c, 0, NULL);
+        adf_glr_init(&s->ramp[i], m_ramp, c->sigma[i], c->ar[i], ADF_SCORE_HUBER,
+                     c->v2_huber_c, 1, NULL);
+    }
+    for (i = 0; i < 2; i++) {  /* innovation signature (1 - K)^k, then whitened */
+        for (k = 0; k < m_step; k++) kf_shape[k] = pow(1.0 - s->gain_k[i], (double)k);
+        whiten_signature(kf_shape, m_step, c->ar[i], kf_sig);
+        if (adf_glr_init(&s->step_kf[i], m_step, c->sigma[i], c->ar[i], ADF_SCORE_HUBER,
+                         c->v2_huber_c, 2, kf_sig) != 0) {
+            if (msg) snprintf(msg, len, "the innovation signature of r%d is degenerate "
+                              "(K = %g)", i + 1, s->gain_k[i]);
+            return ADF_BAD_CONFIG;
+        }
+    }
+    adf_gust_init(&s->gust, c->v2_gust_tau_s / dt, c->v2_gust_p_ref, c->v2_gust_clip, 1);
+    adf_vdrop_init(&s->clog, vd_max, vd_min, 1.0, 3000.0, 10.0, 1, block, 1, c->clog_ratio);
+    set_ray(s, 0, ADF_FAULT_PITOT, 1.0, 1.0, 0.0);
+    set_ray(s, 1, ADF_FAULT_GPS_WIND, -1.0, 0.0, 1.0);
+    set_ray(s, 2, ADF_FAULT_PROPULSION, 0.0, -1.0, -1.0);
+    set_ray(s, 3, ADF_FAULT_PITOT, 1.0 / s->gain_k[0], 1.0 / s->gain_k[1],
+            1.0 / s->gain_k[1] - 1.0 / s->gain_k[0]);
+    s->dt0 = dt;
+    s->built = 1;
+    return ADF_OK;
+}
+
+/* Isolation (docs/v2-design.md 4.5): |cos| of the size vector against the rays; the
+ * confidence is the margin of the best ray over the best ray of another fault. */
+static int isolate_rays(adf_state *s, double *confidence) {
+    double nv = sqrt(s->size[0] * s->size[0] + s->size[1] * s->size[1] +
+                     s->size[2] * s->size[2]);
+    double cosv[4], best = -1.0, second = 0.0;
+    int i, code = ADF_FAULT_UNDETERMINED;
+    *confidence = 0.0;
+    if (!(nv > 0.0)) return ADF_FAULT_UNDETERMINED;
+    for (i = 0; i < 4; i++) {
+        cosv[i] = fabs(s->size[0] * s->rays[i][0] + s->size[1] * s->rays[i][1] +
+                       s->size[2] * s->rays[i][2]) / nv;
+        if (cosv[i] > best) { best = cosv[i]; code = s->ray_code[i]; }
+    }
+    for (i = 0; i < 4; i++)
+        if (s->ray_code[i] != code && cosv[i] > second) second = cosv[i];
+    if (best < s->cfg.min_cos) return ADF_FAULT_UNDETERMINED;
+    *confidence = best - second;
+    return code;
+}
+
+static void reject(adf_state *s, double dt, adf_outputs *out) {
+    s->pending_dt += dt;
+    s->last.input_ok = 0;
+    *out = s->last;
+}
+
+int adf_step(adf_state *s, const adf_inputs *in, double dt, adf_outputs *out, char *msg,
+             size_t len) {
+    const adf_config *c = &s->cfg;
+    double rho, step_dt, r_obs = 0.0, v_thrust, r_ekf, v_gps2air, factor;
+    double x[3], g[3], lv[3], sl[3], r4a, r4b, r4, g_clog = 0.0;
+    int gating, obs_outside, hold_obs, ekf_outside, feed, gps, i, d[3], d_clog, rc;
+    adf_observer backup;
+    int catch_up;
+    if (!(dt > 0.0 && isfinite(dt))) {
+        if (msg) snprintf(msg, len, "dt: the sample time must be a positive number of "
+                          "seconds, got %g", dt);
+        return ADF_BAD_DT;
+    }
+    if (!s->built && (rc = build_detectors(s, dt, msg, len)) != ADF_OK) return rc;
+    s->time = floor((s->time + dt) * 1e9 + 0.5) / 1e9;  /* to the nanosecond, as Python */
+    if (!adf_inputs_ok(in, c->v_max, c->n_max)) { reject(s, dt, out); return ADF_REJECTED; }
+    gps = in->gps_valid != 0;
+    rho = adf_isa_density(in->h_p);
+
+    /* --- residual generators: R2 (37) first (it may refuse the sample), then R1 (17) */
+    step_dt = dt + s->pending_dt;
+    backup = s->obs;
+    catch_up = step_dt > MAX_SUBSTEP + dt;  /* Python copies the observer only then */
+    gating = !s->gates.released;
+    obs_outside = c->observer_gate > 0.0 && fabs(in->v_pitot - s->obs.u_hat) > c->observer_gate;
+    hold_obs = s->hold_observer || (!s->gates.released && obs_outside);
+    while (step_dt > MAX_SUBSTEP + dt) {
+        if (adf_observer_update(&s->obs, in->v_pitot, in->theta, in->n_prop, MAX_SUBSTEP, rho,
+                                in->alpha, hold_obs, &r_obs) != 0) {
+            s->obs = backup; reject(s, dt, out); return ADF_REJECTED;
+        }
+        step_dt -= MAX_SUBSTEP;
+    }
+    if (adf_observer_update(&s->obs, in->v_pitot, in->theta, in->n_prop, step_dt, rho,
+                            in->alpha, hold_obs, &r_obs) != 0) {
+        if (catch_up) s->obs = backup;
+        reject(s, dt, out);
+        return ADF_REJECTED;
+    }
+    s->pending_dt = 0.0;
+    v_thrust = s->obs.v_thrust;
+    r_ekf = adf_ekf_update(&s->ekf, in->v_pitot, in->v_gps, in->psi_gps, s->hold_ekf, gps,
+                           gating ? c->ekf_gate : 0.0);
+    v_gps2air = s->ekf.v_gps2air;
+    if (!isfinite(v_gps2air)) v_gps2air = v_thrust;
+    ekf_outside = gps && c->ekf_gate > 0.0 &&
+                  r_ekf * r_ekf > c->ekf_gate * c->ekf_gate * s->ekf.innovation_var;
+    /* InnovationGates.update */
+    if (!(obs_outside || ekf_outside)) { s->gates.gated_time = 0.0; s->gates.released = 0; }
+    else if (!((s->hold_ekf || s->hold_observer) || s->gates.released)) {
+        s->gates.gated_time += dt;
+        s->gates.released = s->gates.gated_time >= s->gates.timeout;
+    }
+
+    /* --- floating threshold: gust intensity of the pitot's first differences (4.2) */
+    adf_gust_update(&s->gust, in->v_pitot);
+    factor = adf_gust_factor(&s->gust);
+
+    /* --- channels: residual -> whitening (Fig. 8) -> detectors; slopes (47) */
+    x[0] = gps ? r_ekf : 0.0;
+    x[1] = r_obs;
+    x[2] = gps ? v_gps2air - v_thrust : 0.0;  /* (38) */
+    feed = s->time > c->settle_time;
+    for (i = 0; i < 3; i++) {
+        int live = i == 1 || gps;
+        double gi;
+        if (feed && live) {
+            double w = adf_whitener_update(&s->white[i], x[i]);
+            adf_glr_update(&s->step[i], w);
+            adf_glr_update(&s->ramp[i], w);
+            if (i < 2) adf_glr_update(&s->step_kf[i], w);
+        }
+        gi = s->step[i].statistic / (factor * c->thr_step_huber[i]);
+        if (s->ramp[i].statistic / (factor * c->thr_ramp_huber[i]) > gi)
+            gi = s->ramp[i].statistic / (factor * c->thr_ramp_huber[i]);
+        if (i < 2 && s->step_kf[i].statistic / (factor * c->thr_step_kf[i]) > gi)
+            gi = s->step_kf[i].statistic / (factor * c->thr_step_kf[i]);
+        g[i] = gi;
+        sl[i] = live ? adf_slope_update(&s->slope[i], s->time, x[i]) : 0.0;
+        lv[i] = s->slope[i].level;
+    }
+    /* --- clog channel (4.3): pitot 1-s means against the GPS ground speed */
+    if (feed && gps) adf_vdrop_update(&s->clog, in->v_pitot, in->v_gps);
+    g_clog = s->clog.statistic / c->thr_clog;
+    d_clog = g_clog >= 1.0;
+    for (i = 0; i < 3; i++) d[i] = g[i] >= c->gamma[i];
+
+    /* --- decision (4.4, 4.5; Sections VIII, IX) */
+    r4a = (lv[0] / c->r4_r_axis) * (lv[0] / c->r4_r_axis) +
+          (sl[0] / c->r4_rdot_axis) * (sl[0] / c->r4_rdot_axis);  /* (48) */
+    r4b = (lv[1] / c->r4_r_axis) * (lv[1] / c->r4_r_axis) +
+          (sl[1] / c->r4_rdot_axis) * (sl[1] / c->r4_rdot_axis);
+    r4 = r4a > r4b ? r4a : r4b;
+    for (i = 0; i < 3; i++) {  /* size vector: the step or ramp nearer its threshold */
+        double ns = s->step[i].statistic / c->thr_step_huber[i];
+        double nr = s->ramp[i].statistic / c->thr_ramp_huber[i];
+        s->size[i] = ns >= nr ? s->step[i].estimate
+                              : s->ramp[i].estimate * (s->ramp[i].onset + 1);
+    }
+    if (!s->alarm) {
+        s->hold_ekf = g[0] >= c->hold_fraction * c->gamma[0];
+        s->hold_observer = g[1] >= c->hold_fraction * c->gamma[1];
+        if (d[0] || d[1] || d[2] || d_clog) {  /* any channel over its threshold */
+            s->alarm = 1;
+            s->alarm_count++;
+            s->normal_restored = 0;
+            s->fault_code = (d[0] || d[1] || d[2]) ? isolate_rays(s, &s->confidence)
+                                                   : ADF_FAULT_PITOT;
+            if (!(d[0] || d[1] || d[2])) s->confidence = 1.0;
+            s->hold_ekf = s->hold_observer = 1;
+            s->normal_time = 0.0;
+            s->alarm_time = 0.0;
+        }
+    } else {
+        int h0 = !d[0] && !d[1] && !d[2] && !d_clog;
+        s->alarm_time += dt;
+        if (s->alarm_time <= c->isolation_time && (d[0] || d[1] || d[2]))
+            s->fault_code = isolate_rays(s, &s->confidence);
+        s->normal_time = (r4 <= 1.0 && h0) ? s->normal_time + dt : 0.0;
+        if (s->normal_time >= c->reset_confirm_time) {
+            s->alarm = 0;
+            s->fault_code = ADF_FAULT_NONE;
+            s->hold_ekf = s->hold_observer = 0;
+            s->normal_restored = 1;
+            s->normal_time = 0.0;
+            s->confidence = 0.0;
+        }
+    }
+
+    {
+        adf_outputs *o = &s->last;
+        o->r1 = x[0]; o->r2 = x[1]; o->r3 = x[2];
+        o->g1 = g[0]; o->g2 = g[1]; o->g3 = g[2]; o->r4 = r4;
+        o->alarm = s->alarm; o->fault_code = s->fault_code;
+        o->adaptation_hold = s->hold_ekf || s->hold_observer;
+        o->normal_restored = s->normal_restored;
+        o->wind_speed = s->ekf.v_w; o->wind_dir = s->ekf.psi_w; o->pitot_scale = s->ekf.a;
+        o->u_hat = s->obs.u_hat; o->theta_uu = s->obs.theta_uu;
+        o->v_gps2air = v_gps2air; o->v_thrust = v_thrust;
+        o->d1 = d[0]; o->d2 = d[1]; o->d3 = d[2]; o->input_ok = 1;
+        o->turbulence_factor = factor;
+        o->isolation_confidence = s->alarm ? s->confidence : 0.0;
+        o->g_clog = g_clog; o->d_clog = d_clog;
+        o->fault_size_r1 = s->size[0]; o->fault_size_r2 = s->size[1];
+        o->fault_size_r3 = s->size[2];
+        *out = *o;
+    }
+    return ADF_OK;
+}
+
+/* ------------------------------------------------------------------ fields by name */
+#include <stddef.h>
+typedef struct { const char *name; size_t offset; int is_int; } field_entry;
+#define F(n) {#n, offsetof(adf_config, n), 0}
+#define FN(name, member) {name, offsetof(adf_config, member), 0}
+static const field_entry FIELDS[] = {
+    F(mass), F(wing_area), F(prop_diameter), F(k_t0), F(k_t1),
+    {"observer_model", offsetof(adf_config, observer_model), 1},
+    F(observer_gain), F(theta_uu0), F(theta_uualpha0), F(adaptation_gain), F(n_max),
+    F(u_max), F(theta_uu_max), F(theta_uualpha_max), F(alpha_max), F(observer_gate),
+    F(ekf_gate), F(gate_timeout), F(ekf_q_wind_speed), F(ekf_q_wind_dir), F(ekf_q_scale),
+    F(ekf_r), F(wind_speed0), F(wind_dir0), F(pitot_scale0), F(ekf_p0_wind_speed),
+    F(ekf_p0_wind_dir), F(ekf_p0_scale), F(settle_time),
+    FN("r1_ar1", ar[0][0]), FN("r1_ar2", ar[0][1]), FN("r2_ar1", ar[1][0]),
+    FN("r2_ar2", ar[1][1]), FN("r3_ar1", ar[2][0]), FN("r3_ar2", ar[2][1]),
+    FN("gamma1", gamma[0]), FN("gamma2", gamma[1]), FN("gamma3", gamma[2]),
+    F(hold_fraction), F(isolation_time),
+    {"slope_window", offsetof(adf_config, slope_window), 1},
+    F(r4_r_axis), F(r4_rdot_axis), F(reset_confirm_time), F(v_max),
+    F(v2_step_window_s), F(v2_ramp_window_s), F(v2_huber_c), F(v2_gust_tau_s),
+    F(v2_gust_clip), F(v2_gust_p_ref),
+    FN("r1_sigma", sigma[0]), FN("r2_sigma", sigma[1]), FN("r3_sigma", sigma[2]),
+    FN("threshold_r1_step_huber", thr_step_huber[0]),
+    FN("threshold_r2_step_huber", thr_step_huber[1]),
+    FN("threshold_r3_step_huber", thr_step_huber[2]),
+    FN("threshold_r1_ramp_huber", thr_ramp_huber[0]),
+    FN("threshold_r2_ramp_huber", thr_ramp_huber[1]),
+    FN("threshold_r3_ramp_huber", thr_ramp_huber[2]),
+    FN("threshold_r1_step_kf", thr_step_kf[0]), FN("threshold_r2_step_kf", thr_step_kf[1]),
+    F(clog_ratio), F(clog_block_s), F(clog_min_window_s), F(clog_max_window_s),
+    FN("threshold_clog_variance_drop", thr_clog),
+};
+#undef F
+#undef FN
+#define NFIELDS (sizeof FIELDS / sizeof FIELDS[0])
+
+int adf_config_set(adf_config *cfg, const char *name, double value) {
+    size_t i;
+    for (i = 0; i < NFIELDS; i++) {
+        if (strcmp(FIELDS[i].name, name) == 0) {
+            char *base = (char *)cfg + FIELDS[i].offset;
+            if (FIELDS[i].is_int) *(int *)base = (int)value;
+            else *(double *)base = value;
+            return 0;
+        }
+    }
+    return -1;
+}
+
+int adf_config_get(const adf_config *cfg, const char *name, double *value) {
+    size_t i;
+    for (i = 0; i < NFIELDS; i++) {
+        if (strcmp(FIELDS[i].name, name) == 0) {
+            const char *base = (const char *)cfg + FIELDS[i].offset;
+            *value = FIELDS[i].is_int ? (double)*(const int *)base : *(const double *)base;
+            return 0;
+        }
+    }
+    return -1;
+}
+
+const char *adf_config_field(int i) { return i >= 0 && (size_t)i < NFIELDS ? FIELDS[i].name : NULL; }
+size_t adf_config_size(void) { return sizeof(adf_config); }
