@@ -6,6 +6,9 @@
     python build_fmu.py --only Passthrough  # the benchmark's reference FMU
     python build_fmu.py --config my.toml    # diagnoser start values from another aircraft's
                                             # configuration (default models/diagnoser_banshee.toml)
+    python build_fmu.py --only AirspeedDiagnoserNative AirspeedDiagnoserNative3
+                                            # the native C diagnoser, FMI 2.0 and FMI 3.0
+                                            # (fmu_src/native/build.py; no Python on the host)
 
 Each FMU is built by ``pythonfmu build`` in its own process (the builder imports the slave
 module, and a module stays cached in the process that imported it), with the
@@ -42,6 +45,8 @@ from airspeed_fdi.config import DiagnoserConfig  # noqa: E402
 from airspeed_fdi.fmi import variables as tables  # noqa: E402
 from airspeed_fdi.fmi.model_description import complete_model_description  # noqa: E402
 from airspeed_fdi.fmi.ssp import SspComponent, SspConnection, write_ssp  # noqa: E402
+from fmu_src.native.build import KINDS as NATIVE_KINDS  # noqa: E402
+from fmu_src.native.build import NativeBuildError, build_native  # noqa: E402
 
 FMU_SRC = ROOT / "fmu_src"
 SUPPORT = FMU_SRC / "airspeed_fdi_fmu_support.py"
@@ -243,6 +248,14 @@ def build(names: Sequence[str] = DEFAULT_FMUS, dest: Path = DEFAULT_DEST,
     ``config_file``: the diagnoser's start values (a ``[diagnoser]`` TOML)."""
     out = {}
     for name in names:
+        if name in NATIVE_KINDS:  # the C diagnoser: fmu_src/native/build.py
+            t0 = time.perf_counter()
+            try:
+                out[name] = build_native(name, Path(dest), Path(config_file), log)
+            except NativeBuildError as exc:
+                raise BuildError(str(exc)) from exc
+            log(f"built and validated {out[name]} ({time.perf_counter() - t0:.1f} s)")
+            continue
         if name not in SPECS:
             raise BuildError(f"unknown FMU {name!r}; choose from {', '.join(SPECS)}")
         t0 = time.perf_counter()
@@ -260,7 +273,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--ssp", type=Path, default=DEFAULT_SSP,
                         help="where to write the SSP (default models/AirspeedFDI.ssp)")
     parser.add_argument("--no-ssp", action="store_true", help="do not write the SSP")
-    parser.add_argument("--only", nargs="+", choices=sorted(SPECS), default=None,
+    parser.add_argument("--only", nargs="+", choices=sorted([*SPECS, *NATIVE_KINDS]),
+                        default=None,
                         help="build only these FMUs")
     parser.add_argument("--clean", action="store_true", help="empty --dest first")
     parser.add_argument("--config", type=Path, default=DEFAULT_CONFIG, metavar="PATH",

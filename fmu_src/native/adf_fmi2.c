@@ -18,9 +18,17 @@ typedef struct {
 static void log_fmi2(void *env, const char *instance, int status, const char *category,
                  const char *message) {
     fmi2_instance *i = (fmi2_instance *)env;
-    if (i && i->cb.logger)
-        i->cb.logger(i->cb.componentEnvironment, instance, (fmi2Status)status, category, "%s",
-                     message);
+    char text[4 * ADF_MSG];
+    size_t k = 0;
+    if (!i || !i->cb.logger) return;
+    /* the message is the format (no arguments): hosts that do not format (fmpy's ctypes
+     * logger) and hosts that do both see the text; a '%' is doubled */
+    for (; *message && k + 2 < sizeof text; message++) {
+        if (*message == '%') text[k++] = '%';
+        text[k++] = *message;
+    }
+    text[k] = '\0';
+    i->cb.logger(i->cb.componentEnvironment, instance, (fmi2Status)status, category, text);
 }
 
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }

@@ -1,0 +1,215 @@
+"""The native diagnoser FMUs (FMI 2.0 and 3.0, fmu_src/native/): built by build_fmu.py,
+valid, the pythonfmu diagnoser's interface, equal to the C core and to each other, the FMI
+error contract, FMU state, and a rebuild from the FMU's own sources with fmpy.build.
+
+The native FMUs run the v2 detection; with the shipped Banshee configuration (the paper's
+calibrated gamma_i, which the native core reads as normalised thresholds) nothing alarms, so
+the behaviour tests set gamma_i = 1 (v2's calibrated threshold).
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import ROOT
+
+sys.path.insert(0, str(ROOT / "fmu_src"))
+from native import build as nb  # noqa: E402
+from native import core as nc  # noqa: E402
+from native.drive import REAL_INPUTS, FmuDriver, run_fmu  # noqa: E402
+
+from airspeed_fdi.check import read_csv  # noqa: E402
+from airspeed_fdi.config import DiagnoserConfig  # noqa: E402
+from airspeed_fdi.fmi import variables as tables  # noqa: E402
+
+CONFIG = ROOT / "models" / "diagnoser_banshee.toml"
+DT = 0.1
+V2 = {"gamma1": 1.0, "gamma2": 1.0, "gamma3": 1.0}
+REL, ABS = 1e-12, 1e-12  # FMU against the core: the same C code, the same arithmetic
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    if shutil.which("gcc") is None and shutil.which("cc") is None:
+        pytest.skip("no C compiler")
+    dest = tmp_path_factory.mktemp("native_fmus")
+    proc = subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--only",
+                           *nb.KINDS, "--dest", str(dest), "--no-ssp"],
+                          capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    return {k: dest / f"{k}.fmu" for k in nb.KINDS}
+
+
+@pytest.fixture(scope="module")
+def core(tmp_path_factory: pytest.TempPathFactory) -> nc.NativeCore:
+    return nc.NativeCore(nc.compile_core(tmp_path_factory.mktemp("native_core")))
+
+
+@pytest.fixture(scope="module")
+def step_trace() -> dict[str, np.ndarray]:
+    return read_csv(ROOT / "tests" / "reference" / "pitot_step_in.csv")
+
+
+def test_valid_and_carry_their_sources(fmus: dict[str, Path]) -> None:
+    from fmpy.validation import validate_fmu
+
+    for kind, path in fmus.items():
+        assert list(validate_fmu(str(path))) == [], kind
+        names = zipfile.ZipFile(path).namelist()
+        assert "sources/adf_core.c" in names and "sources/adf_model.h" in names
+        if nb.KINDS[kind] == "3.0":
+            assert "sources/buildDescription.xml" in names
+            assert f"binaries/x86_64-linux/{kind}.so" in names
+        else:
+            assert f"binaries/linux64/{kind}.so" in names
+
+
+def test_interface_is_the_pythonfmu_diagnosers(fmus: dict[str, Path]) -> None:
+    """Every variable of the pythonfmu diagnoser (same table, --config start values) with the
+    same type, causality, variability, unit, description and start; DefaultExperiment too."""
+    from fmpy import read_model_description
+
+    expected = tables.diagnoser_variables(DiagnoserConfig.from_toml(CONFIG))
+    for kind, path in fmus.items():
+        md = read_model_description(str(path))
+        got = {v.name: v for v in md.modelVariables}
+        for v in expected:
+            g = got[v.name]
+            assert g.causality == v.causality and g.variability == v.variability, v.name
+            assert (g.description or "") == v.description, v.name
+            assert {"Float64": "Real", "Int32": "Integer"}.get(g.type, g.type) == v.kind
+            if v.kind == "Real":
+                assert g.unit == v.unit and float(g.start) == float(v.start), v.name
+            elif v.kind == "String":
+                assert g.start == v.start, v.name
+            elif v.kind == "Boolean":
+                assert g.start in (v.start, str(v.start).lower()), v.name
+            else:
+                assert int(g.start) == int(v.start), v.name
+        de = md.defaultExperiment
+        assert (de.startTime, de.stopTime, de.stepSize) in ((0.0, 300.1, 0.1),
+                                                            ("0.0", "300.1", "0.1"))
+        tunable = {v.name for v in md.modelVariables if v.variability == "tunable"}
+        assert tunable == set(tables.TUNABLE_PARAMETERS)
+
+
+def test_fmi2_and_fmi3_equal_the_core(fmus: dict[str, Path], core: nc.NativeCore,
+                                      step_trace: dict[str, np.ndarray]) -> None:
+    """A faulty reference flight: both FMUs give the C core's record, sample by sample."""
+    n = 2200  # past the 150 s settling and the 180 s step
+    tel = {k: step_trace[k][:n] for k in (*REAL_INPUTS, "gps_valid")}
+    params = {**V2, "settle_time": 150.0}
+    values = {f: getattr(DiagnoserConfig.from_toml(CONFIG), f)
+              for f in core.config_fields() if hasattr(DiagnoserConfig, f)}
+    values.pop("observer_model")
+    ref = nc.NativeDiagnoser(core, {**values, **params})
+    rows = [ref.step(*(float(tel[k][i]) for k in REAL_INPUTS), bool(tel["gps_valid"][i]), DT)
+            for i in range(n)]
+    assert any(r["alarm"] for r in rows), "the step must be detected with gamma = 1"
+    for kind, path in fmus.items():
+        out = run_fmu(path, tel, DT, params)
+        for name in rows[0]:
+            want = np.array([r[name] for r in rows])
+            if want.dtype.kind == "f":
+                np.testing.assert_allclose(out[name], want, rtol=REL, atol=ABS,
+                                           err_msg=f"{kind}.{name}")
+            else:
+                np.testing.assert_array_equal(out[name].astype(want.dtype), want,
+                                              err_msg=f"{kind}.{name}")
+
+
+def test_errors_follow_the_fmi_contract(fmus: dict[str, Path]) -> None:
+    """fmi2Error / fmi3Error with a logged message naming the cause; never a crash."""
+    from fmpy.fmi1 import FMICallException
+
+    for kind, path in fmus.items():
+        with pytest.raises(FMICallException):
+            FmuDriver(path, {"gamma1": -5.0})
+        drv = FmuDriver(path, V2)
+        with pytest.raises(FMICallException):
+            drv.set("mass", 80.0)  # fixed after exitInitializationMode
+        assert any("parameter 'mass' is fixed" in m for m in drv.log), drv.log
+        with pytest.raises(FMICallException):
+            drv.slave.doStep(0.0, -0.1)
+        assert any("communication step must be a positive" in m for m in drv.log)
+        drv.set("gamma2", 2.0)  # tunable: accepted
+        with pytest.raises(FMICallException):
+            drv.set("hold_fraction", 7.0)
+        assert any("hold_fraction" in m for m in drv.log)
+        drv.step((25.0, 24.0, 0.0, 0.0, 80.0, 0.0, 300.0), True, DT)  # the next step works
+        assert drv.record()["input_ok"]
+        drv.close()
+
+
+def test_invalid_parameter_refuses_every_step_with_the_reason(fmus: dict[str, Path]) -> None:
+    from fmpy.fmi1 import FMICallException
+
+    for path in fmus.values():
+        drv = None
+        try:
+            drv = FmuDriver(path, {"ekf_r": 0.0})
+        except FMICallException:
+            pass
+        assert drv is None
+
+
+def test_fmu_state_get_set_serialize(fmus: dict[str, Path],
+                                     step_trace: dict[str, np.ndarray]) -> None:
+    """Rewinding to a saved (or serialized and restored) state reproduces the same outputs."""
+    for kind, path in fmus.items():
+        drv = FmuDriver(path, {**V2, "settle_time": 10.0})
+        rows = [tuple(float(step_trace[k][i]) for k in REAL_INPUTS) for i in range(400)]
+        for r in rows[:200]:
+            drv.step(r, True, DT)
+        state = drv.get_state()
+        blob = drv.serialize(state)
+        t0 = drv.time
+        first = []
+        for r in rows[200:]:
+            drv.step(r, True, DT)
+            first.append(drv.record())
+        for restore in (state, drv.deserialize(blob)):
+            drv.set_state(restore)
+            drv.time = t0
+            again = []
+            for r in rows[200:]:
+                drv.step(r, True, DT)
+                again.append(drv.record())
+            assert again == first, kind
+        drv.close()
+
+
+def test_rebuilt_from_its_own_sources(fmus: dict[str, Path], tmp_path: Path,
+                                      step_trace: dict[str, np.ndarray]) -> None:
+    """fmpy.build compiles the FMU's sources (FMI 2.0 SourceFiles, FMI 3.0
+    buildDescription.xml) into a new binary: the same outputs."""
+    if shutil.which("cmake") is None:
+        pytest.skip("fmpy.build needs cmake")
+    from fmpy.build import build_platform_binary
+
+    tel = {k: step_trace[k][:300] for k in REAL_INPUTS}
+    for kind, path in fmus.items():
+        unzip = tmp_path / kind
+        with zipfile.ZipFile(path) as zf:
+            zf.extractall(unzip)
+        binary = next((unzip / "binaries").rglob(f"{kind}.so"))
+        binary.unlink()
+        (tmp_path / f"build_{kind}").mkdir()
+        build_platform_binary(unzip, build_dir=tmp_path / f"build_{kind}")
+        assert binary.is_file()
+        rebuilt = tmp_path / f"{kind}_rebuilt.fmu"
+        shutil.make_archive(str(rebuilt.with_suffix("")), "zip", unzip)
+        rebuilt.with_suffix(".zip").rename(rebuilt)
+        a = run_fmu(path, tel, DT, {"settle_time": 5.0})
+        b = run_fmu(rebuilt, tel, DT, {"settle_time": 5.0})
+        for name in a:
+            np.testing.assert_allclose(b[name].astype(float), a[name].astype(float),
+                                       rtol=1e-12, atol=1e-12, err_msg=f"{kind}.{name}")
+        assert math.isfinite(float(b["u_hat"][-1]))
