@@ -77,7 +77,7 @@ def test_interface_is_the_pythonfmu_diagnosers(fmus: dict[str, Path]) -> None:
     from fmpy import read_model_description
 
     expected = tables.diagnoser_variables(DiagnoserConfig.from_toml(CONFIG))
-    for kind, path in fmus.items():
+    for path in fmus.values():
         md = read_model_description(str(path))
         got = {v.name: v for v in md.modelVariables}
         for v in expected:
@@ -129,7 +129,7 @@ def test_errors_follow_the_fmi_contract(fmus: dict[str, Path]) -> None:
     """fmi2Error / fmi3Error with a logged message naming the cause; never a crash."""
     from fmpy.fmi1 import FMICallException
 
-    for kind, path in fmus.items():
+    for path in fmus.values():
         with pytest.raises(FMICallException):
             FmuDriver(path, {"gamma1": -5.0})
         drv = FmuDriver(path, V2)
