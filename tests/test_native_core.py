@@ -239,11 +239,11 @@ def test_variance_drop(core: nc.NativeCore, seed: int, external: bool, block: in
     p = VarianceDropParams(window=40, min_samples=5, sigma_ref=0.5, reference_tau=30.0,
                            freeze_llr=5.0, difference=difference, block=block,
                            reference="external" if external else "self",
-                           reference_gain=1.2)
+                           reference_gain=1.2, reference_clip=2.0 if external else 0.0)
     py = VarianceDrop(p)
     c = nc.VDrop()
     assert core.lib.adf_vdrop_init(C.byref(c), 40, 5, 0.5, 30.0, 5.0, difference, block,
-                                   external, 1.2) == 0
+                                   external, 1.2, 2.0 if external else 0.0) == 0
     n = 600
     drop = np.where(np.arange(n) > 350, 0.2, 1.0)
     xs = 25.0 + rng.normal(0.0, 0.5, n) * drop

@@ -106,9 +106,7 @@ def test_fmi2_and_fmi3_equal_the_core(fmus: dict[str, Path], core: nc.NativeCore
     n = 2200  # past the 150 s settling and the 180 s step
     tel = {k: step_trace[k][:n] for k in (*REAL_INPUTS, "gps_valid")}
     params = {**V2, "settle_time": 150.0}
-    values = {f: getattr(DiagnoserConfig.from_toml(CONFIG), f)
-              for f in core.config_fields() if hasattr(DiagnoserConfig, f)}
-    values.pop("observer_model")
+    values = nc.core_values(core, DiagnoserConfig.from_toml(CONFIG))
     ref = nc.NativeDiagnoser(core, {**values, **params})
     rows = [ref.step(*(float(tel[k][i]) for k in REAL_INPUTS), bool(tel["gps_valid"][i]), DT)
             for i in range(n)]

@@ -377,7 +377,7 @@ double adf_gust_factor(const adf_gust *g) {
 /* ------------------------------------------------------------------ variance drop */
 int adf_vdrop_init(adf_vdrop *v, int window, int min_samples, double sigma_ref,
                    double reference_tau, double freeze_llr, int difference, int block,
-                   int external, double reference_gain) {
+                   int external, double reference_gain, double reference_clip) {
     if (window < 3 || window > ADF_MAX_VD || min_samples < 3 || min_samples > window ||
         block < 1)
         return -1;
@@ -386,6 +386,7 @@ int adf_vdrop_init(adf_vdrop *v, int window, int min_samples, double sigma_ref,
     v->reference_tau = reference_tau; v->freeze_llr = freeze_llr;
     v->difference = difference; v->block = block; v->external = external;
     v->reference_gain = reference_gain;
+    v->reference_clip = reference_clip;
     v->reference_power = sigma_ref * sigma_ref;
     v->estimate = 1.0;
     return 0;
@@ -435,8 +436,17 @@ double adf_vdrop_update(adf_vdrop *v, double x, double y) {
         dy = v->external ? y : 0.0;
     }
     if (v->external) {
+        double dy2 = dy * dy;
+        n = v->count;
+        if (v->reference_clip > 0.0 && n >= v->min_samples) {  /* one reference jump */
+            double level = 0.0, cap;
+            for (k = 0; k < n; k++) level += v->ref_sq[k];
+            level /= n;
+            cap = v->reference_clip * v->reference_clip * level;
+            if (cap < dy2) dy2 = cap;
+        }
         shift_in(v->sq, v->window, d * d);
-        shift_in(v->ref_sq, v->window, dy * dy);
+        shift_in(v->ref_sq, v->window, dy2);
         v->count = v->count + 1 < v->window ? v->count + 1 : v->window;
         n = v->count;
         if (n < v->min_samples) return v->statistic;
@@ -495,10 +505,11 @@ void adf_config_default(adf_config *c) {
     c->v2_step_window_s = 10.0; c->v2_ramp_window_s = 30.0; c->v2_huber_c = 1.345;
     c->v2_gust_tau_s = 5.0; c->v2_gust_clip = 3.0; c->v2_gust_p_ref = 0.4;
     c->sigma[0] = 0.281; c->sigma[1] = 0.259; c->sigma[2] = 0.0625;
-    for (i = 0; i < 3; i++) { c->thr_step_huber[i] = 25.0; c->thr_ramp_huber[i] = 25.0; }
-    c->thr_step_kf[0] = 25.0; c->thr_step_kf[1] = 25.0;
+    for (i = 0; i < 3; i++) { c->thr_step_huber[i] = 40.0; c->thr_ramp_huber[i] = 40.0; }
+    c->thr_step_kf[0] = 40.0; c->thr_step_kf[1] = 40.0;
     c->clog_ratio = 1.265; c->clog_block_s = 1.0; c->clog_min_window_s = 10.0;
-    c->clog_max_window_s = 120.0; c->thr_clog = 50.5;
+    c->clog_max_window_s = 120.0; c->thr_clog = 50.0;
+    c->gamma_clog = 1.0; c->v2_sample_time = 0.1; c->alarm_rule = ADF_RULE_ANY;
     c->min_cos = 0.9;
 }
 
@@ -581,6 +592,11 @@ int adf_config_check(const adf_config *c, char *msg, size_t len) {
     CHECK(c->clog_max_window_s >= c->clog_min_window_s, "clog_max_window_s",
           c->clog_max_window_s, ">= clog_min_window_s");
     CHECK(c->thr_clog > 0.0, "threshold_clog_variance_drop", c->thr_clog, "> 0");
+    CHECK(c->gamma_clog > 0.0, "gamma_clog", c->gamma_clog, "> 0");
+    CHECK(c->v2_sample_time > 0.0, "v2_sample_time", c->v2_sample_time, "> 0");
+    if (c->alarm_rule < ADF_RULE_PAPER || c->alarm_rule > ADF_RULE_ANY)
+        return fail(msg, len, "DiagnoserConfig.%s: must be paper, two_of_three or any "
+                    "(code %g)", "alarm_rule", (double)c->alarm_rule);
     if (c->observer_model != ADF_OBSERVER_ONE && c->observer_model != ADF_OBSERVER_TWO)
         return fail(msg, len, "DiagnoserConfig.%s: must be 'one' or 'two' (code %g)",
                     "observer_model", (double)c->observer_model);
@@ -588,6 +604,8 @@ int adf_config_check(const adf_config *c, char *msg, size_t len) {
 }
 
 /* ------------------------------------------------------------------ the diagnoser */
+static int build_detectors(adf_state *s, double dt, char *msg, size_t len);
+
 static void initial_record(adf_state *s) {
     adf_outputs *o = &s->last;
     memset(o, 0, sizeof *o);
@@ -611,11 +629,11 @@ void adf_reset(adf_state *s) {
         adf_slope_init(&s->slope[i], c->slope_window);
     }
     s->gates.timeout = c->gate_timeout; s->gates.gated_time = 0.0; s->gates.released = 0;
-    s->built = 0;  /* the detectors are sized by the first step's dt */
-    s->dt0 = 0.0;
+    build_detectors(s, c->v2_sample_time, NULL, 0);  /* checked by adf_init */
     s->alarm = s->fault_code = s->hold_ekf = s->hold_observer = 0;
     s->normal_restored = s->alarm_count = 0;
     s->normal_time = s->alarm_time = s->confidence = 0.0;
+    s->fired = 0;
     s->size[0] = s->size[1] = s->size[2] = 0.0;
     s->time = 0.0; s->pending_dt = 0.0;
     initial_record(s);
@@ -627,6 +645,8 @@ int adf_init(adf_state *s, const adf_config *cfg, char *msg, size_t len) {
     memset(s, 0, sizeof *s);
     s->magic = ADF_MAGIC; s->version = ADF_VERSION; s->nbytes = (unsigned)sizeof *s;
     s->cfg = *cfg;
+    rc = build_detectors(s, cfg->v2_sample_time, msg, len);
+    if (rc != ADF_OK) return rc;
     adf_reset(s);
     return ADF_OK;
 }
@@ -636,13 +656,14 @@ int adf_retune(adf_state *s, const adf_config *cfg, char *msg, size_t len) {
     if (rc != ADF_OK) return rc;
     s->cfg.gamma[0] = cfg->gamma[0]; s->cfg.gamma[1] = cfg->gamma[1];
     s->cfg.gamma[2] = cfg->gamma[2]; s->cfg.hold_fraction = cfg->hold_fraction;
+    s->cfg.gamma_clog = cfg->gamma_clog;
     return ADF_OK;
 }
 
 size_t adf_state_size(void) { return sizeof(adf_state); }
 
-static int samples(double seconds, double dt) {  /* a window in seconds -> samples */
-    double n = floor(seconds / dt + 0.5);
+static int samples(double seconds, double dt) {  /* int(round(seconds / dt)), as Python */
+    double n = nearbyint(seconds / dt);
     return n < 1.0 ? 1 : (n > 1e6 ? 1000000 : (int)n);
 }
 
@@ -667,8 +688,8 @@ static int build_detectors(adf_state *s, double dt, char *msg, size_t len) {
     const adf_config *c = &s->cfg;
     int i, k, m_step = samples(c->v2_step_window_s, dt), m_ramp = samples(c->v2_ramp_window_s, dt);
     int block = samples(c->clog_block_s, dt);
-    int vd_max = samples(c->clog_max_window_s, block * dt);
-    int vd_min = samples(c->clog_min_window_s, block * dt);
+    int vd_max = samples(c->clog_max_window_s, c->clog_block_s);
+    int vd_min = samples(c->clog_min_window_s, c->clog_block_s);
     double kf_sig[ADF_MAX_GLR], kf_shape[ADF_MAX_GLR];
     if (m_step < 3 || m_step > ADF_MAX_GLR || m_ramp < 3 || m_ramp > ADF_MAX_GLR) {
         if (msg) snprintf(msg, len, "v2_step_window_s / v2_ramp_window_s: windows of %d and %d "
@@ -700,36 +721,61 @@ static int build_detectors(adf_state *s, double dt, char *msg, size_t len) {
         }
     }
     adf_gust_init(&s->gust, c->v2_gust_tau_s / dt, c->v2_gust_p_ref, c->v2_gust_clip, 1);
-    adf_vdrop_init(&s->clog, vd_max, vd_min, 1.0, 3000.0, 10.0, 1, block, 1, c->clog_ratio);
+    if (!(s->gain_k[0] > 0.0 && s->gain_k[1] <= 1.0)) {
+        if (msg) snprintf(msg, len, "ekf_q_wind_speed / observer_gain: the derived gains K1 = "
+                          "%g, K2 = %g must lie in (0, 1]", s->gain_k[0], s->gain_k[1]);
+        return ADF_BAD_CONFIG;
+    }
+    /* VarianceDropParams defaults (sigma_ref 1, reference_tau 3000, freeze_llr 10) */
+    adf_vdrop_init(&s->clog, vd_max, vd_min, 1.0, 3000.0, 10.0, 1, block, 1, c->clog_ratio,
+                   c->v2_gust_clip);
+    /* decision.signature_rays: pitot, absorbed pitot, GPS/wind, thrust model */
     set_ray(s, 0, ADF_FAULT_PITOT, 1.0, 1.0, 0.0);
-    set_ray(s, 1, ADF_FAULT_GPS_WIND, -1.0, 0.0, 1.0);
-    set_ray(s, 2, ADF_FAULT_PROPULSION, 0.0, -1.0, -1.0);
-    set_ray(s, 3, ADF_FAULT_PITOT, 1.0 / s->gain_k[0], 1.0 / s->gain_k[1],
+    set_ray(s, 1, ADF_FAULT_PITOT, 1.0 / s->gain_k[0], 1.0 / s->gain_k[1],
             1.0 / s->gain_k[1] - 1.0 / s->gain_k[0]);
+    set_ray(s, 2, ADF_FAULT_GPS_WIND, -1.0, 0.0, 1.0);
+    set_ray(s, 3, ADF_FAULT_PROPULSION, 0.0, -1.0, -1.0);
     s->dt0 = dt;
     s->built = 1;
     return ADF_OK;
 }
 
-/* Isolation (docs/v2-design.md 4.5): |cos| of the size vector against the rays; the
- * confidence is the margin of the best ray over the best ray of another fault. */
+/* decision.isolate_rays: the ray of largest |cos| to the size vector; the confidence is
+ * that |cos| minus the best |cos| of another fault code (docs/v2-design.md 4.5). */
 static int isolate_rays(adf_state *s, double *confidence) {
-    double nv = sqrt(s->size[0] * s->size[0] + s->size[1] * s->size[1] +
-                     s->size[2] * s->size[2]);
-    double cosv[4], best = -1.0, second = 0.0;
-    int i, code = ADF_FAULT_UNDETERMINED;
-    *confidence = 0.0;
-    if (!(nv > 0.0)) return ADF_FAULT_UNDETERMINED;
-    for (i = 0; i < 4; i++) {
-        cosv[i] = fabs(s->size[0] * s->rays[i][0] + s->size[1] * s->rays[i][1] +
-                       s->size[2] * s->rays[i][2]) / nv;
-        if (cosv[i] > best) { best = cosv[i]; code = s->ray_code[i]; }
-    }
+    double s0 = s->size[0], s1 = s->size[1], s2 = s->size[2];
+    double nv = sqrt(s0 * s0 + s1 * s1 + s2 * s2), cosv[4], rival = 0.0;
+    int i, best = 0, code;
+    if (!(nv > 0.0)) { *confidence = 0.0; return ADF_FAULT_UNDETERMINED; }
     for (i = 0; i < 4; i++)
-        if (s->ray_code[i] != code && cosv[i] > second) second = cosv[i];
-    if (best < s->cfg.min_cos) return ADF_FAULT_UNDETERMINED;
-    *confidence = best - second;
-    return code;
+        cosv[i] = fabs(s0 * s->rays[i][0] + s1 * s->rays[i][1] + s2 * s->rays[i][2]) / nv;
+    for (i = 1; i < 4; i++)
+        if (cosv[i] > cosv[best]) best = i;
+    code = s->ray_code[best];
+    for (i = 0; i < 4; i++)
+        if (s->ray_code[i] != code && cosv[i] > rival) rival = cosv[i];
+    *confidence = cosv[best] - rival;
+    return cosv[best] < s->cfg.min_cos ? ADF_FAULT_UNDETERMINED : code;
+}
+
+#define CLOG_BIT (1 << 4)
+static int alarm_due(int fired, int rule) {  /* decision.alarm_due on the fired set */
+    int n = !!(fired & 2) + !!(fired & 4) + !!(fired & 8);
+    if (fired & CLOG_BIT) return 1;
+    if (rule == ADF_RULE_PAPER) return (fired & 2) && (fired & 4);
+    if (rule == ADF_RULE_TWO_OF_THREE) return n >= 2;
+    return n >= 1;
+}
+
+static void fire(adf_state *s, const double g[4], const double gammas[4]) {
+    int i;
+    for (i = 0; i < 4; i++)
+        if (g[i] >= gammas[i]) s->fired |= 1 << (i + 1);
+}
+
+static void isolate_sizes(adf_state *s) {
+    if (s->fired == CLOG_BIT) { s->fault_code = ADF_FAULT_PITOT; s->confidence = 1.0; }
+    else s->fault_code = isolate_rays(s, &s->confidence);
 }
 
 static void reject(adf_state *s, double dt, adf_outputs *out) {
@@ -743,7 +789,7 @@ int adf_step(adf_state *s, const adf_inputs *in, double dt, adf_outputs *out, ch
     const adf_config *c = &s->cfg;
     double rho, step_dt, r_obs = 0.0, v_thrust, r_ekf, v_gps2air, factor;
     double x[3], g[3], lv[3], sl[3], r4a, r4b, r4, g_clog = 0.0;
-    int gating, obs_outside, hold_obs, ekf_outside, feed, gps, i, d[3], d_clog, rc;
+    int gating, obs_outside, hold_obs, ekf_outside, feed, gps, i, d[3], d_clog;
     adf_observer backup;
     int catch_up;
     if (!(dt > 0.0 && isfinite(dt))) {
@@ -751,7 +797,6 @@ int adf_step(adf_state *s, const adf_inputs *in, double dt, adf_outputs *out, ch
                           "seconds, got %g", dt);
         return ADF_BAD_DT;
     }
-    if (!s->built && (rc = build_detectors(s, dt, msg, len)) != ADF_OK) return rc;
     s->time = floor((s->time + dt) * 1e9 + 0.5) / 1e9;  /* to the nanosecond, as Python */
     if (!adf_inputs_ok(in, c->v_max, c->n_max)) { reject(s, dt, out); return ADF_REJECTED; }
     gps = in->gps_valid != 0;
@@ -796,74 +841,82 @@ int adf_step(adf_state *s, const adf_inputs *in, double dt, adf_outputs *out, ch
     adf_gust_update(&s->gust, in->v_pitot);
     factor = adf_gust_factor(&s->gust);
 
-    /* --- channels: residual -> whitening (Fig. 8) -> detectors; slopes (47) */
+    /* --- channels (v2_channels): residual -> whitening (Fig. 8) -> detectors; slopes (47) */
     x[0] = gps ? r_ekf : 0.0;
     x[1] = r_obs;
     x[2] = gps ? v_gps2air - v_thrust : 0.0;  /* (38) */
     feed = s->time > c->settle_time;
     for (i = 0; i < 3; i++) {
         int live = i == 1 || gps;
-        double gi;
         if (feed && live) {
             double w = adf_whitener_update(&s->white[i], x[i]);
             adf_glr_update(&s->step[i], w);
             adf_glr_update(&s->ramp[i], w);
             if (i < 2) adf_glr_update(&s->step_kf[i], w);
         }
-        gi = s->step[i].statistic / (factor * c->thr_step_huber[i]);
-        if (s->ramp[i].statistic / (factor * c->thr_ramp_huber[i]) > gi)
-            gi = s->ramp[i].statistic / (factor * c->thr_ramp_huber[i]);
-        if (i < 2 && s->step_kf[i].statistic / (factor * c->thr_step_kf[i]) > gi)
-            gi = s->step_kf[i].statistic / (factor * c->thr_step_kf[i]);
-        g[i] = gi;
         sl[i] = live ? adf_slope_update(&s->slope[i], s->time, x[i]) : 0.0;
         lv[i] = s->slope[i].level;
     }
-    /* --- clog channel (4.3): pitot 1-s means against the GPS ground speed */
-    if (feed && gps) adf_vdrop_update(&s->clog, in->v_pitot, in->v_gps);
-    g_clog = s->clog.statistic / c->thr_clog;
-    d_clog = g_clog >= 1.0;
-    for (i = 0; i < 3; i++) d[i] = g[i] >= c->gamma[i];
-
-    /* --- decision (4.4, 4.5; Sections VIII, IX) */
-    r4a = (lv[0] / c->r4_r_axis) * (lv[0] / c->r4_r_axis) +
-          (sl[0] / c->r4_rdot_axis) * (sl[0] / c->r4_rdot_axis);  /* (48) */
-    r4b = (lv[1] / c->r4_r_axis) * (lv[1] / c->r4_r_axis) +
-          (sl[1] / c->r4_rdot_axis) * (sl[1] / c->r4_rdot_axis);
-    r4 = r4a > r4b ? r4a : r4b;
-    for (i = 0; i < 3; i++) {  /* size vector: the step or ramp nearer its threshold */
-        double ns = s->step[i].statistic / c->thr_step_huber[i];
-        double nr = s->ramp[i].statistic / c->thr_ramp_huber[i];
-        s->size[i] = ns >= nr ? s->step[i].estimate
-                              : s->ramp[i].estimate * (s->ramp[i].onset + 1);
-    }
-    if (!s->alarm) {
-        s->hold_ekf = g[0] >= c->hold_fraction * c->gamma[0];
-        s->hold_observer = g[1] >= c->hold_fraction * c->gamma[1];
-        if (d[0] || d[1] || d[2] || d_clog) {  /* any channel over its threshold */
-            s->alarm = 1;
-            s->alarm_count++;
-            s->normal_restored = 0;
-            s->fault_code = (d[0] || d[1] || d[2]) ? isolate_rays(s, &s->confidence)
-                                                   : ADF_FAULT_PITOT;
-            if (!(d[0] || d[1] || d[2])) s->confidence = 1.0;
-            s->hold_ekf = s->hold_observer = 1;
-            s->normal_time = 0.0;
-            s->alarm_time = 0.0;
+    if (feed && gps) adf_vdrop_update(&s->clog, in->v_pitot, in->v_gps);  /* clog (4.3) */
+    for (i = 0; i < 3; i++) {  /* V2Channels.channel: largest stat / factor / threshold */
+        double v, gi = -1.0, size = 0.0;
+        v = s->step[i].statistic / factor / c->thr_step_huber[i];
+        if (v > gi) { gi = v; size = s->step[i].estimate; }
+        v = s->ramp[i].statistic / factor / c->thr_ramp_huber[i];
+        if (v > gi) { gi = v; size = s->ramp[i].estimate * (s->ramp[i].onset + 1); }
+        if (i < 2) {
+            v = s->step_kf[i].statistic / factor / c->thr_step_kf[i];
+            if (v > gi) { gi = v; size = s->step_kf[i].estimate; }
         }
-    } else {
-        int h0 = !d[0] && !d[1] && !d[2] && !d_clog;
-        s->alarm_time += dt;
-        if (s->alarm_time <= c->isolation_time && (d[0] || d[1] || d[2]))
-            s->fault_code = isolate_rays(s, &s->confidence);
-        s->normal_time = (r4 <= 1.0 && h0) ? s->normal_time + dt : 0.0;
-        if (s->normal_time >= c->reset_confirm_time) {
-            s->alarm = 0;
-            s->fault_code = ADF_FAULT_NONE;
-            s->hold_ekf = s->hold_observer = 0;
-            s->normal_restored = 1;
-            s->normal_time = 0.0;
-            s->confidence = 0.0;
+        g[i] = gi;
+        s->size[i] = size;
+    }
+    g_clog = s->clog.statistic / factor / c->thr_clog;
+    {
+        const double gammas[4] = {c->gamma[0], c->gamma[1], c->gamma[2], c->gamma_clog};
+        const double gg[4] = {g[0], g[1], g[2], g_clog};
+        double hold[4];
+        for (i = 0; i < 4; i++) hold[i] = c->hold_fraction * gammas[i];
+        for (i = 0; i < 3; i++) d[i] = g[i] >= gammas[i];
+        d_clog = g_clog >= gammas[3];
+
+        /* --- decision (RayDecisionLogic; Sections VIII, IX) */
+        r4a = (lv[0] / c->r4_r_axis) * (lv[0] / c->r4_r_axis) +
+              (sl[0] / c->r4_rdot_axis) * (sl[0] / c->r4_rdot_axis);  /* (48) */
+        r4b = (lv[1] / c->r4_r_axis) * (lv[1] / c->r4_r_axis) +
+              (sl[1] / c->r4_rdot_axis) * (sl[1] / c->r4_rdot_axis);
+        r4 = r4a > r4b ? r4a : r4b;
+        if (!s->alarm) {
+            s->hold_ekf = gg[0] >= hold[0];
+            s->hold_observer = gg[1] >= hold[1];
+            if (s->hold_ekf || s->hold_observer || gg[2] >= hold[2] || gg[3] >= hold[3])
+                fire(s, gg, gammas);
+            else
+                s->fired = 0;  /* the suspicion episode ended without an alarm */
+            if (alarm_due(s->fired, c->alarm_rule)) {
+                s->alarm = 1;
+                s->alarm_count++;
+                s->normal_restored = 0;
+                isolate_sizes(s);
+                s->hold_ekf = s->hold_observer = 1;
+                s->normal_time = 0.0;
+                s->alarm_time = 0.0;
+            }
+        } else {
+            int h0 = gg[0] < gammas[0] && gg[1] < gammas[1] && gg[2] < gammas[2] &&
+                     gg[3] < gammas[3];
+            s->alarm_time += dt;
+            if (s->alarm_time <= c->isolation_time) { fire(s, gg, gammas); isolate_sizes(s); }
+            s->normal_time = (r4 <= 1.0 && h0) ? s->normal_time + dt : 0.0;
+            if (s->normal_time >= c->reset_confirm_time) {
+                s->alarm = 0;
+                s->fault_code = ADF_FAULT_NONE;
+                s->confidence = 0.0;
+                s->hold_ekf = s->hold_observer = 0;
+                s->normal_restored = 1;
+                s->fired = 0;
+                s->normal_time = 0.0;
+            }
         }
     }
 
@@ -879,7 +932,7 @@ int adf_step(adf_state *s, const adf_inputs *in, double dt, adf_outputs *out, ch
         o->v_gps2air = v_gps2air; o->v_thrust = v_thrust;
         o->d1 = d[0]; o->d2 = d[1]; o->d3 = d[2]; o->input_ok = 1;
         o->turbulence_factor = factor;
-        o->isolation_confidence = s->alarm ? s->confidence : 0.0;
+        o->isolation_confidence = s->confidence;
         o->g_clog = g_clog; o->d_clog = d_clog;
         o->fault_size_r1 = s->size[0]; o->fault_size_r2 = s->size[1];
         o->fault_size_r3 = s->size[2];
@@ -918,7 +971,8 @@ static const field_entry FIELDS[] = {
     FN("threshold_r3_ramp_huber", thr_ramp_huber[2]),
     FN("threshold_r1_step_kf", thr_step_kf[0]), FN("threshold_r2_step_kf", thr_step_kf[1]),
     F(clog_ratio), F(clog_block_s), F(clog_min_window_s), F(clog_max_window_s),
-    FN("threshold_clog_variance_drop", thr_clog),
+    FN("threshold_clog_variance_drop", thr_clog), F(gamma_clog), F(v2_sample_time),
+    {"alarm_rule", offsetof(adf_config, alarm_rule), 1},
 };
 #undef F
 #undef FN

@@ -28,6 +28,7 @@ enum { ADF_FAULT_NONE = 0, ADF_FAULT_PITOT = 1, ADF_FAULT_GPS_WIND = 2,
        ADF_FAULT_PROPULSION = 3, ADF_FAULT_UNDETERMINED = 9 };
 enum { ADF_SCORE_GAUSS = 0, ADF_SCORE_HUBER = 1, ADF_SCORE_CAUCHY = 2 };
 enum { ADF_OBSERVER_ONE = 0, ADF_OBSERVER_TWO = 1 };
+enum { ADF_RULE_PAPER = 0, ADF_RULE_TWO_OF_THREE = 1, ADF_RULE_ANY = 2 };
 
 /* ------------------------------------------------------------------ configuration */
 /* The fields of airspeed_fdi.config.DiagnoserConfig the native core uses (same names and
@@ -61,6 +62,9 @@ typedef struct {
     double thr_step_huber[3], thr_ramp_huber[3], thr_step_kf[2];  /* [nats] */
     double clog_ratio, clog_block_s, clog_min_window_s, clog_max_window_s;
     double thr_clog;            /* threshold_clog_variance_drop [nats] */
+    double gamma_clog;          /* alarm threshold on g_clog */
+    double v2_sample_time;      /* [s] windows -> samples, K2 = L dt */
+    int alarm_rule;             /* ADF_RULE_* */
     double min_cos;             /* isolation: undetermined below this |cos| */
 } adf_config;
 
@@ -106,7 +110,7 @@ typedef struct {  /* airspeed_fdi.detectors.gust_intensity.GustIntensity */
 typedef struct {  /* airspeed_fdi.detectors.variance_drop.VarianceDrop */
     int window, min_samples, block, difference, external, count, n_acc, onset;
     int has_last, has_ref_last;
-    double sigma_ref, reference_tau, freeze_llr, reference_gain;
+    double sigma_ref, reference_tau, freeze_llr, reference_gain, reference_clip;
     double acc, ref_acc, last, ref_last, reference_power, statistic, estimate;
     double sq[ADF_MAX_VD], ref_sq[ADF_MAX_VD];
 } adf_vdrop;
@@ -149,6 +153,7 @@ typedef struct {
     adf_gates gates;
     /* decision (airspeed_fdi.decision.DecisionLogic, v2 combination) */
     int alarm, fault_code, hold_ekf, hold_observer, normal_restored, alarm_count;
+    int fired;                   /* channels fired in the suspicion episode: bits 1..4 */
     double normal_time, alarm_time, confidence;
     double size[3];
     double time, pending_dt;
@@ -199,7 +204,7 @@ double adf_gust_update(adf_gust *g, double x);
 double adf_gust_factor(const adf_gust *g);
 int adf_vdrop_init(adf_vdrop *v, int window, int min_samples, double sigma_ref,
                    double reference_tau, double freeze_llr, int difference, int block,
-                   int external, double reference_gain);
+                   int external, double reference_gain, double reference_clip);
 double adf_vdrop_update(adf_vdrop *v, double x, double y);
 double adf_huber_information(double c);
 double adf_wrap_angle(double a);

@@ -144,6 +144,17 @@ static int build_config(adf_fmu *f, adf_config *cfg, char *msg, size_t len) {
                     return ADF_BAD_CONFIG;
                 }
                 cfg->observer_model = code;
+            } else if (strcmp(v->name, "alarm_rule") == 0) {
+                static const char *const rules[3] = {"paper", "two_of_three", "any"};
+                int k, code = -1;
+                for (k = 0; k < 3; k++)
+                    if (strcmp(s, rules[k]) == 0) code = k;
+                if (code < 0) {
+                    snprintf(msg, len, "DiagnoserConfig.alarm_rule: must be one of paper, "
+                             "two_of_three, any, got '%s'", s);
+                    return ADF_BAD_CONFIG;
+                }
+                cfg->alarm_rule = code;
             } else if (strcmp(v->name, "detection") == 0 && strcmp(s, "v2") != 0) {
                 snprintf(msg, len, "DiagnoserConfig.detection: the native FMU implements "
                          "'v2' only (the paper's Cauchy GLRT is in the pythonfmu "

@@ -60,7 +60,8 @@ class Gust(C.Structure):
 class VDrop(C.Structure):
     _fields_ = [(n, I) for n in ("window", "min_samples", "block", "difference", "external",
                                  "count", "n_acc", "onset", "has_last", "has_ref_last")] + \
-        [(n, D) for n in ("sigma_ref", "reference_tau", "freeze_llr", "reference_gain", "acc",
+        [(n, D) for n in ("sigma_ref", "reference_tau", "freeze_llr", "reference_gain",
+                          "reference_clip", "acc",
                           "ref_acc", "last", "ref_last", "reference_power", "statistic",
                           "estimate")] + [("sq", D * MAX_VD), ("ref_sq", D * MAX_VD)]
 
@@ -125,7 +126,7 @@ class NativeCore:
             "adf_gust_init": (None, [P(Gust), D, D, D, I]),
             "adf_gust_update": (D, [P(Gust), D]),
             "adf_gust_factor": (D, [P(Gust)]),
-            "adf_vdrop_init": (I, [P(VDrop), I, I, D, D, D, I, I, I, D]),
+            "adf_vdrop_init": (I, [P(VDrop), I, I, D, D, D, I, I, I, D, D]),
             "adf_vdrop_update": (D, [P(VDrop), D, D]),
             "adf_huber_information": (D, [D]),
             "adf_wrap_angle": (D, [D]),
@@ -193,3 +194,15 @@ def is_close(a: float, b: float, rel: float, abs_: float) -> bool:
     if math.isnan(a) and math.isnan(b):
         return True
     return math.isclose(a, b, rel_tol=rel, abs_tol=abs_)
+
+
+_CHOICES = {"observer_model": ("one", "two"), "alarm_rule": ("paper", "two_of_three", "any")}
+
+
+def core_values(core: NativeCore, config: Any) -> dict[str, float]:
+    """The native core's fields from a DiagnoserConfig (choices as their codes)."""
+    out = {}
+    for name in core.config_fields():
+        value = getattr(config, name)
+        out[name] = _CHOICES[name].index(value) if name in _CHOICES else float(value)
+    return out

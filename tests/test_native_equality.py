@@ -1,0 +1,91 @@
+"""The native C core against the library's Diagnoser (detection = "v2"), whole pipeline:
+every output on the reference flights and on random traces (hypothesis, ci profile).
+
+Tolerances: reals rel 1e-9, abs 1e-9 (in the output's unit; the C code follows the
+library's operation order, so the differences are round-off of libm calls and of the
+GLR sums); discrete outputs (alarm, fault code, holds, decisions, input_ok) exactly.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import pytest
+from conftest import ROOT
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+sys.path.insert(0, str(ROOT / "fmu_src"))
+from native import core as nc  # noqa: E402
+
+from airspeed_fdi import Diagnoser  # noqa: E402
+from airspeed_fdi.check import read_csv  # noqa: E402
+from airspeed_fdi.config import DiagnoserConfig  # noqa: E402
+from airspeed_fdi.signals import INPUT_NAMES, OUTPUT_NAMES  # noqa: E402
+
+CONFIG = DiagnoserConfig.from_toml(ROOT / "models" / "diagnoser_banshee.toml")
+REL = ABS = 1e-9
+DT = 0.1
+FLIGHTS = ("fault_free", "pitot_step", "gps_bias", "pitot_clog")
+
+
+@pytest.fixture(scope="module")
+def core(tmp_path_factory: pytest.TempPathFactory) -> nc.NativeCore:
+    try:
+        return nc.NativeCore(nc.compile_core(tmp_path_factory.mktemp("native_eq")))
+    except RuntimeError as exc:
+        pytest.skip(str(exc))
+
+
+def compare(core: nc.NativeCore, config: DiagnoserConfig, tel: dict[str, np.ndarray],
+            what: str) -> dict[str, np.ndarray]:
+    want = Diagnoser(config).run(tel, DT)
+    native = nc.NativeDiagnoser(core, nc.core_values(core, config))
+    n = len(tel["v_pitot"])
+    rows = [native.step(*(float(tel[k][i]) for k in INPUT_NAMES[:-1]),
+                        bool(tel["gps_valid"][i]), DT) for i in range(n)]
+    for name in OUTPUT_NAMES:
+        got = np.array([r[name] for r in rows])
+        if want[name].dtype.kind == "f":
+            np.testing.assert_allclose(got, want[name], rtol=REL, atol=ABS,
+                                       err_msg=f"{what}: {name}")
+        else:
+            np.testing.assert_array_equal(got.astype(want[name].dtype), want[name],
+                                          err_msg=f"{what}: {name}")
+    return want
+
+
+@pytest.mark.parametrize("flight", FLIGHTS)
+def test_reference_flights(core: nc.NativeCore, flight: str) -> None:
+    assert CONFIG.detection == "v2"
+    data = read_csv(ROOT / "tests" / "reference" / f"{flight}_in.csv")
+    tel = {k: np.asarray(data[k]) for k in INPUT_NAMES}
+    compare(core, CONFIG, tel, flight)
+
+
+@settings(max_examples=15)
+@given(st.integers(0, 2**32 - 1), st.sampled_from(("any", "two_of_three", "paper")))
+def test_random_traces(core: nc.NativeCore, seed: int, rule: str) -> None:
+    """Noisy flights with a random fault, GPS gaps and bad samples, settling at 20 s."""
+    rng = np.random.default_rng(seed)
+    n = 900
+    t = np.arange(n) * DT
+    v = 25.0 + np.cumsum(rng.normal(0.0, 0.05, n))
+    tel = {"v_pitot": v + rng.normal(0.0, 0.5, n), "v_gps": v - 3.0 + rng.normal(0.0, 0.4, n),
+           "psi_gps": 0.01 * t + rng.normal(0.0, 0.02, n), "theta": rng.normal(0.0, 0.03, n),
+           "n_prop": 70.0 + 0.8 * (v - 25.0) + rng.normal(0.0, 1.0, n),
+           "alpha": rng.normal(0.05, 0.01, n), "h_p": 300.0 + rng.normal(0.0, 2.0, n),
+           "gps_valid": rng.random(n) > 0.03}
+    onset = int(rng.integers(300, 700))
+    kind = rng.integers(0, 3)
+    if kind == 0:
+        tel["v_pitot"][onset:] += rng.uniform(2.0, 8.0)
+    elif kind == 1:
+        tel["v_pitot"][onset:] += 0.05 * np.arange(n - onset)
+    else:
+        tel["v_gps"][onset:] += rng.uniform(2.0, 8.0)
+    bad = rng.integers(0, n, 5)
+    tel["v_pitot"][bad] = np.nan
+    config = CONFIG.replace(settle_time=20.0, alarm_rule=rule)
+    compare(core, config, tel, f"seed {seed}")
