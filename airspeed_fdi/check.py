@@ -39,7 +39,7 @@ from airspeed_fdi.figures import pyplot, save
 DEFAULT_RTOL = 1e-6
 DEFAULT_ATOL = 1e-9
 DEFAULT_TIME_TOL = 0.1  # [s] one telemetry sample
-DISCRETE_TYPES = ("Boolean", "Integer", "Enumeration")
+DISCRETE_TYPES = ("Boolean", "Integer", "Int32", "Enumeration")  # Int32: FMI 3.0
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from airspeed_fdi.cosim.fmi3 import is_fmi3, simulate_trace_fmi3
 from airspeed_fdi.cosim.fmu import Fmu
 
 #: the diagnoser FMU that ``python build_fmu.py`` builds (relative to the checkout)
@@ -85,6 +86,9 @@ def simulate_trace(fmu_path: str | Path, inputs: Mapping[str, Any],
         time = time[0] + h * np.arange(time.size)
     else:
         steps = np.append(steps, steps[-1])
+    if Path(fmu_path).is_file() and is_fmi3(fmu_path):  # the native FMI 3.0 diagnoser
+        return simulate_trace_fmi3(fmu_path, time, steps, inputs, parameters, outputs,
+                                   required, what, instance_name)
     with Fmu(fmu_path, instance_name) as fmu:
         names = [n for n in inputs if n != "time"]
         for n in names:

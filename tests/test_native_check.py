@@ -1,0 +1,67 @@
+"""``airspeed-fdi check`` on the native FMUs (FMI 2.0 and 3.0) over every reference trace,
+with the tolerances the pythonfmu diagnoser is checked with (the checker's defaults: rtol
+1e-6, atol 1e-9, discrete outputs within one 0.1 s sample).
+
+The reference traces in tests/reference are the pythonfmu FMU's record with its shipped
+configuration.  Where a reference predates the v2 outputs (no ``turbulence_factor`` column:
+the paper's Cauchy GLRT, which the native core does not implement), the test checks against
+the record the regeneration will write instead: the library's Diagnoser with the shipped
+configuration (models/diagnoser_banshee.toml) on the same input, row 0 the start values.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import ROOT
+
+sys.path.insert(0, str(ROOT / "fmu_src"))
+from native import build as nb  # noqa: E402
+
+from airspeed_fdi import Diagnoser  # noqa: E402
+from airspeed_fdi.check import read_csv, write_csv  # noqa: E402
+from airspeed_fdi.cli import main  # noqa: E402
+from airspeed_fdi.config import DiagnoserConfig  # noqa: E402
+from airspeed_fdi.fmi import variables as tables  # noqa: E402
+from airspeed_fdi.signals import INPUT_NAMES, OUTPUT_NAMES  # noqa: E402
+
+REFERENCE = ROOT / "tests" / "reference"
+CONFIG_FILE = ROOT / "models" / "diagnoser_banshee.toml"
+CASES = sorted(p.name.removesuffix("_in.csv") for p in REFERENCE.glob("*_in.csv")
+               if (REFERENCE / p.name.replace("_in.csv", "_ref.csv")).is_file())
+
+
+@pytest.fixture(scope="module")
+def native_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    dest = tmp_path_factory.mktemp("native_check")
+    return {k: nb.build_native(k, dest, CONFIG_FILE) for k in nb.KINDS}
+
+
+def library_reference(case: str, path: Path) -> Path:
+    """The reference a v2 regeneration writes, from the library (see the module docstring)."""
+    config = DiagnoserConfig.from_toml(CONFIG_FILE)
+    data = read_csv(REFERENCE / f"{case}_in.csv")
+    time = np.asarray(data["time"], float)
+    out = Diagnoser(config).run({k: data[k] for k in INPUT_NAMES}, 0.1)
+    start = {v.name: v.start for v in tables.diagnoser_io(config)}
+    columns = {"time": np.append(time, time[-1] + 0.1)}
+    for name in OUTPUT_NAMES:
+        columns[name] = np.concatenate([[float(start[name])], out[name].astype(float)])
+    return write_csv(path, columns)
+
+
+@pytest.mark.parametrize("kind", sorted(nb.KINDS))
+@pytest.mark.parametrize("case", CASES)
+def test_native_fmu_passes_the_reference_trace(native_fmus: dict[str, Path], kind: str,
+                                               case: str, tmp_path: Path,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
+    reference = REFERENCE / f"{case}_ref.csv"
+    if "turbulence_factor" not in read_csv(reference):  # a pre-v2 (paper) reference
+        reference = library_reference(case, tmp_path / f"{case}_ref.csv")
+    code = main(["check", str(native_fmus[kind]), "--input", str(REFERENCE / f"{case}_in.csv"),
+                 "--reference", str(reference)])
+    assert code == 0, capsys.readouterr().out
+    assert "PASS" in capsys.readouterr().out
