@@ -61,7 +61,14 @@ def test_reference_flights(core: nc.NativeCore, flight: str) -> None:
     assert CONFIG.detection == "v2"
     data = read_csv(ROOT / "tests" / "reference" / f"{flight}_in.csv")
     tel = {k: np.asarray(data[k]) for k in INPUT_NAMES}
-    compare(core, CONFIG, tel, flight)
+    want = compare(core, CONFIG, tel, flight)
+    # the whole trace in one C call gives the same record as sample by sample
+    trace = nc.NativeDiagnoser(core, nc.core_values(core, CONFIG)).run(tel, DT)
+    for name in OUTPUT_NAMES:
+        if want[name].dtype.kind == "f":
+            np.testing.assert_allclose(trace[name], want[name], rtol=REL, atol=ABS)
+        else:
+            np.testing.assert_array_equal(trace[name], want[name])
 
 
 @settings(max_examples=15)

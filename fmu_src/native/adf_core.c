@@ -312,29 +312,39 @@ void adf_glr_reset(adf_glr *g) {
     g->count = 0; g->statistic = 0.0; g->estimate = 0.0; g->onset = 0;
 }
 
-/* MatchedGLR.update: statistic = max over onsets a of (sum psi s)^2 / (2 I sum s^2). */
+/* MatchedGLR.update: statistic = max over onsets a of (sum psi s)^2 / (2 I sum s^2).
+ * One backward pass shifts the running sums by one age ("num[1:] = num[:-1] + psi sig[1:]",
+ * the same additions) and takes the maximum; ">=" going backwards keeps the smallest age
+ * among equal maxima, as np.argmax.  Ages at or beyond the sample count are never read
+ * (the library fills them, unused), so they are not updated.  (Measured: 2-3x faster than
+ * a shift pass then a maximum pass; a ring buffer without the data movement was no faster.)
+ */
 double adf_glr_update(adf_glr *g, double x) {
-    double z = x / g->sigma, psi, best = -1.0;
+    double z = x / g->sigma, psi, best, l;
+    double *num = g->num, *ls = g->ls;
+    const double *sig = g->sig, *scale = g->scale;
     int m = g->window, k, a = 0, n;
     if (g->robust == ADF_SCORE_GAUSS) psi = z;
     else if (g->robust == ADF_SCORE_HUBER)
         psi = z < -g->huber_c ? -g->huber_c : (z > g->huber_c ? g->huber_c : z);
     else psi = 2.0 * z / (1.0 + z * z);
-    for (k = m - 1; k >= 1; k--) {
-        g->num[k] = g->num[k - 1] + psi * g->sig[k];
-        g->ls[k] = g->ls[k - 1] + x * g->sig[k];
-    }
-    g->num[0] = psi * g->sig[0];
-    g->ls[0] = x * g->sig[0];
     g->count = g->count + 1 < m ? g->count + 1 : m;
     n = g->count;
-    for (k = 0; k < n; k++) {  /* np.argmax: the first maximum */
-        double l = g->num[k] * g->num[k] * g->scale[k];
-        if (l > best) { best = l; a = k; }
+    best = -1.0;
+    for (k = n - 1; k >= 1; k--) {
+        double nk = num[k - 1] + psi * sig[k];
+        num[k] = nk;
+        ls[k] = ls[k - 1] + x * sig[k];
+        l = nk * nk * scale[k];
+        if (l >= best) { best = l; a = k; }
     }
+    num[0] = psi * sig[0];
+    ls[0] = x * sig[0];
+    l = num[0] * num[0] * scale[0];
+    if (l >= best) { best = l; a = 0; }
     g->statistic = best;
     g->onset = a;
-    g->estimate = g->ls[a] / g->den[a];
+    g->estimate = ls[a] / g->den[a];
     return g->statistic;
 }
 
@@ -1005,3 +1015,22 @@ int adf_config_get(const adf_config *cfg, const char *name, double *value) {
 
 const char *adf_config_field(int i) { return i >= 0 && (size_t)i < NFIELDS ? FIELDS[i].name : NULL; }
 size_t adf_config_size(void) { return sizeof(adf_config); }
+
+/* A whole trace in one call (for callers such as ctypes that pay per call): x holds the
+ * seven real inputs signal-major (x[j * n + k], adf_inputs order), gps the fix flags;
+ * records receives n adf_outputs.  Returns the number of samples done (n, or the index of
+ * a sample refused with ADF_BAD_DT / ADF_BAD_CONFIG). */
+long adf_run_trace(adf_state *s, const double *x, const int *gps, long n, double dt,
+                   adf_outputs *records, char *msg, size_t len) {
+    long k;
+    for (k = 0; k < n; k++) {
+        adf_inputs in;
+        int rc;
+        in.v_pitot = x[k]; in.v_gps = x[n + k]; in.psi_gps = x[2 * n + k];
+        in.theta = x[3 * n + k]; in.n_prop = x[4 * n + k]; in.alpha = x[5 * n + k];
+        in.h_p = x[6 * n + k]; in.gps_valid = gps[k];
+        rc = adf_step(s, &in, dt, &records[k], msg, len);
+        if (rc == ADF_BAD_DT || rc == ADF_BAD_CONFIG) return k;
+    }
+    return n;
+}

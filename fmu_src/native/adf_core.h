@@ -177,6 +177,11 @@ int adf_retune(adf_state *s, const adf_config *cfg, char *msg, size_t len);
 int adf_step(adf_state *s, const adf_inputs *in, double dt, adf_outputs *out,
              char *msg, size_t len);
 
+/* A whole trace: x signal-major (7 x n, adf_inputs order), records n outputs; returns the
+ * samples done (n unless one was refused). */
+long adf_run_trace(adf_state *s, const double *x, const int *gps, long n, double dt,
+                   adf_outputs *records, char *msg, size_t len);
+
 /* ---- components, exported for the equality tests (ctypes) */
 double adf_isa_density(double h_p);
 int adf_inputs_ok(const adf_inputs *in, double v_max, double n_max);

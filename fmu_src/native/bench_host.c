@@ -2,7 +2,9 @@
  * set the 7 real inputs and gps_valid, doStep, get 4 real outputs (the FMI_NOTES
  * measurement), on a synthetic steady flight with a wobble.
  *
- *   bench_host 2|3 LIBRARY TOKEN STEPS VR_IN(7) VR_GPS VR_OUT(4)
+ *   bench_host 2|3 LIBRARY RESOURCES TOKEN STEPS VR_IN(7) VR_GPS VR_OUT(4)
+ *
+ * RESOURCES: the FMI 2.0 resources URI (file:///...) or the FMI 3.0 resource path.
  *
  * Prints "steps N seconds S steps_per_s R".  Exit 0 on success, 1 on an FMI error. */
 #define _POSIX_C_SOURCE 199309L
@@ -61,14 +63,15 @@ int main(int argc, char **argv) {
     double in[7], out[4], t = 0.0, h = 0.1, seconds, sink = 0.0;
     struct timespec a, b;
     void *lib, *c;
-    if (argc != 17) {
-        fprintf(stderr, "usage: %s 2|3 LIBRARY TOKEN STEPS VR_IN(7) VR_GPS VR_OUT(4)\n", argv[0]);
+    if (argc != 18) {
+        fprintf(stderr, "usage: %s 2|3 LIBRARY RESOURCES TOKEN STEPS VR_IN(7) VR_GPS "
+                "VR_OUT(4)\n", argv[0]);
         return 2;
     }
     version = atoi(argv[1]);
-    steps = atol(argv[4]);
-    for (k = 0; k < 8; k++) vr_in[k] = (unsigned)strtoul(argv[5 + k], NULL, 10);
-    for (k = 0; k < 4; k++) vr_out[k] = (unsigned)strtoul(argv[13 + k], NULL, 10);
+    steps = atol(argv[5]);
+    for (k = 0; k < 8; k++) vr_in[k] = (unsigned)strtoul(argv[6 + k], NULL, 10);
+    for (k = 0; k < 4; k++) vr_out[k] = (unsigned)strtoul(argv[14 + k], NULL, 10);
     lib = dlopen(argv[2], RTLD_NOW | RTLD_LOCAL);
     if (!lib) { fprintf(stderr, "bench_host: %s\n", dlerror()); return 2; }
     if (version == 2) {
@@ -78,7 +81,7 @@ int main(int argc, char **argv) {
         SetB2 set_b = (SetB2)sym(lib, "fmi2SetBoolean");
         GetR2 get_r = (GetR2)sym(lib, "fmi2GetReal");
         Step2 step = (Step2)sym(lib, "fmi2DoStep");
-        c = ((Inst2)sym(lib, "fmi2Instantiate"))("bench", 1, argv[3], "", &cb, 0, 0);
+        c = ((Inst2)sym(lib, "fmi2Instantiate"))("bench", 1, argv[4], argv[3], &cb, 0, 0);
         if (!c) return 1;
         ((Setup2)sym(lib, "fmi2SetupExperiment"))(c, 0, 0.0, 0.0, 0, 0.0);
         ((Call)sym(lib, "fmi2EnterInitializationMode"))(c);
@@ -97,6 +100,10 @@ int main(int argc, char **argv) {
         }
         clock_gettime(CLOCK_MONOTONIC, &b);
         ((Free)sym(lib, "fmi2FreeInstance"))(c);
+        {   /* pythonfmu only (the passthrough baseline): release its interpreter */
+            void (*fin)(void) = (void (*)(void))dlsym(lib, "finalizePythonInterpreter");
+            if (fin) fin();
+        }
     } else {
         bool gps = true, ev, term, early;
         double last;
@@ -104,7 +111,7 @@ int main(int argc, char **argv) {
         SetB3 set_b = (SetB3)sym(lib, "fmi3SetBoolean");
         GetR3 get_r = (GetR3)sym(lib, "fmi3GetFloat64");
         Step3 step = (Step3)sym(lib, "fmi3DoStep");
-        c = ((Inst3)sym(lib, "fmi3InstantiateCoSimulation"))("bench", argv[3], "", 0, 0, 0, 0,
+        c = ((Inst3)sym(lib, "fmi3InstantiateCoSimulation"))("bench", argv[4], argv[3], 0, 0, 0, 0,
                                                               NULL, 0, NULL, log3_, NULL);
         if (!c) return 1;
         ((Enter3)sym(lib, "fmi3EnterInitializationMode"))(c, 0, 0.0, 0.0, 0, 0.0);

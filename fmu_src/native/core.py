@@ -139,6 +139,8 @@ class NativeCore:
             "adf_init": (I, [C.c_void_p, C.c_void_p, C.c_char_p, C.c_size_t]),
             "adf_reset": (None, [C.c_void_p]),
             "adf_step": (I, [C.c_void_p, P(Inputs), D, P(Outputs), C.c_char_p, C.c_size_t]),
+            "adf_run_trace": (C.c_long, [C.c_void_p, C.c_void_p, C.c_void_p, C.c_long, D,
+                                         C.c_void_p, C.c_char_p, C.c_size_t]),
         }
         for name, (res, args) in sig.items():
             fn = getattr(lib, name)
@@ -187,6 +189,30 @@ class NativeDiagnoser:
         return {n: (getattr(o, n) if t is D else
                     (int(getattr(o, n)) if n == "fault_code" else bool(getattr(o, n))))
                 for n, t in OUTPUT_FIELDS}
+
+
+    def run(self, telemetry: dict[str, Any], dt: float) -> dict[str, Any]:
+        """A whole trace in one C call (adf_run_trace): every output as an array, the
+        diagnoser's input names (``alpha`` 0 and ``gps_valid`` true when absent)."""
+        import numpy as np
+
+        names = ("v_pitot", "v_gps", "psi_gps", "theta", "n_prop", "alpha", "h_p")
+        n = len(telemetry["v_pitot"])
+        x = np.ascontiguousarray(np.stack([np.asarray(telemetry.get(k, np.zeros(n)), float)
+                                           for k in names]))
+        gps = np.ascontiguousarray(np.asarray(telemetry.get("gps_valid", np.ones(n)),
+                                              dtype=np.intc))
+        dtype = np.dtype([(name, np.float64 if t is D else np.intc)
+                          for name, t in OUTPUT_FIELDS], align=True)
+        assert dtype.itemsize == C.sizeof(Outputs)
+        rec = np.zeros(n, dtype=dtype)
+        done = self.core.lib.adf_run_trace(self._state, x.ctypes.data, gps.ctypes.data, n,
+                                           dt, rec.ctypes.data, self._msg, 256)
+        if done != n:
+            raise ValueError(self._msg.value.decode())
+        return {name: (rec[name] if t is D else
+                       rec[name].astype(np.int64 if name == "fault_code" else bool))
+                for name, t in OUTPUT_FIELDS}
 
 
 def is_close(a: float, b: float, rel: float, abs_: float) -> bool:

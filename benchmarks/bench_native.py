@@ -1,0 +1,222 @@
+"""Native diagnoser FMUs: throughput next to the passthrough pythonfmu FMU, the C host on one
+core, the C core against the library from Python, and fresh C-host processes.
+
+    python benchmarks/bench_native.py [--steps 36000] [--repeats 5] [--exits 250] [--json P]
+
+Figures, each over ``--repeats`` runs in this one process (ranges, the machine is shared):
+
+1. fmpy FMU2Slave loop (airspeed_fdi.cosim.fmu fast paths: set 8 inputs, doStep, get every
+   output) over the pitot-step reference telemetry repeated to --steps: the native FMI 2.0
+   FMU next to Passthrough.fmu (pythonfmu, the diagnoser's interface, a trivial step) in
+   the same run; goal native >= 5x the passthrough.  The FMI 3.0 FMU through fmpy's
+   FMU3Slave wrappers (slower per call, reported beside).
+2. The C host (fmu_src/native/bench_host.c: set 7 reals + gps_valid, doStep, get 4 reals)
+   pinned to one core (taskset), FMI 2.0 and 3.0; goal >= 1e6 steps/s.
+3. The diagnoser from Python on a whole trace: the library's ``Diagnoser.run`` (detection
+   "v2": the object path, no compiled kernel) against the C core in one ctypes call
+   (adf_run_trace).
+4. ``--exits N``: N fresh C-host processes per native FMU (400 samples each), exit codes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import zipfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "fmu_src"))
+
+import numpy as np  # noqa: E402
+from native import build as nb  # noqa: E402
+from native import core as nc  # noqa: E402
+from native.drive import REAL_INPUTS, FmuDriver  # noqa: E402
+
+from airspeed_fdi import Diagnoser  # noqa: E402
+from airspeed_fdi.check import read_csv  # noqa: E402
+from airspeed_fdi.config import DiagnoserConfig  # noqa: E402
+from airspeed_fdi.cosim.fmu import Fmu  # noqa: E402
+from airspeed_fdi.signals import INPUT_NAMES, OUTPUT_NAMES  # noqa: E402
+
+TRACE = ROOT / "tests" / "reference" / "pitot_step_in.csv"
+CONFIG = ROOT / "models" / "diagnoser_banshee.toml"
+
+
+def rows_of(steps: int) -> list[list[float]]:
+    data = read_csv(TRACE)
+    n = len(data["time"])
+    return [[float(data[name][k % n]) for name in INPUT_NAMES] for k in range(steps)]
+
+
+def fmi2_rate(path: Path, rows: list[list[float]]) -> float:
+    """steps/s of set inputs + doStep + get outputs through airspeed_fdi.cosim.fmu."""
+    with Fmu(path) as fmu:
+        fmu.initialize()
+        write = fmu.writer(list(INPUT_NAMES))
+        read = fmu.reader(fmu.stream_order(OUTPUT_NAMES))
+        step = fmu.stepper()
+        t0 = time.perf_counter()
+        for k, row in enumerate(rows):
+            write(row)
+            step(0.1 * k, 0.1)
+            read()
+        return len(rows) / (time.perf_counter() - t0)
+
+
+def fmi3_rate(path: Path, rows: list[list[float]]) -> float:
+    drv = FmuDriver(path)
+    t0 = time.perf_counter()
+    for row in rows:
+        drv.step(tuple(row[:7]), bool(row[7]), 0.1)
+        drv.record()
+    rate = len(rows) / (time.perf_counter() - t0)
+    drv.close()
+    return rate
+
+
+def host_rate(exe: Path, fmu: Path, steps: int, work: Path,
+              env: dict[str, str] | None = None) -> float:
+    """steps/s of bench_host.c on ``fmu`` (environment PATH only unless ``env``)."""
+    from fmpy import read_model_description
+
+    md = read_model_description(str(fmu))
+    unzip = work / fmu.stem
+    if not unzip.exists():
+        with zipfile.ZipFile(fmu) as zf:
+            zf.extractall(unzip)
+    lib = next((unzip / "binaries").rglob("*.so"))
+    v = {x.name: x.valueReference for x in md.modelVariables}
+    vrs = [v[n] for n in (*REAL_INPUTS, "gps_valid", "r1", "r2", "r3", "wind_speed")]
+    resources = (unzip / "resources").as_uri() if md.fmiVersion == "2.0" \
+        else str(unzip / "resources") + "/"
+    cmd = [str(exe), md.fmiVersion[0], str(lib), resources, md.guid, str(steps),
+           *map(str, vrs)]
+    if shutil.which("taskset"):
+        cmd = ["taskset", "-c", "0", *cmd]
+    out = subprocess.run(cmd, capture_output=True, text=True,
+                         env=env or {"PATH": "/usr/bin:/bin"}).stdout.split()
+    return float(out[out.index("steps_per_s") + 1])
+
+
+def python_env() -> dict[str, str]:
+    """What a C host needs to run a pythonfmu FMU (tests/test_fmu_c_host.py)."""
+    sys.path.insert(0, str(ROOT / "tests"))
+    from test_fmu_c_host import host_env
+
+    return host_env()
+
+
+def exits(fmu: Path, host_src: Path, n: int, work: Path) -> dict[int, int]:
+    """Exit codes of n fresh C-host processes running 400 samples of the step flight."""
+    sys.path.insert(0, str(ROOT / "tests"))
+    from test_native_c_host import host_command
+
+    exe = work / host_src.stem
+    subprocess.run([nb.compiler(), "-std=c99", "-O1", "-o", str(exe), str(host_src), "-ldl"],
+                   check=True)
+    run_dir = work / f"exits_{fmu.stem}"
+    run_dir.mkdir()
+    cmd, _ = host_command(fmu, exe, run_dir, 400, read_csv(TRACE))
+    codes: dict[int, int] = {}
+    for _ in range(n):
+        rc = subprocess.run(cmd, capture_output=True, env={"PATH": "/usr/bin:/bin"}).returncode
+        codes[rc] = codes.get(rc, 0) + 1
+    return codes
+
+
+def span(values: list[float]) -> str:
+    return f"{min(values):,.0f}-{max(values):,.0f} (median {statistics.median(values):,.0f})"
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--steps", type=int, default=36000)
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--host-steps", type=int, default=3_000_000)
+    parser.add_argument("--exits", type=int, default=0)
+    parser.add_argument("--json", type=Path)
+    args = parser.parse_args()
+    work = Path(tempfile.mkdtemp(prefix="bench_native_"))
+    proc = subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--only", "Passthrough",
+                           *nb.KINDS, "--dest", str(work), "--no-ssp"], capture_output=True,
+                          text=True)
+    if proc.returncode != 0:
+        print(proc.stderr)
+        return 1
+    native2, native3 = (work / f"{k}.fmu" for k in nb.KINDS)
+    passthrough = work / "Passthrough.fmu"
+    rows = rows_of(args.steps)
+    res: dict[str, list[float]] = {k: [] for k in ("native2", "passthrough", "ratio",
+                                                   "native3", "host2", "host3", "library",
+                                                   "ctypes", "core_ratio", "host_passthrough",
+                                                   "host_ratio")}
+    exe = work / "bench_host"
+    subprocess.run([nb.compiler(), "-std=c99", "-O2", "-o", str(exe),
+                    str(ROOT / "fmu_src" / "native" / "bench_host.c"), "-ldl", "-lm"],
+                   check=True)
+    core = nc.NativeCore(nc.compile_core(work / "core"))
+    config = DiagnoserConfig.from_toml(CONFIG)
+    data = read_csv(TRACE)
+    tel = {k: np.asarray(data[k]) for k in INPUT_NAMES}
+    for r in range(args.repeats):
+        a, b = fmi2_rate(native2, rows), fmi2_rate(passthrough, rows)
+        res["native2"].append(a)
+        res["passthrough"].append(b)
+        res["ratio"].append(a / b)
+        res["native3"].append(fmi3_rate(native3, rows[: args.steps // 4]))
+        res["host2"].append(host_rate(exe, native2, args.host_steps, work))
+        res["host3"].append(host_rate(exe, native3, args.host_steps, work))
+        res["host_passthrough"].append(host_rate(exe, passthrough, args.host_steps // 20,
+                                                 work, python_env()))
+        res["host_ratio"].append(res["host2"][-1] / res["host_passthrough"][-1])
+        t0 = time.perf_counter()
+        Diagnoser(config).run(tel, 0.1)
+        lib = len(data["time"]) / (time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        nc.NativeDiagnoser(core, nc.core_values(core, config)).run(tel, 0.1)
+        c = len(data["time"]) / (time.perf_counter() - t0)
+        res["library"].append(lib)
+        res["ctypes"].append(c)
+        res["core_ratio"].append(c / lib)
+        print(f"repeat {r + 1}: native FMI 2.0 {a:,.0f}/s, passthrough {b:,.0f}/s "
+              f"(x{a / b:.1f}); FMI 3.0 {res['native3'][-1]:,.0f}/s; C host "
+              f"{res['host2'][-1]:,.0f}/s (FMI 2.0), {res['host3'][-1]:,.0f}/s (FMI 3.0), "
+              f"passthrough {res['host_passthrough'][-1]:,.0f}/s; "
+              f"library {lib:,.0f}/s, C core via ctypes {c:,.0f}/s", flush=True)
+    print(f"\nfmpy loop, {args.steps} steps, {args.repeats} repeats (steps/s):")
+    print(f"  native FMI 2.0   {span(res['native2'])}")
+    print(f"  passthrough      {span(res['passthrough'])}")
+    print(f"  ratio            {min(res['ratio']):.1f}-{max(res['ratio']):.1f} (goal >= 5)")
+    print(f"  native FMI 3.0   {span(res['native3'])} (fmpy FMU3Slave wrappers)")
+    print(f"C host, one core, {args.host_steps} steps: FMI 2.0 {span(res['host2'])}, "
+          f"FMI 3.0 {span(res['host3'])} (goal >= 1,000,000)")
+    print(f"C host, passthrough pythonfmu FMU (libpython preloaded): "
+          f"{span(res['host_passthrough'])}; native FMI 2.0 / passthrough "
+          f"x{min(res['host_ratio']):.0f}-{max(res['host_ratio']):.0f}")
+    print(f"from Python, {len(data['time'])} samples: library Diagnoser.run "
+          f"{span(res['library'])}, C core (ctypes, one call) {span(res['ctypes'])}, "
+          f"x{min(res['core_ratio']):.0f}-{max(res['core_ratio']):.0f}")
+    report: dict[str, object] = {"machine": os.uname().nodename, **res}
+    if args.exits:
+        for fmu, src in ((native2, "fmi2_host.c"), (native3, "fmi3_host.c")):
+            codes = exits(fmu, ROOT / "tests" / "c_host" / src, args.exits, work)
+            report[f"exits_{fmu.stem}"] = codes
+            print(f"{args.exits} fresh {src[:-2]} processes on {fmu.name}: exit codes {codes}")
+    if args.json:
+        args.json.write_text(json.dumps(report, indent=1))
+    shutil.rmtree(work, ignore_errors=True)
+    sys.stdout.flush()
+    os._exit(0)  # pythonfmu's Passthrough was loaded here: leave without its exit handlers
+
+
+if __name__ == "__main__":
+    sys.exit(main())
