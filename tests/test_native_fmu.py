@@ -147,15 +147,40 @@ def test_errors_follow_the_fmi_contract(fmus: dict[str, Path]) -> None:
 
 
 def test_invalid_parameter_refuses_every_step_with_the_reason(fmus: dict[str, Path]) -> None:
+    """exitInitializationMode: error naming the parameter and bound; then each doStep is
+    refused with that reason (the instance stays usable for freeInstance)."""
     from fmpy.fmi1 import FMICallException
 
     for path in fmus.values():
-        drv = None
+        drv = FmuDriver.__new__(FmuDriver)
         try:
-            drv = FmuDriver(path, {"ekf_r": 0.0})
+            FmuDriver.__init__(drv, path, {"ekf_r": 0.0})
         except FMICallException:
             pass
-        assert drv is None
+        assert any("invalid parameter: DiagnoserConfig.ekf_r: must be > 0" in m
+                   for m in drv.log), drv.log
+        with pytest.raises(FMICallException):
+            drv.slave.doStep(0.0, 0.1)
+        assert "doStep: refused: invalid parameter: DiagnoserConfig.ekf_r" in drv.log[-1]
+        drv.slave.freeInstance()
+
+
+def test_config_sets_the_start_values(tmp_path: Path) -> None:
+    """build_fmu.py --config: the native FMUs start at that [diagnoser] table, like the
+    pythonfmu one; a configuration the native core cannot run is refused at initialisation."""
+    from fmpy import read_model_description
+
+    toml = tmp_path / "heavy.toml"
+    toml.write_text(CONFIG.read_text().replace("mass = 70.0", "mass = 82.5"))
+    assert "mass = 82.5" in toml.read_text()
+    for kind in nb.KINDS:
+        fmu = nb.build_native(kind, tmp_path / "out", toml)
+        start = {v.name: v.start for v in read_model_description(str(fmu)).modelVariables}
+        assert float(start["mass"]) == 82.5
+        sample = dict(zip(REAL_INPUTS, (20.0, 19.0, 0.1, 0.02, 60.0, 0.05, 300.0),
+                          strict=True))
+        out = run_fmu(fmu, {k: np.full(20, v) for k, v in sample.items()}, DT)
+        assert out["input_ok"].all()
 
 
 def test_fmu_state_get_set_serialize(fmus: dict[str, Path],
