@@ -181,6 +181,17 @@ def test_config_sets_the_start_values(tmp_path: Path) -> None:
                           strict=True))
         out = run_fmu(fmu, {k: np.full(20, v) for k, v in sample.items()}, DT)
         assert out["input_ok"].all()
+    paper = tmp_path / "paper.toml"
+    paper.write_text(CONFIG.read_text().replace('detection = "v2"', 'detection = "paper"'))
+    from fmpy.fmi1 import FMICallException
+
+    for kind in nb.KINDS:
+        fmu = nb.build_native(kind, tmp_path / "paper", paper)
+        drv = FmuDriver.__new__(FmuDriver)
+        with pytest.raises(FMICallException):
+            FmuDriver.__init__(drv, fmu)
+        assert any("detection: the native FMU implements 'v2' only" in m for m in drv.log)
+        drv.slave.freeInstance()
 
 
 def test_fmu_state_get_set_serialize(fmus: dict[str, Path],
