@@ -27,7 +27,7 @@ from airspeed_fdi.signals import INPUT_NAMES, OUTPUT_NAMES  # noqa: E402
 CONFIG = DiagnoserConfig.from_toml(ROOT / "models" / "diagnoser_banshee.toml")
 REL = ABS = 1e-9
 DT = 0.1
-FLIGHTS = ("fault_free", "pitot_step", "gps_bias", "pitot_clog")
+FLIGHTS = ("fault_free", "pitot_step", "gps_bias", "pitot_clog", "thrust_loss")
 
 
 @pytest.fixture(scope="module")
@@ -39,8 +39,8 @@ def core(tmp_path_factory: pytest.TempPathFactory) -> nc.NativeCore:
 
 
 def compare(core: nc.NativeCore, config: DiagnoserConfig, tel: dict[str, np.ndarray],
-            what: str) -> dict[str, np.ndarray]:
-    want = Diagnoser(config).run(tel, DT)
+            what: str, engine: str = "auto") -> dict[str, np.ndarray]:
+    want = Diagnoser(config, engine=engine).run(tel, DT)
     native = nc.NativeDiagnoser(core, nc.core_values(core, config))
     n = len(tel["v_pitot"])
     rows = [native.step(*(float(tel[k][i]) for k in INPUT_NAMES[:-1]),
@@ -56,12 +56,15 @@ def compare(core: nc.NativeCore, config: DiagnoserConfig, tel: dict[str, np.ndar
     return want
 
 
+@pytest.mark.parametrize("engine", ["auto", "reference"])
 @pytest.mark.parametrize("flight", FLIGHTS)
-def test_reference_flights(core: nc.NativeCore, flight: str) -> None:
+def test_reference_flights(core: nc.NativeCore, flight: str, engine: str) -> None:
+    """Against both library engines (the numba kernel when available, and the objects)."""
     assert CONFIG.detection == "v2"
     data = read_csv(ROOT / "tests" / "reference" / f"{flight}_in.csv")
     tel = {k: np.asarray(data[k]) for k in INPUT_NAMES}
-    want = compare(core, CONFIG, tel, flight)
+    want = compare(core, CONFIG, tel, flight, engine)
+    assert want["alarm"].any() == (flight != "fault_free")
     # the whole trace in one C call gives the same record as sample by sample
     trace = nc.NativeDiagnoser(core, nc.core_values(core, CONFIG)).run(tel, DT)
     for name in OUTPUT_NAMES:

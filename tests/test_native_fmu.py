@@ -133,7 +133,9 @@ def test_errors_follow_the_fmi_contract(fmus: dict[str, Path]) -> None:
         drv = FmuDriver(path, V2)
         with pytest.raises(FMICallException):
             drv.set("mass", 80.0)  # fixed after exitInitializationMode
-        assert any("parameter 'mass' is fixed" in m for m in drv.log), drv.log
+        assert any("parameter 'mass' is fixed" in m
+                   and m.endswith("tunable: " + ", ".join(tables.TUNABLE_PARAMETERS))
+                   for m in drv.log), drv.log
         with pytest.raises(FMICallException):
             drv.slave.doStep(0.0, -0.1)
         assert any("communication step must be a positive" in m for m in drv.log)

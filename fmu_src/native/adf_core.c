@@ -644,6 +644,8 @@ void adf_reset(adf_state *s) {
     s->normal_restored = s->alarm_count = 0;
     s->normal_time = s->alarm_time = s->confidence = 0.0;
     s->fired = 0;
+    s->hist_head = 0; s->hist_count = 0;
+    s->onset[0] = s->onset[1] = s->onset[2] = 0;
     s->size[0] = s->size[1] = s->size[2] = 0.0;
     s->time = 0.0; s->pending_dt = 0.0;
     initial_record(s);
@@ -667,6 +669,10 @@ int adf_retune(adf_state *s, const adf_config *cfg, char *msg, size_t len) {
     s->cfg.gamma[0] = cfg->gamma[0]; s->cfg.gamma[1] = cfg->gamma[1];
     s->cfg.gamma[2] = cfg->gamma[2]; s->cfg.hold_fraction = cfg->hold_fraction;
     s->cfg.gamma_clog = cfg->gamma_clog;
+    memcpy(s->cfg.thr_step_huber, cfg->thr_step_huber, sizeof cfg->thr_step_huber);
+    memcpy(s->cfg.thr_ramp_huber, cfg->thr_ramp_huber, sizeof cfg->thr_ramp_huber);
+    memcpy(s->cfg.thr_step_kf, cfg->thr_step_kf, sizeof cfg->thr_step_kf);
+    s->cfg.thr_clog = cfg->thr_clog;
     return ADF_OK;
 }
 
@@ -745,6 +751,7 @@ static int build_detectors(adf_state *s, double dt, char *msg, size_t len) {
             1.0 / s->gain_k[1] - 1.0 / s->gain_k[0]);
     set_ray(s, 2, ADF_FAULT_GPS_WIND, -1.0, 0.0, 1.0);
     set_ray(s, 3, ADF_FAULT_PROPULSION, 0.0, -1.0, -1.0);
+    s->hist_len = m_ramp + 2;  /* reaches before the oldest candidate onset */
     s->dt0 = dt;
     s->built = 1;
     return ADF_OK;
@@ -752,13 +759,14 @@ static int build_detectors(adf_state *s, double dt, char *msg, size_t len) {
 
 /* decision.isolate_rays: the ray of largest |cos| to the size vector; the confidence is
  * that |cos| minus the best |cos| of another fault code (docs/v2-design.md 4.5). */
-static int isolate_rays(adf_state *s, double *confidence) {
+static int isolate_rays(adf_state *s, int with_absorbed, double *confidence) {
     double s0 = s->size[0], s1 = s->size[1], s2 = s->size[2];
     double nv = sqrt(s0 * s0 + s1 * s1 + s2 * s2), cosv[4], rival = 0.0;
     int i, best = 0, code;
     if (!(nv > 0.0)) { *confidence = 0.0; return ADF_FAULT_UNDETERMINED; }
-    for (i = 0; i < 4; i++)
-        cosv[i] = fabs(s0 * s->rays[i][0] + s1 * s->rays[i][1] + s2 * s->rays[i][2]) / nv;
+    for (i = 0; i < 4; i++)  /* ray 1 (absorbed pitot) only at the onset: -1 = left out */
+        cosv[i] = (i == 1 && !with_absorbed) ? -1.0
+                  : fabs(s0 * s->rays[i][0] + s1 * s->rays[i][1] + s2 * s->rays[i][2]) / nv;
     for (i = 1; i < 4; i++)
         if (cosv[i] > cosv[best]) best = i;
     code = s->ray_code[best];
@@ -783,9 +791,25 @@ static void fire(adf_state *s, const double g[4], const double gammas[4]) {
         if (g[i] >= gammas[i]) s->fired |= 1 << (i + 1);
 }
 
-static void isolate_sizes(adf_state *s) {
+/* RayDecisionLogic._isolate_sizes: at the onset with every ray, afterwards (the wind EKF
+ * rolled back and held) without the absorbed-pitot ray */
+static void isolate_sizes(adf_state *s, int onset) {
     if (s->fired == CLOG_BIT) { s->fault_code = ADF_FAULT_PITOT; s->confidence = 1.0; }
-    else s->fault_code = isolate_rays(s, &s->confidence);
+    else s->fault_code = isolate_rays(s, onset, &s->confidence);
+}
+
+static void remember(adf_state *s) {  /* V2Channels.remember: the EKF state, newest first */
+    s->hist_head = s->hist_head == 0 ? s->hist_len - 1 : s->hist_head - 1;
+    s->hist[s->hist_head][0] = s->ekf.v_w;
+    s->hist[s->hist_head][1] = s->ekf.psi_w;
+    s->hist[s->hist_head][2] = s->ekf.a;
+    if (s->hist_count < s->hist_len) s->hist_count++;
+}
+
+static void recall(adf_state *s, int back) {  /* V2Channels.recall into the EKF */
+    int k = back < s->hist_count - 1 ? back : s->hist_count - 1;
+    const double *h = s->hist[(s->hist_head + k) % s->hist_len];
+    s->ekf.v_w = h[0]; s->ekf.psi_w = h[1]; s->ekf.a = h[2];
 }
 
 static void reject(adf_state *s, double dt, adf_outputs *out) {
@@ -850,6 +874,7 @@ int adf_step(adf_state *s, const adf_inputs *in, double dt, adf_outputs *out, ch
     /* --- floating threshold: gust intensity of the pitot's first differences (4.2) */
     adf_gust_update(&s->gust, in->v_pitot);
     factor = adf_gust_factor(&s->gust);
+    remember(s);
 
     /* --- channels (v2_channels): residual -> whitening (Fig. 8) -> detectors; slopes (47) */
     x[0] = gps ? r_ekf : 0.0;
@@ -870,16 +895,21 @@ int adf_step(adf_state *s, const adf_inputs *in, double dt, adf_outputs *out, ch
     if (feed && gps) adf_vdrop_update(&s->clog, in->v_pitot, in->v_gps);  /* clog (4.3) */
     for (i = 0; i < 3; i++) {  /* V2Channels.channel: largest stat / factor / threshold */
         double v, gi = -1.0, size = 0.0;
+        int onset = 0;
         v = s->step[i].statistic / factor / c->thr_step_huber[i];
-        if (v > gi) { gi = v; size = s->step[i].estimate; }
+        if (v > gi) { gi = v; size = s->step[i].estimate; onset = s->step[i].onset; }
         v = s->ramp[i].statistic / factor / c->thr_ramp_huber[i];
-        if (v > gi) { gi = v; size = s->ramp[i].estimate * (s->ramp[i].onset + 1); }
+        if (v > gi) {
+            gi = v; size = s->ramp[i].estimate * (s->ramp[i].onset + 1);
+            onset = s->ramp[i].onset;
+        }
         if (i < 2) {
             v = s->step_kf[i].statistic / factor / c->thr_step_kf[i];
-            if (v > gi) { gi = v; size = s->step_kf[i].estimate; }
+            if (v > gi) { gi = v; size = s->step_kf[i].estimate; onset = s->step_kf[i].onset; }
         }
         g[i] = gi;
         s->size[i] = size;
+        s->onset[i] = onset;
     }
     g_clog = s->clog.statistic / factor / c->thr_clog;
     {
@@ -904,11 +934,18 @@ int adf_step(adf_state *s, const adf_inputs *in, double dt, adf_outputs *out, ch
             else
                 s->fired = 0;  /* the suspicion episode ended without an alarm */
             if (alarm_due(s->fired, c->alarm_rule)) {
+                int rollback = 0;
                 s->alarm = 1;
                 s->alarm_count++;
                 s->normal_restored = 0;
-                isolate_sizes(s);
+                isolate_sizes(s, 1);
                 s->hold_ekf = s->hold_observer = 1;
+                /* the wind EKF back to its state before the earliest onset of the fired
+                 * residual channels (it absorbed part of a slow fault before the hold) */
+                for (i = 0; i < 3; i++)
+                    if ((s->fired & (1 << (i + 1))) && s->onset[i] + 1 > rollback)
+                        rollback = s->onset[i] + 1;
+                if (rollback) recall(s, rollback);
                 s->normal_time = 0.0;
                 s->alarm_time = 0.0;
             }
@@ -916,7 +953,7 @@ int adf_step(adf_state *s, const adf_inputs *in, double dt, adf_outputs *out, ch
             int h0 = gg[0] < gammas[0] && gg[1] < gammas[1] && gg[2] < gammas[2] &&
                      gg[3] < gammas[3];
             s->alarm_time += dt;
-            if (s->alarm_time <= c->isolation_time) { fire(s, gg, gammas); isolate_sizes(s); }
+            if (s->alarm_time <= c->isolation_time) { fire(s, gg, gammas); isolate_sizes(s, 0); }
             s->normal_time = (r4 <= 1.0 && h0) ? s->normal_time + dt : 0.0;
             if (s->normal_time >= c->reset_confirm_time) {
                 s->alarm = 0;

@@ -156,6 +156,11 @@ typedef struct {
     int fired;                   /* channels fired in the suspicion episode: bits 1..4 */
     double normal_time, alarm_time, confidence;
     double size[3];
+    int onset[3];                /* onset (samples ago) of each channel's strongest detector */
+    /* the wind EKF's recent states (v_w, psi_w, a), ring, newest at hist_head: the
+     * roll-back at the alarm onset (V2Channels.remember / recall) */
+    int hist_len, hist_head, hist_count;
+    double hist[ADF_MAX_GLR + 2][3];
     double time, pending_dt;
     adf_outputs last;
 } adf_state;
@@ -170,7 +175,8 @@ int adf_config_check(const adf_config *cfg, char *msg, size_t len);
 /* Check cfg and return to the initial state; the detectors are sized at the first step. */
 int adf_init(adf_state *s, const adf_config *cfg, char *msg, size_t len);
 void adf_reset(adf_state *s);
-/* Change the tunable fields (gamma1..3, hold_fraction) between steps. */
+/* Change the tunable fields (gamma1..3, gamma_clog, hold_fraction, the v2 detector
+ * thresholds) between steps. */
 int adf_retune(adf_state *s, const adf_config *cfg, char *msg, size_t len);
 /* One telemetry sample over dt seconds; out receives the record.  ADF_BAD_DT (nothing
  * changed) when dt is not positive and finite or differs from the sizing step too much. */

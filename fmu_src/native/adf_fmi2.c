@@ -18,7 +18,7 @@ typedef struct {
 static void log_fmi2(void *env, const char *instance, int status, const char *category,
                  const char *message) {
     fmi2_instance *i = (fmi2_instance *)env;
-    char text[4 * ADF_MSG];
+    char text[16 * ADF_MSG];
     size_t k = 0;
     if (!i || !i->cb.logger) return;
     /* the message is the format (no arguments): hosts that do not format (fmpy's ctypes

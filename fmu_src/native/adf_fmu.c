@@ -59,7 +59,7 @@ static int resolve_slots(char *msg, size_t len) {
 
 /* ------------------------------------------------------------------ logging */
 int adf_fmu_error(adf_fmu *f, int status, const char *fmt, ...) {
-    char text[2 * ADF_MSG];
+    char text[8 * ADF_MSG];
     va_list ap;
     va_start(ap, fmt);
     vsnprintf(text, sizeof text, fmt, ap);
@@ -272,7 +272,7 @@ int adf_fmu_get(adf_fmu *f, const char *fn, const unsigned *vr, size_t n, int ki
 }
 
 static int tunable_list_error(adf_fmu *f, const char *fn, const adf_var *v) {
-    char list[ADF_MSG] = "";
+    char list[4 * ADF_MSG] = "";
     int i;
     for (i = 0; i < ADF_NVARS; i++) {
         if (!var(i)->tunable) continue;
