@@ -13,7 +13,7 @@ Figures, each over ``--repeats`` runs in this one process (ranges, the machine i
 2. The C host (fmu_src/native/bench_host.c: set 7 reals + gps_valid, doStep, get 4 reals)
    pinned to one core (taskset), FMI 2.0 and 3.0; goal >= 1e6 steps/s.
 3. The diagnoser from Python on a whole trace: the library's ``Diagnoser.run`` (detection
-   "v2": the object path, no compiled kernel) against the C core in one ctypes call
+   "v2"; its numba kernel, and the objects) against the C core in one ctypes call
    (adf_run_trace).
 4. ``--exits N``: N fresh C-host processes per native FMU (400 samples each), exit codes.
 """
@@ -45,6 +45,7 @@ from airspeed_fdi import Diagnoser  # noqa: E402
 from airspeed_fdi.check import read_csv  # noqa: E402
 from airspeed_fdi.config import DiagnoserConfig  # noqa: E402
 from airspeed_fdi.cosim.fmu import Fmu  # noqa: E402
+from airspeed_fdi.diagnoser import kernel_available  # noqa: E402
 from airspeed_fdi.signals import INPUT_NAMES, OUTPUT_NAMES  # noqa: E402
 
 TRACE = ROOT / "tests" / "reference" / "pitot_step_in.csv"
@@ -158,7 +159,7 @@ def main() -> int:
     res: dict[str, list[float]] = {k: [] for k in ("native2", "passthrough", "ratio",
                                                    "native3", "host2", "host3", "library",
                                                    "ctypes", "core_ratio", "host_passthrough",
-                                                   "host_ratio")}
+                                                   "objects", "host_ratio")}
     exe = work / "bench_host"
     subprocess.run([nb.compiler(), "-std=c99", "-O2", "-o", str(exe),
                     str(ROOT / "fmu_src" / "native" / "bench_host.c"), "-ldl", "-lm"],
@@ -178,9 +179,13 @@ def main() -> int:
         res["host_passthrough"].append(host_rate(exe, passthrough, args.host_steps // 20,
                                                  work, python_env()))
         res["host_ratio"].append(res["host2"][-1] / res["host_passthrough"][-1])
+        Diagnoser(config).run(tel, 0.1)  # numba: load or compile the kernel first
         t0 = time.perf_counter()
         Diagnoser(config).run(tel, 0.1)
         lib = len(data["time"]) / (time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        Diagnoser(config, engine="reference").run(tel, 0.1)
+        res["objects"].append(len(data["time"]) / (time.perf_counter() - t0))
         t0 = time.perf_counter()
         nc.NativeDiagnoser(core, nc.core_values(core, config)).run(tel, 0.1)
         c = len(data["time"]) / (time.perf_counter() - t0)
@@ -203,8 +208,9 @@ def main() -> int:
           f"{span(res['host_passthrough'])}; native FMI 2.0 / passthrough "
           f"x{min(res['host_ratio']):.0f}-{max(res['host_ratio']):.0f}")
     print(f"from Python, {len(data['time'])} samples: library Diagnoser.run "
-          f"{span(res['library'])}, C core (ctypes, one call) {span(res['ctypes'])}, "
-          f"x{min(res['core_ratio']):.0f}-{max(res['core_ratio']):.0f}")
+          f"{span(res['library'])} (numba kernel: {'yes' if kernel_available() else 'no'}), "
+          f"objects {span(res['objects'])}, C core (ctypes, one call) {span(res['ctypes'])}, "
+          f"x{min(res['core_ratio']):.1f}-{max(res['core_ratio']):.1f} the kernel")
     report: dict[str, object] = {"machine": os.uname().nodename, **res}
     if args.exits:
         for fmu, src in ((native2, "fmi2_host.c"), (native3, "fmi3_host.c")):

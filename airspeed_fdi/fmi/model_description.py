@@ -27,7 +27,6 @@ DERIVED_UNITS: dict[str, tuple[dict[str, int], float]] = {
     "Hz": ({"s": -1}, 1.0),
     "min": ({"s": 1}, 60.0),
     "h": ({"s": 1}, 3600.0),
-    "nats": ({}, 1.0),  # a log-likelihood ratio (natural log): dimensionless
 }
 #: display units offered for a unit: (name, factor) with display = factor * value
 DISPLAY_UNITS: dict[str, tuple[tuple[str, float], ...]] = {
