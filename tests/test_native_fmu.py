@@ -249,3 +249,13 @@ def test_rebuilt_from_its_own_sources(fmus: dict[str, Path], tmp_path: Path,
             np.testing.assert_allclose(b[name].astype(float), a[name].astype(float),
                                        rtol=1e-12, atol=1e-12, err_msg=f"{kind}.{name}")
         assert math.isfinite(float(b["u_hat"][-1]))
+
+
+def test_the_c_sources_know_every_variable() -> None:
+    """The native variables are the pythonfmu diagnoser's table, and the C code computes every
+    output and reads only configuration fields that exist (else the build stops)."""
+    config = DiagnoserConfig.from_toml(CONFIG)
+    assert nb.native_variables(config) == tables.diagnoser_variables(config)
+    fields, outputs = nb.core_names()
+    assert outputs == {v.name for v in tables.diagnoser_io(config) if v.causality == "output"}
+    assert fields <= {v.name for v in tables.config_parameters(config)}

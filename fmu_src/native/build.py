@@ -5,8 +5,8 @@
 ``build_native(kind, dest, config_file)`` does everything for one FMU:
 
 1. the variables are the pythonfmu diagnoser's (:func:`airspeed_fdi.fmi.variables.
-   diagnoser_variables` with the ``--config`` start values) plus, until the library has
-   them, the v2 parameters and outputs of the interface contract (:data:`PENDING_V2`);
+   diagnoser_variables` with the ``--config`` start values), checked against the names
+   the C sources know;
 2. ``adf_model.h`` (the variable table the C code reads, value reference = index + 1) and
    the stubs of the FMI functions the FMU does not implement are generated, the latter from
    the FMI headers that the installed fmpy ships (``fmpy/c-code``);
@@ -64,63 +64,36 @@ class NativeBuildError(RuntimeError):
 
 
 # ----------------------------------------------------------------------------- variables
-def _p(name: str, start: float, unit: str, description: str, lo: float | None = 0.0,
-       ) -> tables.FmuVariable:
-    return tables.FmuVariable(name, "Real", "parameter", float(start), description, unit, lo)
+_CORE_FIELD = re.compile(r'\bF\((\w+)\)|FN\("(\w+)"|\{"(\w+)", offsetof\(adf_config')
+_CORE_OUTPUT = re.compile(r'\bO[DI]\((\w+)\)')
 
 
-#: v2 parameters and outputs of the interface contract (v2_contract.md), used by the native
-#: core, that airspeed_fdi does not declare yet; each is dropped as soon as the library's
-#: table has a variable of that name (then the library's unit, description and start win).
-#: The thresholds and scales are placeholders until the v2 calibration
-#: (models/diagnoser_banshee.toml) provides them: sigma = 1.4826 MAD of the whitened
-#: fault-free residuals and the clog ratio from docs/v2-design.md, thresholds 25 nats
-#: (the order of the step/ramp calibration maxima there) and 50.5 nats (clog).
-PENDING_V2: tuple[tables.FmuVariable, ...] = (
-    _p("v2_step_window_s", 10.0, "s", "v2: matched step GLR window M"),
-    _p("v2_ramp_window_s", 30.0, "s", "v2: matched ramp GLR window M"),
-    _p("v2_huber_c", 1.345, "1", "v2: Huber clip c of the GLR score [sigma]"),
-    _p("v2_gust_tau_s", 5.0, "s", "v2: time constant of the gust intensity (floating "
-       "threshold)"),
-    _p("v2_gust_clip", 3.0, "1", "v2: gust intensity clip c", 1.0),
-    _p("v2_gust_p_ref", 0.4, "m/s", "v2: fault-free reference std of the pitot's first "
-       "differences (gust intensity)"),
-    _p("r1_sigma", 0.281, "m/s", "v2: 1.4826 MAD of whitened R1, fault-free"),
-    _p("r2_sigma", 0.259, "m/s", "v2: 1.4826 MAD of whitened R2, fault-free"),
-    _p("r3_sigma", 0.0625, "m/s", "v2: 1.4826 MAD of whitened R3, fault-free"),
-    _p("clog_ratio", 1.265, "1", "v2 clog: fault-free pitot/GPS std ratio of the block-mean "
-       "differences"),
-    _p("clog_block_s", 1.0, "s", "v2 clog: block of samples averaged"),
-    _p("clog_min_window_s", 10.0, "s", "v2 clog: shortest window tested"),
-    _p("clog_max_window_s", 120.0, "s", "v2 clog: longest window tested"),
-    *(_p(f"threshold_r{i}_{d}", 25.0, "1", f"v2: threshold of R{i}'s {d} detector [nats]")
-      for i in (1, 2, 3) for d in ("step_huber", "ramp_huber", "step_kf")
-      if not (i == 3 and d == "step_kf")),
-    _p("threshold_clog_variance_drop", 50.5, "1", "v2: threshold of the clog channel's "
-       "variance_drop detector [nats]"),
-    *(tables.FmuVariable(name, kind, "output", start, description, unit, sampled=True)
-      for name, kind, start, unit, description in (
-          ("turbulence_factor", "Real", 1.0, "1", "thresholds currently raised x factor "
-           "(gust intensity, >= 1)"),
-          ("isolation_confidence", "Real", 0.0, "1", "|cos| margin of the best isolation ray "
-           "over the second best (0 with no alarm)"),
-          ("g_clog", "Real", 0.0, "1", "clog channel statistic over its threshold"),
-          ("d_clog", "Boolean", False, "", "clog channel decision"),
-          ("fault_size_r1", "Real", 0.0, "m/s", "fault size on R1 used for isolation"),
-          ("fault_size_r2", "Real", 0.0, "m/s", "fault size on R2 used for isolation"),
-          ("fault_size_r3", "Real", 0.0, "m/s", "fault size on R3 used for isolation"))),
-)
+def core_names() -> tuple[set[str], set[str]]:
+    """(configuration fields, outputs) the C sources know (adf_core.c's field table,
+    adf_fmu.c's output table)."""
+    fields = {next(g for g in m if g) for m in
+              _CORE_FIELD.findall((HERE / "adf_core.c").read_text())}
+    outputs = set(_CORE_OUTPUT.findall((HERE / "adf_fmu.c").read_text()))
+    return fields - {"n"}, outputs - {"n"}  # "n": the macros' own parameter
 
 
 def native_variables(config: DiagnoserConfig) -> tuple[tables.FmuVariable, ...]:
-    """The native FMU's variables: the pythonfmu diagnoser's, then the pending v2 ones."""
-    base = tables.diagnoser_variables(config)
-    names = {v.name for v in base}
-    params = [v for v in base if v.causality == "parameter"]
-    params += [v for v in PENDING_V2 if v.causality == "parameter" and v.name not in names]
-    rest = [v for v in base if v.causality != "parameter"]
-    rest += [v for v in PENDING_V2 if v.causality == "output" and v.name not in names]
-    return tuple(params + rest)
+    """The native FMU's variables: the pythonfmu diagnoser's (one table, so the two cannot
+    drift).  NativeBuildError when the table has an output the C code does not compute, or
+    lacks a parameter the C core reads."""
+    variables = tables.diagnoser_variables(config)
+    fields, outputs = core_names()
+    names = {v.name for v in variables}
+    missing = sorted(v.name for v in variables if v.causality == "output"
+                     and v.name not in outputs)
+    if missing:
+        raise NativeBuildError(f"outputs {', '.join(missing)}: not computed by the native "
+                               f"core (fmu_src/native/adf_fmu.c)")
+    unknown = sorted(fields - names)
+    if unknown:
+        raise NativeBuildError(f"the native core reads {', '.join(unknown)}, which "
+                               f"DiagnoserConfig does not have")
+    return variables
 
 
 # ----------------------------------------------------------------------------- C sources
