@@ -2,9 +2,8 @@
 valid, the pythonfmu diagnoser's interface, equal to the C core and to each other, the FMI
 error contract, FMU state, and a rebuild from the FMU's own sources with fmpy.build.
 
-The native FMUs run the v2 detection; with the shipped Banshee configuration (the paper's
-calibrated gamma_i, which the native core reads as normalised thresholds) nothing alarms, so
-the behaviour tests set gamma_i = 1 (v2's calibrated threshold).
+The native FMUs run the v2 detection (the shipped Banshee configuration,
+models/diagnoser_banshee.toml, is a v2 one: gamma_i = 1 is the calibrated threshold).
 """
 
 from __future__ import annotations
@@ -260,3 +259,24 @@ def test_the_c_sources_know_every_variable() -> None:
     fields, outputs = nb.core_names()
     assert outputs == {v.name for v in tables.diagnoser_io(config) if v.causality == "output"}
     assert fields <= {v.name for v in tables.config_parameters(config)}
+
+
+def test_two_instances_in_one_process_are_independent(fmus: dict[str, Path],
+                                                      step_trace: dict[str, np.ndarray]
+                                                      ) -> None:
+    """Interleaved steps of two instances (different gamma2) give each its own record."""
+    rows = [tuple(float(step_trace[k][i]) for k in REAL_INPUTS) for i in range(600)]
+    for path in fmus.values():
+        solo = run_fmu(path, {k: step_trace[k][:600] for k in REAL_INPUTS}, DT,
+                       {"settle_time": 20.0})
+        a = FmuDriver(path, {"settle_time": 20.0}, instance="a")
+        b = FmuDriver(path, {"settle_time": 20.0, "gamma2": 50.0}, instance="b")
+        got = []
+        for r in rows:
+            a.step(r, True, DT)
+            b.step(r, True, DT)
+            got.append(a.record())
+        a.close()
+        b.close()
+        for name in ("r1", "g2", "u_hat", "alarm", "fault_code"):
+            np.testing.assert_array_equal(np.array([g[name] for g in got]), solo[name])
