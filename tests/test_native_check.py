@@ -1,6 +1,6 @@
-"""``airspeed-fdi check`` on the native FMUs (FMI 2.0 and 3.0) over every reference trace,
-with the tolerances the pythonfmu diagnoser is checked with (the checker's defaults: rtol
-1e-6, atol 1e-9, discrete outputs within one 0.1 s sample).
+"""``airspeed-fdi check`` over every reference trace, parametrised over the FMU kind: the
+pythonfmu diagnoser and the native FMUs (FMI 2.0 and 3.0), with the same tolerances (the
+checker's defaults: rtol 1e-6, atol 1e-9, discrete outputs within one 0.1 s sample).
 
 The reference traces in tests/reference are the pythonfmu FMU's record with its shipped
 configuration.  Where a reference predates the v2 outputs (no ``turbulence_factor`` column:
@@ -35,9 +35,12 @@ CASES = sorted(p.name.removesuffix("_in.csv") for p in REFERENCE.glob("*_in.csv"
 
 
 @pytest.fixture(scope="module")
-def native_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+def native_fmus(tmp_path_factory: pytest.TempPathFactory, diagnoser_fmu: Path
+                ) -> dict[str, Path]:
+    """The two native FMUs and the pythonfmu diagnoser (conftest's build)."""
     dest = tmp_path_factory.mktemp("native_check")
-    return {k: nb.build_native(k, dest, CONFIG_FILE) for k in nb.KINDS}
+    return {"AirspeedDiagnoser": diagnoser_fmu,
+            **{k: nb.build_native(k, dest, CONFIG_FILE) for k in nb.KINDS}}
 
 
 def library_reference(case: str, path: Path) -> Path:
@@ -53,7 +56,7 @@ def library_reference(case: str, path: Path) -> Path:
     return write_csv(path, columns)
 
 
-@pytest.mark.parametrize("kind", sorted(nb.KINDS))
+@pytest.mark.parametrize("kind", ["AirspeedDiagnoser", *sorted(nb.KINDS)])
 @pytest.mark.parametrize("case", CASES)
 def test_native_fmu_passes_the_reference_trace(native_fmus: dict[str, Path], kind: str,
                                                case: str, tmp_path: Path,
