@@ -27,16 +27,14 @@ static const out_field OUTPUTS[] = {
 /* String parameters of the Python diagnoser that the native core reads: their choices */
 static const char *const OBSERVER_MODELS[2] = {"one", "two"};
 
-static int slot[ADF_NVARS];  /* input index / output index / -1; the same for every
-                                instance (derived from the constant table only) */
-static int slots_ready = 0;
-
-static int resolve_slots(char *msg, size_t len) {
+/* each input and output variable's index in the core's inputs / outputs (per instance:
+ * no shared mutable state between instances or threads) */
+static int resolve_slots(int *slot, char *msg, size_t len) {
     int i, k;
-    if (slots_ready) return 0;
     for (i = 0; i < ADF_NVARS; i++) {
         const adf_var *v = &ADF_VARS[i];
         int found = -1;
+        slot[i] = -1;
         if (v->causality == ADF_C_INPUT) {
             for (k = 0; k < 8; k++)
                 if (strcmp(INPUTS[k], v->name) == 0) found = k;
@@ -53,7 +51,6 @@ static int resolve_slots(char *msg, size_t len) {
         }
         slot[i] = found;
     }
-    slots_ready = 1;
     return 0;
 }
 
@@ -103,7 +100,7 @@ adf_fmu *adf_fmu_new(const char *name, const char *token, adf_log_fn log, void *
         free(f);
         return NULL;
     }
-    if (resolve_slots(msg, sizeof msg) != 0) {
+    if (resolve_slots(f->slot, msg, sizeof msg) != 0) {
         adf_fmu_error(f, ADF_S_ERROR, "instantiate: %s", msg);
         free(f);
         return NULL;
@@ -204,7 +201,7 @@ static void publish(adf_fmu *f, const adf_outputs *out) {
     for (i = 0; i < ADF_NVARS; i++) {
         if (var(i)->causality != ADF_C_OUTPUT) continue;
         {
-            const out_field *o = &OUTPUTS[slot[i]];
+            const out_field *o = &OUTPUTS[f->slot[i]];
             const char *base = (const char *)out + o->offset;
             f->s.val[i] = o->is_int ? (double)*(const int *)base : *(const double *)base;
         }
@@ -233,7 +230,7 @@ int adf_fmu_do_step(adf_fmu *f, double t, double h) {
         f->s.retune = 0;
     }
     for (i = 0; i < ADF_NVARS; i++)
-        if (var(i)->causality == ADF_C_INPUT) x[slot[i]] = f->s.val[i];
+        if (var(i)->causality == ADF_C_INPUT) x[f->slot[i]] = f->s.val[i];
     in.v_pitot = x[0]; in.v_gps = x[1]; in.psi_gps = x[2]; in.theta = x[3];
     in.n_prop = x[4]; in.alpha = x[5]; in.h_p = x[6]; in.gps_valid = x[7] != 0.0;
     /* the sample time rounded to 12 significant digits, as the pythonfmu slave does: a

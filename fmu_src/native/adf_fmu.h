@@ -45,6 +45,7 @@ typedef void (*adf_log_fn)(void *env, const char *instance, int status,
 
 typedef struct {
     adf_snapshot s;
+    int slot[ADF_NVARS];        /* input index / output index of each variable, -1 else */
     adf_log_fn log;
     void *env;
     int logging;
