@@ -17,6 +17,11 @@ and a killed worker's batch is re-run by Dask on another worker.  A corrupt resu
 reported, moved to ``corrupt/`` and its flights re-run.  A flight that raises is recorded in
 ``errors/<id>.txt``; the others go on.  The progress bar counts flight hours (so its ETA is
 in wall-clock time per flight hour) and shows flights done.
+
+Each batch also reports where and how long it ran (:class:`BatchTiming`: the CPU time of
+its thread and worker process, the time it waited for a core) and each flight its CPU time
+(``CampaignRun.batch_log``, ``CampaignRun.flight_cpu_s``): on a shared machine the wall clock
+measures the other users' load, these do not (``benchmarks/bench_campaign.py``).
 """
 
 from __future__ import annotations
