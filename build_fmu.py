@@ -8,7 +8,8 @@
                                             # configuration (default models/diagnoser_banshee.toml)
     python build_fmu.py --only AirspeedDiagnoserNative AirspeedDiagnoserNative3
                                             # the native C diagnoser, FMI 2.0 and FMI 3.0
-                                            # (fmu_src/native/build.py; no Python on the host)
+                                            # (fmu_src/native/build.py; no Python on the host;
+                                            # start values models/presets/v2_banshee.toml)
 
 Each FMU is built by ``pythonfmu build`` in its own process (the builder imports the slave
 module, and a module stays cached in the process that imported it), with the
@@ -52,6 +53,8 @@ FMU_SRC = ROOT / "fmu_src"
 SUPPORT = FMU_SRC / "airspeed_fdi_fmu_support.py"
 SHIM = FMU_SRC / "fmi2_status_shim.c"
 DEFAULT_CONFIG = ROOT / "models" / "diagnoser_banshee.toml"
+#: the native (C) diagnoser implements detection = "v2" only: its default start values
+NATIVE_DEFAULT_CONFIG = ROOT / "models" / "presets" / "v2_banshee.toml"
 DEFAULTS_FILE = "airspeed_fdi_diagnoser_defaults.toml"  # = the slave's DEFAULTS_FILE
 PACKAGE = ROOT / "airspeed_fdi"
 DEFAULT_DEST = ROOT / "build" / "fmus"
@@ -243,15 +246,18 @@ def write_system_ssp(fmus: dict[str, Path], path: Path,
 
 def build(names: Sequence[str] = DEFAULT_FMUS, dest: Path = DEFAULT_DEST,
           ssp: Path | None = DEFAULT_SSP, log: Callable[[str], None] = print,
-          config_file: Path = DEFAULT_CONFIG) -> dict[str, Path]:
+          config_file: Path | None = None) -> dict[str, Path]:
     """Build the FMUs ``names`` into ``dest`` and, when both system FMUs are built, the SSP.
-    ``config_file``: the diagnoser's start values (a ``[diagnoser]`` TOML)."""
+    ``config_file``: the diagnoser's start values (a ``[diagnoser]`` TOML; None: the shipped
+    DEFAULT_CONFIG for the pythonfmu diagnoser, NATIVE_DEFAULT_CONFIG for the native ones)."""
+    native_config = NATIVE_DEFAULT_CONFIG if config_file is None else config_file
+    config_file = DEFAULT_CONFIG if config_file is None else config_file
     out = {}
     for name in names:
         if name in NATIVE_KINDS:  # the C diagnoser: fmu_src/native/build.py
             t0 = time.perf_counter()
             try:
-                out[name] = build_native(name, Path(dest), Path(config_file), log)
+                out[name] = build_native(name, Path(dest), Path(native_config), log)
             except NativeBuildError as exc:
                 raise BuildError(str(exc)) from exc
             log(f"built and validated {out[name]} ({time.perf_counter() - t0:.1f} s)")
@@ -277,13 +283,16 @@ def main(argv: Sequence[str] | None = None) -> int:
                         default=None,
                         help="build only these FMUs")
     parser.add_argument("--clean", action="store_true", help="empty --dest first")
-    parser.add_argument("--config", type=Path, default=DEFAULT_CONFIG, metavar="PATH",
+    parser.add_argument("--config", type=Path, default=None, metavar="PATH",
                         help="diagnoser configuration ([diagnoser] TOML) whose values become "
-                             "the AirspeedDiagnoser parameters' start values (default "
-                             "models/diagnoser_banshee.toml, the calibrated Banshee one)")
+                             "the diagnoser parameters' start values (default "
+                             "models/diagnoser_banshee.toml, the calibrated Banshee one; for "
+                             "the native FMUs, which implement v2 only, "
+                             "models/presets/v2_banshee.toml)")
     args = parser.parse_args(argv)
     try:
-        load_config(args.config)
+        for path in ((args.config,) if args.config else (DEFAULT_CONFIG, NATIVE_DEFAULT_CONFIG)):
+            load_config(path)
     except ValueError as exc:
         print(f"build_fmu.py: error: --config: {exc}", file=sys.stderr)
         return 2

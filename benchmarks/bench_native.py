@@ -49,7 +49,7 @@ from airspeed_fdi.diagnoser import kernel_available  # noqa: E402
 from airspeed_fdi.signals import INPUT_NAMES, OUTPUT_NAMES  # noqa: E402
 
 TRACE = ROOT / "tests" / "reference" / "pitot_step_in.csv"
-CONFIG = ROOT / "models" / "diagnoser_banshee.toml"
+CONFIG = ROOT / "models" / "presets" / "v2_banshee.toml"
 
 
 def rows_of(steps: int) -> list[list[float]]:

@@ -49,6 +49,24 @@ def fmu_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return dest
 
 
+V2_CONFIG = ROOT / "models" / "presets" / "v2_banshee.toml"  #: the calibrated v2 preset
+
+
+@pytest.fixture(scope="session")
+def diagnoser_v2_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """AirspeedDiagnoser.fmu (pythonfmu) whose start values are the v2 preset (V2_CONFIG):
+    what the native FMUs and tests/reference/v2 are compared with."""
+    dest = tmp_path_factory.mktemp("fmus_v2")
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "build_fmu.py"), "--dest", str(dest), "--no-ssp",
+         "--only", "AirspeedDiagnoser", "--config", str(V2_CONFIG)],
+        capture_output=True, text=True, env=project_env(), cwd=ROOT, timeout=600)
+    if proc.returncode != 0:
+        pytest.fail(f"build_fmu.py --config {V2_CONFIG} failed (exit {proc.returncode}):\n"
+                    f"{proc.stdout}\n{proc.stderr}")
+    return dest / "AirspeedDiagnoser.fmu"
+
+
 @pytest.fixture(scope="session")
 def diagnoser_fmu(fmu_dir: Path) -> Path:
     return fmu_dir / "AirspeedDiagnoser.fmu"

@@ -24,7 +24,7 @@ from airspeed_fdi.check import read_csv  # noqa: E402
 from airspeed_fdi.config import DiagnoserConfig  # noqa: E402
 from airspeed_fdi.signals import INPUT_NAMES, OUTPUT_NAMES  # noqa: E402
 
-CONFIG = DiagnoserConfig.from_toml(ROOT / "models" / "diagnoser_banshee.toml")
+CONFIG = DiagnoserConfig.from_toml(ROOT / "models" / "presets" / "v2_banshee.toml")
 REL = ABS = 1e-9
 DT = 0.1
 FLIGHTS = ("fault_free", "pitot_step", "gps_bias", "pitot_clog", "thrust_loss")

@@ -28,7 +28,7 @@ from airspeed_fdi.check import read_csv  # noqa: E402
 from airspeed_fdi.config import DiagnoserConfig  # noqa: E402
 from airspeed_fdi.fmi import variables as tables  # noqa: E402
 
-CONFIG = ROOT / "models" / "diagnoser_banshee.toml"
+CONFIG = ROOT / "models" / "presets" / "v2_banshee.toml"
 DT = 0.1
 V2 = {"gamma1": 1.0, "gamma2": 1.0, "gamma3": 1.0}
 REL, ABS = 1e-12, 1e-12  # FMU against the core: the same C code, the same arithmetic

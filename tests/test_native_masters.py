@@ -41,7 +41,7 @@ import build_fmu  # noqa: E402
 from airspeed_fdi.cosim.master import Master  # noqa: E402
 from airspeed_fdi.cosim.system import AIRFRAME, DIAGNOSER, system_connections  # noqa: E402
 
-CONFIG_FILE = ROOT / "models" / "diagnoser_banshee.toml"
+CONFIG_FILE = ROOT / "models" / "presets" / "v2_banshee.toml"
 G_ATOL, G_RTOL = 0.02, 0.05
 EXACT = ("alarm", "fault_code", "normal_restored", "input_ok")
 
@@ -67,9 +67,10 @@ def ours_native(native_dir: Path):  # noqa: ANN201 - a CoSimResult
                   native_dir / "AirspeedDiagnoserNative.fmu").run(N_STEPS * STEP, PARAMETERS)
 
 
-def test_our_master_native_equals_pythonfmu(ours_native, fmu_dir: Path) -> None:  # noqa: ANN001
+def test_our_master_native_equals_pythonfmu(ours_native, fmu_dir: Path,  # noqa: ANN001
+                                            diagnoser_v2_fmu: Path) -> None:
     python = master(fmu_dir / "AirframeSim.fmu",
-                    fmu_dir / "AirspeedDiagnoser.fmu").run(N_STEPS * STEP, PARAMETERS)
+                    diagnoser_v2_fmu).run(N_STEPS * STEP, PARAMETERS)
     diag = ours_native.outputs["diagnoser"]
     assert diag["alarm"].any() and diag["fault_code"][-1] == 1  # the pitot step, isolated
     for name, values in python.outputs["diagnoser"].items():

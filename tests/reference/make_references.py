@@ -2,6 +2,8 @@
 
     python tests/reference/make_references.py            # inputs from the plant + references
     python tests/reference/make_references.py --refs-only   # keep the inputs, redo *_ref.csv
+    python tests/reference/make_references.py --refs-only \
+        --config models/presets/v2_banshee.toml --dest tests/reference/v2   # the v2 references
 
 Per case, ``Name_in.csv`` (time + the diagnoser's inputs) comes from the aircraft simulator
 (five minutes at 10 Hz: the estimators settle for 150 s, the fault starts at 200 s) and
@@ -67,17 +69,22 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--refs-only", action="store_true", help="keep the *_in.csv files")
     parser.add_argument("--cases", nargs="+", choices=sorted(CASES), default=sorted(CASES))
+    parser.add_argument("--config", type=Path, default=ROOT / "models" / "diagnoser_banshee.toml",
+                        help="the FMU's start values (default: the shipped configuration)")
+    parser.add_argument("--dest", type=Path, default=HERE,
+                        help="folder of the *_ref.csv files (the inputs stay in tests/reference)")
     args = parser.parse_args()
+    args.dest.mkdir(parents=True, exist_ok=True)
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(
         p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p)}
     with tempfile.TemporaryDirectory() as tmp:
         subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--dest", tmp, "--only",
-                        "AirspeedDiagnoser"], check=True, env=env, cwd=ROOT)
+                        "AirspeedDiagnoser", "--config", str(args.config)], check=True, env=env, cwd=ROOT)
         fmu = Path(tmp) / "AirspeedDiagnoser.fmu"
         for case in args.cases:
             inp = HERE / f"{case}_in.csv" if args.refs_only else write_inputs(case)
             subprocess.run([sys.executable, "-m", "airspeed_fdi", "check", str(fmu),
-                            "--input", str(inp), "--reference", str(HERE / f"{case}_ref.csv"),
+                            "--input", str(inp), "--reference", str(args.dest / f"{case}_ref.csv"),
                             "--update"], check=True, env=env, cwd=ROOT)
     return 0
 
