@@ -79,7 +79,8 @@ def main() -> int:
         p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p)}
     with tempfile.TemporaryDirectory() as tmp:
         subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--dest", tmp, "--only",
-                        "AirspeedDiagnoser", "--config", str(args.config)], check=True, env=env, cwd=ROOT)
+                        "AirspeedDiagnoser", "--config", str(args.config)],
+                       check=True, env=env, cwd=ROOT)
         fmu = Path(tmp) / "AirspeedDiagnoser.fmu"
         for case in args.cases:
             inp = HERE / f"{case}_in.csv" if args.refs_only else write_inputs(case)
