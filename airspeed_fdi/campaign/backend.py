@@ -32,6 +32,8 @@ class FlightData:
     fault_end_s: float | None  #: when the fault went away again (icing recovery) [s]
     loss_of_control_s: float | None  #: when control was lost [s], None if never
     fault_active: np.ndarray | None  #: truth per sample, if the source gives it
+    #: truth per sample: inside a turbulence patch (airspeed_fdi.plant.conditions), if known
+    in_patch: np.ndarray | None = None
 
 
 def _overrides(task: FlightTask) -> dict[str, Any]:
@@ -113,7 +115,9 @@ def _plant(task: FlightTask) -> FlightData:
             fault_end = _first_time(t, after)
     loc = getattr(flight, "loss_of_control_time", None)
     loc = None if loc is None or not math.isfinite(float(loc)) else float(loc)
-    return FlightData(tel, onset, fault_end, loc, active)
+    patch = truth.get("in_patch")
+    patch = None if patch is None else np.asarray(patch, dtype=bool)
+    return FlightData(tel, onset, fault_end, loc, active, patch)
 
 
 def make_flight(task: FlightTask) -> FlightData:

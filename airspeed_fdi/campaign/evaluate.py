@@ -32,17 +32,19 @@ FAULT_CODES = {**FAULT_SHORT, FAULT_NONE: "missed"}
 TRUE_CLASSES = ("pitot", "gps", "propulsion")
 P_REQUIRED = 0.95
 #: sizes of the isolation/clog/icing faults: (magnitude, rate); None = the scenario's own
-OTHER_FAULT_SIZE = {"icing": (8.0, 0.5), "gps_bias": (6.0, None), "thrust_loss": (0.4, None)}
+#: (gps_bias and thrust_loss sizes are EvaluateSpec fields)
+OTHER_FAULT_SIZE = {"icing": (8.0, 0.5)}
 
 
 def evaluation_tasks(spec: EvaluateSpec, schemes: dict[str, Any]) -> list[FlightTask]:
-    """All flights of an evaluation campaign."""
+    """All flights of an evaluation campaign (fault flights at every ``fault_turbulence``)."""
     pairs = scheme_pairs(schemes)
     seed = spec.seed0
     tasks = []
 
     def add(**kw: Any) -> None:
         nonlocal seed
+        kw.setdefault("window_s", spec.windows.get(kw["kind"]))
         tasks.append(FlightTask(seed=seed, settle_s=spec.settle_s, schemes=pairs,
                                 backend=spec.backend,
                                 extra=tuple(sorted(spec.scenario.items())), **kw))
@@ -51,22 +53,29 @@ def evaluation_tasks(spec: EvaluateSpec, schemes: dict[str, Any]) -> list[Flight
     for level in spec.turbulence:
         for _ in range(spec.h0_flights_per_level):
             add(kind="h0", duration_s=spec.h0_duration_s, turbulence=level)
-    for size in spec.step_sizes:
-        for _ in range(spec.seeds_per_size):
-            add(kind="step", duration_s=spec.onset_s + spec.detect_window_s,
-                turbulence=spec.fault_turbulence, magnitude=size, onset_s=spec.onset_s)
-    for slope in spec.ramp_slopes:
-        for size in spec.ramp_sizes:
+    for level in spec.fault_turbulence:
+        for size in spec.step_sizes:
             for _ in range(spec.seeds_per_size):
-                add(kind="ramp", duration_s=spec.onset_s + size / slope + spec.detect_window_s,
-                    turbulence=spec.fault_turbulence, magnitude=size, rate=slope,
-                    onset_s=spec.onset_s)
-    for kind in spec.other_faults:
-        magnitude, rate = OTHER_FAULT_SIZE.get(kind, (None, None))
-        for _ in range(spec.flights_per_fault):
-            add(kind=kind, duration_s=spec.other_fault_duration_s,
-                turbulence=spec.fault_turbulence, onset_s=spec.onset_s,
-                magnitude=magnitude, rate=rate)
+                add(kind="step", duration_s=spec.onset_s + spec.detect_window_s,
+                    turbulence=level, magnitude=size, onset_s=spec.onset_s)
+        for slope in spec.ramp_slopes:
+            for size in spec.ramp_sizes:
+                for _ in range(spec.seeds_per_size):
+                    add(kind="ramp",
+                        duration_s=spec.onset_s + size / slope + spec.detect_window_s,
+                        turbulence=level, magnitude=size, rate=slope, onset_s=spec.onset_s)
+        for kind in spec.other_faults:
+            sizes: tuple[tuple[float | None, float | None], ...]
+            if kind == "gps_bias":
+                sizes = tuple((a, None) for a in spec.gps_bias_sizes)
+            elif kind == "thrust_loss":
+                sizes = tuple((a, spec.thrust_loss_rate) for a in spec.thrust_loss_sizes)
+            else:
+                sizes = (OTHER_FAULT_SIZE.get(kind, (None, None)),)
+            for magnitude, rate in sizes:
+                for _ in range(spec.flights_per_fault):
+                    add(kind=kind, duration_s=spec.other_fault_duration_s, turbulence=level,
+                        onset_s=spec.onset_s, magnitude=magnitude, rate=rate)
     return tasks
 
 

@@ -11,12 +11,22 @@ batch of flights by :mod:`airspeed_fdi.campaign.store`):
 * ``<m>.cross``: first time each residual's statistic reaches its threshold after onset,
 * ``<m>.alarm_t`` / ``<m>.alarm_code`` / ``<m>.restore_t``: the alarm's rising edges, the
   isolated fault at each, and the confirmed returns to normal,
-* ``<m>.g_dec`` (calibration flights): every ``DECIMATE``-th fault-free g1..g3 sample.
+* ``<m>.g_dec`` (calibration flights): every ``DECIMATE``-th fault-free g1..g3 sample,
+* ``<m>.h1w_<s>``: the largest score in the detection window (the goals' windows,
+  ``FlightTask.window_s``): the ROC's P_D at any threshold,
+* ``<m>.ep_<s>_in``: per fault-free episode, whether its peak lies in or within
+  :data:`PATCH_GUARD_S` of a turbulence patch (the flight's truth), and ``ff_hours_in``:
+  the fault-free hours there (false alarms inside / outside patches),
+* ``<m>.alarm_code_final``: the fault code ``isolation_time`` after each alarm edge,
+* v2 calibration flights: ``<m>.dstat_bmax`` (detectors x 60-s blocks) the block maxima of
+  each detector's floated statistic (``airspeed_fdi.detector_statistics``), their names in
+  ``<m>.dstat_names`` (JSON) and ``<m>.dstat_bpatch`` (block near a patch).
 
 Normalised scores are ``g_i / gamma_i`` and the *combined* score, which reaches 1 when the
 scheme's alarm rule would fire: the running maxima of ``g_i / gamma_i`` over ``COMBINE_S``
 seconds, the smaller of R1 and R2 (``alarm_rule = "paper"``) or the second largest of the three
-(``"two_of_three"``).  For the baselines the score is each check's own (PX4: integrator over
+(``"two_of_three"``), for v2 at least ``g_clog`` (see :func:`scheme_scores`).  For the
+baselines the score is each check's own (PX4: integrator over
 ASPD_FS_INTEG; ArduPilot: ln(health) / ln(0.1)).
 """
 
@@ -30,7 +40,7 @@ import numpy as np
 
 from airspeed_fdi.campaign.backend import DT, FlightData, make_flight
 from airspeed_fdi.campaign.baselines import BASELINES, run_baselines
-from airspeed_fdi.campaign.stats import episode_maxima, running_max
+from airspeed_fdi.campaign.stats import dilate, episode_peaks, running_max
 from airspeed_fdi.campaign.tasks import FlightTask
 from airspeed_fdi.decision import combined_score as decision_score
 from airspeed_fdi.faults import falling_edges, rising_edges
@@ -42,6 +52,7 @@ BLOCK = int(round(BLOCK_S / DT))  #: samples per block
 COMBINE_S = 10.0  #: window over which the residuals' decisions are combined [s]
 H1_KEEP = 4000  #: at most this many H1 samples of g1/g2 kept (Gumbel fit, Section VIII-B)
 SCORES = ("g1", "g2", "g3", "comb")
+PATCH_GUARD_S = 10.0  #: alarms this close to a turbulence patch count as inside it [s]
 
 
 def combined_score(n: np.ndarray, alarm_rule: str, window: int) -> np.ndarray:
@@ -64,21 +75,117 @@ def _masks(t: np.ndarray, flight: FlightData, settle_s: float) -> tuple[np.ndarr
     return ff, h1
 
 
+def window_end(task: FlightTask, flight: FlightData) -> float:
+    """End of the detection window [s]: the fault complete + ``task.window_s``, or the end
+    of the fault-present time (loss of control, recovery, the flight's end) if None."""
+    if flight.onset_s is None:
+        return float("nan")
+    if task.window_s is None:
+        return float("inf")
+    return task.complete_s(flight.onset_s) + float(task.window_s)
+
+
+def near_patch(t: np.ndarray, flight: FlightData, guard_s: float = PATCH_GUARD_S
+               ) -> np.ndarray:
+    """Samples inside a turbulence patch or within ``guard_s`` of one (truth; all False if
+    the flight's source gives no patch truth)."""
+    if flight.in_patch is None or len(flight.in_patch) != len(t):
+        return np.zeros(len(t), dtype=bool)
+    return dilate(flight.in_patch, int(round(guard_s / DT)))
+
+
+def is_v2(cfg: Any) -> bool:
+    """True for a v2 configuration (``detection = "v2"``, docs/v2-design.md)."""
+    return getattr(cfg, "detection", "paper") == "v2"
+
+
+def scheme_scores(cfg: Any, out: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Normalised scores of one scheme's run: ``g_i / gamma_i`` and the combined score.
+
+    The combined score reaches 1 when the scheme alarms: the alarm rule
+    (:func:`airspeed_fdi.decision.combined_score`) on the running maxima of ``g_i /
+    gamma_i`` over :data:`COMBINE_S`; for v2 also ``g_clog / gamma_clog`` (any-of: the clog
+    channel feeds the pitot hypothesis).  Scaling all of a scheme's thresholds by ``c``
+    is then the threshold ``c`` on this score (the ROC sweep).
+    """
+    gammas = (cfg.gamma1, cfg.gamma2, cfg.gamma3)
+    n = np.vstack([np.asarray(out[f"g{i + 1}"], float) / gammas[i] for i in range(3)])
+    window = max(1, int(round(COMBINE_S / DT)))
+    scores = {"g1": n[0], "g2": n[1], "g3": n[2],
+              "comb": combined_score(n, cfg.alarm_rule, window)}
+    if is_v2(cfg) and "g_clog" in out:
+        clog = np.asarray(out["g_clog"], float) / float(getattr(cfg, "gamma_clog", 1.0))
+        scores["gclog"] = clog
+        scores["comb"] = np.maximum(scores["comb"], clog)
+    return scores
+
+
+def statistic_block_maxima(stats: dict[str, np.ndarray], ff: np.ndarray,
+                           flag: np.ndarray | None = None, block: int = BLOCK
+                           ) -> tuple[np.ndarray, np.ndarray]:
+    """(detectors, blocks) maxima of each statistic over consecutive fault-free blocks of
+    ``block`` samples (samples where every statistic is finite: NaN before settling), and
+    per block whether ``flag`` (near a patch) is True anywhere in it."""
+    names = list(stats)
+    x = np.vstack([np.asarray(stats[k], float) for k in names]) if names else \
+        np.zeros((0, len(ff)))
+    f = np.zeros(len(ff), bool) if flag is None else np.asarray(flag, bool)
+    ok = np.asarray(ff, bool) & np.all(np.isfinite(x), axis=0)
+    x, f = x[:, ok], f[ok]
+    nb = x.shape[1] // block
+    return (x[:, :nb * block].reshape(len(names), nb, block).max(axis=2),
+            f[:nb * block].reshape(nb, block).any(axis=1))
+
+
+def final_codes(code: np.ndarray | None, alarm: np.ndarray, edges: np.ndarray,
+                delay: int) -> np.ndarray:
+    """The fault code ``delay`` samples after each alarm edge (the isolation re-evaluated
+    while the alarm is young, then frozen), or at the alarm's last sample if it ends first."""
+    if code is None:
+        return np.ones(edges.size, dtype=np.int64)
+    out = np.zeros(edges.size, dtype=np.int64)
+    alarm = np.asarray(alarm, bool)
+    for j, e in enumerate(edges):
+        k = min(e + delay, len(alarm) - 1)
+        off = np.flatnonzero(~alarm[e:k + 1])
+        if off.size:
+            k = e + int(off[0]) - 1
+        out[j] = int(code[k])
+    return out
+
+
 def summarize_method(name: str, t: np.ndarray, scores: dict[str, np.ndarray],
                      alarm: np.ndarray, code: np.ndarray | None, restored: np.ndarray | None,
-                     ff: np.ndarray, h1: np.ndarray) -> dict[str, Any]:
-    """Summary of one method's output on one flight (names prefixed ``name.``)."""
+                     ff: np.ndarray, h1: np.ndarray, window: np.ndarray | None = None,
+                     patch: np.ndarray | None = None, isolation_delay: int = 0
+                     ) -> dict[str, Any]:
+    """Summary of one method's output on one flight (names prefixed ``name.``).
+
+    ``window``: the detection-window mask (``h1w_<s>``: the score's maximum in it);
+    ``patch``: near-patch truth (``ep_<s>_in``: the episode peaks' patch flags).
+    """
     out: dict[str, Any] = {}
     for s, x in scores.items():
-        out[f"{name}.ep_{s}"] = episode_maxima(x, ff)
+        out[f"{name}.ep_{s}"], flags = episode_peaks(x, ff, patch)
+        if patch is not None:
+            out[f"{name}.ep_{s}_in"] = flags
         out[f"{name}.h1_{s}"] = float(x[h1].max()) if h1.any() else np.nan
+        if window is not None:
+            out[f"{name}.h1w_{s}"] = float(x[window].max()) if window.any() else np.nan
     edges = rising_edges(alarm)
     out[f"{name}.alarm_t"] = t[edges]
     out[f"{name}.alarm_code"] = (code[edges] if code is not None
                                  else np.ones(edges.size, dtype=np.int64))
+    out[f"{name}.alarm_code_final"] = final_codes(code, alarm, edges, isolation_delay)
     rest = rising_edges(restored) if restored is not None else falling_edges(alarm)
     out[f"{name}.restore_t"] = t[rest]
     return out
+
+
+def _statistics(cfg: Any, tel: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    from airspeed_fdi import detector_statistics
+
+    return detector_statistics(cfg, tel, DT)
 
 
 def diagnose(task: FlightTask, flight: FlightData) -> dict[str, Any]:
@@ -89,24 +196,31 @@ def diagnose(task: FlightTask, flight: FlightData) -> dict[str, Any]:
     tel = flight.telemetry
     t = np.asarray(tel["time"], dtype=float)
     ff, h1 = _masks(t, flight, task.settle_s)
+    win = h1 & (t <= window_end(task, flight)) if flight.onset_s is not None else h1
+    patch = near_patch(t, flight)
     res: dict[str, Any] = {}
     for name, cfg_json in task.schemes:
         cfg = DiagnoserConfig.from_dict(json.loads(cfg_json), source=f"scheme {name}")
+        if task.keep_stats and is_v2(cfg):  # calibration: the floated statistics only
+            start = time.perf_counter()
+            stats = _statistics(cfg, tel)
+            res[f"{name}.wall_s"] = time.perf_counter() - start
+            res[f"{name}.dstat_names"] = json.dumps(list(stats))
+            res[f"{name}.dstat_bmax"], res[f"{name}.dstat_bpatch"] = \
+                statistic_block_maxima(stats, ff, patch)
+            continue
         start = time.perf_counter()
         out = Diagnoser(cfg).run(tel, dt=DT)
         res[f"{name}.wall_s"] = time.perf_counter() - start
-        g = np.vstack([out[f"g{i}"] for i in range(1, len(cfg.channels) + 1)])
-        gammas = np.array([ch.threshold for ch in cfg.channels])[:, None]
-        n = g / gammas
-        window = max(1, int(round(COMBINE_S / DT)))
-        scores = {"g1": n[0], "g2": n[1], "g3": n[2],
-                  "comb": combined_score(n, cfg.alarm_rule, window)}
+        g = np.vstack([out[f"g{i}"] for i in range(1, 4)])
+        scores = scheme_scores(cfg, out)
+        delay = int(round(float(getattr(cfg, "isolation_time", 0.0)) / DT))
         res.update(summarize_method(name, t, scores, out["alarm"], out["fault_code"],
-                                    out["normal_restored"], ff, h1))
+                                    out["normal_restored"], ff, h1, win, patch, delay))
         cross = np.full(3, np.nan)
         if flight.onset_s is not None:
-            for i in range(3):  # an up-crossing while the fault is present
-                ups = rising_edges(n[i] >= 1.0)
+            for i, s in enumerate(("g1", "g2", "g3")):  # an up-crossing while the fault is on
+                ups = rising_edges(scores[s] >= 1.0)
                 ups = ups[h1[ups]]
                 if ups.size:
                     cross[i] = t[ups[0]]
@@ -133,9 +247,11 @@ def run_task(task: FlightTask) -> dict[str, Any]:
     ff, h1 = _masks(t, flight, task.settle_s)
     start_b = time.perf_counter()
     base = run_baselines(flight.telemetry, DT)
+    win = h1 & (t <= window_end(task, flight)) if flight.onset_s is not None else h1
+    patch = near_patch(t, flight)
     for b in BASELINES:
         res.update(summarize_method(b, t, {"comb": base[f"{b}_score"]}, base[f"{b}_failed"],
-                                    None, None, ff, h1))
+                                    None, None, ff, h1, win, patch))
     res["baselines_wall_s"] = time.perf_counter() - start_b
     nan = np.nan
     res.update({
@@ -144,6 +260,10 @@ def run_task(task: FlightTask) -> dict[str, Any]:
         "loss_of_control_s": nan if flight.loss_of_control_s is None
         else flight.loss_of_control_s,
         "ff_hours": float(ff.sum()) * DT / 3600.0,
+        "ff_hours_in": float((ff & patch).sum()) * DT / 3600.0,
+        "window_end_s": window_end(task, flight),
+        "window_in_patch": bool((win & patch).any()),
+        "patch_truth": flight.in_patch is not None,
         "h1_s": float(h1.sum()) * DT,
         "end_s": float(t[-1]) if t.size else 0.0,
         "plant_wall_s": plant_s,

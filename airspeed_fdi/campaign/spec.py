@@ -15,6 +15,11 @@ from typing import Any
 
 from airspeed_fdi.campaign.tasks import BACKENDS, TURBULENCE_LEVELS
 
+#: detection windows after the fault is complete [s]: the goals' (steps 10 s, ramps 60 s
+#: after reaching their size); GPS bias 30 s and thrust loss 60 s after reaching its size
+#: (the estimators need a few time constants: the thrust observer's 1/L = 2 s, the gust
+#: time constant 5 s, the ramp GLR's 30-s window)
+DEFAULT_WINDOWS = {"step": 10.0, "ramp": 60.0, "gps_bias": 30.0, "thrust_loss": 60.0}
 CALIBRATION_SEED0 = 0  #: calibration flights use seeds from here ...
 EVALUATION_SEED0 = 1_000_000  #: ... evaluation flights from here: never the same flights
 
@@ -34,6 +39,10 @@ class CalibrateSpec:
     #: the paper's per-sample Weibull of g with independent samples
     design: str = "blocks"
     alarm_rule: str = "two_of_three"  #: alarm rule written to the thresholds TOML
+    #: "tail" design (v2 configs always): upper-tail fit of the 60-s block maxima
+    tail_model: str = "auto"  #: "auto" (the better fit), "gpd" or "gumbel"
+    tail_quantile: float = 0.9  #: GPD threshold u = this quantile of the block maxima
+    bootstrap: int = 200  #: bootstrap resamples (of whole flights) for the 95 % intervals
     ci_level: float = 0.99  #: confidence level of the per-flight Weibull fits (Fig. 10)
     backend: str = "plant"
     seed0: int = CALIBRATION_SEED0
@@ -48,7 +57,8 @@ class EvaluateSpec:
     turbulence: tuple[str, ...] = ("light", "moderate", "severe")
     h0_flights_per_level: int = 4
     h0_duration_s: float = 1800.0
-    fault_turbulence: str = "moderate"  #: turbulence of the fault flights (Table III)
+    #: turbulence levels of the fault flights (every fault flown at each)
+    fault_turbulence: tuple[str, ...] = ("moderate",)
     step_sizes: tuple[float, ...] = (1.0, 2.0, 3.0, 4.0, 5.0, 6.5, 8.0, 10.0)
     ramp_sizes: tuple[float, ...] = (2.0, 3.0, 4.0, 5.0, 6.0, 7.5, 10.0)
     ramp_slopes: tuple[float, ...] = (0.5, 0.35)
@@ -58,6 +68,17 @@ class EvaluateSpec:
     other_faults: tuple[str, ...] = ("clog", "icing", "gps_bias", "thrust_loss",
                                      "engine_failure")
     flights_per_fault: int = 10
+    gps_bias_sizes: tuple[float, ...] = (6.0,)  #: GPS ground-speed bias [m/s]
+    thrust_loss_sizes: tuple[float, ...] = (0.4,)  #: thrust loss fraction [1]
+    thrust_loss_rate: float = 0.005  #: rate at which the thrust loss grows [1/s]
+    #: detection windows of the ROC and the operating point: time allowed after the fault
+    #: is complete [s] (step: onset; ramp: size reached; thrust loss: loss reached); clog:
+    #: until loss of control (or the flight's end); kinds not listed: the flight's end
+    windows: dict[str, Any] = field(default_factory=lambda: dict(DEFAULT_WINDOWS))
+    #: schemes to evaluate, name -> diagnoser TOML (paths relative to the campaign file's
+    #: repository or absolute); empty = the command line's --scheme/--config
+    schemes: dict[str, Any] = field(default_factory=dict)
+    goal_scheme: str = ""  #: scheme the issue's goal table is judged on ("" = the first)
     other_fault_duration_s: float = 900.0
     settle_s: float = 60.0
     roc_step: float = 4.0  #: the step size whose ROC curve is drawn [m/s]
@@ -75,10 +96,10 @@ def _coerce(cls: type, values: dict[str, Any], source: str) -> Any:
                          f"{', '.join(fields)})")
     out = {}
     for name, value in values.items():
-        if name == "scenario":
+        if fields[name].default_factory is not dataclasses.MISSING:  # a table
             if not isinstance(value, dict):
-                raise ValueError(f"{source}: 'scenario' must be a table of overrides")
-            out[name] = dict(value)
+                raise ValueError(f"{source}: {name!r} must be a table")
+            out[name] = {**DEFAULT_WINDOWS, **value} if name == "windows" else dict(value)
             continue
         default = fields[name].default
         if isinstance(default, tuple):
@@ -104,11 +125,34 @@ def _validate(spec: Any, source: str) -> None:
     if spec.backend not in BACKENDS:
         raise ValueError(f"{source}: backend {spec.backend!r} is not one of "
                          f"{', '.join(BACKENDS)}")
+    if isinstance(spec, EvaluateSpec):
+        for level in spec.fault_turbulence:
+            if level not in TURBULENCE_LEVELS:
+                raise ValueError(f"{source}: fault_turbulence {level!r} is not one of "
+                                 f"{', '.join(TURBULENCE_LEVELS)}")
+        for kind, w in spec.windows.items():
+            if kind not in DEFAULT_WINDOWS and kind not in ("clog", "icing",
+                                                            "engine_failure"):
+                raise ValueError(f"{source}: windows.{kind}: not a fault kind with a window")
+            if not (isinstance(w, (int, float)) and w > 0):
+                raise ValueError(f"{source}: windows.{kind} = {w!r}: must be > 0 s")
+        for name, path in spec.schemes.items():
+            if not isinstance(path, str):
+                raise ValueError(f"{source}: schemes.{name} must be a TOML path (text)")
+        if spec.goal_scheme and spec.schemes and spec.goal_scheme not in spec.schemes:
+            raise ValueError(f"{source}: goal_scheme {spec.goal_scheme!r} is not one of the "
+                             f"schemes ({', '.join(spec.schemes)})")
     if isinstance(spec, CalibrateSpec):
+        if spec.tail_model not in ("auto", "gpd", "gumbel"):
+            raise ValueError(f"{source}: tail_model {spec.tail_model!r} is not auto, gpd or "
+                             "gumbel")
+        if not 0.0 < spec.tail_quantile < 1.0:
+            raise ValueError(f"{source}: tail_quantile must be in (0, 1)")
         if spec.condition not in ("worst", "mean"):
             raise ValueError(f"{source}: condition {spec.condition!r} is not worst or mean")
-        if spec.design not in ("blocks", "samples"):
-            raise ValueError(f"{source}: design {spec.design!r} is not blocks or samples")
+        if spec.design not in ("blocks", "samples", "tail"):
+            raise ValueError(f"{source}: design {spec.design!r} is not blocks, samples or "
+                             "tail")
         if not 0.0 < spec.false_alarm_per_hour < 1.0:
             raise ValueError(f"{source}: false_alarm_per_hour must be in (0, 1)")
 

@@ -61,3 +61,56 @@ def binomial_ci(k: int, n: int, level: float = 0.95) -> tuple[float, float, floa
     lo = 0.0 if k == 0 else float(beta.ppf(a / 2, k, n - k + 1))
     hi = 1.0 if k == n else float(beta.ppf(1 - a / 2, k + 1, n - k))
     return k / n, lo, hi
+
+
+def episode_peaks(x: np.ndarray, mask: np.ndarray | None = None,
+                  flag: np.ndarray | None = None, level: float = EPISODE_LEVEL
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`episode_maxima` and, per episode, ``flag`` at its peak sample (False if None).
+
+    Used to split false alarms by a per-sample condition (inside a turbulence patch): an
+    alarm at threshold ``s`` belongs to the episode whose maximum reaches ``s``, and it is
+    counted where that maximum lies.
+    """
+    x = np.asarray(x, dtype=float)
+    above = x > level
+    if mask is not None:
+        above &= np.asarray(mask, dtype=bool)
+    if not above.any():
+        return np.zeros(0), np.zeros(0, dtype=bool)
+    edges = np.diff(above.astype(np.int8), prepend=0, append=0)
+    starts = np.flatnonzero(edges == 1)
+    stops = np.flatnonzero(edges == -1)
+    peaks = np.array([a + int(np.argmax(x[a:b])) for a, b in zip(starts, stops, strict=True)])
+    flags = (np.zeros(peaks.size, dtype=bool) if flag is None
+             else np.asarray(flag, dtype=bool)[peaks])
+    return x[peaks], flags
+
+
+def dilate(flag: np.ndarray, n: int) -> np.ndarray:
+    """``flag`` widened by ``n`` samples on both sides (True within n samples of a True)."""
+    flag = np.asarray(flag, dtype=bool)
+    if n <= 0 or flag.size == 0:
+        return flag.copy()
+    return maximum_filter1d(flag.astype(np.uint8), size=2 * n + 1, mode="constant") > 0
+
+
+def wilson_ci(k: int, n: int, level: float = 0.95) -> tuple[float, float, float]:
+    """Proportion ``k / n`` with its Wilson score interval (Wilson 1927)."""
+    from scipy.stats import norm
+
+    if n == 0:
+        return math.nan, math.nan, math.nan
+    z = float(norm.ppf(0.5 + level / 2))
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return p, max(0.0, centre - half), min(1.0, centre + half)
+
+
+def poisson_upper(count: int, exposure: float, level: float = 0.95) -> float:
+    """One-sided upper ``level`` bound of a Poisson rate: chi2(level, 2k + 2) / 2 / exposure
+    (3.0 / exposure for no event at 95 %, the rule of three)."""
+    if exposure <= 0.0:
+        return math.nan
+    return float(chi2.ppf(level, 2 * count + 2)) / 2 / exposure

@@ -58,6 +58,8 @@ class FlightTask:
         backend: ``"plant"`` (airspeed_fdi.plant) or ``"synthetic"`` (airspeed_fdi.synthetic).
         keep_stats: store a decimated copy of g1..g3 (calibration input).
         extra: further scenario overrides, ``(dotted key, value)`` pairs.
+        window_s: detection window: time allowed after the fault is complete [s] (see
+            :meth:`complete_s`); None = until the flight's end (clog: loss of control).
     """
 
     kind: str
@@ -73,6 +75,7 @@ class FlightTask:
     backend: str = "plant"
     keep_stats: bool = False
     extra: tuple[tuple[str, Any], ...] = field(default=())
+    window_s: float | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in FAULT_CLASS:
@@ -85,6 +88,13 @@ class FlightTask:
         if not self.duration_s > self.settle_s:
             raise ValueError(f"duration_s {self.duration_s} must exceed settle_s "
                              f"{self.settle_s}")
+
+    def complete_s(self, onset_s: float) -> float:
+        """When the fault is complete [s]: the onset for steps and biases, the time its size
+        is reached for ramps and growing thrust losses (magnitude / rate after onset)."""
+        if self.kind in ("ramp", "thrust_loss") and self.rate and self.magnitude:
+            return onset_s + float(self.magnitude) / float(self.rate)
+        return onset_s
 
     @property
     def scenario(self) -> str:
