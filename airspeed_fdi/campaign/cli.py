@@ -53,6 +53,22 @@ def _config(path: Path | None) -> Any:
         raise _error(str(exc)) from exc
 
 
+def _scheme_path(path: str, campaign: Path | None) -> Path:
+    """A scheme's TOML: as given if it exists (absolute or from the current directory),
+    else relative to the repository that holds the campaign file (or this package)."""
+    p = Path(path)
+    if p.is_absolute() or p.exists():
+        return p
+    roots = [Path(__file__).resolve().parents[2]]
+    if campaign is not None:
+        roots.insert(0, Path(campaign).resolve().parents[2])
+    for root in roots:
+        if (root / p).exists():
+            return root / p
+    raise _error(f"schemes: {path}: no such diagnoser TOML (looked in the current "
+                 f"directory and {', '.join(str(r) for r in roots)})")
+
+
 def _spec(kind: str, args: argparse.Namespace, overrides: dict[str, Any]) -> Any:
     from airspeed_fdi.campaign.spec import load_spec
 
@@ -161,15 +177,23 @@ def run_evaluate(args: argparse.Namespace) -> int:
         "step_sizes": args.step_sizes, "ramp_sizes": args.ramp_sizes,
         "ramp_slopes": args.ramp_slopes, "seeds_per_size": args.seeds_per_size,
         "other_faults": args.faults, "flights_per_fault": args.flights_per_fault,
-        "other_fault_duration_s": args.fault_duration, "roc_step": args.roc_step})
+        "other_fault_duration_s": args.fault_duration, "roc_step": args.roc_step,
+        "fault_turbulence": args.fault_turbulence})
     schemes: dict[str, Any] = {}
-    if args.scheme in ("paper", "both"):
-        schemes["paper"] = DiagnoserConfig()  # the paper as written: gamma 3000/100, g1 & g2
-    if args.scheme in ("ours", "both"):
-        if args.config is None:
-            raise _error(f"--scheme {args.scheme}: our scheme needs --config (the "
-                         "thresholds.toml written by `airspeed-fdi calibrate`)")
-        schemes["ours"] = _config(args.config)
+    if spec.schemes and args.scheme is None:  # the campaign file names its schemes
+        for name, path in spec.schemes.items():
+            schemes[name] = _config(_scheme_path(path, args.campaign))
+        if args.config is not None:
+            schemes["ours"] = _config(args.config)
+    else:
+        scheme = args.scheme or "both"
+        if scheme in ("paper", "both"):
+            schemes["paper"] = DiagnoserConfig()  # the paper as written: gamma 3000/100
+        if scheme in ("ours", "both"):
+            if args.config is None:
+                raise _error(f"--scheme {scheme}: our scheme needs --config (the "
+                             "thresholds.toml written by `airspeed-fdi calibrate`)")
+            schemes["ours"] = _config(args.config)
     try:
         tasks = evaluate.evaluation_tasks(spec, schemes)
     except ValueError as exc:
@@ -200,9 +224,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    "(paper) or the mean")
     c.add_argument("--alarm-rule", choices=ALARM_RULES,
                    help="alarm rule written with the thresholds")
-    c.add_argument("--design", choices=("blocks", "samples"),
+    c.add_argument("--design", choices=("blocks", "samples", "tail"),
                    help="Weibull (44) on per-minute maxima of ln g (default, dependence-"
-                   "robust) or on every sample (the paper)")
+                   "robust), on every sample (the paper), or 'tail': GPD/Gumbel fit of the "
+                   "upper tail of the 60-s block maxima (always for v2 configurations)")
     from airspeed_fdi.identify.cli import add_log_options
 
     c.add_argument("--logs", nargs="+", metavar="LOG", help="calibrate on these fault-free "
@@ -215,8 +240,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                               "baselines")
     _common(e)
     e.add_argument("--config", type=Path, help="our scheme: thresholds TOML from calibrate")
-    e.add_argument("--scheme", choices=("both", "ours", "paper"), default="both",
-                   help="which diagnosis schemes to evaluate (baselines always run)")
+    e.add_argument("--scheme", choices=("both", "ours", "paper"), default=None,
+                   help="which diagnosis schemes to evaluate (baselines always run); "
+                   "default: the campaign file's [evaluate] schemes if it has them (plus "
+                   "--config as 'ours'), else both")
+    e.add_argument("--fault-turbulence", help="comma-separated turbulence levels of the "
+                   "fault flights")
     e.add_argument("--h0-flights", type=positive_int,
                    help="fault-free flights per turbulence level")
     e.add_argument("--h0-duration", type=positive, help="fault-free flight length [s]")

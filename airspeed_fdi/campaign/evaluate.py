@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from airspeed_fdi.campaign.baselines import BASELINES
+from airspeed_fdi.campaign.levels import analyse_levels, goal_table
 from airspeed_fdi.campaign.spec import EvaluateSpec
 from airspeed_fdi.campaign.stats import binomial_ci, poisson_rate_ci
 from airspeed_fdi.campaign.tasks import FlightTask, scheme_pairs
@@ -288,6 +289,11 @@ def analyse_evaluation(results: list[dict[str, Any]], schemes: dict[str, Any],
                              "gamma3": schemes[m].gamma3, "alarm_rule": schemes[m].alarm_rule}
         out["methods"][m] = res
     out["goals"] = goals(out, spec)
+    out["levels"] = analyse_levels(items, methods, list(BASELINES))
+    out["goal_scheme"] = (spec.goal_scheme if spec.goal_scheme in schemes
+                          else next(iter(schemes), ""))
+    out["goal_tables"] = {m: goal_table(out["levels"], m, list(BASELINES))
+                          for m in methods}
     if "paper" in out["methods"]:
         out["paper_comparison"] = paper_comparison(out["methods"]["paper"]["table3"])
     return out

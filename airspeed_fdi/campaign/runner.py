@@ -177,6 +177,8 @@ def summarize_method(name: str, t: np.ndarray, scores: dict[str, np.ndarray],
     out[f"{name}.alarm_code"] = (code[edges] if code is not None
                                  else np.ones(edges.size, dtype=np.int64))
     out[f"{name}.alarm_code_final"] = final_codes(code, alarm, edges, isolation_delay)
+    if patch is not None:
+        out[f"{name}.alarm_in"] = np.asarray(patch, bool)[edges]
     rest = rising_edges(restored) if restored is not None else falling_edges(alarm)
     out[f"{name}.restore_t"] = t[rest]
     return out

@@ -1,0 +1,81 @@
+"""ROC curves from compact per-flight summaries: P_D against false alarms per hour.
+
+A method's thresholds are swept by one common scale ``c`` on its normalised score (for a
+scheme: all of its thresholds ``gamma_i`` at once, i.e. ``c`` on the combined score of
+:func:`airspeed_fdi.campaign.runner.scheme_scores`; for a baseline: ``c`` on its trip
+score).  From the summaries alone:
+
+* false alarms at ``c`` = the number of fault-free score episodes whose maximum reaches
+  ``c`` (one alarm per excursion above ``c``, as the latch makes it), per fault-free hour;
+* P_D at ``c`` = the fraction of fault flights whose score reaches ``c`` inside the
+  detection window (``h1w``).
+
+So 600 h cost a few kB per flight, however long.  The sweep is of the score recorded at the
+shipped thresholds: it ignores the hold feedback (the estimators are held at
+``hold_fraction * gamma_i``, so a scheme re-run at ``c * gamma_i`` would hold later, absorb
+a little more of a slow fault and reach slightly lower scores for c > 1, higher for c < 1);
+the shipped operating point (c = 1) is exact, the rest of the curve an approximation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from airspeed_fdi.campaign.stats import EPISODE_LEVEL
+
+#: false-alarm rates [1/h] where the ROC curves are compared (the issue's 0.01 ... 1 per hour)
+FA_GRID = (0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
+MAX_POINTS = 400  #: thresholds kept per curve (exact steps below this, quantiles above)
+
+
+def roc_curve(episode_maxima: np.ndarray, hours: float, window_maxima: np.ndarray
+              ) -> dict[str, list[float]]:
+    """The ROC of one method: threshold scale c, false alarms per hour and P_D at each c.
+
+    ``episode_maxima``: pooled fault-free episode maxima of the score; ``hours``: their
+    fault-free exposure [h]; ``window_maxima``: one score maximum in the detection window
+    per fault flight (NaN = no sample in the window: never detected).  The thresholds are
+    every distinct value of both sets (the curve's corners), thinned to
+    :data:`MAX_POINTS` quantiles if there are more (only above ``EPISODE_LEVEL``, below
+    which fault-free episodes are not recorded).
+    """
+    ep = np.asarray(episode_maxima, float)
+    ep = np.sort(ep[np.isfinite(ep)])
+    h1 = np.asarray(window_maxima, float)
+    n = h1.size
+    h1 = np.sort(np.where(np.isfinite(h1), h1, -np.inf))
+    values = np.unique(np.concatenate([ep, h1[np.isfinite(h1)]]))
+    values = values[values > EPISODE_LEVEL]  # below it episodes are not recorded
+    if values.size > MAX_POINTS:
+        values = np.unique(np.quantile(values, np.linspace(0, 1, MAX_POINTS)))
+    if values.size == 0 or hours <= 0:
+        return {"threshold": [], "false_alarm_per_hour": [], "p_detect": [], "hours": hours,
+                "flights": int(n)}
+    fa = (ep.size - np.searchsorted(ep, values, side="left")) / hours
+    pd = ((n - np.searchsorted(h1, values, side="left")) / n if n else
+          np.full(values.size, np.nan))
+    return {"threshold": values.tolist(), "false_alarm_per_hour": fa.tolist(),
+            "p_detect": pd.tolist(), "hours": float(hours), "flights": int(n)}
+
+
+def pd_at_fa(curve: dict[str, list[float]], fa_levels: Sequence[float] = FA_GRID
+             ) -> list[float]:
+    """The best P_D with at most each false-alarm rate (the ROC's upper envelope); 0 if no
+    swept threshold gets that low, NaN without fault flights."""
+    fa = np.asarray(curve["false_alarm_per_hour"], float)
+    pd = np.asarray(curve["p_detect"], float)
+    out = []
+    for f in fa_levels:
+        ok = fa <= f * (1 + 1e-12)
+        out.append(float(np.nanmax(pd[ok])) if ok.any() and np.isfinite(pd[ok]).any()
+                   else (float("nan") if curve.get("flights", 1) == 0 else 0.0))
+    return out
+
+
+def dominates(a: dict[str, list[float]], b: dict[str, list[float]],
+              fa_levels: Sequence[float] = FA_GRID) -> bool:
+    """True if curve ``a`` is at or above ``b`` at every false-alarm rate of ``fa_levels``."""
+    pa, pb = pd_at_fa(a, fa_levels), pd_at_fa(b, fa_levels)
+    return all(x >= y for x, y in zip(pa, pb, strict=True))
