@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from airspeed_fdi.campaign.roc import FA_GRID, dominates, pd_at_fa, roc_curve
+from airspeed_fdi.campaign.roc import FA_GRID, dominates, pd_at_fa, roc_curve, roc_point
 from airspeed_fdi.campaign.stats import (
     binomial_ci,
     poisson_rate_ci,
@@ -189,6 +189,7 @@ def level_roc(items: list[Item], flights: list[Item], method: str) -> dict[str, 
                        if not bool(r.get("window_in_patch", False))])
     curve = roc_curve(ep, hours, h1w)
     curve["pd_at_fa"] = pd_at_fa(curve)
+    curve["shipped"] = list(roc_point(ep, hours, h1w))
     outside = roc_curve(ep[~inside], hours - hours_in, out_h1)
     outside["pd_at_fa"] = pd_at_fa(outside)
     return {"all": curve, "outside": outside}

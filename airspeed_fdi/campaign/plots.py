@@ -159,3 +159,48 @@ def confusion(ev: dict[str, Any], path: Path) -> Path:
         ax.set_title(m, fontsize=9)
     fig.suptitle("Isolation: true fault (rows) vs isolated as (columns)")
     return save(fig, path)
+
+
+def roc_levels(ev: dict[str, Any], outdir: Path) -> list[Path]:
+    """One ROC figure per turbulence level (``roc_<level>.png``): a panel per fault group,
+    P_D in the detection window against false alarms per fault-free hour, every method;
+    the marker is the shipped operating point, the grey band the issue's 0.01-1 /h."""
+    plt = pyplot()
+    paths = []
+    for level, res in ev.get("levels", {}).items():
+        groups = list(res["groups"].items())
+        if not groups:
+            continue
+        cols = min(4, len(groups))
+        rows = int(math.ceil(len(groups) / cols))
+        fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.0 * rows), squeeze=False)
+        floor = 0.3 / max(res["fault_free_hours"], 1e-9)  # "none seen" drawn here
+        for ax, (label, g) in zip(axes.ravel(), groups, strict=False):
+            for j, (m, r) in enumerate(g["methods"].items()):
+                curve = r["roc"]["all"]
+                if not curve["threshold"]:
+                    continue
+                fa = np.maximum(curve["false_alarm_per_hour"], floor)
+                line = ax.step(fa, curve["p_detect"], where="post", color=f"C{j}", label=m,
+                               lw=1.2)[0]
+                fa1, pd1 = curve["shipped"]
+                ax.plot(max(fa1, floor), pd1, "o", color=line.get_color(), ms=4)
+            ax.axvspan(0.01, 1.0, color="0.92", zorder=0)
+            ax.set_xscale("log")
+            ax.set_ylim(-0.03, 1.03)
+            ax.set_title(f"{label} ({g['flights']} flights)", fontsize=9)
+            ax.grid(True, which="both", alpha=0.3)
+            ax.tick_params(labelsize=7)
+        for ax in axes.ravel()[len(groups):]:
+            ax.set_visible(False)
+        axes[0, 0].legend(fontsize=7)
+        for ax in axes[-1]:
+            ax.set_xlabel("false alarms per hour", fontsize=8)
+        for ax in axes[:, 0]:
+            ax.set_ylabel("P_D in window", fontsize=8)
+        fig.suptitle(f"ROC, {level} turbulence: {res['fault_free_hours']:.1f} fault-free h "
+                     f"(left edge = none seen), thresholds swept by a common scale; "
+                     "o = shipped", fontsize=9)
+        fig.tight_layout()
+        paths.append(save(fig, Path(outdir) / f"roc_{level}.png"))
+    return paths

@@ -161,6 +161,7 @@ def evaluation_report(ev: dict[str, Any], outdir: Path, spec: dict[str, Any],
                  f"{_f(g['isolation_accuracy'], '.3f')} |")
     L += ["", "Targets: FA <= 0.003/h (moderate), combined step <= 3 m/s, ramp <= 4 m/s, 10 m/s "
           "step in < 2 s, isolation >= 99 %.", ""]
+    L += level_lines(ev, outdir)
     if extra:
         L += extra
     path = outdir / "report.md"
@@ -184,3 +185,113 @@ def _median(x: list[float]) -> float | None:
     s = sorted(x)
     n = len(s)
     return s[n // 2] if n % 2 else 0.5 * (s[n // 2 - 1] + s[n // 2])
+
+
+def _p(d: dict[str, Any] | None) -> str:
+    """A proportion with its 95 % Clopper-Pearson interval and counts."""
+    if not d or not d.get("n"):
+        return "-"
+    return f"{d['p']:.2f} [{d['ci95'][0]:.2f}, {d['ci95'][1]:.2f}] ({d['k']}/{d['n']})"
+
+
+def _fa(d: dict[str, Any]) -> str:
+    if not d["hours"]:
+        return "-"
+    return (f"{d['per_hour']:.3g} (<= {d['upper95']:.2g}; {d['count']} in "
+            f"{d['hours']:.1f} h)")
+
+
+def level_lines(ev: dict[str, Any], outdir: Path) -> list[str]:
+    """Markdown of the section-4 evaluation (per level and fault group) and its ROC PNGs."""
+    levels = ev.get("levels") or {}
+    if not levels:
+        return []
+    paths = {p.stem: p for p in plots.roc_levels(ev, outdir)}
+    L = ["## Per turbulence level and fault family (issue 13, section 4)", "",
+         "Every method on the same flights. *Detected* = alarm rising between the onset and "
+         "the end of the detection window (step 10 s after onset, ramp 60 s after reaching "
+         "its size, GPS bias 30 s, thrust loss 60 s after reaching its size, clog before "
+         "loss of control). Proportions: estimate [95 % Clopper-Pearson] (k/n). False alarms: "
+         "rate (<= one-sided 95 % Poisson upper bound; count in hours). *inside* = in or "
+         "within 10 s of a turbulence patch (the flights' truth), *outside* = the rest.", ""]
+    for level, res in levels.items():
+        methods = list(res["false_alarms"])
+        L += [f"### {level}: {res['fault_free_hours']:.1f} fault-free hours "
+              f"({res['fault_free_hours_inside']:.1f} h inside patches)", "",
+              "| method | false alarms/h all | inside patches | outside patches |",
+              "|---|---|---|---|"]
+        for m in methods:
+            fa = res["false_alarms"][m]
+            L.append(f"| {m} | {_fa(fa['all'])} | {_fa(fa['inside'])} | "
+                     f"{_fa(fa['outside'])} |")
+        L += ["", "P_D at the shipped operating point (inside / outside patches) and delay "
+              "median / p95 [s]:", "",
+              "| fault | " + " | ".join(methods) + " |", "|---" * (1 + len(methods)) + "|"]
+        for label, g in res["groups"].items():
+            cells = []
+            for m in methods:
+                r = g["methods"][m]
+                d = r["delay_s"]
+                cells.append(f"{_p(r['detected'])}<br>in {_p(r['inside'])} / out "
+                             f"{_p(r['outside'])}<br>{_f(d['median'], '.2f')} / "
+                             f"{_f(d['p95'], '.2f')} s")
+            L.append(f"| {label} | " + " | ".join(cells) + " |")
+        L += ["", "ROC summary: best P_D at <= 0.01 / 0.1 / 1 false alarms per hour "
+              "(thresholds swept; '>= baselines' = at or above both autopilot checks at "
+              "every rate 0.01-1 /h):", "",
+              "| fault | " + " | ".join(methods) + " |", "|---" * (1 + len(methods)) + "|"]
+        for label, g in res["groups"].items():
+            cells = []
+            for m in methods:
+                r = g["methods"][m]
+                pa = r["roc"]["all"]["pd_at_fa"]
+                text = f"{_f(pa[0], '.2f')} / {_f(pa[3], '.2f')} / {_f(pa[-1], '.2f')}"
+                if "roc_above_baselines" in r:
+                    text += " (>= baselines)" if all(r["roc_above_baselines"].values()) \
+                        else " (below a baseline)"
+                cells.append(text)
+            L.append(f"| {label} | " + " | ".join(cells) + " |")
+        if f"roc_{level}" in paths:
+            L += ["", f"![ROC {level}]({paths[f'roc_{level}'].name})"]
+        L += ["", "Isolation (first alarm in the window, code after isolation_time): true "
+              "class x isolated as; correct fraction of detected faults:", ""]
+        for m in methods:
+            mat = res["confusion"][m]
+            if not mat:
+                continue
+            cols = list(next(iter(mat.values())))
+            L += [f"**{m}**: correct {_p(res['isolation'][m])}", "",
+                  "| true \\ isolated | " + " | ".join(cols) + " |",
+                  "|---" * (1 + len(cols)) + "|"]
+            for cls, row in mat.items():
+                L.append(f"| {cls} | " + " | ".join(str(row[c]) for c in cols) + " |")
+            L.append("")
+        L += ["False returns to normal while the fault persists; clog: time left before "
+              "loss of control at detection [s] (min):", "",
+              "| method | false returns | clog detected >= 120 s before loss of control | "
+              "min time left [s] |", "|---|---|---|---|"]
+        for m in methods:
+            resets = sum(g["methods"][m]["false_returns"] for g in res["groups"].values())
+            clog = [g["methods"][m].get("clog") for g in res["groups"].values()
+                    if g["kind"] == "clog"]
+            c = clog[0] if clog and clog[0] else None
+            L.append(f"| {m} | {resets} | {_p(c['detected_with_margin']) if c else '-'} | "
+                     f"{_f(c['min_time_left_s'], '.0f') if c else '-'} |")
+        L.append("")
+    tables = ev.get("goal_tables") or {}
+    goal = ev.get("goal_scheme") or ""
+    for m in ([goal] if goal in tables else []) + [m for m in tables if m != goal]:
+        L += [f"## Goal table of issue 13: {m}" + (" (the shipped scheme)" if m == goal
+                                                    else ""), "",
+              "| level | goal | target | measured [95 % interval] | reached |",
+              "|---|---|---|---|---|"]
+        for level, rows in tables[m].items():
+            for row in rows:
+                ok = {True: "**yes**", False: "no", None: "n/d"}[row["reached"]]
+                L.append(f"| {level} | {row['goal']} | {row['target']} | {row['measured']} "
+                         f"| {ok} |")
+        L.append("")
+    L += ["ROC sweep: the scores recorded at the shipped thresholds, scaled; it ignores the "
+          "hold feedback (the estimators hold at hold_fraction x gamma), so only the shipped "
+          "point is exact.", ""]
+    return L

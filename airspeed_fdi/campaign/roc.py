@@ -79,3 +79,13 @@ def dominates(a: dict[str, list[float]], b: dict[str, list[float]],
     """True if curve ``a`` is at or above ``b`` at every false-alarm rate of ``fa_levels``."""
     pa, pb = pd_at_fa(a, fa_levels), pd_at_fa(b, fa_levels)
     return all(x >= y for x, y in zip(pa, pb, strict=True))
+
+
+def roc_point(episode_maxima: np.ndarray, hours: float, window_maxima: np.ndarray,
+              scale: float = 1.0) -> tuple[float, float]:
+    """(false alarms per hour, P_D) at one threshold scale (1 = the shipped thresholds)."""
+    ep = np.asarray(episode_maxima, float)
+    h1 = np.asarray(window_maxima, float)
+    fa = float(np.sum(ep >= scale)) / hours if hours > 0 else float("nan")
+    pd = float(np.mean(np.nan_to_num(h1, nan=-np.inf) >= scale)) if h1.size else float("nan")
+    return fa, pd
