@@ -19,6 +19,7 @@ and the per-sample model then over-counts the chances of an alarm (docs/tuning.m
 from __future__ import annotations
 
 import json
+import math
 from typing import Any
 
 import numpy as np
@@ -33,8 +34,93 @@ MIN_SAMPLES = 20  #: flights with fewer fault-free samples are left out of the f
 
 
 def calibration_config(base: Any) -> Any:
-    """The configuration calibration flights run: the base one with hold and alarm off."""
-    return base.replace(gamma1=NEVER, gamma2=NEVER, gamma3=NEVER)
+    """The configuration calibration flights run: the base one with hold and alarm off
+    (every channel's gamma, the v2 clog channel's too, at :data:`NEVER`)."""
+    gammas = ("gamma1", "gamma2", "gamma3", "gamma_clog")
+    return base.replace(**{g: NEVER for g in gammas if hasattr(base, g)})
+
+
+def uses_tail(base: Any, spec: CalibrateSpec) -> bool:
+    """True if the calibration designs by the tail fit (v2 configurations always)."""
+    return spec.design == "tail" or getattr(base, "detection", "paper") == "v2"
+
+
+def tail_samples(results: list[dict[str, Any]]) -> tuple[list[str], list[dict[str, Any]]]:
+    """(statistic names, per flight {"turbulence", "maxima": (stats, blocks), "patch"}).
+
+    v2 configurations: the 60-s block maxima of each detector's floated statistic [nats]
+    (``dstat_bmax``); the paper's detection: those of ln g_i (``g_bmax``).
+    """
+    names: list[str] | None = None
+    flights = []
+    for r in results:
+        task = FlightTask.from_json(str(r["task"]))
+        if f"{SCHEME}.dstat_bmax" in r:
+            these = json.loads(str(r[f"{SCHEME}.dstat_names"]))
+            maxima = np.asarray(r[f"{SCHEME}.dstat_bmax"], float)
+            patch = np.asarray(r.get(f"{SCHEME}.dstat_bpatch", np.zeros(maxima.shape[1])),
+                               bool)
+        elif f"{SCHEME}.g_bmax" in r:
+            these = ["g1", "g2", "g3"]
+            maxima = np.asarray(r[f"{SCHEME}.g_bmax"], float)
+            patch = np.zeros(maxima.shape[1], bool)
+        else:
+            continue
+        if names is None:
+            names = these
+        elif these != names:
+            raise ValueError(f"flight seed {task.seed}: statistics {these} differ from "
+                             f"{names}")
+        flights.append({"turbulence": task.turbulence, "seed": task.seed,
+                        "maxima": maxima, "patch": patch,
+                        "hours": float(r["ff_hours"])})
+    if not names:
+        raise ValueError("no calibration flight has block maxima (flights shorter than two "
+                         f"{BLOCK_S:g}-s blocks after settling?)")
+    return names, flights
+
+
+def analyse_tail(results: list[dict[str, Any]], spec: CalibrateSpec) -> dict[str, Any]:
+    """Thresholds from the upper tail of the 60-s block maxima (:mod:`.tailfit`).
+
+    Each of the n detectors gets the budget ``false_alarm_per_hour / n`` over the mixture
+    of the calibration's turbulence levels (the pooled blocks: equal hours per level give
+    equal weights); the fit check and each level's own figures are reported beside it.
+    """
+    from airspeed_fdi.campaign.tailfit import block_probability, fit_tail
+
+    names, flights = tail_samples(results)
+    rate = spec.false_alarm_per_hour / len(names)
+    p = block_probability(rate, BLOCK_S)
+    levels = sorted({f["turbulence"] for f in flights})
+    out: dict[str, Any] = {
+        "design": "tail", "false_alarm_per_hour": spec.false_alarm_per_hour,
+        "detectors_n": len(names), "per_detector_per_hour": rate, "p_block": p,
+        "block_s": BLOCK_S, "flights": len(flights),
+        "hours": float(sum(f["hours"] for f in flights)),
+        "hours_by_turbulence": {lv: float(sum(f["hours"] for f in flights
+                                              if f["turbulence"] == lv)) for lv in levels},
+        "seeds": [min(f["seed"] for f in flights), max(f["seed"] for f in flights)],
+        "statistics": {}, "names": names}
+    for i, name in enumerate(names):
+        per_flight = [f["maxima"][i] for f in flights]
+        fit = fit_tail(per_flight, p, spec.tail_model, spec.tail_quantile, spec.bootstrap,
+                       seed=i, name=name)
+        d = fit.to_dict()
+        by_level = {}
+        for lv in levels:
+            sel = [f for f in flights if f["turbulence"] == lv]
+            m = np.concatenate([f["maxima"][i] for f in sel])
+            pm = np.concatenate([f["patch"] for f in sel])
+            above = m >= fit.threshold
+            by_level[lv] = {"blocks": int(m.size), "max": float(m.max()) if m.size else
+                            math.nan, "above_threshold": int(above.sum()),
+                            "above_in_patch": int((above & pm).sum()),
+                            "q99": float(np.quantile(m, 0.99)) if m.size else math.nan}
+        d["by_turbulence"] = by_level
+        d["maxima_sorted"] = np.sort(np.concatenate(per_flight))[::-1][:2000].tolist()
+        out["statistics"][name] = d
+    return out
 
 
 def calibration_tasks(spec: CalibrateSpec, base: Any) -> list[FlightTask]:
@@ -151,6 +237,47 @@ def thresholds_toml(base: Any, analysis: dict[str, Any], spec: CalibrateSpec) ->
     header = ("# Thresholds calibrated by `airspeed-fdi calibrate` from fault-free flights,\n"
               "# Weibull fits (43) and (44); read by DiagnoserConfig.from_toml and as FMU\n"
               "# start values (the [diagnoser] keys are the FMU's parameter names).\n")
+    return header + tomli_w.dumps({"diagnoser": cfg.to_dict(), "calibration": prov})
+
+
+def tail_toml(base: Any, analysis: dict[str, Any], spec: CalibrateSpec) -> str:
+    """The tail-calibrated configuration as TOML: ``[diagnoser]`` with every v2 detector's
+    ``threshold_<channel>_<detector>`` [nats] (the paper's detection: gamma_i = exp of the
+    ln g threshold), read by DiagnoserConfig.from_toml and ``build_fmu.py --config``; plus
+    a ``[calibration]`` table of provenance (fits, intervals, hours, seeds)."""
+    import dataclasses
+
+    import tomli_w
+
+    fields = {f.name for f in dataclasses.fields(base)}
+    changes: dict[str, Any] = {}
+    stats = analysis["statistics"]
+    if getattr(base, "detection", "paper") == "v2":
+        for name, st in stats.items():
+            key = "threshold_" + name.replace(".", "_")
+            if key not in fields:
+                raise ValueError(f"calibration: detector {name!r} has no DiagnoserConfig "
+                                 f"field {key}")
+            changes[key] = float(st["threshold"])
+    else:
+        for i, name in enumerate(("g1", "g2", "g3")):
+            changes[f"gamma{i + 1}"] = max(1.0, float(math.exp(min(stats[name]["threshold"],
+                                                                    700.0))))
+        changes["alarm_rule"] = spec.alarm_rule
+    cfg = base.replace(**changes)
+    prov = {"design": "tail", "false_alarm_per_hour": spec.false_alarm_per_hour,
+            "per_detector_per_hour": analysis["per_detector_per_hour"],
+            "block_s": analysis["block_s"], "flights": analysis["flights"],
+            "hours": analysis["hours"], "hours_by_turbulence": analysis["hours_by_turbulence"],
+            "seeds": analysis["seeds"],
+            "detectors": {name: {"model": st["model"], "threshold": st["threshold"],
+                                 "ci95": st["ci95"], "n_blocks": st["n_blocks"],
+                                 "ks_D": st["ks"].get(st["model"], {}).get("D", math.nan)}
+                          for name, st in stats.items()}}
+    header = ("# Thresholds calibrated by `airspeed-fdi calibrate` (tail design): upper-tail\n"
+              "# fit of the 60-s block maxima of each detector's floated statistic on\n"
+              "# fault-free flights, each detector at (false alarms per hour) / (number of\n"
+              "# detectors); read by DiagnoserConfig.from_toml and build_fmu.py --config.\n")
     return header + tomli_w.dumps({"diagnoser": cfg.to_dict(), "calibration": prov})
 
 

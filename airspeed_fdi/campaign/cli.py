@@ -146,6 +146,8 @@ def run_calibrate(args: argparse.Namespace) -> int:
     except ValueError as exc:  # e.g. a flight shorter than the settling time
         raise _error(str(exc)) from exc
     results = _run(tasks, args)
+    if calibrate.uses_tail(base, spec):
+        return _calibrate_tail(results, spec, base, tasks, args)
     try:
         analysis = calibrate.analyse_calibration(results, spec)
     except ValueError as exc:
@@ -164,6 +166,33 @@ def run_calibrate(args: argparse.Namespace) -> int:
     g = analysis["gammas"]
     print(f"gamma1 = {g[0]:.4g}, gamma2 = {g[1]:.4g}, gamma3 = {g[2]:.4g} "
           f"({spec.condition} condition, {spec.false_alarm_per_hour:g}/h) -> {toml_path}")
+    return 1 if args._failed else 0
+
+
+def _calibrate_tail(results: list[dict[str, Any]], spec: Any, base: Any,
+                    tasks: list[FlightTask], args: argparse.Namespace) -> int:
+    """The tail design of ``calibrate`` (v2 configurations, or ``--design tail``)."""
+    from airspeed_fdi.campaign import calibrate, plots, report
+    from airspeed_fdi.campaign.spec import spec_dict
+
+    try:
+        analysis = calibrate.analyse_tail(results, spec)
+        text = calibrate.tail_toml(base, analysis, spec)
+    except ValueError as exc:
+        raise _error(f"calibration: {exc}") from exc
+    analysis["spec"] = spec_dict(spec)
+    out = args.out
+    toml_path = out / "thresholds.toml"
+    toml_path.write_text(text)
+    report.write_json(analysis, out / "calibration.json")
+    plots.tail_fit(analysis, out / "tail_fit.png")
+    lines = report.tail_report(analysis) + _fmu_lines(tasks, args)
+    (out / "calibration.md").write_text("\n".join(lines) + "\n")
+    for name, st in analysis["statistics"].items():
+        lo, hi = st["ci95"]
+        print(f"{name}: threshold {st['threshold']:.4g} [{lo:.4g}, {hi:.4g}] ({st['model']})")
+    print(f"{analysis['false_alarm_per_hour']:g} false alarms/h over {analysis['detectors_n']}"
+          f" detectors, {analysis['hours']:.1f} fault-free hours -> {toml_path}")
     return 1 if args._failed else 0
 
 

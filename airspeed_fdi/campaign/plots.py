@@ -204,3 +204,50 @@ def roc_levels(ev: dict[str, Any], outdir: Path) -> list[Path]:
         fig.tight_layout()
         paths.append(save(fig, Path(outdir) / f"roc_{level}.png"))
     return paths
+
+
+def tail_fit(analysis: dict[str, Any], path: Path) -> Path:
+    """Fit check of the tail design: per statistic, the empirical per-block exceedance of the
+    block maxima, the GPD and Gumbel tails, the target p and the threshold with its 95 %
+    interval."""
+    from airspeed_fdi.campaign.tailfit import gpd_survival, gumbel_survival
+
+    plt = pyplot()
+    stats = analysis["statistics"]
+    cols = min(3, len(stats))
+    rows = int(math.ceil(len(stats) / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.3 * rows), squeeze=False)
+    for ax, (name, st) in zip(axes.ravel(), stats.items(), strict=False):
+        m = np.asarray(st["maxima_sorted"], float)  # largest first, at most 2000
+        n = st["n_blocks"]
+        surv = (np.arange(m.size) + 1) / n
+        ax.plot(m, surv, ".", ms=2, color="0.3", label="blocks")
+        lo_x = st["u"] if "gpd" in st["params"] else (m[-1] if m.size else 0.0)
+        top = max(st["threshold"], st["ci95"][1] if math.isfinite(st["ci95"][1]) else 0.0,
+                  m[0] if m.size else 1.0)
+        grid = np.linspace(min(lo_x, m[-1] if m.size else lo_x), top * 1.05, 200)
+        if "gpd" in st["params"]:
+            g = st["params"]["gpd"]
+            xg = grid[grid >= st["u"]]
+            ax.plot(xg, gpd_survival(xg, st["u"], g["xi"], g["sigma"], st["zeta"]), "C0-",
+                    label=f"GPD xi={g['xi']:.2f}")
+        if "gumbel" in st["params"]:
+            g = st["params"]["gumbel"]
+            ax.plot(grid, gumbel_survival(grid, g["mu"], g["beta"]), "C1--", label="Gumbel")
+        ax.axhline(st["p_block"], color="k", lw=0.6)
+        ax.axvline(st["threshold"], color="C3", lw=1.0, label=f"threshold ({st['model']})")
+        if all(math.isfinite(v) for v in st["ci95"]):
+            ax.axvspan(*st["ci95"], color="C3", alpha=0.15)
+        ax.set_yscale("log")
+        ax.set_ylim(st["p_block"] / 3, 1.0)
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel("60-s block maximum", fontsize=8)
+        ax.set_ylabel("P(block max > x)", fontsize=8)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=6)
+    for ax in axes.ravel()[len(stats):]:
+        ax.set_visible(False)
+    fig.suptitle(f"Tail fits: {analysis['hours']:.1f} fault-free h, target "
+                 f"{analysis['false_alarm_per_hour']:g}/h over {analysis['detectors_n']} "
+                 "detectors (black line: per-block p)", fontsize=9)
+    return save(fig, path)

@@ -295,3 +295,40 @@ def level_lines(ev: dict[str, Any], outdir: Path) -> list[str]:
           "hold feedback (the estimators hold at hold_fraction x gamma), so only the shipped "
           "point is exact.", ""]
     return L
+
+
+def tail_report(analysis: dict[str, Any]) -> list[str]:
+    """Markdown lines of a tail-design calibration (the fit check is ``tail_fit.png``)."""
+    hours = ", ".join(f"{lv} {h:.1f} h" for lv, h in analysis["hours_by_turbulence"].items())
+    lines = [f"# Calibration (tail design): {analysis['flights']} fault-free flights, "
+             f"{analysis['hours']:.1f} h ({hours}), seeds {analysis['seeds'][0]}-"
+             f"{analysis['seeds'][1]}", "",
+             f"Target {analysis['false_alarm_per_hour']:g} false alarms per hour over the "
+             f"mixture of levels, split over {analysis['detectors_n']} detectors: "
+             f"{analysis['per_detector_per_hour']:.3g}/h each, i.e. a per-block exceedance "
+             f"probability p = {analysis['p_block']:.3g} of the {analysis['block_s']:g}-s "
+             "block maxima (return period "
+             f"{1 / analysis['p_block'] * analysis['block_s'] / 3600:.0f} h).", "",
+             "| statistic | model | threshold [95 % bootstrap] | GPD x_p (xi, KS D / p) | "
+             "Gumbel x_p (KS D / p) | largest block | blocks | above threshold by level "
+             "(in patches) |", "|---|---|---|---|---|---|---|---|"]
+    for name, st in analysis["statistics"].items():
+        g = st["params"].get("gpd")
+        gpd = (f"{st['thresholds']['gpd']:.4g} ({g['xi']:.3f}, {st['ks']['gpd']['D']:.3f} / "
+               f"{st['ks']['gpd']['p']:.2g})" if g else "-")
+        gu = ("{:.4g} ({:.3f} / {:.2g})".format(st["thresholds"]["gumbel"],
+                                                st["ks"]["gumbel"]["D"],
+                                                st["ks"]["gumbel"]["p"])
+              if "gumbel" in st["thresholds"] else "-")
+        above = ", ".join(f"{lv} {v['above_threshold']} ({v['above_in_patch']})"
+                          for lv, v in st["by_turbulence"].items())
+        lo, hi = st["ci95"]
+        lines.append(f"| {name} | {st['model']} | **{st['threshold']:.4g}** [{_f(lo, '.4g')}, "
+                     f"{_f(hi, '.4g')}] | {gpd} | {gu} | {st['empirical_max']:.4g} | "
+                     f"{st['n_blocks']} | {above} |")
+    lines += ["", "Model: the one whose conditional distribution above u (the GPD threshold, "
+              "a high quantile of the block maxima) is nearer the blocks above u (KS "
+              "distance; its p-value treats the fitted parameters as known, so it is "
+              "optimistic). Interval: bootstrap over whole flights, refitting each time.", "",
+              "![tail fit](tail_fit.png)", ""]
+    return lines
