@@ -45,6 +45,18 @@ def test_pd_at_fa_is_the_upper_envelope():
     assert not dominates(c, better, (0.1, 0.5, 1.0))
 
 
+def test_roc_counts_no_detection_when_the_score_was_up_before_onset():
+    ep, h1w = np.array([1.0, 2.0, 3.0, 4.0]), np.array([0.5, 2.5, 3.5, np.nan])
+    pre = np.array([0.0, 3.0, 0.0, 0.0])  # flight 2: above 2.5 just before the onset
+    c = roc_curve(ep, 2.0, h1w, pre)
+    table = dict(zip(c["threshold"], c["p_detect"], strict=True))
+    assert table[2.5] == 0.25  # flight 2 not counted: its alarm is already up
+    assert table[1.0] == 0.25
+    assert table[3.5] == 0.25
+    assert roc_point(ep, 2.0, h1w, 2.5, pre) == (1.0, 0.25)
+    assert roc_point(ep, 2.0, h1w, 3.1, pre) == (0.5, 0.25)
+
+
 def test_roc_without_fault_free_hours_is_empty():
     assert roc_curve(np.array([1.0]), 0.0, np.array([2.0]))["threshold"] == []
 

@@ -185,12 +185,12 @@ def level_roc(items: list[Item], flights: list[Item], method: str) -> dict[str, 
     hours = sum(float(r["ff_hours"]) for _, r in items)
     hours_in = sum(float(r.get("ff_hours_in", 0.0)) for _, r in items)
     h1w = np.array([float(r.get(f"{method}.h1w_comb", math.nan)) for _, r in flights])
-    out_h1 = np.array([float(r.get(f"{method}.h1w_comb", math.nan)) for _, r in flights
-                       if not bool(r.get("window_in_patch", False))])
-    curve = roc_curve(ep, hours, h1w)
+    pre = np.array([float(r.get(f"{method}.pre_comb", -math.inf)) for _, r in flights])
+    out = np.array([not bool(r.get("window_in_patch", False)) for _, r in flights], bool)
+    curve = roc_curve(ep, hours, h1w, pre)
     curve["pd_at_fa"] = pd_at_fa(curve)
-    curve["shipped"] = list(roc_point(ep, hours, h1w))
-    outside = roc_curve(ep[~inside], hours - hours_in, out_h1)
+    curve["shipped"] = list(roc_point(ep, hours, h1w, 1.0, pre))
+    outside = roc_curve(ep[~inside], hours - hours_in, h1w[out], pre[out])
     outside["pd_at_fa"] = pd_at_fa(outside)
     return {"all": curve, "outside": outside}
 

@@ -8,7 +8,8 @@ score).  From the summaries alone:
 * false alarms at ``c`` = the number of fault-free score episodes whose maximum reaches
   ``c`` (one alarm per excursion above ``c``, as the latch makes it), per fault-free hour;
 * P_D at ``c`` = the fraction of fault flights whose score reaches ``c`` inside the
-  detection window (``h1w``).
+  detection window (``h1w``) and was below ``c`` just before the onset (``pre``: else the
+  alarm is already up and nothing new is detected).
 
 So 600 h cost a few kB per flight, however long.  The sweep is of the score recorded at the
 shipped thresholds: it ignores the hold feedback (the estimators are held at
@@ -30,13 +31,16 @@ FA_GRID = (0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
 MAX_POINTS = 400  #: thresholds kept per curve (exact steps below this, quantiles above)
 
 
-def roc_curve(episode_maxima: np.ndarray, hours: float, window_maxima: np.ndarray
-              ) -> dict[str, list[float]]:
+def roc_curve(episode_maxima: np.ndarray, hours: float, window_maxima: np.ndarray,
+              pre_onset: np.ndarray | None = None) -> dict[str, list[float]]:
     """The ROC of one method: threshold scale c, false alarms per hour and P_D at each c.
 
     ``episode_maxima``: pooled fault-free episode maxima of the score; ``hours``: their
     fault-free exposure [h]; ``window_maxima``: one score maximum in the detection window
-    per fault flight (NaN = no sample in the window: never detected).  The thresholds are
+    per fault flight (NaN = no sample in the window: never detected); ``pre_onset``: each
+    flight's score maximum just before the onset (a flight counts as detected at ``c`` only
+    if ``pre_onset < c <= window maximum``: an alarm already up at the onset is no new
+    detection; None = no such flight).  The thresholds are
     every distinct value of both sets (the curve's corners), thinned to
     :data:`MAX_POINTS` quantiles if there are more (only above ``EPISODE_LEVEL``, below
     which fault-free episodes are not recorded).
@@ -45,7 +49,9 @@ def roc_curve(episode_maxima: np.ndarray, hours: float, window_maxima: np.ndarra
     ep = np.sort(ep[np.isfinite(ep)])
     h1 = np.asarray(window_maxima, float)
     n = h1.size
-    h1 = np.sort(np.where(np.isfinite(h1), h1, -np.inf))
+    h1 = np.where(np.isfinite(h1), h1, -np.inf)
+    pre = (np.full(n, -np.inf) if pre_onset is None else
+           np.nan_to_num(np.asarray(pre_onset, float), nan=-np.inf))
     values = np.unique(np.concatenate([ep, h1[np.isfinite(h1)]]))
     values = values[values > EPISODE_LEVEL]  # below it episodes are not recorded
     if values.size > MAX_POINTS:
@@ -54,8 +60,8 @@ def roc_curve(episode_maxima: np.ndarray, hours: float, window_maxima: np.ndarra
         return {"threshold": [], "false_alarm_per_hour": [], "p_detect": [], "hours": hours,
                 "flights": int(n)}
     fa = (ep.size - np.searchsorted(ep, values, side="left")) / hours
-    pd = ((n - np.searchsorted(h1, values, side="left")) / n if n else
-          np.full(values.size, np.nan))
+    hit = (h1[None, :] >= values[:, None]) & (pre[None, :] < values[:, None])
+    pd = hit.sum(axis=1) / n if n else np.full(values.size, np.nan)
     return {"threshold": values.tolist(), "false_alarm_per_hour": fa.tolist(),
             "p_detect": pd.tolist(), "hours": float(hours), "flights": int(n)}
 
@@ -82,10 +88,13 @@ def dominates(a: dict[str, list[float]], b: dict[str, list[float]],
 
 
 def roc_point(episode_maxima: np.ndarray, hours: float, window_maxima: np.ndarray,
-              scale: float = 1.0) -> tuple[float, float]:
+              scale: float = 1.0, pre_onset: np.ndarray | None = None
+              ) -> tuple[float, float]:
     """(false alarms per hour, P_D) at one threshold scale (1 = the shipped thresholds)."""
     ep = np.asarray(episode_maxima, float)
-    h1 = np.asarray(window_maxima, float)
+    h1 = np.nan_to_num(np.asarray(window_maxima, float), nan=-np.inf)
+    pre = (np.full(h1.size, -np.inf) if pre_onset is None else
+           np.nan_to_num(np.asarray(pre_onset, float), nan=-np.inf))
     fa = float(np.sum(ep >= scale)) / hours if hours > 0 else float("nan")
-    pd = float(np.mean(np.nan_to_num(h1, nan=-np.inf) >= scale)) if h1.size else float("nan")
+    pd = float(np.mean((h1 >= scale) & (pre < scale))) if h1.size else float("nan")
     return fa, pd

@@ -13,7 +13,9 @@ batch of flights by :mod:`airspeed_fdi.campaign.store`):
   isolated fault at each, and the confirmed returns to normal,
 * ``<m>.g_dec`` (calibration flights): every ``DECIMATE``-th fault-free g1..g3 sample,
 * ``<m>.h1w_<s>``: the largest score in the detection window (the goals' windows,
-  ``FlightTask.window_s``): the ROC's P_D at any threshold,
+  ``FlightTask.window_s``) and ``<m>.pre_<s>`` the largest in the :data:`PRE_ONSET_S`
+  before the onset: the ROC's P_D at any threshold c counts the flights with
+  ``pre < c <= h1w`` (an alarm already up at onset detects nothing),
 * ``<m>.ep_<s>_in``: per fault-free episode, whether its peak lies in or within
   :data:`PATCH_GUARD_S` of a turbulence patch (the flight's truth), and ``ff_hours_in``:
   the fault-free hours there (false alarms inside / outside patches),
@@ -53,6 +55,11 @@ COMBINE_S = 10.0  #: window over which the residuals' decisions are combined [s]
 H1_KEEP = 4000  #: at most this many H1 samples of g1/g2 kept (Gumbel fit, Section VIII-B)
 SCORES = ("g1", "g2", "g3", "comb")
 PATCH_GUARD_S = 10.0  #: alarms this close to a turbulence patch count as inside it [s]
+#: a score at or above a threshold this long before the onset means the alarm is (still)
+#: up at the onset (the return to normal takes reset_confirm_time = 10 s below it, after
+#: the 10-s combination window): no new alarm, no detection at that threshold [s]
+PRE_ONSET_S = 20.0
+PRE_ONSET = int(round(PRE_ONSET_S / DT))
 
 
 def combined_score(n: np.ndarray, alarm_rule: str, window: int) -> np.ndarray:
@@ -172,6 +179,9 @@ def summarize_method(name: str, t: np.ndarray, scores: dict[str, np.ndarray],
         out[f"{name}.h1_{s}"] = float(x[h1].max()) if h1.any() else np.nan
         if window is not None:
             out[f"{name}.h1w_{s}"] = float(x[window].max()) if window.any() else np.nan
+            first = int(np.argmax(window)) if window.any() else 0
+            pre = x[max(0, first - PRE_ONSET):first]
+            out[f"{name}.pre_{s}"] = float(pre.max()) if pre.size else -np.inf
     edges = rising_edges(alarm)
     out[f"{name}.alarm_t"] = t[edges]
     out[f"{name}.alarm_code"] = (code[edges] if code is not None
