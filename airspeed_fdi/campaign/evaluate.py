@@ -9,6 +9,10 @@ A fault counts as *detected* by a method when it raises an alarm (a rising edge)
 and the end of the flight (``detect_window_s`` after the fault is complete); by a residual when
 ``g_i >= gamma_i`` in that time.  False alarms are the alarm rising edges in fault-free time
 after start-up (fault-free flights and the part of fault flights before onset).
+
+The section-4 figures of issue 13 (per turbulence level and fault group, detection inside the
+goals' windows, ROC, the goal table) are :mod:`airspeed_fdi.campaign.levels`, added to the
+analysis as ``levels`` and ``goal_tables``.
 """
 
 from __future__ import annotations
