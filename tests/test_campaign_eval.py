@@ -388,3 +388,23 @@ def test_calibrate_tail_writes_a_config_the_diagnoser_reads(tiny_campaign, tmp_p
     else:  # the paper's detection: gamma_i = exp of the ln g threshold
         assert math.log(cfg.gamma2) == pytest.approx(cal["statistics"]["g2"]["threshold"])
     assert (tmp_path / "tail_fit.png").stat().st_size > 5000
+
+
+def test_missing_scheme_file_is_a_clear_error(tmp_path, capsys):
+    from airspeed_fdi.cli import main
+
+    f = tmp_path / "c.toml"
+    f.write_text('[evaluate]\n[evaluate.schemes]\nv2 = "models/no_such.toml"\n')
+    assert main(["evaluate", "--out", str(tmp_path / "o"), "--campaign", str(f),
+                 "--workers", "0", "--no-progress"]) == 2
+    assert "schemes: models/no_such.toml: no such diagnoser TOML" in capsys.readouterr().err
+
+
+def test_calibration_runs_v2_with_every_channel_off():
+    from airspeed_fdi.campaign.calibrate import NEVER, calibration_config
+    from airspeed_fdi.config import DiagnoserConfig
+
+    cfg = calibration_config(DiagnoserConfig.from_toml("models/diagnoser_banshee.toml"))
+    assert (cfg.gamma1, cfg.gamma2, cfg.gamma3) == (NEVER, NEVER, NEVER)
+    if hasattr(cfg, "gamma_clog"):
+        assert cfg.gamma_clog == NEVER
