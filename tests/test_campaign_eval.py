@@ -57,6 +57,33 @@ def test_roc_counts_no_detection_when_the_score_was_up_before_onset():
     assert roc_point(ep, 2.0, h1w, 3.1, pre) == (0.5, 0.25)
 
 
+def test_block_maxima_count_runs_of_blocks_reaching_the_threshold():
+    from airspeed_fdi.campaign.roc import crossing_floors
+
+    b = np.array([0.5, 2.0, 2.0, 0.5, 3.0])  # one flight's 60-s block maxima, 1 h
+    f = crossing_floors(b)
+    assert f.tolist() == [-np.inf, 0.5, 2.0, 2.0, 0.5]
+    c = roc_curve(b, 1.0, np.array([]), floors=f)
+    fa = dict(zip(c["threshold"], c["false_alarm_per_hour"], strict=True))
+    assert fa[2.0] == 2.0  # the run of blocks 1-2 and block 4
+    assert fa[3.0] == 1.0
+    assert fa[0.5] == 1.0  # every block reaches 0.5: one run
+    assert roc_point(b, 1.0, np.array([]), 1.5, floors=f)[0] == 2.0
+
+
+def test_score_blocks_cover_every_fault_free_sample():
+    from airspeed_fdi.campaign.runner import score_blocks
+
+    x = np.arange(25.0)
+    ff = np.ones(25, bool)
+    ff[:3] = False
+    patch = np.zeros(25, bool)
+    patch[24] = True
+    m, p = score_blocks(x, ff, patch, block=10)
+    assert m.tolist() == [12.0, 22.0, 24.0]  # the short last block kept
+    assert p.tolist() == [False, False, True]
+
+
 def test_roc_without_fault_free_hours_is_empty():
     assert roc_curve(np.array([1.0]), 0.0, np.array([2.0]))["threshold"] == []
 

@@ -179,12 +179,23 @@ def confusion(items: list[tuple[FlightTask, dict]], method: str) -> dict[str, An
 
 def roc(h0: list[dict], h1: list[dict], method: str, score: str = "comb",
         n: int = 60) -> dict[str, list[float]]:
-    """Detection probability against false alarms per hour, sweeping the threshold."""
-    ep = np.concatenate([np.asarray(r[f"{method}.ep_{score}"], float) for r in h0] or
-                        [np.zeros(0)])
+    """Detection probability against false alarms per hour, sweeping the threshold.
+
+    The combined score's false alarms come from its 60-s block maxima where the flights
+    have them (runs of blocks reaching the threshold, :mod:`airspeed_fdi.campaign.roc`),
+    else, as for g1/g2, from the fault-free episode maxima."""
     hours = sum(float(r["ff_hours"]) for r in h0)
     peaks = np.array([float(r[f"{method}.h1_{score}"]) for r in h1])
     peaks = peaks[np.isfinite(peaks)]
+    if all(f"{method}.bm_{score}" in r for r in h0) and h0:
+        from airspeed_fdi.campaign.roc import crossing_floors, roc_curve
+
+        bm = [np.asarray(r[f"{method}.bm_{score}"], float) for r in h0]
+        curve = roc_curve(np.concatenate(bm), hours, peaks,
+                          floors=np.concatenate([crossing_floors(b) for b in bm]))
+        return {k: curve[k] for k in ("threshold", "false_alarm_per_hour", "p_detect")}
+    ep = np.concatenate([np.asarray(r[f"{method}.ep_{score}"], float) for r in h0] or
+                        [np.zeros(0)])
     values = np.concatenate([ep, peaks, [1.0]])
     values = values[values > 0]
     if values.size == 0 or hours <= 0:

@@ -29,7 +29,14 @@ from typing import Any
 
 import numpy as np
 
-from airspeed_fdi.campaign.roc import FA_GRID, dominates, pd_at_fa, roc_curve, roc_point
+from airspeed_fdi.campaign.roc import (
+    FA_GRID,
+    crossing_floors,
+    dominates,
+    pd_at_fa,
+    roc_curve,
+    roc_point,
+)
 from airspeed_fdi.campaign.stats import (
     binomial_ci,
     poisson_rate_ci,
@@ -166,31 +173,41 @@ def false_alarm_figures(items: list[Item], method: str) -> dict[str, Any]:
 
 
 def _pooled_episodes(items: list[Item], method: str, score: str = "comb"
-                     ) -> tuple[np.ndarray, np.ndarray]:
-    eps, flags = [], []
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(peaks, floors, patch flags) of the fault-free false-alarm candidates: the 60-s block
+    maxima with the previous block's as floor (``bm_``), or the episode maxima (``ep_``,
+    floor -inf) of flights stored without blocks."""
+    eps, floors, flags = [], [], []
     for _, r in items:
-        e = np.asarray(r.get(f"{method}.ep_{score}", []), float)
+        if f"{method}.bm_{score}" in r:
+            e = np.asarray(r[f"{method}.bm_{score}"], float)
+            f = crossing_floors(e)
+            g = np.asarray(r.get(f"{method}.bm_{score}_in", np.zeros(e.size, bool)), bool)
+        else:
+            e = np.asarray(r.get(f"{method}.ep_{score}", []), float)
+            f = np.full(e.size, -np.inf)
+            g = np.asarray(r.get(f"{method}.ep_{score}_in", np.zeros(e.size, bool)), bool)
         eps.append(e)
-        flags.append(np.asarray(r.get(f"{method}.ep_{score}_in", np.zeros(e.size, bool)),
-                                bool))
+        floors.append(f)
+        flags.append(g)
     if not eps:
-        return np.zeros(0), np.zeros(0, bool)
-    return np.concatenate(eps), np.concatenate(flags)
+        return np.zeros(0), np.zeros(0), np.zeros(0, bool)
+    return np.concatenate(eps), np.concatenate(floors), np.concatenate(flags)
 
 
 def level_roc(items: list[Item], flights: list[Item], method: str) -> dict[str, Any]:
     """ROC of one method for one fault group, against the level's fault-free hours (all,
     and the outside-patch part: episodes and hours away from patches)."""
-    ep, inside = _pooled_episodes(items, method)
+    ep, floors, inside = _pooled_episodes(items, method)
     hours = sum(float(r["ff_hours"]) for _, r in items)
     hours_in = sum(float(r.get("ff_hours_in", 0.0)) for _, r in items)
     h1w = np.array([float(r.get(f"{method}.h1w_comb", math.nan)) for _, r in flights])
     pre = np.array([float(r.get(f"{method}.pre_comb", -math.inf)) for _, r in flights])
     out = np.array([not bool(r.get("window_in_patch", False)) for _, r in flights], bool)
-    curve = roc_curve(ep, hours, h1w, pre)
+    curve = roc_curve(ep, hours, h1w, pre, floors)
     curve["pd_at_fa"] = pd_at_fa(curve)
-    curve["shipped"] = list(roc_point(ep, hours, h1w, 1.0, pre))
-    outside = roc_curve(ep[~inside], hours - hours_in, h1w[out], pre[out])
+    curve["shipped"] = list(roc_point(ep, hours, h1w, 1.0, pre, floors))
+    outside = roc_curve(ep[~inside], hours - hours_in, h1w[out], pre[out], floors[~inside])
     outside["pd_at_fa"] = pd_at_fa(outside)
     return {"all": curve, "outside": outside}
 

@@ -5,8 +5,11 @@ scheme: all of its thresholds ``gamma_i`` at once, i.e. ``c`` on the combined sc
 :func:`airspeed_fdi.campaign.runner.scheme_scores`; for a baseline: ``c`` on its trip
 score).  From the summaries alone:
 
-* false alarms at ``c`` = the number of fault-free score episodes whose maximum reaches
-  ``c`` (one alarm per excursion above ``c``, as the latch makes it), per fault-free hour;
+* false alarms at ``c`` = the number of runs of consecutive 60-s fault-free blocks whose
+  score maximum reaches ``c`` (an up-crossing of ``c`` at the blocks' resolution: one
+  alarm per excursion, as the latch makes it; excursions less than a block apart merge),
+  per fault-free hour (the older summaries: the fault-free score episodes above a low
+  level whose maximum reaches ``c``);
 * P_D at ``c`` = the fraction of fault flights whose score reaches ``c`` inside the
   detection window (``h1w``) and was below ``c`` just before the onset (``pre``: else the
   alarm is already up and nothing new is detected).
@@ -31,11 +34,28 @@ FA_GRID = (0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
 MAX_POINTS = 400  #: thresholds kept per curve (exact steps below this, quantiles above)
 
 
+def crossing_floors(block_maxima: np.ndarray) -> np.ndarray:
+    """For one flight's consecutive block maxima b_j: the floor f_j = b_{j-1} (-inf for
+    the first block), so that the runs of blocks reaching a threshold c are the blocks
+    with f_j < c <= b_j (an up-crossing at the blocks' resolution)."""
+    b = np.asarray(block_maxima, float)
+    return np.concatenate([[-np.inf], b[:-1]]) if b.size else np.zeros(0)
+
+
+def _count(peaks: np.ndarray, floors: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """#{k: floors_k < c <= peaks_k} for every c in ``values``."""
+    return ((peaks[None, :] >= values[:, None]) & (floors[None, :] < values[:, None])).sum(
+        axis=1)
+
+
 def roc_curve(episode_maxima: np.ndarray, hours: float, window_maxima: np.ndarray,
-              pre_onset: np.ndarray | None = None) -> dict[str, list[float]]:
+              pre_onset: np.ndarray | None = None, floors: np.ndarray | None = None
+              ) -> dict[str, list[float]]:
     """The ROC of one method: threshold scale c, false alarms per hour and P_D at each c.
 
-    ``episode_maxima``: pooled fault-free episode maxima of the score; ``hours``: their
+    ``episode_maxima``: pooled fault-free episode (or block) maxima of the score, each a
+    false alarm at every c up to it, or only for c above its ``floors`` entry (blocks: the
+    previous block's maximum, :func:`crossing_floors`); ``hours``: their
     fault-free exposure [h]; ``window_maxima``: one score maximum in the detection window
     per fault flight (NaN = no sample in the window: never detected); ``pre_onset``: each
     flight's score maximum just before the onset (a flight counts as detected at ``c`` only
@@ -46,22 +66,25 @@ def roc_curve(episode_maxima: np.ndarray, hours: float, window_maxima: np.ndarra
     which fault-free episodes are not recorded).
     """
     ep = np.asarray(episode_maxima, float)
-    ep = np.sort(ep[np.isfinite(ep)])
+    fl = (np.full(ep.size, -np.inf) if floors is None
+          else np.nan_to_num(np.asarray(floors, float), nan=-np.inf))
+    keep = np.isfinite(ep)
+    ep, fl = ep[keep], fl[keep]
     h1 = np.asarray(window_maxima, float)
     n = h1.size
     h1 = np.where(np.isfinite(h1), h1, -np.inf)
     pre = (np.full(n, -np.inf) if pre_onset is None else
            np.nan_to_num(np.asarray(pre_onset, float), nan=-np.inf))
-    values = np.unique(np.concatenate([ep, h1[np.isfinite(h1)]]))
+    values = np.unique(np.concatenate([ep, fl, h1, pre]))
+    values = values[np.isfinite(values)]
     values = values[values > EPISODE_LEVEL]  # below it episodes are not recorded
     if values.size > MAX_POINTS:
         values = np.unique(np.quantile(values, np.linspace(0, 1, MAX_POINTS)))
     if values.size == 0 or hours <= 0:
         return {"threshold": [], "false_alarm_per_hour": [], "p_detect": [], "hours": hours,
                 "flights": int(n)}
-    fa = (ep.size - np.searchsorted(ep, values, side="left")) / hours
-    hit = (h1[None, :] >= values[:, None]) & (pre[None, :] < values[:, None])
-    pd = hit.sum(axis=1) / n if n else np.full(values.size, np.nan)
+    fa = _count(ep, fl, values) / hours
+    pd = _count(h1, pre, values) / n if n else np.full(values.size, np.nan)
     return {"threshold": values.tolist(), "false_alarm_per_hour": fa.tolist(),
             "p_detect": pd.tolist(), "hours": float(hours), "flights": int(n)}
 
@@ -88,13 +111,15 @@ def dominates(a: dict[str, list[float]], b: dict[str, list[float]],
 
 
 def roc_point(episode_maxima: np.ndarray, hours: float, window_maxima: np.ndarray,
-              scale: float = 1.0, pre_onset: np.ndarray | None = None
-              ) -> tuple[float, float]:
+              scale: float = 1.0, pre_onset: np.ndarray | None = None,
+              floors: np.ndarray | None = None) -> tuple[float, float]:
     """(false alarms per hour, P_D) at one threshold scale (1 = the shipped thresholds)."""
     ep = np.asarray(episode_maxima, float)
+    fl = (np.full(ep.size, -np.inf) if floors is None
+          else np.nan_to_num(np.asarray(floors, float), nan=-np.inf))
     h1 = np.nan_to_num(np.asarray(window_maxima, float), nan=-np.inf)
     pre = (np.full(h1.size, -np.inf) if pre_onset is None else
            np.nan_to_num(np.asarray(pre_onset, float), nan=-np.inf))
-    fa = float(np.sum(ep >= scale)) / hours if hours > 0 else float("nan")
+    fa = float(np.sum((ep >= scale) & (fl < scale))) / hours if hours > 0 else float("nan")
     pd = float(np.mean((h1 >= scale) & (pre < scale))) if h1.size else float("nan")
     return fa, pd

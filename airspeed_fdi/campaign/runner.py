@@ -4,8 +4,13 @@ The summary (a flat dict of small arrays, see :func:`summarize_method`) is all t
 calibrate and evaluate steps need, a few kB per flight however long (stored column-wise per
 batch of flights by :mod:`airspeed_fdi.campaign.store`):
 
-* ``<m>.ep_<s>``: maxima of the fault-free excursions of each normalised score ``s`` (for
-  false-alarm counts and ROC curves at any threshold),
+* ``<m>.ep_<s>``: maxima of the fault-free excursions of each normalised score ``s`` above
+  ``EPISODE_LEVEL`` (false-alarm counts at any threshold when the score falls back below
+  that level between alarms: the paper's scheme),
+* ``<m>.bm_comb``: maxima of the combined score over consecutive 60-s blocks of fault-free
+  time, ``<m>.bm_comb_in`` their patch flags: the ROC's false alarms at any threshold c
+  are the runs of consecutive blocks reaching c (v2 scores rarely fall to 5 % of their
+  threshold, so their episodes merge; the blocks do not),
 * ``<m>.h1_<s>``: the largest normalised score while the fault is present (detection at any
   threshold),
 * ``<m>.cross``: first time each residual's statistic reaches its threshold after onset,
@@ -144,6 +149,21 @@ def statistic_block_maxima(stats: dict[str, np.ndarray], ff: np.ndarray,
             f[:nb * block].reshape(nb, block).any(axis=1))
 
 
+def score_blocks(x: np.ndarray, ff: np.ndarray, patch: np.ndarray | None = None,
+                 block: int = BLOCK) -> tuple[np.ndarray, np.ndarray]:
+    """Maxima of a score over consecutive blocks of ``block`` fault-free samples (the last
+    block may be shorter), and per block whether it touches ``patch``: the ROC's false
+    alarms at any threshold c are the runs of consecutive blocks reaching c
+    (:func:`airspeed_fdi.campaign.roc.crossing_floors`)."""
+    v = np.asarray(x, float)[np.asarray(ff, bool)]
+    f = (np.zeros(v.size, bool) if patch is None
+         else np.asarray(patch, bool)[np.asarray(ff, bool)])
+    if v.size == 0:
+        return np.zeros(0), np.zeros(0, bool)
+    starts = np.arange(0, v.size, block)
+    return np.maximum.reduceat(v, starts), np.logical_or.reduceat(f, starts)
+
+
 def final_codes(code: np.ndarray | None, alarm: np.ndarray, edges: np.ndarray,
                 delay: int) -> np.ndarray:
     """The fault code ``delay`` samples after each alarm edge (the isolation re-evaluated
@@ -176,6 +196,8 @@ def summarize_method(name: str, t: np.ndarray, scores: dict[str, np.ndarray],
         out[f"{name}.ep_{s}"], flags = episode_peaks(x, ff, patch)
         if patch is not None:
             out[f"{name}.ep_{s}_in"] = flags
+        if s == "comb":
+            out[f"{name}.bm_{s}"], out[f"{name}.bm_{s}_in"] = score_blocks(x, ff, patch)
         out[f"{name}.h1_{s}"] = float(x[h1].max()) if h1.any() else np.nan
         if window is not None:
             out[f"{name}.h1w_{s}"] = float(x[window].max()) if window.any() else np.nan
