@@ -164,7 +164,8 @@ def confusion(ev: dict[str, Any], path: Path) -> Path:
 def roc_levels(ev: dict[str, Any], outdir: Path) -> list[Path]:
     """One ROC figure per turbulence level (``roc_<level>.png``): a panel per fault group,
     P_D in the detection window against false alarms per fault-free hour, every method;
-    the marker is the shipped operating point, the grey band the issue's 0.01-1 /h."""
+    the marker is the shipped operating point, the grey band the issue's 0.01-1 /h; each
+    curve is the best P_D with at most that false-alarm rate over the swept thresholds."""
     plt = pyplot()
     paths = []
     for level, res in ev.get("levels", {}).items():
@@ -180,9 +181,14 @@ def roc_levels(ev: dict[str, Any], outdir: Path) -> list[Path]:
                 curve = r["roc"]["all"]
                 if not curve["threshold"]:
                     continue
-                fa = np.maximum(curve["false_alarm_per_hour"], floor)
-                line = ax.step(fa, curve["p_detect"], where="post", color=f"C{j}", label=m,
-                               lw=1.2)[0]
+                # the upper envelope: the best P_D with at most each false-alarm rate (the
+                # raw points are not monotone: lower thresholds merge alarms and put more
+                # flights in alarm before their onset)
+                fa = np.asarray(curve["false_alarm_per_hour"], float)
+                order = np.argsort(fa, kind="stable")
+                fa = np.maximum(fa[order], floor)
+                pd = np.fmax.accumulate(np.asarray(curve["p_detect"], float)[order])
+                line = ax.step(fa, pd, where="post", color=f"C{j}", label=m, lw=1.2)[0]
                 fa1, pd1 = curve["shipped"]
                 ax.plot(max(fa1, floor), pd1, "o", color=line.get_color(), ms=4)
             ax.axvspan(0.01, 1.0, color="0.92", zorder=0)
