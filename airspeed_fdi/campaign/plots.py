@@ -228,10 +228,9 @@ def tail_fit(analysis: dict[str, Any], path: Path) -> Path:
         n = st["n_blocks"]
         surv = (np.arange(m.size) + 1) / n
         ax.plot(m, surv, ".", ms=2, color="0.3", label="blocks")
-        lo_x = st["u"] if "gpd" in st["params"] else (m[-1] if m.size else 0.0)
-        top = max(st["threshold"], st["ci95"][1] if math.isfinite(st["ci95"][1]) else 0.0,
-                  m[0] if m.size else 1.0)
-        grid = np.linspace(min(lo_x, m[-1] if m.size else lo_x), top * 1.05, 200)
+        lo_x = min(st["u"], m[-1]) if m.size else st["u"]
+        top = 1.3 * max(st["threshold"], m[0] if m.size else 1.0)
+        grid = np.linspace(lo_x, top, 300)
         if "gpd" in st["params"]:
             g = st["params"]["gpd"]
             xg = grid[grid >= st["u"]]
@@ -242,11 +241,13 @@ def tail_fit(analysis: dict[str, Any], path: Path) -> Path:
             ax.plot(grid, gumbel_survival(grid, g["mu"], g["beta"]), "C1--", label="Gumbel")
         ax.axhline(st["p_block"], color="k", lw=0.6)
         ax.axvline(st["threshold"], color="C3", lw=1.0, label=f"threshold ({st['model']})")
-        if all(math.isfinite(v) for v in st["ci95"]):
-            ax.axvspan(*st["ci95"], color="C3", alpha=0.15)
+        lo, hi = st["ci95"]
+        if math.isfinite(lo) and math.isfinite(hi):
+            ax.axvspan(lo, min(hi, top), color="C3", alpha=0.15)
+        ax.set_xlim(lo_x, top)
         ax.set_yscale("log")
         ax.set_ylim(st["p_block"] / 3, 1.0)
-        ax.set_title(name, fontsize=9)
+        ax.set_title(f"{name}: {st['threshold']:.3g} [{lo:.3g}, {hi:.3g}]", fontsize=8)
         ax.set_xlabel("60-s block maximum", fontsize=8)
         ax.set_ylabel("P(block max > x)", fontsize=8)
         ax.grid(True, which="both", alpha=0.3)
