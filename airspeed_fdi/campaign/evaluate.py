@@ -9,6 +9,10 @@ A fault counts as *detected* by a method when it raises an alarm (a rising edge)
 and the end of the flight (``detect_window_s`` after the fault is complete); by a residual when
 ``g_i >= gamma_i`` in that time.  False alarms are the alarm rising edges in fault-free time
 after start-up (fault-free flights and the part of fault flights before onset).
+
+The section-4 figures of issue 13 (per turbulence level and fault group, detection inside the
+goals' windows, ROC, the goal table) are :mod:`airspeed_fdi.campaign.levels`, added to the
+analysis as ``levels`` and ``goal_tables``.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from airspeed_fdi.campaign.baselines import BASELINES
+from airspeed_fdi.campaign.levels import analyse_levels, goal_table
 from airspeed_fdi.campaign.spec import EvaluateSpec
 from airspeed_fdi.campaign.stats import binomial_ci, poisson_rate_ci
 from airspeed_fdi.campaign.tasks import FlightTask, scheme_pairs
@@ -32,17 +37,19 @@ FAULT_CODES = {**FAULT_SHORT, FAULT_NONE: "missed"}
 TRUE_CLASSES = ("pitot", "gps", "propulsion")
 P_REQUIRED = 0.95
 #: sizes of the isolation/clog/icing faults: (magnitude, rate); None = the scenario's own
-OTHER_FAULT_SIZE = {"icing": (8.0, 0.5), "gps_bias": (6.0, None), "thrust_loss": (0.4, None)}
+#: (gps_bias and thrust_loss sizes are EvaluateSpec fields)
+OTHER_FAULT_SIZE = {"icing": (8.0, 0.5)}
 
 
 def evaluation_tasks(spec: EvaluateSpec, schemes: dict[str, Any]) -> list[FlightTask]:
-    """All flights of an evaluation campaign."""
+    """All flights of an evaluation campaign (fault flights at every ``fault_turbulence``)."""
     pairs = scheme_pairs(schemes)
     seed = spec.seed0
     tasks = []
 
     def add(**kw: Any) -> None:
         nonlocal seed
+        kw.setdefault("window_s", spec.windows.get(kw["kind"]))
         tasks.append(FlightTask(seed=seed, settle_s=spec.settle_s, schemes=pairs,
                                 backend=spec.backend,
                                 extra=tuple(sorted(spec.scenario.items())), **kw))
@@ -51,22 +58,29 @@ def evaluation_tasks(spec: EvaluateSpec, schemes: dict[str, Any]) -> list[Flight
     for level in spec.turbulence:
         for _ in range(spec.h0_flights_per_level):
             add(kind="h0", duration_s=spec.h0_duration_s, turbulence=level)
-    for size in spec.step_sizes:
-        for _ in range(spec.seeds_per_size):
-            add(kind="step", duration_s=spec.onset_s + spec.detect_window_s,
-                turbulence=spec.fault_turbulence, magnitude=size, onset_s=spec.onset_s)
-    for slope in spec.ramp_slopes:
-        for size in spec.ramp_sizes:
+    for level in spec.fault_turbulence:
+        for size in spec.step_sizes:
             for _ in range(spec.seeds_per_size):
-                add(kind="ramp", duration_s=spec.onset_s + size / slope + spec.detect_window_s,
-                    turbulence=spec.fault_turbulence, magnitude=size, rate=slope,
-                    onset_s=spec.onset_s)
-    for kind in spec.other_faults:
-        magnitude, rate = OTHER_FAULT_SIZE.get(kind, (None, None))
-        for _ in range(spec.flights_per_fault):
-            add(kind=kind, duration_s=spec.other_fault_duration_s,
-                turbulence=spec.fault_turbulence, onset_s=spec.onset_s,
-                magnitude=magnitude, rate=rate)
+                add(kind="step", duration_s=spec.onset_s + spec.detect_window_s,
+                    turbulence=level, magnitude=size, onset_s=spec.onset_s)
+        for slope in spec.ramp_slopes:
+            for size in spec.ramp_sizes:
+                for _ in range(spec.seeds_per_size):
+                    add(kind="ramp",
+                        duration_s=spec.onset_s + size / slope + spec.detect_window_s,
+                        turbulence=level, magnitude=size, rate=slope, onset_s=spec.onset_s)
+        for kind in spec.other_faults:
+            sizes: tuple[tuple[float | None, float | None], ...]
+            if kind == "gps_bias":
+                sizes = tuple((a, None) for a in spec.gps_bias_sizes)
+            elif kind == "thrust_loss":
+                sizes = tuple((a, spec.thrust_loss_rate) for a in spec.thrust_loss_sizes)
+            else:
+                sizes = (OTHER_FAULT_SIZE.get(kind, (None, None)),)
+            for magnitude, rate in sizes:
+                for _ in range(spec.flights_per_fault):
+                    add(kind=kind, duration_s=spec.other_fault_duration_s, turbulence=level,
+                        onset_s=spec.onset_s, magnitude=magnitude, rate=rate)
     return tasks
 
 
@@ -165,12 +179,23 @@ def confusion(items: list[tuple[FlightTask, dict]], method: str) -> dict[str, An
 
 def roc(h0: list[dict], h1: list[dict], method: str, score: str = "comb",
         n: int = 60) -> dict[str, list[float]]:
-    """Detection probability against false alarms per hour, sweeping the threshold."""
-    ep = np.concatenate([np.asarray(r[f"{method}.ep_{score}"], float) for r in h0] or
-                        [np.zeros(0)])
+    """Detection probability against false alarms per hour, sweeping the threshold.
+
+    The combined score's false alarms come from its 60-s block maxima where the flights
+    have them (runs of blocks reaching the threshold, :mod:`airspeed_fdi.campaign.roc`),
+    else, as for g1/g2, from the fault-free episode maxima."""
     hours = sum(float(r["ff_hours"]) for r in h0)
     peaks = np.array([float(r[f"{method}.h1_{score}"]) for r in h1])
     peaks = peaks[np.isfinite(peaks)]
+    if all(f"{method}.bm_{score}" in r for r in h0) and h0:
+        from airspeed_fdi.campaign.roc import crossing_floors, roc_curve
+
+        bm = [np.asarray(r[f"{method}.bm_{score}"], float) for r in h0]
+        curve = roc_curve(np.concatenate(bm), hours, peaks,
+                          floors=np.concatenate([crossing_floors(b) for b in bm]))
+        return {k: curve[k] for k in ("threshold", "false_alarm_per_hour", "p_detect")}
+    ep = np.concatenate([np.asarray(r[f"{method}.ep_{score}"], float) for r in h0] or
+                        [np.zeros(0)])
     values = np.concatenate([ep, peaks, [1.0]])
     values = values[values > 0]
     if values.size == 0 or hours <= 0:
@@ -279,6 +304,11 @@ def analyse_evaluation(results: list[dict[str, Any]], schemes: dict[str, Any],
                              "gamma3": schemes[m].gamma3, "alarm_rule": schemes[m].alarm_rule}
         out["methods"][m] = res
     out["goals"] = goals(out, spec)
+    out["levels"] = analyse_levels(items, methods, list(BASELINES))
+    out["goal_scheme"] = (spec.goal_scheme if spec.goal_scheme in schemes
+                          else next(iter(schemes), ""))
+    out["goal_tables"] = {m: goal_table(out["levels"], m, list(BASELINES))
+                          for m in methods}
     if "paper" in out["methods"]:
         out["paper_comparison"] = paper_comparison(out["methods"]["paper"]["table3"])
     return out
