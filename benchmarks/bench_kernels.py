@@ -10,7 +10,9 @@ times and alternating, a fresh process of each revision (this checkout, the base
 on that telemetry, pinned to one core, after a warm-up (numba caches loaded):
 
 * ``Diagnoser.run`` with the paper's scheme (``DiagnoserConfig()``, null scale "h1") and with
-  ``models/diagnoser_banshee.toml`` ("ours", null scale "refit") [samples per CPU second];
+  "ours": ``models/diagnoser_banshee.toml`` as of the baseline revision (which both
+  revisions read; at c93ed56 null scale "refit"), or ``--ours-config`` [samples per CPU
+  second];
 * the GLRT kernel alone (``glrt_update_into``) on the three prewhitened residuals of each
   scheme's run [CPU microseconds per update].
 
@@ -152,12 +154,13 @@ def residual_streams(saved: Path) -> dict[str, np.ndarray]:
 
 
 def compare(new: Path, old: Path) -> tuple[float, int, int]:
-    """(largest relative difference of Real outputs, values differing at all, values)."""
+    """(largest relative difference of Real outputs, values differing at all, values) over
+    the outputs both revisions have."""
     from airspeed_fdi.signals import BY_NAME
 
     a, b = np.load(new), np.load(old)
     worst, differ, total = 0.0, 0, 0
-    for key in a.files:
+    for key in sorted(set(a.files) & set(b.files)):  # outputs both revisions have
         x, y = a[key], b[key]
         name = key.split(":", 1)[1]
         total += x.size
@@ -238,10 +241,21 @@ def main() -> int:
                    help="git revision of the baseline (default: before this kernel work)")
     p.add_argument("--hours", type=float, default=1.0, help="flight length [h]")
     p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--ours-config", type=Path, default=None,
+                   help="the second scheme's TOML (default: models/diagnoser_banshee.toml of "
+                        "the baseline revision)")
     args = p.parse_args()
+    global OURS
     with tempfile.TemporaryDirectory(prefix="bench_kernels_") as d:
         d = Path(d)
         old_root = unpack_revision(args.baseline_rev, d / "old")
+        if args.ours_config is not None:
+            OURS = args.ours_config.resolve()
+        else:
+            OURS = d / "ours.toml"
+            OURS.write_bytes(subprocess.run(
+                ["git", "-C", str(ROOT), "show", f"{args.baseline_rev}:models/"
+                 "diagnoser_banshee.toml"], check=True, capture_output=True).stdout)
         n = flight(args.hours, d / "flight.npz")
         roots = {"new": ROOT, "baseline": old_root}
         runs: dict[str, list[dict[str, float]]] = {k: [] for k in roots}
