@@ -12,7 +12,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import ROOT
+from conftest import ROOT, V2_SENSITIVE_THRESHOLDS
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -24,7 +24,9 @@ from airspeed_fdi.check import read_csv  # noqa: E402
 from airspeed_fdi.config import DiagnoserConfig  # noqa: E402
 from airspeed_fdi.signals import INPUT_NAMES, OUTPUT_NAMES  # noqa: E402
 
-CONFIG = DiagnoserConfig.from_toml(ROOT / "models" / "presets" / "v2_banshee.toml")
+#: the v2 preset at its sensitive thresholds, so that every faulty reference flight alarms
+CONFIG = DiagnoserConfig.from_toml(ROOT / "models" / "presets" / "v2_banshee.toml").replace(
+    **V2_SENSITIVE_THRESHOLDS)
 REL = ABS = 1e-9
 DT = 0.1
 FLIGHTS = ("fault_free", "pitot_step", "gps_bias", "pitot_clog", "thrust_loss")

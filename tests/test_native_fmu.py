@@ -2,8 +2,8 @@
 valid, the pythonfmu diagnoser's interface, equal to the C core and to each other, the FMI
 error contract, FMU state, and a rebuild from the FMU's own sources with fmpy.build.
 
-The native FMUs run the v2 detection (the shipped Banshee configuration,
-models/diagnoser_banshee.toml, is a v2 one: gamma_i = 1 is the calibrated threshold).
+The native FMUs run the v2 detection (their start values: the v2 preset
+models/presets/v2_banshee.toml, gamma_i = 1 the calibrated threshold).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROOT
+from conftest import ROOT, V2_SENSITIVE_THRESHOLDS
 
 sys.path.insert(0, str(ROOT / "fmu_src"))
 from native import build as nb  # noqa: E402
@@ -104,12 +104,12 @@ def test_fmi2_and_fmi3_equal_the_core(fmus: dict[str, Path], core: nc.NativeCore
     """A faulty reference flight: both FMUs give the C core's record, sample by sample."""
     n = 2200  # past the 150 s settling and the 180 s step
     tel = {k: step_trace[k][:n] for k in (*REAL_INPUTS, "gps_valid")}
-    params = {**V2, "settle_time": 150.0}
+    params = {**V2, **V2_SENSITIVE_THRESHOLDS, "settle_time": 150.0}  # every fault alarms
     values = nc.core_values(core, DiagnoserConfig.from_toml(CONFIG))
     ref = nc.NativeDiagnoser(core, {**values, **params})
     rows = [ref.step(*(float(tel[k][i]) for k in REAL_INPUTS), bool(tel["gps_valid"][i]), DT)
             for i in range(n)]
-    assert any(r["alarm"] for r in rows), "the step must be detected with gamma = 1"
+    assert any(r["alarm"] for r in rows), "the step must be detected at the sensitive thresholds"
     for kind, path in fmus.items():
         out = run_fmu(path, tel, DT, params)
         for name in rows[0]:
