@@ -4,10 +4,13 @@
     python benchmarks/bench_exits.py --runs 5 --fmus AirspeedDiagnoser
 
 Hosts: the ``fmpy simulate`` command, a ``simulate_fmu`` script, a plain ``FMU2Slave`` loop
-(free the instance, as a user's script does), the same loop without freeInstance, and a
-libcosimpy execution.  Each process is fresh (nothing of airspeed_fdi imported before) and
-runs the FMU for 300 s of flight at 0.1 s (past the diagnoser's 150 s settling, so its numba
-kernels run).  Reports, per host and FMU, the exit codes counted (0 = clean, 134 = SIGABRT).
+(free the instance, as a user's script does), the same loop without freeInstance, a
+libcosimpy execution, and the C host of tests/c_host (dlopen + fmi2* calls, as a Modelica
+tool loads an FMU; libpython preloaded) with and without the ``finalizePythonInterpreter()``
+call the README documents.  Each process is fresh (nothing of airspeed_fdi imported before,
+the FMU extracted anew) and runs the FMU for 300 s of flight at 0.1 s (past the diagnoser's
+150 s settling, so its numba kernels run).  Reports, per host and FMU, the exit codes
+counted (0 = clean, 134 = SIGABRT) and the wall time per process.
 """
 
 from __future__ import annotations
@@ -15,10 +18,14 @@ from __future__ import annotations
 import argparse
 import collections
 import os
+import shutil
 import subprocess
 import sys
+import sysconfig
 import tempfile
 import textwrap
+import time
+import zipfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -76,18 +83,112 @@ def command(host: str, fmu: Path, stop: float = 300.0) -> list[str]:
     return [sys.executable, "-c", code, str(fmu), str(INPUT), f"{stop:g}"]
 
 
-HOSTS = ("fmpy simulate", "simulate_fmu", "FMU2Slave", "FMU2Slave (no free)", "libcosimpy")
+C_HOSTS = ("C host", "C host (no finalize)")
+HOSTS = ("fmpy simulate", "simulate_fmu", "FMU2Slave", "FMU2Slave (no free)", "libcosimpy",
+         *C_HOSTS)
+C_HOST_SOURCE = ROOT / "tests" / "c_host" / "fmi2_host.c"
 
 
-def run(fmu: Path, host: str, runs: int, stop: float = 300.0) -> collections.Counter:
-    """Exit codes of ``runs`` fresh processes (a signal N counts as 128 + N)."""
+def libpython() -> Path | None:
+    """This interpreter's shared libpython (a C host preloads it), or None."""
+    libdir, name = sysconfig.get_config_var("LIBDIR"), sysconfig.get_config_var("LDLIBRARY")
+    if not libdir or not name or not name.endswith(".so"):
+        return None
+    path = Path(libdir) / name
+    return path if path.is_file() else None
+
+
+def c_host_available() -> str | None:
+    """None if the C host can run here, else why not."""
+    if not (shutil.which("gcc") or shutil.which("cc")):
+        return "no C compiler (gcc/cc)"
+    if libpython() is None:
+        return "this Python has no shared libpython"
+    return None
+
+
+def compile_c_host(folder: Path) -> Path:
+    """tests/c_host/fmi2_host.c compiled into ``folder``."""
+    exe = folder / "fmi2_host"
+    compiler = shutil.which("gcc") or shutil.which("cc")
+    subprocess.run([compiler, "-std=c99", "-O1", "-Wall", "-o", str(exe), str(C_HOST_SOURCE),
+                    "-ldl"], check=True, capture_output=True, text=True)
+    return exe
+
+
+def c_host_env(no_finalize: bool) -> dict[str, str]:
+    """What a non-Python host needs for a pythonfmu FMU (README), and nothing else."""
+    import scipy
+
+    env = {"LD_PRELOAD": str(libpython()), "PYTHONHOME": sys.base_prefix,
+           "PYTHONPATH": str(Path(scipy.__file__).resolve().parents[1]),
+           "PYTHONNOUSERSITE": "1", "PATH": "/usr/bin:/bin", "HOME": os.environ.get("HOME", "/")}
+    if "NUMBA_CACHE_DIR" in os.environ:
+        env["NUMBA_CACHE_DIR"] = os.environ["NUMBA_CACHE_DIR"]
+    if no_finalize:
+        env["FMI2_HOST_NO_FINALIZE"] = "1"
+    return env
+
+
+def c_host_command(exe: Path, fmu: Path, stop: float, workdir: Path) -> list[str]:
+    """The C host's command line for ``fmu`` (extracted into ``workdir`` anew) over ``stop`` s:
+    the diagnoser's and passthrough's inputs from the fault-free reference, AirframeSim's
+    speed hold on; one real output read back per step."""
+    from fmpy import read_model_description
+
+    md = read_model_description(str(fmu))
+    unzipped = workdir / "fmu"
+    shutil.rmtree(unzipped, ignore_errors=True)
+    with zipfile.ZipFile(fmu) as zf:
+        zf.extractall(unzipped)
+    variables = {v.name: v for v in md.modelVariables}
+    inputs = [v for v in md.modelVariables if v.causality == "input"]
+    reals = [v.name for v in inputs if v.type == "Real"]
+    bools = [v.name for v in inputs if v.type == "Boolean"]
+    out = next(v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real")
+    rows = round(stop / 0.1)
+    if reals:
+        from fmpy.util import read_csv
+
+        data = read_csv(str(INPUT))[:rows]
+        table = [[float(r["time"]), *(float(r[n]) for n in reals), *(int(r[n]) for n in bools)]
+                 for r in data]
+    else:
+        table = [[k * 0.1, *(1 for _ in bools)] for k in range(rows)]
+    (workdir / "in.txt").write_text("".join(" ".join(map(repr, row)) + "\n" for row in table))
+    vrs = [variables[n].valueReference for n in (*reals, *bools, out)]
+    library = unzipped / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
+    return [str(exe), str(library), (unzipped / "resources").as_uri(), md.guid,
+            str(workdir / "in.txt"), str(workdir / "out.txt"), str(len(reals)),
+            str(len(bools)), "1", "0", "0", *map(str, vrs)]
+
+
+def run(fmu: Path, host: str, runs: int, stop: float = 300.0,
+        times: list[float] | None = None,
+        failures: list[str] | None = None) -> collections.Counter:
+    """Exit codes of ``runs`` fresh processes (a signal N counts as 128 + N); the wall time
+    of each is appended to ``times`` and the stderr tail of each non-zero exit to
+    ``failures`` when given."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     codes: collections.Counter = collections.Counter()
     with tempfile.TemporaryDirectory() as cwd:
+        exe = compile_c_host(Path(cwd)) if host in C_HOSTS else None
         for _ in range(runs):
-            proc = subprocess.run(command(host, fmu, stop), capture_output=True, env=env,
-                                  cwd=cwd, timeout=900)
-            codes[proc.returncode if proc.returncode >= 0 else 128 - proc.returncode] += 1
+            if exe is not None:
+                cmd = c_host_command(exe, fmu, stop, Path(cwd))
+                host_env = c_host_env(no_finalize=host == "C host (no finalize)")
+            else:
+                cmd, host_env = command(host, fmu, stop), env
+            start = time.perf_counter()
+            proc = subprocess.run(cmd, capture_output=True, env=host_env, cwd=cwd,
+                                  timeout=900)
+            if times is not None:
+                times.append(time.perf_counter() - start)
+            code = proc.returncode if proc.returncode >= 0 else 128 - proc.returncode
+            codes[code] += 1
+            if code != 0 and failures is not None:
+                failures.append(f"{fmu.name} {host} exit {code}: "
+                                f"{proc.stderr.decode(errors='replace')[-400:]}")
     return codes
 
 
@@ -100,14 +201,34 @@ def main() -> int:
     parser.add_argument("--hosts", nargs="+", default=list(HOSTS), choices=HOSTS)
     parser.add_argument("--stop", type=float, default=300.0, help="simulated time [s]")
     args = parser.parse_args()
-    print(f"{'FMU':20s} {'host':22s} exit codes over {args.runs} fresh processes")
+    hosts = list(args.hosts)
+    why = c_host_available()
+    if why is not None and any(h in C_HOSTS for h in hosts):
+        print(f"skipping the C hosts: {why}")
+        hosts = [h for h in hosts if h not in C_HOSTS]
+    if "libcosimpy" in hosts:
+        try:
+            import libcosimpy  # noqa: F401
+        except ImportError:
+            print("skipping libcosimpy: not installed")
+            hosts.remove("libcosimpy")
+    print(f"{'FMU':20s} {'host':22s} exit codes over {args.runs} fresh processes   "
+          f"s/process (min-max)")
+    failures: list[str] = []
+    total = collections.Counter()
     for name in args.fmus:
         fmu = args.fmu_dir / f"{name}.fmu"
-        for host in args.hosts:
-            codes = run(fmu, host, args.runs, args.stop)
+        for host in hosts:
+            times: list[float] = []
+            codes = run(fmu, host, args.runs, args.stop, times, failures)
+            total.update(codes)
             text = ", ".join(f"{code}: {n}" for code, n in sorted(codes.items()))
-            print(f"{name:20s} {host:22s} {text}", flush=True)
-    return 0
+            print(f"{name:20s} {host:22s} {text:30s} {min(times):.1f}-{max(times):.1f}",
+                  flush=True)
+    print(f"all: {', '.join(f'{code}: {n}' for code, n in sorted(total.items()))}")
+    for text in failures:
+        print(text)
+    return 0 if set(total) <= {0} else 1
 
 
 if __name__ == "__main__":

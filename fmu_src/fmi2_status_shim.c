@@ -72,6 +72,25 @@ EXPORT int airspeed_fdi_report(int status, const char *message) {
     return 0;
 }
 
+/* The exit abort (``corrupted double-linked list``, SIGABRT at exit of the host).
+ * pythonfmu 0.7's exporter holds its interpreter state in a static std::shared_ptr
+ * (``pyState``) and resets it from an ``__attribute__((destructor))`` (onLibraryUnload ->
+ * finalizePythonInterpreter).  At process exit glibc runs the atexit-registered C++ static
+ * destructors first (the shared_ptr frees its 128-byte control block) and the ELF destructors
+ * after (_dl_fini): onLibraryUnload then releases the already destroyed shared_ptr again,
+ * reading and atomically decrementing a use count inside the freed block (valgrind: "Invalid
+ * read ... in finalizePythonInterpreter, 8 bytes inside a block of size 128 free'd ... by
+ * __run_exit_handlers").  When that freed chunk sits in an unsorted bin (tcache full) the
+ * decrement hits its ``bk`` pointer and the next free (libgfortran's exit handler, ...) aborts;
+ * when it went to the tcache, nothing shows: hence an abort in some runs only, and more often
+ * when numba changed the heap's history.  The cure: reset pyState while it is alive, from a
+ * handler registered after pythonfmu's library was loaded (atexit handlers run in reverse
+ * order, so before its static destructor); the static destructor and onLibraryUnload then
+ * find an empty shared_ptr.  In a Python host pythonfmu did not start the interpreter, so this
+ * only joins its idle thread; in a C host it finalises the interpreter pythonfmu started, as
+ * the static destructor would have (a host that called finalizePythonInterpreter itself: no-op). */
+static void finalize_at_exit(void);
+
 static void *load(void) {
     if (lib != NULL) return lib;
     Dl_info info;
@@ -85,6 +104,7 @@ static void *load(void) {
     strcat(path, "_pythonfmu.so");
     lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
     free(path);
+    if (lib != NULL) atexit(finalize_at_exit); /* runs before pythonfmu's static destructors */
     return lib;
 }
 
@@ -271,5 +291,10 @@ STATUS(fmi2GetStringStatus, fmi2String)
  * interpreter pythonfmu started is finalised before the process exits */
 EXPORT void finalizePythonInterpreter(void) {
     void (*fn)(void) = (void (*)(void))sym("finalizePythonInterpreter");
+    if (fn != NULL) fn();
+}
+
+static void finalize_at_exit(void) {
+    void (*fn)(void) = (void (*)(void))dlsym(lib, "finalizePythonInterpreter");
     if (fn != NULL) fn();
 }

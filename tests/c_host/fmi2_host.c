@@ -185,6 +185,8 @@ done:
     fclose(in);
     fclose(out);
     if (c) free_instance(c);
-    if (finalize_python) finalize_python();
+    /* FMI2_HOST_NO_FINALIZE=1: a host that knows nothing of pythonfmu (benchmarks/bench_exits.py) */
+    const char *no_finalize = getenv("FMI2_HOST_NO_FINALIZE");
+    if (finalize_python && !(no_finalize && strcmp(no_finalize, "1") == 0)) finalize_python();
     return rc;
 }
