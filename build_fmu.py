@@ -113,6 +113,9 @@ def _pythonfmu_build(spec: FmuSpec, workdir: Path, config_file: Path | None = No
     if not spec.variable_step:
         cmd.append("--no-variable-step")
     cmd += extra
+    seed = numba_seed(workdir)
+    if seed is not None:  # resources/numba_seed: the compiled kernels (see numba_seed)
+        cmd.append(str(seed))
     if spec.bundle_models:  # resources/models/<aircraft>.toml, where the plant looks for it
         models = workdir / "bundle" / "models"
         models.mkdir(parents=True)
@@ -129,6 +132,44 @@ def _pythonfmu_build(spec: FmuSpec, workdir: Path, config_file: Path | None = No
         raise BuildError(f"{spec.name}: pythonfmu build failed (exit {proc.returncode}):\n"
                          f"{proc.stdout}{proc.stderr}")
     return fmu
+
+
+SEED_CODE = """
+import sys
+from airspeed_fdi import _numba_cache
+_numba_cache.install()
+import airframe_sim_slave, airspeed_diagnoser_slave
+from airspeed_fdi.config import DiagnoserConfig
+airspeed_diagnoser_slave.warm_up(DiagnoserConfig())
+airframe_sim_slave.warm_up()
+print(_numba_cache.cache_root())
+"""
+
+
+def numba_seed(workdir: Path) -> Path | None:
+    """``workdir/numba_seed``: the kernel cache folders of airspeed_fdi/_numba_cache.py
+    (compiled, or loaded, by the slaves' warm-ups in a subprocess, then copied), which every
+    FMU ships so that a new machine loads them at instantiation instead of compiling; None
+    without numba."""
+    env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1",
+               PYTHONPATH=os.pathsep.join(p for p in (str(ROOT), str(FMU_SRC),
+                                                      os.environ.get("PYTHONPATH")) if p))
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return None
+    proc = subprocess.run([sys.executable, "-c", SEED_CODE], capture_output=True, text=True,
+                          env=env, cwd=workdir)
+    if proc.returncode != 0:
+        raise BuildError(f"compiling the numba kernels for the seed failed:\n{proc.stderr}")
+    from airspeed_fdi import _numba_cache
+
+    seed = workdir / _numba_cache.SEED_FOLDER
+    for group in _numba_cache.GROUPS:
+        name = _numba_cache.folder_name(group)
+        shutil.copytree(Path(proc.stdout.strip().splitlines()[-1]) / name, seed / name,
+                        ignore=shutil.ignore_patterns(".*"))
+    return seed
 
 
 def compile_shim(workdir: Path, log: Callable[[str], None] = print) -> bytes | None:

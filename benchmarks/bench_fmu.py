@@ -1,11 +1,15 @@
 """FMU throughput: the diagnoser FMU next to a passthrough FMU with the same interface, and
 the composed two-FMU co-simulation of one flight hour at 10 Hz.
 
-    python benchmarks/bench_fmu.py [--steps 6000] [--hours 1] [--json PATH]
-    python benchmarks/bench_fmu.py --stall-only [--baseline-rev e06e49d]
+    python benchmarks/bench_fmu.py [--steps 6000] [--hours 1] [--baseline-rev c93ed56]
+    python benchmarks/bench_fmu.py --stall-only [--baseline-rev c93ed56]
 
-Goals (issue): the diagnoser FMU at least half the passthrough's steps/s; one flight hour of
-the composed system in under 4 s on one core.  Stall (issue 12): in a fresh plain-fmpy
+Goals (issues 9, 12): the diagnoser FMU at least half the passthrough's steps/s; one flight
+hour of the composed system in under 2 s on one core.  Each side (this checkout, and the
+FMUs of ``--baseline-rev``) runs in its own fresh processes, ``--repeats`` of them,
+alternating (one airspeed_fdi per process, FMI_NOTES trap 2); inside a process the two FMUs
+run in alternating batches, so that their ratio compares neighbouring time windows of this
+shared machine.  Stall (issue 12): in a fresh plain-fmpy
 process, instantiate < 4 s with an empty kernel cache (cold) and < 0.5 s with the user's
 cache filled (warm); the largest single doStep over a flight hour at 10 Hz < 5 ms.
 ``--baseline-rev`` also measures an FMU built from that git revision (the old path).
@@ -55,6 +59,37 @@ def fmu_steps_per_second(path: Path, rows: list[list[float]]) -> float:
     return rates[-1]
 
 
+def interleaved_rates(paths: dict[str, Path], rows: list[list[float]], batches: int,
+                      batch: int = 500) -> dict[str, list[float]]:
+    """steps/s of each FMU in ``batches`` alternating batches of ``batch`` steps (set 8
+    inputs, doStep, get every output), all instances open at once: the FMUs see the same
+    machine load, and a batch ratio compares two neighbouring time windows."""
+    opened = {label: Fmu(path) for label, path in paths.items()}
+    loops = {}
+    try:
+        for label, fmu in opened.items():
+            fmu.__enter__()
+            fmu.initialize()
+            loops[label] = (fmu.writer(list(INPUT_NAMES)), fmu.stepper(),
+                            fmu.reader(fmu.stream_order(OUTPUT_NAMES)))
+        rates: dict[str, list[float]] = {label: [] for label in paths}
+        k = 0
+        for b in range(batches + 1):  # the first round warms up
+            for label, (write, step, read) in loops.items():
+                t0 = time.perf_counter()
+                for j in range(k, k + batch):
+                    write(rows[j % len(rows)])
+                    step(0.1 * j, 0.1)
+                    read()
+                if b:
+                    rates[label].append(batch / (time.perf_counter() - t0))
+            k += batch
+        return rates
+    finally:
+        for fmu in opened.values():
+            fmu.close()
+
+
 def library_steps_per_second(rows: list[list[float]], backend: str) -> float:
     """The same samples through Diagnoser.step directly (no FMI)."""
     from airspeed_fdi.config import DiagnoserConfig
@@ -80,7 +115,7 @@ def library_steps_per_second(rows: list[list[float]], backend: str) -> float:
 
 
 STALL_SCRIPT = r"""
-import sys, time
+import gc, sys, time
 from fmpy import read_model_description, extract
 from fmpy.fmi2 import FMU2Slave
 from fmpy.util import read_csv
@@ -97,17 +132,20 @@ s.instantiate()
 t_inst = time.perf_counter() - t0
 s.setupExperiment(startTime=0.0); s.enterInitializationMode(); s.exitInitializationMode()
 refs = [vr[n] for n in names]
-worst, worst_t, total = 0.0, 0.0, 0.0
+wall, cpu = [0.0] * steps, [0.0] * steps
+gc_steps = set()
+gc.callbacks.append(lambda phase, info: gc_steps.add(k) if phase == "start" else None)
 for k in range(steps):
     s.setReal(refs, rows[k % len(rows)])
-    t0 = time.perf_counter()
+    c0 = time.thread_time(); t0 = time.perf_counter()
     s.doStep(currentCommunicationPoint=0.1 * k, communicationStepSize=0.1)
-    dt = time.perf_counter() - t0
-    total += dt
-    if dt > worst:
-        worst, worst_t = dt, 0.1 * k
+    wall[k] = time.perf_counter() - t0; cpu[k] = time.thread_time() - c0
 s.terminate(); s.freeInstance()
-print(t_inst, worst, worst_t, total / steps)
+def q(v, p):
+    return sorted(v)[min(len(v) - 1, int(p * len(v)))]
+worst = max(range(steps), key=wall.__getitem__)
+print(t_inst, wall[worst], 0.1 * worst, sum(wall) / steps, q(wall, 0.5), q(wall, 0.99),
+      q(cpu, 0.5), q(cpu, 0.99), max(cpu), cpu[worst], len(gc_steps))
 """
 
 
@@ -119,20 +157,26 @@ def stall(fmu: Path, cache: Path, steps: int) -> dict[str, float]:
     out = subprocess.run([sys.executable, "-c", STALL_SCRIPT, str(fmu), str(TRACE),
                           str(steps)], capture_output=True, text=True, env=env, check=True,
                          cwd=tempfile.gettempdir())
-    inst, worst, worst_t, mean = map(float, out.stdout.split()[-4:])
+    (inst, worst, worst_t, mean, p50, p99, cpu50, cpu99, cpu_max, cpu_at_worst,
+     gcs) = map(float, out.stdout.split()[-11:])
     return {"instantiate_s": inst, "max_do_step_ms": 1e3 * worst, "max_do_step_at_s": worst_t,
-            "mean_do_step_ms": 1e3 * mean}
+            "mean_do_step_ms": 1e3 * mean, "p50_do_step_ms": 1e3 * p50,
+            "p99_do_step_ms": 1e3 * p99, "cpu_p50_do_step_ms": 1e3 * cpu50,
+            "cpu_p99_do_step_ms": 1e3 * cpu99, "cpu_max_do_step_ms": 1e3 * cpu_max,
+            "cpu_of_max_do_step_ms": 1e3 * cpu_at_worst, "gc_runs": gcs}
 
 
-def build_revision(rev: str, dest: Path) -> Path:
-    """The diagnoser FMU built from git revision ``rev`` (the baseline)."""
+def build_revision(rev: str, dest: Path,
+                   names: tuple[str, ...] = ("AirspeedDiagnoser",)) -> Path:
+    """The FMUs ``names`` built from git revision ``rev`` (the baseline) into ``dest``;
+    returns the diagnoser's path."""
     src = dest / "src"
     src.mkdir(parents=True)
     archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev], capture_output=True,
                              check=True).stdout
     subprocess.run(["tar", "-x", "-C", str(src)], input=archive, check=True)
     subprocess.run([sys.executable, str(src / "build_fmu.py"), "--dest", str(dest), "--no-ssp",
-                    "--only", "AirspeedDiagnoser"], check=True, capture_output=True,
+                    "--only", *names], check=True, capture_output=True,
                    cwd=str(src), env={**os.environ, "PYTHONPATH": str(src)})
     return dest / "AirspeedDiagnoser.fmu"
 
@@ -157,7 +201,15 @@ def print_stall(name: str, figures: dict[str, list[float]]) -> None:
         print(f"    {label}: instantiate {rng(f'{label}_instantiate_s', '.2f')} s, "
               f"largest doStep {rng(f'{label}_max_do_step_ms', '.1f')} ms "
               f"(at t = {', '.join(f'{t:g}' for t in figures[f'{label}_max_do_step_at_s'])} "
-              f"s), mean {rng(f'{label}_mean_do_step_ms', '.3f')} ms")
+              f"s; its CPU time {rng(f'{label}_cpu_of_max_do_step_ms', '.2f')} ms), "
+              f"mean {rng(f'{label}_mean_do_step_ms', '.3f')} ms")
+        print(f"      wall p50 {rng(f'{label}_p50_do_step_ms', '.3f')} p99 "
+              f"{rng(f'{label}_p99_do_step_ms', '.3f')} max "
+              f"{rng(f'{label}_max_do_step_ms', '.2f')} ms; CPU (thread time) p50 "
+              f"{rng(f'{label}_cpu_p50_do_step_ms', '.3f')} p99 "
+              f"{rng(f'{label}_cpu_p99_do_step_ms', '.3f')} max "
+              f"{rng(f'{label}_cpu_max_do_step_ms', '.2f')} ms; gc runs "
+              f"{rng(f'{label}_gc_runs', '.0f')}")
 
 
 def composed_flight(fmu_dir: Path, hours: float) -> dict[str, float]:
@@ -187,7 +239,10 @@ def main() -> int:
                         help="doSteps per stall run (36000 = a flight hour at 10 Hz)")
     parser.add_argument("--repeats", type=int, default=2, help="stall runs per case")
     parser.add_argument("--baseline-rev", default=None,
-                        help="also measure the diagnoser FMU of this git revision")
+                        help="also measure the FMUs of this git revision (the old path)")
+    parser.add_argument("--batches", type=int, default=12,
+                        help="alternating 500-step batches per FMU and process")
+    parser.add_argument("--measure", type=Path, default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
@@ -210,45 +265,76 @@ def main() -> int:
         if args.json:
             args.json.write_text(json.dumps(figures, indent=2) + "\n")
         return 0
-    data = read_csv(TRACE)
-    base = [[float(data[n][k]) for n in INPUT_NAMES] for k in range(data["time"].size)]
-    rows = (base * (args.steps // len(base) + 1))[:args.steps]
+    if args.measure is not None:  # one side of the comparison, in its own process
+        print(json.dumps(measure(args.measure, args.steps, args.hours, args.batches)))
+        return 0
     with tempfile.TemporaryDirectory() as tmp:
         env = {**os.environ, "PYTHONPATH": os.pathsep.join(
             p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p)}
         subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--dest", tmp, "--no-ssp",
-                        "--only", "AirspeedDiagnoser", "AirframeSim", "Passthrough"],
-                       check=True, capture_output=True, env=env)
-        fmus = Path(tmp)
-        figures = {
-            "passthrough_fmu_steps_per_s": fmu_steps_per_second(fmus / "Passthrough.fmu", rows),
-            "diagnoser_fmu_steps_per_s": fmu_steps_per_second(fmus / "AirspeedDiagnoser.fmu",
-                                                              rows),
-            "diagnoser_library_reference_glrt_steps_per_s":
-                library_steps_per_second(rows, "reference"),
-            "diagnoser_library_numba_glrt_steps_per_s": library_steps_per_second(rows, "auto"),
-        }
-        figures["ratio_diagnoser_to_passthrough"] = (figures["diagnoser_fmu_steps_per_s"]
-                                                     / figures["passthrough_fmu_steps_per_s"])
-        flight = composed_flight(fmus, args.hours)
-    figures.update({f"composed_{k}": v for k, v in flight.items()})
-    figures["machine"] = f"{platform.processor() or platform.machine()}, " \
-                         f"Python {platform.python_version()}, 1 core"
-    print(f"FMU throughput ({args.steps} steps of {TRACE.name}, one core)")
-    print(f"  {'passthrough FMU':<38} {figures['passthrough_fmu_steps_per_s']:>10.0f} steps/s")
-    print(f"  {'diagnoser FMU':<38} {figures['diagnoser_fmu_steps_per_s']:>10.0f} steps/s "
-          f"({figures['ratio_diagnoser_to_passthrough']:.2f} x passthrough; goal >= 0.5)")
-    print(f"  {'diagnoser library, numpy GLRT (no numba)':<38} "
-          f"{figures['diagnoser_library_reference_glrt_steps_per_s']:>10.0f} steps/s")
-    print(f"  {'diagnoser library, numba GLRT':<38} "
-          f"{figures['diagnoser_library_numba_glrt_steps_per_s']:>10.0f} steps/s")
-    print(f"composed AirframeSim + AirspeedDiagnoser, {args.hours:g} h at 10 Hz "
-          f"({flight['steps']} steps)")
-    print(f"  initialise {flight['initialize_s']:.2f} s + steps {flight['stepping_s']:.2f} s "
-          f"= {flight['total_s']:.2f} s ({flight['steps_per_s']:.0f} steps/s; goal < 4 s)")
+                        "--only", *SYSTEM_FMUS], check=True, capture_output=True, env=env)
+        sides = {"this checkout": Path(tmp)}
+        if args.baseline_rev:
+            sides[f"baseline {args.baseline_rev}"] = build_revision(
+                args.baseline_rev, Path(tmp) / "base", SYSTEM_FMUS).parent
+        runs: dict[str, list[dict]] = {label: [] for label in sides}
+        for _ in range(args.repeats):  # alternating, each in a fresh process
+            for label, fmu_dir in sides.items():
+                out = subprocess.run([sys.executable, __file__, "--measure", str(fmu_dir),
+                                      "--steps", str(args.steps), "--hours", str(args.hours),
+                                      "--batches", str(args.batches)], check=True,
+                                     capture_output=True, text=True, env=env)
+                runs[label].append(json.loads(out.stdout.splitlines()[-1]))
+    print(f"FMU throughput: {args.batches} alternating batches of 500 steps of {TRACE.name} "
+          f"per process, {args.repeats} processes per side, one core; ranges over processes "
+          f"of the per-process median")
+    figures: dict[str, object] = {"machine": f"{platform.processor() or platform.machine()}, "
+                                             f"Python {platform.python_version()}, 1 core"}
+    for label, results in runs.items():
+        def rng(key: str, fmt: str = ".0f", results: list[dict] = results) -> str:
+            v = [r[key] for r in results]
+            return f"{min(v):{fmt}}-{max(v):{fmt}}"
+        print(f"  {label}")
+        print(f"    passthrough FMU {rng('passthrough_fmu_steps_per_s')} steps/s, diagnoser FMU "
+              f"{rng('diagnoser_fmu_steps_per_s')} steps/s: ratio "
+              f"{rng('ratio_diagnoser_to_passthrough', '.2f')} (goal >= 0.5; per batch pair "
+              f"{min(r['ratio_batch_min'] for r in results):.2f}-"
+              f"{max(r['ratio_batch_max'] for r in results):.2f})")
+        print(f"    diagnoser library (Diagnoser.step) "
+              f"{rng('diagnoser_library_numba_glrt_steps_per_s')} steps/s")
+        print(f"    composed AirframeSim + AirspeedDiagnoser, {args.hours:g} h at 10 Hz: "
+              f"initialise {rng('composed_initialize_s', '.2f')} s + steps "
+              f"{rng('composed_stepping_s', '.2f')} s = {rng('composed_total_s', '.2f')} s "
+              f"(goal < 2 s)")
+        figures[label] = results
     if args.json:
         args.json.write_text(json.dumps(figures, indent=2) + "\n")
     return 0
+
+
+SYSTEM_FMUS = ("AirspeedDiagnoser", "AirframeSim", "Passthrough")
+
+
+def measure(fmu_dir: Path, steps: int, hours: float, batches: int) -> dict[str, float]:
+    """The throughput figures of the FMUs in ``fmu_dir`` (this process loads only them)."""
+    import statistics
+
+    data = read_csv(TRACE)
+    base = [[float(data[n][k]) for n in INPUT_NAMES] for k in range(data["time"].size)]
+    rows = (base * (steps // len(base) + 1))[:steps]
+    rates = interleaved_rates({"passthrough": fmu_dir / "Passthrough.fmu",
+                               "diagnoser": fmu_dir / "AirspeedDiagnoser.fmu"}, rows, batches)
+    ratios = [d / p for d, p in zip(rates["diagnoser"], rates["passthrough"], strict=True)]
+    figures = {
+        "passthrough_fmu_steps_per_s": statistics.median(rates["passthrough"]),
+        "diagnoser_fmu_steps_per_s": statistics.median(rates["diagnoser"]),
+        "ratio_diagnoser_to_passthrough": statistics.median(ratios),
+        "ratio_batch_min": min(ratios), "ratio_batch_max": max(ratios),
+        "diagnoser_library_numba_glrt_steps_per_s": library_steps_per_second(rows, "auto"),
+    }
+    flight = composed_flight(fmu_dir, hours)
+    figures.update({f"composed_{k}": v for k, v in flight.items()})
+    return figures
 
 
 if __name__ == "__main__":

@@ -1,4 +1,5 @@
-"""AirframeSim.fmu: FMI 2.0 co-simulation adapter over :class:`airspeed_fdi.plant.AircraftSim`.
+"""AirframeSim.fmu: FMI 2.0 co-simulation adapter over :class:`airspeed_fdi.plant.AircraftSim`
+(its compiled step, :class:`~airspeed_fdi.plant.compiled_sim.CompiledAircraftSim`, with numba).
 
 Its parameters are the scalar fields of a scenario's [flight] [wind] [autopilot] [fault]
 tables, named ``table.field`` (the scenario's override keys), plus ``aircraft``, a model
@@ -49,6 +50,38 @@ def scenario_from_parameters(values: dict[str, Any],
     return Scenario.from_dict(data, source="AirframeSim parameters", models_dir=models_dir)
 
 
+def make_sim(scenario: Scenario) -> Any:
+    """The step-able flight: :class:`CompiledAircraftSim` (each step one compiled call,
+    bit-identical to :class:`AircraftSim`, several times faster) when the scenario's backend
+    resolves to numba, else the :class:`AircraftSim` step loop (a host without numba)."""
+    from airspeed_fdi.plant import backend
+    from airspeed_fdi.plant.flight import AircraftSim
+
+    if backend.resolve(scenario.flight.backend) == "numba":
+        from airspeed_fdi.plant.compiled_sim import CompiledAircraftSim
+
+        return CompiledAircraftSim(scenario)
+    return AircraftSim(scenario)
+
+
+def warm_up(models_dir: Path | None = None) -> None:
+    """Two samples of a default flight: numba compiles (or loads from the kernel cache,
+    ``airspeed_fdi/_numba_cache.py``, keyed by the content of the plant's sources) the
+    dynamics a step runs."""
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        pass  # the plant's Python backend: nothing to compile
+    else:
+        from airspeed_fdi import _numba_cache
+
+        _numba_cache.install()  # before the plant's functions are compiled
+    sim = make_sim(scenario_from_parameters({v.name: v.start for v in PARAMETERS},
+                                            models_dir))
+    sim.step(True)
+    sim.step(False)
+
+
 class AirframeSim(GuardedSlave, Fmi2Slave):
     author = "airspeed-fdi"
     description = ("Fixed-wing UAV (Banshee-class) flight simulation: 6-DOF-reduced dynamics, "
@@ -67,12 +100,7 @@ class AirframeSim(GuardedSlave, Fmi2Slave):
             compile_off_the_call_stack(self._warm_up)
 
     def _warm_up(self) -> None:
-        """One sample of a default flight: numba compiles (or loads) the dynamics."""
-        from airspeed_fdi.plant.flight import AircraftSim  # its import loads the kernels
-
-        sim = AircraftSim(scenario_from_parameters({v.name: v.start for v in PARAMETERS},
-                                                   self._models_dir()))
-        sim.step(True)
+        warm_up(self._models_dir())
 
     def _models_dir(self) -> Path | None:
         """This FMU's own aircraft models: the plant's default folder is beside the
@@ -86,9 +114,7 @@ class AirframeSim(GuardedSlave, Fmi2Slave):
     def initialize(self) -> None:
         scenario = scenario_from_parameters({v.name: getattr(self, v.name) for v in PARAMETERS},
                                             self._models_dir())
-        from airspeed_fdi.plant.flight import AircraftSim
-
-        self.sim = AircraftSim(scenario)
+        self.sim = make_sim(scenario)
         self._publish(self.sim.sample)
 
     def advance(self, current_time: float, step_size: float) -> None:

@@ -16,6 +16,7 @@ numpy reference otherwise (the two agree to about 1e-14 relative); the kernels a
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 import operator
 from pathlib import Path
@@ -43,6 +44,7 @@ DEFAULTS_FILE = "airspeed_fdi_diagnoser_defaults.toml"
 #: 1000, so its derived output interval is 0.4 s here; the inputs being discrete, it also
 #: steps to every change of an input, i.e. at each 0.1 s telemetry sample (fmu_src/README.md)
 STOP_TIME = 300.1
+_POSITIONAL = False  #: set at initialisation (``_positional_inputs``)
 
 
 def diagnoser_class() -> type:
@@ -52,6 +54,13 @@ def diagnoser_class() -> type:
     from airspeed_fdi.diagnoser import Diagnoser
 
     return Diagnoser
+
+
+def _positional_inputs() -> bool:
+    """``Diagnoser.step_values`` takes the inputs in INPUT_NAMES order, then ``dt``: the step
+    can pass them by position (saves a dict and a keyword call per step)."""
+    params = tuple(inspect.signature(diagnoser_class().step_values).parameters)
+    return params[1:] == (*INPUT_NAMES, "dt")
 
 
 def default_config(resources: str | None) -> DiagnoserConfig:
@@ -101,6 +110,8 @@ class AirspeedDiagnoser(GuardedSlave, Fmi2Slave):
     license = "MIT"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=STOP_TIME, step_size=0.1)
     state_attributes = ("diagnoser",)
+    _last_step = math.nan  #: the last communication step [s] and its sample time [s]
+    _last_dt = math.nan
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
@@ -117,6 +128,8 @@ class AirspeedDiagnoser(GuardedSlave, Fmi2Slave):
             config = DiagnoserConfig(**values)
         except ValueError as exc:  # the message names the parameter and the bound
             raise ValueError(f"invalid parameter: {exc}") from None
+        global _POSITIONAL
+        _POSITIONAL = _positional_inputs()
         self.diagnoser = diagnoser_class()(config)
 
     def tune(self, changes: dict[str, object]) -> None:
@@ -139,6 +152,11 @@ class AirspeedDiagnoser(GuardedSlave, Fmi2Slave):
         if not (step_size > 0.0 and math.isfinite(step_size)):
             raise StepRefused(f"the communication step must be a positive number of "
                               f"seconds (the sample time), got {step_size!r}")
-        inputs = dict(zip(INPUT_NAMES, _INPUTS(self), strict=True))  # the inputs by name
-        values = self.diagnoser.step_values(**inputs, dt=sample_time(step_size))
+        if step_size != self._last_step:  # the rounding of sample_time, once per step size
+            self._last_step, self._last_dt = step_size, sample_time(step_size)
+        if _POSITIONAL:
+            values = self.diagnoser.step_values(*_INPUTS(self), self._last_dt)
+        else:  # the inputs by name
+            values = self.diagnoser.step_values(**dict(zip(INPUT_NAMES, _INPUTS(self),
+                                                           strict=True)), dt=self._last_dt)
         self.__dict__.update(zip(OUTPUT_NAMES, values, strict=True))  # the outputs by name

@@ -8,6 +8,7 @@ small count per host kind on every run.
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 import textwrap
@@ -19,9 +20,10 @@ from conftest import ROOT, project_env
 REF = ROOT / "tests" / "reference"
 
 
-def run_script(code: str, *args: str, timeout: float = 300.0) -> subprocess.CompletedProcess:
+def run_script(code: str, *args: str, timeout: float = 300.0,
+               env_extra: dict[str, str] | None = None) -> subprocess.CompletedProcess:
     """Run ``code`` in a fresh interpreter that has not imported airspeed_fdi."""
-    env = project_env()
+    env = project_env(**(env_extra or {}))
     env.pop("PYTHONPATH", None)
     return subprocess.run([sys.executable, "-c", textwrap.dedent(code), *args],
                           capture_output=True, text=True, timeout=timeout, env=env,
@@ -152,18 +154,105 @@ def test_airframe_twice_per_process(airframe_fmu: Path) -> None:
     assert proc.stdout.split().count("201") == 3, proc.stdout
 
 
-@pytest.mark.parametrize("host", ["fmpy simulate", "simulate_fmu", "FMU2Slave",
-                                  "FMU2Slave (no free)", "libcosimpy"])
-def test_hosts_exit_cleanly(host: str, diagnoser_fmu: Path, airframe_fmu: Path) -> None:
-    """A few fresh processes per host kind and FMU exit 0 (50 each: bench_exits.py).  20 s
-    of flight: the diagnoser's kernels are compiled and run by the instantiate warm-up."""
+def bench_exits() -> object:
     sys.path.insert(0, str(ROOT / "benchmarks"))
     try:
-        from bench_exits import run
+        import bench_exits
     finally:
         sys.path.pop(0)
+    return bench_exits
+
+
+@pytest.mark.parametrize("host", ["fmpy simulate", "simulate_fmu", "FMU2Slave",
+                                  "FMU2Slave (no free)", "libcosimpy", "C host (no finalize)"])
+def test_hosts_exit_cleanly(host: str, diagnoser_fmu: Path, airframe_fmu: Path) -> None:
+    """A few fresh processes per host kind and FMU exit 0 (50 each: bench_exits.py).  20 s
+    of flight: the diagnoser's kernels are compiled and run by the instantiate warm-up.
+    The cause of the former 1-in-50 aborts is tested deterministically below (valgrind)."""
+    bench = bench_exits()
     if host == "libcosimpy":
         pytest.importorskip("libcosimpy")
+    if host.startswith("C host") and bench.c_host_available():
+        pytest.skip(bench.c_host_available())
     for fmu, runs in ((diagnoser_fmu, 2), (airframe_fmu, 1)):
-        codes = run(fmu, host, runs, stop=20.0)
-        assert codes == {0: runs}, (fmu.name, host, dict(codes))
+        failures: list[str] = []
+        codes = bench.run(fmu, host, runs, stop=20.0, failures=failures)
+        assert codes == {0: runs}, (fmu.name, host, dict(codes), failures)
+
+
+@pytest.mark.slow
+def test_exit_path_has_no_invalid_memory_access(passthrough_fmu: Path, tmp_path: Path) -> None:
+    """The exit abort's cause, deterministically: pythonfmu 0.7 resets its static interpreter
+    state (a std::shared_ptr) from an ELF destructor after the C++ static destructor already
+    freed it, a use-after-free at every exit that aborts only when the freed chunk's
+    neighbours make glibc notice (1 in 50 runs here).  valgrind sees the access every time;
+    with the status shim's exit handler there is none.  The passthrough FMU (no numba: fast
+    under valgrind) has the same binary and the same exit path as the others."""
+    import shutil
+
+    if shutil.which("valgrind") is None:
+        pytest.skip("valgrind not installed")
+    code = bench_exits().command("FMU2Slave", passthrough_fmu, 2.0)
+    log = tmp_path / "valgrind.log"
+    env = project_env(PYTHONMALLOC="malloc")
+    env.pop("PYTHONPATH", None)
+    proc = subprocess.run(["valgrind", "--error-exitcode=0", f"--log-file={log}",
+                           "--num-callers=12", *code], capture_output=True, text=True,
+                          timeout=600, env=env, cwd=str(tmp_path))
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    records = valgrind_records(log.read_text())
+    assert any("ERROR SUMMARY" in r for r in records)  # valgrind ran to the end
+    bad = [r for r in records if r.startswith("Invalid")
+           and ("_pythonfmu.so" in r or "finalizePythonInterpreter" in r)]
+    assert not bad, "invalid access in pythonfmu's exporter:\n" + "\n\n".join(bad)[:4000]
+
+
+def valgrind_records(text: str) -> list[str]:
+    """valgrind's log as its records (the lines between two empty ``==pid==`` lines), without
+    the ``==pid==`` prefixes."""
+    records, current = [], []
+    for line in text.splitlines():
+        body = re.sub(r"^==\d+== ?", "", line)
+        if body.strip():
+            current.append(body)
+        elif current:
+            records.append("\n".join(current))
+            current = []
+    if current:
+        records.append("\n".join(current))
+    return records
+
+
+def test_fmus_ship_the_compiled_kernels_and_load_them(diagnoser_fmu: Path, airframe_fmu: Path,
+                                                      tmp_path: Path) -> None:
+    """A machine with an empty kernel cache (a fresh NUMBA_CACHE_DIR) instantiates both FMUs
+    without compiling: the kernels come from the seed in resources/numba_seed (loaded, not
+    compiled: numba's dispatcher statistics), and the user's cache is filled from it."""
+    pytest.importorskip("numba")
+    proc = run_script("""
+        import sys, shutil
+        from fmpy import read_model_description, extract
+        from fmpy.fmi2 import FMU2Slave
+        for fmu in sys.argv[1:3]:
+            md = read_model_description(fmu)
+            d = extract(fmu)
+            s = FMU2Slave(guid=md.guid, unzipDirectory=d,
+                          modelIdentifier=md.coSimulation.modelIdentifier, instanceName="a")
+            s.instantiate(); s.setupExperiment(startTime=0.0)
+            s.enterInitializationMode(); s.exitInitializationMode()
+            s.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.1)
+            s.terminate(); s.freeInstance()
+        from numba.core.registry import CPUDispatcher
+        import gc
+        hits = misses = 0
+        for obj in gc.get_objects():
+            if isinstance(obj, CPUDispatcher) and "airspeed_fdi" in obj.py_func.__module__:
+                hits += sum(obj.stats.cache_hits.values())
+                misses += sum(obj.stats.cache_misses.values())
+        print("hits", hits, "misses", misses)
+    """, str(diagnoser_fmu), str(airframe_fmu), env_extra={"NUMBA_CACHE_DIR": str(tmp_path)})
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    hits, misses = (int(w) for w in proc.stdout.split()[1::2])
+    assert misses == 0 and hits >= 3, proc.stdout
+    folders = sorted(p.name.rsplit("-", 1)[0] for p in tmp_path.iterdir())
+    assert folders == ["airspeed_fdi", "airspeed_fdi-plant"], folders
