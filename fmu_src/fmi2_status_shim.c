@@ -88,8 +88,15 @@ EXPORT int airspeed_fdi_report(int status, const char *message) {
  * order, so before its static destructor); the static destructor and onLibraryUnload then
  * find an empty shared_ptr.  In a Python host pythonfmu did not start the interpreter, so this
  * only joins its idle thread; in a C host it finalises the interpreter pythonfmu started, as
- * the static destructor would have (a host that called finalizePythonInterpreter itself: no-op). */
-static void finalize_at_exit(void);
+ * the static destructor would have (a host that called finalizePythonInterpreter itself: no-op).
+ * That interpreter must be finalised before the C++ static destructors of the libraries it
+ * loaded (llvmlite's LLVM, numpy's and scipy's): they registered theirs after the exporter was
+ * loaded, so they would run first and Py_Finalize would then call into destroyed LLVM state
+ * (measured: SIGSEGV at exit of a C host after AirframeSim).  The handler is therefore
+ * registered again after fmi2Instantiate (the slave's imports and kernel warm-up are done by
+ * then) and in fmi2FreeInstance: the latest registration runs first, the others find nothing
+ * left to do. */
+static void finalize_at_exit_later(void);
 
 static void *load(void) {
     if (lib != NULL) return lib;
@@ -104,7 +111,12 @@ static void *load(void) {
     strcat(path, "_pythonfmu.so");
     lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
     free(path);
-    if (lib != NULL) atexit(finalize_at_exit); /* runs before pythonfmu's static destructors */
+    if (lib != NULL) {
+        /* this library stays loaded too (as the exporter does): its exit handlers must run at
+         * process exit, not when a host unloads the FMU and may load it again */
+        dlopen(info.dli_fname, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE);
+        finalize_at_exit_later();
+    }
     return lib;
 }
 
@@ -158,6 +170,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
     int failed = s->inner == NULL || reported >= fmi2Error;
     current = outer;
     reported = saved;
+    finalize_at_exit_later(); /* after the slave's imports (see finalize_at_exit_later) */
     if (failed) {
         if (s->inner != NULL) {
             void (*free_inner)(fmi2Component) = (void (*)(fmi2Component))sym("fmi2FreeInstance");
@@ -180,6 +193,7 @@ EXPORT void fmi2FreeInstance(fmi2Component c) {
     current = outer;
     free(s->name);
     free(s);
+    finalize_at_exit_later();
 }
 
 EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n,
@@ -298,3 +312,5 @@ static void finalize_at_exit(void) {
     void (*fn)(void) = (void (*)(void))dlsym(lib, "finalizePythonInterpreter");
     if (fn != NULL) fn();
 }
+
+static void finalize_at_exit_later(void) { atexit(finalize_at_exit); }

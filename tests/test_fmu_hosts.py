@@ -168,7 +168,10 @@ def bench_exits() -> object:
 def test_hosts_exit_cleanly(host: str, diagnoser_fmu: Path, airframe_fmu: Path) -> None:
     """A few fresh processes per host kind and FMU exit 0 (50 each: bench_exits.py).  20 s
     of flight: the diagnoser's kernels are compiled and run by the instantiate warm-up.
-    The cause of the former 1-in-50 aborts is tested deterministically below (valgrind)."""
+    The C host that does not call finalizePythonInterpreter() is the deterministic case of
+    the former exit abort: with pythonfmu's own exit path (the FMUs of c93ed56) the
+    diagnoser's host aborted in 5 of 5 runs (``free(): corrupted unsorted chunks``); the
+    Python hosts aborted in about 1 of 50 (valgrind test below)."""
     bench = bench_exits()
     if host == "libcosimpy":
         pytest.importorskip("libcosimpy")
