@@ -95,12 +95,14 @@ def compile_off_the_call_stack(fn: Any, *args: Any) -> Any:
     its exception).
 
     Used for the warm-up that makes numba compile (or load) the library's kernels at
-    instantiation.  Measured (fresh processes, fmpy FMU2Slave host, instantiate + free):
-    numba compiling inside the pythonfmu call that instantiates the slave left the host's
-    heap corrupted, and the process aborted at exit with ``corrupted double-linked list``
-    in 7 of 10 runs (with a one-line ``numba.njit`` function in the slave's __init__ too,
-    2 of 8; without any numba compilation 0 of 8); the same warm-up in a Python thread:
-    0 of 10.  The kernels, once compiled, run in the host's thread without harm.
+    instantiation.  It was introduced against the exit abort (``corrupted double-linked
+    list``), which came less often with the compile in a thread (7 of 10 FMU2Slave
+    processes aborted with it inside pythonfmu's call, 0 of 10 in a thread), probably
+    because the compile's allocations then went to another malloc arena.  The abort's cause
+    turned out to be pythonfmu's exit path (a use-after-free at every exit, see
+    fmi2_status_shim.c), fixed in the shim; the thread is kept because it keeps numba's
+    compiler off pythonfmu's call stack at no cost.  The kernels, once compiled, run in the
+    host's thread.
     """
     import threading
 
