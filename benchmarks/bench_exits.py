@@ -163,6 +163,40 @@ def c_host_command(exe: Path, fmu: Path, stop: float, workdir: Path) -> list[str
             str(len(bools)), "1", "0", "0", *map(str, vrs)]
 
 
+def round_robin(fmus: list[Path], hosts: list[str], runs: int, stop: float,
+                jsonl: Path | None = None) -> dict[tuple[str, str], collections.Counter]:
+    """``runs`` rounds of one fresh process per (FMU, host): stopped at any time, every pair
+    has been run about equally often.  Each result is appended to ``jsonl`` as it comes."""
+    import json
+
+    counts: dict[tuple[str, str], collections.Counter] = {
+        (f.stem, h): collections.Counter() for f in fmus for h in hosts}
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    with tempfile.TemporaryDirectory() as cwd:
+        exe = compile_c_host(Path(cwd)) if any(h in C_HOSTS for h in hosts) else None
+        for r in range(runs):
+            for fmu in fmus:
+                for host in hosts:
+                    if host in C_HOSTS:
+                        cmd = c_host_command(exe, fmu, stop, Path(cwd))
+                        host_env = c_host_env(no_finalize=host == "C host (no finalize)")
+                    else:
+                        cmd, host_env = command(host, fmu, stop), env
+                    start = time.perf_counter()
+                    proc = subprocess.run(cmd, capture_output=True, env=host_env, cwd=cwd,
+                                          timeout=900)
+                    code = proc.returncode if proc.returncode >= 0 else 128 - proc.returncode
+                    counts[(fmu.stem, host)][code] += 1
+                    if jsonl is not None:
+                        with jsonl.open("a") as fh:
+                            fh.write(json.dumps({
+                                "round": r, "fmu": fmu.stem, "host": host, "exit": code,
+                                "s": round(time.perf_counter() - start, 2),
+                                "stderr": proc.stderr.decode(errors="replace")[-300:]
+                                if code else ""}) + "\n")
+    return counts
+
+
 def run(fmu: Path, host: str, runs: int, stop: float = 300.0,
         times: list[float] | None = None,
         failures: list[str] | None = None) -> collections.Counter:
@@ -200,6 +234,10 @@ def main() -> int:
                                                        "Passthrough"])
     parser.add_argument("--hosts", nargs="+", default=list(HOSTS), choices=HOSTS)
     parser.add_argument("--stop", type=float, default=300.0, help="simulated time [s]")
+    parser.add_argument("--round-robin", action="store_true",
+                        help="one process per (FMU, host) per round instead of host by host")
+    parser.add_argument("--jsonl", type=Path, default=None,
+                        help="with --round-robin: append each process's result here")
     args = parser.parse_args()
     hosts = list(args.hosts)
     why = c_host_available()
@@ -212,6 +250,13 @@ def main() -> int:
         except ImportError:
             print("skipping libcosimpy: not installed")
             hosts.remove("libcosimpy")
+    if args.round_robin:
+        counts = round_robin([args.fmu_dir / f"{n}.fmu" for n in args.fmus], hosts,
+                             args.runs, args.stop, args.jsonl)
+        for (name, host), codes in counts.items():
+            text = ", ".join(f"{code}: {n}" for code, n in sorted(codes.items()))
+            print(f"{name:20s} {host:22s} {text}")
+        return 0 if all(set(c) <= {0} for c in counts.values()) else 1
     print(f"{'FMU':20s} {'host':22s} exit codes over {args.runs} fresh processes   "
           f"s/process (min-max)")
     failures: list[str] = []
