@@ -159,3 +159,102 @@ def confusion(ev: dict[str, Any], path: Path) -> Path:
         ax.set_title(m, fontsize=9)
     fig.suptitle("Isolation: true fault (rows) vs isolated as (columns)")
     return save(fig, path)
+
+
+def roc_levels(ev: dict[str, Any], outdir: Path) -> list[Path]:
+    """One ROC figure per turbulence level (``roc_<level>.png``): a panel per fault group,
+    P_D in the detection window against false alarms per fault-free hour, every method;
+    the marker is the shipped operating point, the grey band the issue's 0.01-1 /h; each
+    curve is the best P_D with at most that false-alarm rate over the swept thresholds."""
+    plt = pyplot()
+    paths = []
+    for level, res in ev.get("levels", {}).items():
+        groups = list(res["groups"].items())
+        if not groups:
+            continue
+        cols = min(4, len(groups))
+        rows = int(math.ceil(len(groups) / cols))
+        fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.0 * rows), squeeze=False)
+        floor = 0.3 / max(res["fault_free_hours"], 1e-9)  # "none seen" drawn here
+        for ax, (label, g) in zip(axes.ravel(), groups, strict=False):
+            for j, (m, r) in enumerate(g["methods"].items()):
+                curve = r["roc"]["all"]
+                if not curve["threshold"]:
+                    continue
+                # the upper envelope: the best P_D with at most each false-alarm rate (the
+                # raw points are not monotone: lower thresholds merge alarms and put more
+                # flights in alarm before their onset)
+                fa = np.asarray(curve["false_alarm_per_hour"], float)
+                order = np.argsort(fa, kind="stable")
+                fa = np.maximum(fa[order], floor)
+                pd = np.fmax.accumulate(np.asarray(curve["p_detect"], float)[order])
+                line = ax.step(fa, pd, where="post", color=f"C{j}", label=m, lw=1.2)[0]
+                fa1, pd1 = curve["shipped"]
+                ax.plot(max(fa1, floor), pd1, "o", color=line.get_color(), ms=4)
+            ax.axvspan(0.01, 1.0, color="0.92", zorder=0)
+            ax.set_xscale("log")
+            ax.set_ylim(-0.03, 1.03)
+            ax.set_title(f"{label} ({g['flights']} flights)", fontsize=9)
+            ax.grid(True, which="both", alpha=0.3)
+            ax.tick_params(labelsize=7)
+        for ax in axes.ravel()[len(groups):]:
+            ax.set_visible(False)
+        axes[0, 0].legend(fontsize=7)
+        for ax in axes[-1]:
+            ax.set_xlabel("false alarms per hour", fontsize=8)
+        for ax in axes[:, 0]:
+            ax.set_ylabel("P_D in window", fontsize=8)
+        fig.suptitle(f"ROC, {level} turbulence: {res['fault_free_hours']:.1f} fault-free h "
+                     f"(left edge = none seen), thresholds swept by a common scale; "
+                     "o = shipped", fontsize=9)
+        fig.tight_layout()
+        paths.append(save(fig, Path(outdir) / f"roc_{level}.png"))
+    return paths
+
+
+def tail_fit(analysis: dict[str, Any], path: Path) -> Path:
+    """Fit check of the tail design: per statistic, the empirical per-block exceedance of the
+    block maxima, the GPD and Gumbel tails, the target p and the threshold with its 95 %
+    interval."""
+    from airspeed_fdi.campaign.tailfit import gpd_survival, gumbel_survival
+
+    plt = pyplot()
+    stats = analysis["statistics"]
+    cols = min(3, len(stats))
+    rows = int(math.ceil(len(stats) / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.3 * rows), squeeze=False)
+    for ax, (name, st) in zip(axes.ravel(), stats.items(), strict=False):
+        m = np.asarray(st["maxima_sorted"], float)  # largest first, at most 2000
+        n = st["n_blocks"]
+        surv = (np.arange(m.size) + 1) / n
+        ax.plot(m, surv, ".", ms=2, color="0.3", label="blocks")
+        lo_x = min(st["u"], m[-1]) if m.size else st["u"]
+        top = 1.3 * max(st["threshold"], m[0] if m.size else 1.0)
+        grid = np.linspace(lo_x, top, 300)
+        if "gpd" in st["params"]:
+            g = st["params"]["gpd"]
+            xg = grid[grid >= st["u"]]
+            ax.plot(xg, gpd_survival(xg, st["u"], g["xi"], g["sigma"], st["zeta"]), "C0-",
+                    label=f"GPD xi={g['xi']:.2f}")
+        if "gumbel" in st["params"]:
+            g = st["params"]["gumbel"]
+            ax.plot(grid, gumbel_survival(grid, g["mu"], g["beta"]), "C1--", label="Gumbel")
+        ax.axhline(st["p_block"], color="k", lw=0.6)
+        ax.axvline(st["threshold"], color="C3", lw=1.0, label=f"threshold ({st['model']})")
+        lo, hi = st["ci95"]
+        if math.isfinite(lo) and math.isfinite(hi):
+            ax.axvspan(lo, min(hi, top), color="C3", alpha=0.15)
+        ax.set_xlim(lo_x, top)
+        ax.set_yscale("log")
+        ax.set_ylim(st["p_block"] / 3, 1.0)
+        ax.set_title(f"{name}: {st['threshold']:.3g} [{lo:.3g}, {hi:.3g}]", fontsize=8)
+        ax.set_xlabel("60-s block maximum", fontsize=8)
+        ax.set_ylabel("P(block max > x)", fontsize=8)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=6)
+    for ax in axes.ravel()[len(stats):]:
+        ax.set_visible(False)
+    fig.suptitle(f"Tail fits: {analysis['hours']:.1f} fault-free h, target "
+                 f"{analysis['false_alarm_per_hour']:g}/h over {analysis['detectors_n']} "
+                 "detectors (black line: per-block p)", fontsize=9)
+    return save(fig, path)
