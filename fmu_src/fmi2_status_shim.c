@@ -72,6 +72,32 @@ EXPORT int airspeed_fdi_report(int status, const char *message) {
     return 0;
 }
 
+/* The exit abort (``corrupted double-linked list``, SIGABRT at exit of the host).
+ * pythonfmu 0.7's exporter holds its interpreter state in a static std::shared_ptr
+ * (``pyState``) and resets it from an ``__attribute__((destructor))`` (onLibraryUnload ->
+ * finalizePythonInterpreter).  At process exit glibc runs the atexit-registered C++ static
+ * destructors first (the shared_ptr frees its 128-byte control block) and the ELF destructors
+ * after (_dl_fini): onLibraryUnload then releases the already destroyed shared_ptr again,
+ * reading and atomically decrementing a use count inside the freed block (valgrind: "Invalid
+ * read ... in finalizePythonInterpreter, 8 bytes inside a block of size 128 free'd ... by
+ * __run_exit_handlers").  When that freed chunk sits in an unsorted bin (tcache full) the
+ * decrement hits its ``bk`` pointer and the next free (libgfortran's exit handler, ...) aborts;
+ * when it went to the tcache, nothing shows: hence an abort in some runs only, and more often
+ * when numba changed the heap's history.  The cure: reset pyState while it is alive, from a
+ * handler registered after pythonfmu's library was loaded (atexit handlers run in reverse
+ * order, so before its static destructor); the static destructor and onLibraryUnload then
+ * find an empty shared_ptr.  In a Python host pythonfmu did not start the interpreter, so this
+ * only joins its idle thread; in a C host it finalises the interpreter pythonfmu started, as
+ * the static destructor would have (a host that called finalizePythonInterpreter itself: no-op).
+ * That interpreter must be finalised before the C++ static destructors of the libraries it
+ * loaded (llvmlite's LLVM, numpy's and scipy's): they registered theirs after the exporter was
+ * loaded, so they would run first and Py_Finalize would then call into destroyed LLVM state
+ * (measured: SIGSEGV at exit of a C host after AirframeSim).  The handler is therefore
+ * registered again after fmi2Instantiate (the slave's imports and kernel warm-up are done by
+ * then) and in fmi2FreeInstance: the latest registration runs first, the others find nothing
+ * left to do. */
+static void finalize_at_exit_later(void);
+
 static void *load(void) {
     if (lib != NULL) return lib;
     Dl_info info;
@@ -85,6 +111,12 @@ static void *load(void) {
     strcat(path, "_pythonfmu.so");
     lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
     free(path);
+    if (lib != NULL) {
+        /* this library stays loaded too (as the exporter does): its exit handlers must run at
+         * process exit, not when a host unloads the FMU and may load it again */
+        dlopen(info.dli_fname, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE);
+        finalize_at_exit_later();
+    }
     return lib;
 }
 
@@ -138,6 +170,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
     int failed = s->inner == NULL || reported >= fmi2Error;
     current = outer;
     reported = saved;
+    finalize_at_exit_later(); /* after the slave's imports (see finalize_at_exit_later) */
     if (failed) {
         if (s->inner != NULL) {
             void (*free_inner)(fmi2Component) = (void (*)(fmi2Component))sym("fmi2FreeInstance");
@@ -160,6 +193,7 @@ EXPORT void fmi2FreeInstance(fmi2Component c) {
     current = outer;
     free(s->name);
     free(s);
+    finalize_at_exit_later();
 }
 
 EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n,
@@ -273,3 +307,10 @@ EXPORT void finalizePythonInterpreter(void) {
     void (*fn)(void) = (void (*)(void))sym("finalizePythonInterpreter");
     if (fn != NULL) fn();
 }
+
+static void finalize_at_exit(void) {
+    void (*fn)(void) = (void (*)(void))dlsym(lib, "finalizePythonInterpreter");
+    if (fn != NULL) fn();
+}
+
+static void finalize_at_exit_later(void) { atexit(finalize_at_exit); }
