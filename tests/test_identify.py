@@ -274,3 +274,10 @@ def test_fit_reads_every_binary_log_format(writer, tmp_path, capsys):
     assert code == 0, out
     cfg = DiagnoserConfig.from_toml(tmp_path / "a.toml")
     assert cfg.theta_uu0 == pytest.approx(TRUE.theta_uu0, abs=0.01)
+
+
+def test_calibrate_config_refuses_a_v2_configuration_naming_the_campaign():
+    flight = synthetic_flight(duration=300, seed=3)
+    with pytest.raises(ValueError, match=r"detection: 'v2' configurations are calibrated per "
+                                         r"detector by the campaign"):
+        calibrate_config(DiagnoserConfig(detection="v2"), [flight], 0.1)

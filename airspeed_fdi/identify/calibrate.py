@@ -129,6 +129,11 @@ def calibrate_config_report(config: DiagnoserConfig, telemetries: Sequence[Mappi
 
     from airspeed_fdi.thresholds import block_log_maxima, design_from_log_maxima
 
+    if config.detection != "paper":
+        raise ValueError(f"detection: {config.detection!r} configurations are calibrated per "
+                         f"detector by the campaign (`airspeed-fdi calibrate --campaign "
+                         f"models/campaigns/v2.toml --design tail`); this calibration designs "
+                         f"the gamma_i of detection = 'paper'")
     rate = false_alarms_per_hour
     if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not 0 < rate < 3600:
         raise ValueError(f"false_alarms_per_hour: expected a rate in (0, 3600) per hour, "
