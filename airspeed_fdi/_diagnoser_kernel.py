@@ -534,6 +534,30 @@ if AVAILABLE:
         return slope, True
 
     @njit
+    def slopes_update(F, S, L, r1, r2, r3, gps_valid):  # noqa: ANN001, ANN202
+        """(47) least-squares slopes and levels of R1..R3 over the slope window, on their
+        segments (R1 and R3 only with a GPS fix) -> (ok, r1_dot, r2_dot, l1, l2, l3)."""
+        swin, fs, ss = L[L_W], L[L_FS], L[L_SS]
+        ssize = SL_BUF + 2 * swin
+        time = F[T_TIME]
+        s0f, s0s = F[fs:fs + ssize], S[ss:ss + SLOPE_S]
+        s1f, s1s = F[fs + ssize:fs + 2 * ssize], S[ss + SLOPE_S:ss + 2 * SLOPE_S]
+        s2f, s2s = F[fs + 2 * ssize:fs + 3 * ssize], S[ss + 2 * SLOPE_S:ss + 3 * SLOPE_S]
+        r1_dot = 0.0
+        if gps_valid:
+            r1_dot, ok = slope_update(s0f, s0s, swin, time, r1)
+            if not ok:
+                return False, 0.0, 0.0, 0.0, 0.0, 0.0
+        r2_dot, ok = slope_update(s1f, s1s, swin, time, r2)
+        if not ok:
+            return False, 0.0, 0.0, 0.0, 0.0, 0.0
+        if gps_valid:
+            _, ok = slope_update(s2f, s2s, swin, time, r3)
+            if not ok:
+                return False, 0.0, 0.0, 0.0, 0.0, 0.0
+        return True, r1_dot, r2_dot, s0f[SL_LEVEL], s1f[SL_LEVEL], s2f[SL_LEVEL]
+
+    @njit
     def _fired_bits(p, g1, g2, g3):  # noqa: ANN001, ANN202
         bits = 0
         if g1 >= p[PD_GAMMA1]:
@@ -673,25 +697,9 @@ if AVAILABLE:
                 e = whiten(F[fw + 2 * order:fw + 3 * order], S[sw + 2 * WH_S:sw + 3 * WH_S],
                            P[pw + 2 * order:pw + 3 * order], r3)
                 _v2_kernel.feed_residual(F, S, P, L, 2, e)
-        swin = L[L_W]
-        fs, ss = L[L_FS], L[L_SS]
-        ssize = SL_BUF + 2 * swin
-        time = F[T_TIME]
-        s0f, s0s = F[fs:fs + ssize], S[ss:ss + SLOPE_S]
-        s1f, s1s = F[fs + ssize:fs + 2 * ssize], S[ss + SLOPE_S:ss + 2 * SLOPE_S]
-        s2f, s2s = F[fs + 2 * ssize:fs + 3 * ssize], S[ss + 2 * SLOPE_S:ss + 3 * SLOPE_S]
-        r1_dot = 0.0
-        if gps_valid:
-            r1_dot, ok = slope_update(s0f, s0s, swin, time, r1)
-            if not ok:
-                return BAIL
-        r2_dot, ok = slope_update(s1f, s1s, swin, time, r2)
+        ok, r1_dot, r2_dot, l1, l2, _ = slopes_update(F, S, L, r1, r2, r3, gps_valid)
         if not ok:
             return BAIL
-        if gps_valid:
-            _, ok = slope_update(s2f, s2s, swin, time, r3)
-            if not ok:
-                return BAIL
         if feed and gps_valid:
             _v2_kernel.clog_update(vf, vs, vp, w, v_pitot, v_gps)
         g1, z1, a1 = _v2_kernel.channel(F, S, P, L, vf, vp, 0)
@@ -700,8 +708,8 @@ if AVAILABLE:
         factor = _v2_kernel.gust_factor(vf, vp)
         gc = vf[VF_CLOG + _v2_kernel.VC_STAT] / factor / vp[_v2_kernel.VP_THRESHOLDS + 8]
         _v2_kernel.floated(F, L, vf, vp)
-        r4, rollback = _v2_kernel.decide_v2(vf, vs, vp, g1, g2, g3, gc, s0f[SL_LEVEL], r1_dot,
-                                            s1f[SL_LEVEL], r2_dot, dt, z1, z2, z3, a1, a2, a3)
+        r4, rollback = _v2_kernel.decide_v2(vf, vs, vp, g1, g2, g3, gc, l1, r1_dot, l2, r2_dot,
+                                            dt, z1, z2, z3, a1, a2, a3)
         if rollback > 0:  # the wind EKF back to its state before the fault's onset
             ef[E_VW], ef[E_PSIW], ef[E_A] = _v2_kernel.recall(vf, vs, w, rollback)
         # the estimators' holds are read from the paper logic's segment: keep it in step
@@ -745,7 +753,7 @@ if AVAILABLE:
                          P[PT_N_MAX]):
             F[T_PENDING_DT] += dt
             return _reject(F)
-        window, swin, order = L[L_N], L[L_W], L[L_ORDER]
+        window, order = L[L_N], L[L_ORDER]
         fe, fo, fd = L[L_FE], L[L_FO], L[L_FD]
         ef, es, ep = F[fe:fe + EKF_F], S[L[L_SE]:L[L_SE] + EKF_S], P[L[L_PE]:L[L_PE] + EKF_P]
         of, os_, op = F[fo:fo + OBS_F], S[L[L_SO]:L[L_SO] + OBS_S], P[L[L_PO]:L[L_PO] + OBS_P]
@@ -811,9 +819,8 @@ if AVAILABLE:
             return _step_v2(P, L, F, S, v_pitot, v_gps, gps_valid, r1, r2, r3, v_gps2air,
                             v_thrust, dt, ef, of, ds)
         fw, sw, pw = L[L_FW], L[L_SW], L[L_PW]
-        fg, sg, fs, ss = L[L_FG], L[L_SG], L[L_FS], L[L_SS]
+        fg, sg = L[L_FG], L[L_SG]
         gsize = G_BUF + window
-        ssize = SL_BUF + 2 * swin
         g0f, g0s = F[fg:fg + gsize], S[sg:sg + GLRT_S]
         g1f, g1s = F[fg + gsize:fg + 2 * gsize], S[sg + GLRT_S:sg + 2 * GLRT_S]
         g2f, g2s = F[fg + 2 * gsize:fg + 3 * gsize], S[sg + 2 * GLRT_S:sg + 3 * GLRT_S]
@@ -839,24 +846,9 @@ if AVAILABLE:
             g2, ok = glrt_update(g1f, g1s, window, L[L_REFIT0 + 1] != 0, e, z, a)
             if not ok:
                 return BAIL
-        # (47) least-squares slopes and levels of R1..R3 over the slope window.
-        time = F[T_TIME]
-        s0f, s0s = F[fs:fs + ssize], S[ss:ss + SLOPE_S]
-        s1f, s1s = F[fs + ssize:fs + 2 * ssize], S[ss + SLOPE_S:ss + 2 * SLOPE_S]
-        s2f, s2s = F[fs + 2 * ssize:fs + 3 * ssize], S[ss + 2 * SLOPE_S:ss + 3 * SLOPE_S]
-        r1_dot = 0.0
-        if gps_valid:
-            r1_dot, ok = slope_update(s0f, s0s, swin, time, r1)
-            if not ok:
-                return BAIL
-        r2_dot, ok = slope_update(s1f, s1s, swin, time, r2)
+        ok, r1_dot, r2_dot, l1, l2, l3 = slopes_update(F, S, L, r1, r2, r3, gps_valid)
         if not ok:
             return BAIL
-        if gps_valid:
-            _, ok = slope_update(s2f, s2s, swin, time, r3)
-            if not ok:
-                return BAIL
-        l1, l2, l3 = s0f[SL_LEVEL], s1f[SL_LEVEL], s2f[SL_LEVEL]
         # R4 (48) on the least-squares level and slope of R1, R2; isolation by the signed
         # levels of the raw residuals.
         r4 = decide(df, ds, dp, g1, g2, g3, l1, r1_dot, l2, r2_dot, dt, l1, l2, l3)
