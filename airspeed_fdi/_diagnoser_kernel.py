@@ -709,7 +709,7 @@ if AVAILABLE:
         gc = vf[VF_CLOG + _v2_kernel.VC_STAT] / factor / vp[_v2_kernel.VP_THRESHOLDS + 8]
         _v2_kernel.floated(F, L, vf, vp)
         r4, rollback = _v2_kernel.decide_v2(vf, vs, vp, g1, g2, g3, gc, l1, r1_dot, l2, r2_dot,
-                                            dt, z1, z2, z3, a1, a2, a3)
+                                            dt, r1, r2, r3, a1, a2, a3)
         if rollback > 0:  # the wind EKF back to its state before the fault's onset
             ef[E_VW], ef[E_PSIW], ef[E_A] = _v2_kernel.recall(vf, vs, w, rollback)
         # the estimators' holds are read from the paper logic's segment: keep it in step

@@ -97,10 +97,12 @@ LOGIC_P = 13
 # ------------------------------------------------------------------ v2 segments
 # (detection = "v2", airspeed_fdi.v2_channels; offsets within the v2 segment of F, S, P)
 # F: gust power, last pitot sample, gust statistic and estimate; decision: confidence,
-# normal time, alarm time; the floated statistics (one per detector, v2_detector_names
+# normal time, alarm time, the fault vector's sum (3) and count; the floated statistics (one per detector, v2_detector_names
 # order); the clog detector's scalars, then its two windows of W floats
 (VF_G_POWER, VF_G_LAST, VF_G_STAT, VF_G_EST, VF_CONF, VF_NORMAL_TIME, VF_ALARM_TIME) = range(7)
-VF_FLOATED = 7
+VF_FAULT_SUM = 7  # 3 values: the residuals summed since the alarm onset; then their count
+VF_FAULT_COUNT = 10
+VF_FLOATED = 11
 N_V2_DETECTORS = 9  #: 8 matched GLRs (r1: 3, r2: 3, r3: 2) and the clog detector
 N_MATCHED = 8
 VF_CLOG = VF_FLOATED + N_V2_DETECTORS
@@ -324,6 +326,8 @@ def _pack_v2(v2: Any, logic: Any, fired: int, lay: np.ndarray, P: np.ndarray, F:
     S[s0 + VS_G_HAS_LAST] = gust._last is not None
     F[f0 + VF_CONF] = logic.confidence
     F[f0 + VF_NORMAL_TIME], F[f0 + VF_ALARM_TIME] = logic.normal_time, logic.alarm_time
+    F[f0 + VF_FAULT_SUM:f0 + VF_FAULT_SUM + 3] = logic.fault_sum
+    F[f0 + VF_FAULT_COUNT] = logic.fault_count
     S[s0 + VS_ALARM:s0 + VS_ALARM_COUNT + 1] = (
         logic.alarm, logic.fault_code, logic.hold_ekf, logic.hold_observer,
         logic.normal_restored, fired, logic.alarm_count)
@@ -370,6 +374,8 @@ def _unpack_v2(d: Any, lay: np.ndarray, F: np.ndarray, S: np.ndarray) -> None:
     gust._last = f[f0 + VF_G_LAST] if s[s0 + VS_G_HAS_LAST] else None
     logic.confidence = f[f0 + VF_CONF]
     logic.normal_time, logic.alarm_time = f[f0 + VF_NORMAL_TIME], f[f0 + VF_ALARM_TIME]
+    logic.fault_sum = f[f0 + VF_FAULT_SUM:f0 + VF_FAULT_SUM + 3]
+    logic.fault_count = int(f[f0 + VF_FAULT_COUNT])
     alarm, fault, hold_ekf, hold_obs, restored, fired, count = \
         s[s0 + VS_ALARM:s0 + VS_ALARM_COUNT + 1]
     logic.alarm, logic.fault_code = bool(alarm), fault

@@ -49,6 +49,8 @@ from airspeed_fdi._diagnoser_state import (
     VF_ALARM_TIME,
     VF_CLOG,
     VF_CONF,
+    VF_FAULT_COUNT,
+    VF_FAULT_SUM,
     VF_FLOATED,
     VF_G_EST,
     VF_G_LAST,
@@ -299,20 +301,34 @@ if AVAILABLE:
         return bits
 
     @njit
-    def _isolate(f, s, p, s0, s1, s2, onset):  # noqa: ANN001, ANN202
+    def _isolate(f, s, p, e0, e1, e2, onset):  # noqa: ANN001, ANN202
+        """:meth:`RayDecisionLogic._isolate_vector`: the rays on the mean of the residuals
+        ``e0..e2`` since the alarm onset."""
+        if onset:
+            f[VF_FAULT_SUM] = 0.0
+            f[VF_FAULT_SUM + 1] = 0.0
+            f[VF_FAULT_SUM + 2] = 0.0
+            f[VF_FAULT_COUNT] = 0.0
+        f[VF_FAULT_SUM] += e0
+        f[VF_FAULT_SUM + 1] += e1
+        f[VF_FAULT_SUM + 2] += e2
+        f[VF_FAULT_COUNT] += 1.0
         if s[VS_FIRED] == CLOG_BIT:
             s[VS_FAULT] = FAULT_PITOT
             f[VF_CONF] = 1.0
         else:
-            code, conf = isolate_rays(p, s0, s1, s2, onset)
+            n = f[VF_FAULT_COUNT]
+            code, conf = isolate_rays(p, f[VF_FAULT_SUM] / n, f[VF_FAULT_SUM + 1] / n,
+                                      f[VF_FAULT_SUM + 2] / n, onset)
             s[VS_FAULT] = code
             f[VF_CONF] = conf
 
     @njit
     def decide_v2(f, s, p, g1, g2, g3, gc, r1, r1_dot, r2, r2_dot, dt, s0, s1, s2, a1, a2,  # noqa: ANN001, ANN202
                   a3):
-        """:meth:`RayDecisionLogic.update` on the v2 segments (``a1..a3``: the channels'
-        onsets) -> (R4 (48), roll-back samples)."""
+        """:meth:`RayDecisionLogic.update` on the v2 segments (``s0..s2``: this sample's
+        residuals R1..R3, ``a1..a3``: the channels' onsets) -> (R4 (48), roll-back
+        samples)."""
         rollback = 0
         two = p[VP_R4_EXPONENT]
         a = (r1 / p[VP_R_AXIS]) ** two + (r1_dot / p[VP_RDOT_AXIS]) ** two

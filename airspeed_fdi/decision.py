@@ -378,10 +378,17 @@ class RayDecisionLogic(DecisionLogic):
       clog channel alone always);
     * isolation: the clog channel alone -> pitot (confidence 1: no other hypothesis explains
       a pitot that stops seeing the gusts the GPS sees); else the rays of ``rays`` on the
-      size vector at the onset, re-evaluated every sample for ``isolation_time`` s after it
-      without the rays of ``onset_only`` (the absorbed-pitot ray: once the wind EKF is rolled
-      back to before the fault and held, a pitot fault grows along Table II's pitot ray, and
-      the absorbed ray, at |cos| 0.965 to the thrust ray, would only confuse thrust faults);
+      *fault vector*: the mean of the residuals (R1, R2, R3) from the alarm onset to this
+      sample.  The residuals are zero-mean without a fault (innovations of estimators that
+      track the wind and the thrust), and from the onset on the estimators are held (the
+      wind EKF rolled back to before the fault), so the mean is the fault as Table II sees
+      it, whatever detector raised the alarm.  (The detectors' own size estimates, used
+      before, come from different signatures and onsets per channel: on design flights,
+      seeds 7000-7103, they left 80 % of the detected faults undetermined.)  Re-evaluated
+      every sample for ``isolation_time`` s after the onset without the rays of
+      ``onset_only`` (the absorbed-pitot ray: once the wind EKF is rolled back and held, a
+      pitot fault grows along Table II's pitot ray, and the absorbed ray, at |cos| 0.965 to
+      the thrust ray, would only confuse thrust faults);
     * roll-back: at the alarm onset :attr:`Decision.rollback` asks for the wind EKF's state
       from before the earliest onset of the fired residual channels' detectors (the wind it
       had before it absorbed part of a slow fault: the frozen reference of issue 13);
@@ -413,25 +420,35 @@ class RayDecisionLogic(DecisionLogic):
     def reset(self) -> None:
         super().reset()
         self.confidence = 0.0
+        self.fault_sum = [0.0, 0.0, 0.0]  # sum of the residuals since the alarm onset [m/s]
+        self.fault_count = 0
 
     def _fire(self, g: tuple[float, ...]) -> None:
         for i, (gi, gamma) in enumerate(zip(g, self.gammas, strict=True), 1):
             if gi >= gamma:
                 self.fired.add(i)
 
-    def _isolate_sizes(self, sizes: tuple[float, float, float], onset: bool) -> None:
+    def _isolate_vector(self, residuals: tuple[float, float, float], onset: bool) -> None:
+        if onset:
+            self.fault_sum = [0.0, 0.0, 0.0]
+            self.fault_count = 0
+        for i in range(3):
+            self.fault_sum[i] += residuals[i]
+        self.fault_count += 1
         if self.fired == {CLOG}:
             self.fault_code, self.confidence = FAULT_PITOT, 1.0
         else:
+            n = self.fault_count
+            mean = (self.fault_sum[0] / n, self.fault_sum[1] / n, self.fault_sum[2] / n)
             self.fault_code, self.confidence = isolate_rays(
-                sizes, self.rays if onset else self.held_rays)
+                mean, self.rays if onset else self.held_rays)
 
     def update(self, g: tuple[float, ...], r1: float, r1_dot: float, r2: float,  # type: ignore[override]
                r2_dot: float, dt: float,
-               sizes: tuple[float, float, float] = (0.0, 0.0, 0.0),
+               residuals: tuple[float, float, float] = (0.0, 0.0, 0.0),
                onsets: tuple[int, int, int] = (0, 0, 0)) -> Decision:
         """Advance one sample: ``g`` = (g1, g2, g3, g_clog) (normalised: 1 = threshold),
-        residual levels and slopes [m/s, m/s^2], ``sizes`` the fault-size vector [m/s],
+        residual levels and slopes [m/s, m/s^2], ``residuals`` this sample's R1..R3 [m/s],
         ``onsets`` the onset (samples ago) of each residual channel's strongest detector."""
         r4 = self.r4(r1, r1_dot, r2, r2_dot)
         levels = self.hold_levels
@@ -447,7 +464,7 @@ class RayDecisionLogic(DecisionLogic):
                 self.alarm = True
                 self.alarm_count += 1
                 self.normal_restored = False
-                self._isolate_sizes(sizes, True)
+                self._isolate_vector(residuals, True)
                 self.hold_ekf = self.hold_observer = True
                 # the wind EKF absorbed part of a slow fault before the hold: its state
                 # from before the earliest onset of the fired channels is the clean one
@@ -460,7 +477,7 @@ class RayDecisionLogic(DecisionLogic):
             self.alarm_time += dt
             if self.alarm_time <= self.isolation_time:
                 self._fire(g)
-                self._isolate_sizes(sizes, False)
+                self._isolate_vector(residuals, False)
             # Section IX with every channel, the clog channel included
             h0 = g[0] < self.gammas[0] and g[1] < self.gammas[1] and \
                 g[2] < self.gammas[2] and g[3] < self.gammas[3]

@@ -490,7 +490,7 @@ class Diagnoser:
             onsets.append(onset)
         g_clog = v2.clog_statistic()
         d = logic.update((g[0], g[1], g[2], g_clog), levels[0], slopes[0], levels[1],
-                         slopes[1], dt, (sizes[0], sizes[1], sizes[2]),
+                         slopes[1], dt, (r[0], r[1], r[2]),
                          (onsets[0], onsets[1], onsets[2]))
         if d.rollback:  # the wind EKF back to its state before the fault's onset
             ekf.v_w, ekf.psi_w, ekf.a = v2.recall(d.rollback)

@@ -45,6 +45,22 @@ def test_pd_at_fa_is_the_upper_envelope():
     assert not dominates(c, better, (0.1, 0.5, 1.0))
 
 
+def test_roc_keeps_the_zero_false_alarm_end_with_many_blocks():
+    """20 000 fault-free blocks (thinned to quantiles) below 0.8 and fault flights between
+    1.0 and 1.4: the curve must reach the thresholds above every fault-free block, where
+    no false alarm is left and every fault is still found (thinning by quantiles of all
+    values together had jumped from the largest fault-free block to the largest fault
+    value and reported P_D 0.05 at <= 0.01 false alarms per hour)."""
+    rng = np.random.default_rng(7)
+    ep = rng.uniform(0.3, 0.8, 20_000)
+    h1w = np.linspace(1.0, 1.4, 20)
+    c = roc_curve(ep, 350.0, h1w)
+    assert len(c["threshold"]) <= 400 + 200 + 20
+    assert max(c["threshold"]) == pytest.approx(1.4)
+    assert pd_at_fa(c, (0.01,)) == [1.0]
+    assert roc_point(ep, 350.0, h1w, 1.0) == (0.0, 1.0)
+
+
 def test_roc_counts_no_detection_when_the_score_was_up_before_onset():
     ep, h1w = np.array([1.0, 2.0, 3.0, 4.0]), np.array([0.5, 2.5, 3.5, np.nan])
     pre = np.array([0.0, 3.0, 0.0, 0.0])  # flight 2: above 2.5 just before the onset
@@ -412,9 +428,35 @@ def test_calibrate_tail_writes_a_config_the_diagnoser_reads(tiny_campaign, tmp_p
         for name in names:
             key = "threshold_" + name.replace(".", "_")
             assert getattr(cfg, key) == pytest.approx(cal["statistics"][name]["threshold"])
+        assert cfg.hold_fraction == pytest.approx(cal["hold"]["hold_fraction"], abs=1e-4)
+        assert cfg.hold_fraction >= 0.5
     else:  # the paper's detection: gamma_i = exp of the ln g threshold
         assert math.log(cfg.gamma2) == pytest.approx(cal["statistics"]["g2"]["threshold"])
     assert (tmp_path / "tail_fit.png").stat().st_size > 5000
+
+
+def test_hold_level_leaves_the_asked_fraction_of_blocks_above_it():
+    """The v2 hold level: per channel the largest of its detectors' block maxima over their
+    thresholds, its 99 % quantile, the largest over channels, never below 0.5."""
+    from airspeed_fdi.campaign.calibrate import hold_design
+
+    rng = np.random.default_rng(3)
+    names = ["r1.a", "r1.b", "clog.c"]
+    thresholds = [10.0, 2.0, 1.0]
+    # r1.a near zero, r1.b at 0.7-0.9 of its threshold in every block (an onset-maximised
+    # GLR), clog.c small: the hold must sit above r1.b's bulk
+    flights = [{"maxima": np.vstack([rng.uniform(0.0, 1.0, 500),
+                                     rng.uniform(1.4, 1.8, 500),
+                                     rng.uniform(0.0, 0.3, 500)])} for _ in range(4)]
+    h = hold_design(names, flights, thresholds, 0.01)
+    r1 = np.concatenate([np.maximum(f["maxima"][0] / 10.0, f["maxima"][1] / 2.0)
+                         for f in flights])
+    assert h["channels"]["r1"]["quantile"] == pytest.approx(np.quantile(r1, 0.99))
+    assert h["hold_fraction"] == h["channels"]["r1"]["quantile"]
+    assert 0.85 < h["hold_fraction"] < 0.9
+    assert np.mean(r1 >= h["hold_fraction"]) <= 0.01 + 1e-12
+    quiet = [{"maxima": 0.1 * f["maxima"]} for f in flights]
+    assert hold_design(names, quiet, thresholds, 0.01)["hold_fraction"] == 0.5
 
 
 def test_missing_scheme_file_is_a_clear_error(tmp_path, capsys):

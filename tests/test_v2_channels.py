@@ -444,9 +444,30 @@ def test_reevaluation_drops_the_absorbed_ray():
                           isolation_time=1.0, onset_only=(1,))
     d = lg.update((0.1, 2.0, 0.1, 0.1), 0.0, 0.0, 0.0, 0.0, DT, absorbed)
     assert d.fault_code == FAULT_PITOT
-    d = lg.update((0.1, 2.0, 0.1, 0.1), 0.0, 0.0, 0.0, 0.0, DT, (-1.0, -12.0, -10.0))
+    d = lg.update((0.1, 2.0, 0.1, 0.1), 0.0, 0.0, 0.0, 0.0, DT, (-20.0, -40.0, -30.0))
     assert d.fault_code == FAULT_PROPULSION
-    assert d.confidence == isolate_rays((-1.0, -12.0, -10.0), lg.held_rays)[1]
+    mean = tuple((a + b) / 2.0 for a, b in zip(absorbed, (-20.0, -40.0, -30.0), strict=True))
+    assert d.confidence == isolate_rays(mean, lg.held_rays)[1]
+
+
+def test_isolation_is_by_the_mean_residual_vector_since_the_onset():
+    """No single sample lies on a ray (gusts), their mean since the alarm onset lies on
+    the pitot ray: the fault code is pitot once the mean is, and a new alarm starts a new
+    mean (the previous fault's residuals do not count)."""
+    lg = RayDecisionLogic((1.0, 1.0, 1.0, 1.0), 0.5, "any", 2.0, 1.0, 1.0, RAYS,
+                          isolation_time=10.0, onset_only=(1,))
+    samples = [(6.0, 2.0, 0.5), (2.0, 6.0, -0.5), (5.0, 3.0, 0.3), (3.0, 5.0, -0.3)]
+    codes = []
+    for k, e in enumerate(samples):
+        d = lg.update((0.1, 2.0, 0.1, 0.1), 0.0, 0.0, 0.0, 0.0, DT, e)
+        codes.append(d.fault_code)
+        assert lg.fault_count == k + 1
+    assert isolate_rays(samples[0], RAYS)[0] == FAULT_UNDETERMINED  # one gusty sample
+    assert codes[-1] == FAULT_PITOT
+    assert d.confidence == isolate_rays((4.0, 4.0, 0.0), lg.held_rays)[1]
+    lg.reset()
+    d = lg.update((0.1, 2.0, 0.1, 0.1), 0.0, 0.0, 0.0, 0.0, DT, (-5.0, 0.0, 5.0))
+    assert d.fault_code == FAULT_GPS_WIND and lg.fault_count == 1
 
 
 def test_diagnoser_applies_the_roll_back_to_the_ekf(flight):

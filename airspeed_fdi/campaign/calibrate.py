@@ -120,7 +120,38 @@ def analyse_tail(results: list[dict[str, Any]], spec: CalibrateSpec) -> dict[str
         d["by_turbulence"] = by_level
         d["maxima_sorted"] = np.sort(np.concatenate(per_flight))[::-1][:2000].tolist()
         out["statistics"][name] = d
+    if all("." in name for name in names):  # v2 detectors "<channel>.<detector>"
+        out["hold"] = hold_design(names, flights, [out["statistics"][n]["threshold"]
+                                                   for n in names], spec.hold_blocks)
     return out
+
+
+def hold_design(names: list[str], flights: list[dict[str, Any]], thresholds: list[float],
+                hold_blocks: float) -> dict[str, Any]:
+    """The v2 hold level from the fault-free blocks (Section VIII's hold, generalised).
+
+    A channel's statistic is the largest of its detectors' stat / threshold, so its 60-s
+    block maximum is the largest of theirs over their thresholds.  The paper holds at
+    half the threshold, which assumes a statistic that is near zero without a fault; a
+    matched GLR maximised over its candidate onsets never is (the innovation-signature
+    GLRs' blocks sit at 0.5-0.9 of their thresholds: held half the time, the estimators
+    drift and the held residuals raise the false alarms).  So the hold level is the
+    ``1 - hold_blocks`` quantile of each channel's block maxima, the largest over the
+    channels, and at least the paper's 0.5: a hold then starts in at most ``hold_blocks``
+    of the fault-free minutes of any channel.
+    """
+    channels = sorted({n.split(".")[0] for n in names})
+    per_channel = {}
+    for ch in channels:
+        idx = [i for i, n in enumerate(names) if n.split(".")[0] == ch]
+        blocks = np.concatenate([np.max(np.vstack([f["maxima"][i] / thresholds[i]
+                                                   for i in idx]), axis=0)
+                                 for f in flights])
+        per_channel[ch] = {"quantile": float(np.quantile(blocks, 1.0 - hold_blocks)),
+                           "max": float(blocks.max()), "blocks": int(blocks.size)}
+    level = max([0.5] + [c["quantile"] for c in per_channel.values()])
+    return {"hold_fraction": float(level), "hold_blocks": hold_blocks,
+            "channels": per_channel}
 
 
 def calibration_tasks(spec: CalibrateSpec, base: Any) -> list[FlightTask]:
@@ -259,6 +290,8 @@ def tail_toml(base: Any, analysis: dict[str, Any], spec: CalibrateSpec) -> str:
                 raise ValueError(f"calibration: detector {name!r} has no DiagnoserConfig "
                                  f"field {key}")
             changes[key] = float(st["threshold"])
+        if "hold" in analysis:
+            changes["hold_fraction"] = round(analysis["hold"]["hold_fraction"], 4)
     else:
         for i, name in enumerate(("g1", "g2", "g3")):
             changes[f"gamma{i + 1}"] = max(1.0, float(math.exp(min(stats[name]["threshold"],
@@ -274,6 +307,11 @@ def tail_toml(base: Any, analysis: dict[str, Any], spec: CalibrateSpec) -> str:
                                  "ci95": st["ci95"], "n_blocks": st["n_blocks"],
                                  "ks_D": st["ks"].get(st["model"], {}).get("D", math.nan)}
                           for name, st in stats.items()}}
+    if "hold" in analysis:
+        prov["hold"] = {"hold_fraction": changes["hold_fraction"],
+                        "hold_blocks": analysis["hold"]["hold_blocks"],
+                        "quantile_by_channel": {ch: round(c["quantile"], 4) for ch, c in
+                                                analysis["hold"]["channels"].items()}}
     header = ("# Thresholds calibrated by `airspeed-fdi calibrate` (tail design): upper-tail\n"
               "# fit of the 60-s block maxima of each detector's floated statistic on\n"
               "# fault-free flights, each detector at (false alarms per hour) / (number of\n"

@@ -31,7 +31,8 @@ from airspeed_fdi.campaign.stats import EPISODE_LEVEL
 
 #: false-alarm rates [1/h] where the ROC curves are compared (the issue's 0.01 ... 1 per hour)
 FA_GRID = (0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
-MAX_POINTS = 400  #: thresholds kept per curve (exact steps below this, quantiles above)
+MAX_POINTS = 400  #: fault-free thresholds kept per curve (exact below this, quantiles above)
+TOP_EXACT = 200  #: the largest fault-free maxima always kept exactly
 
 
 def crossing_floors(block_maxima: np.ndarray) -> np.ndarray:
@@ -61,9 +62,10 @@ def roc_curve(episode_maxima: np.ndarray, hours: float, window_maxima: np.ndarra
     flight's score maximum just before the onset (a flight counts as detected at ``c`` only
     if ``pre_onset < c <= window maximum``: an alarm already up at the onset is no new
     detection; None = no such flight).  The thresholds are
-    every distinct value of both sets (the curve's corners), thinned to
-    :data:`MAX_POINTS` quantiles if there are more (only above ``EPISODE_LEVEL``, below
-    which fault-free episodes are not recorded).
+    every distinct value of both sets (the curve's corners; only above ``EPISODE_LEVEL``,
+    below which fault-free episodes are not recorded); the fault-free ones thinned to
+    :data:`MAX_POINTS` quantiles if there are more, the :data:`TOP_EXACT` largest kept
+    exactly.
     """
     ep = np.asarray(episode_maxima, float)
     fl = (np.full(ep.size, -np.inf) if floors is None
@@ -75,11 +77,19 @@ def roc_curve(episode_maxima: np.ndarray, hours: float, window_maxima: np.ndarra
     h1 = np.where(np.isfinite(h1), h1, -np.inf)
     pre = (np.full(n, -np.inf) if pre_onset is None else
            np.nan_to_num(np.asarray(pre_onset, float), nan=-np.inf))
-    values = np.unique(np.concatenate([ep, fl, h1, pre]))
-    values = values[np.isfinite(values)]
-    values = values[values > EPISODE_LEVEL]  # below it episodes are not recorded
+    def usable(v: np.ndarray) -> np.ndarray:
+        v = np.unique(v[np.isfinite(v)])
+        return v[v > EPISODE_LEVEL]  # below it episodes are not recorded
+
+    values = usable(np.concatenate([ep, fl]))
     if values.size > MAX_POINTS:
-        values = np.unique(np.quantile(values, np.linspace(0, 1, MAX_POINTS)))
+        # thinned to quantiles, but the largest fault-free values exactly: the low-rate
+        # end of the curve (between the largest fault-free maxima, and above the largest,
+        # no false alarm) is what the comparison at 0.01-1 per hour reads
+        values = np.concatenate([np.quantile(values, np.linspace(0, 1, MAX_POINTS)),
+                                 values[-TOP_EXACT:]])
+    # the fault flights' values exactly: every corner of P_D
+    values = usable(np.concatenate([values, h1, pre]))
     if values.size == 0 or hours <= 0:
         return {"threshold": [], "false_alarm_per_hour": [], "p_detect": [], "hours": hours,
                 "flights": int(n)}

@@ -43,6 +43,11 @@ class CalibrateSpec:
     tail_model: str = "auto"  #: "auto" (the better fit), "gpd" or "gumbel"
     tail_quantile: float = 0.9  #: GPD threshold u = this quantile of the block maxima
     bootstrap: int = 200  #: bootstrap resamples (of whole flights) for the 95 % intervals
+    #: v2 (tail design): the estimators' hold level, as a fraction of the thresholds, is the
+    #: quantile of the channels' fault-free 60-s block maxima (each over its thresholds)
+    #: that leaves this fraction of blocks above it: 0.01 = a hold starts in at most 1 % of
+    #: the fault-free minutes (never below the paper's 0.5)
+    hold_blocks: float = 0.01
     ci_level: float = 0.99  #: confidence level of the per-flight Weibull fits (Fig. 10)
     backend: str = "plant"
     seed0: int = CALIBRATION_SEED0
@@ -148,6 +153,9 @@ def _validate(spec: Any, source: str) -> None:
                              "gumbel")
         if not 0.0 < spec.tail_quantile < 1.0:
             raise ValueError(f"{source}: tail_quantile must be in (0, 1)")
+        if not 0.0 < spec.hold_blocks < 1.0:
+            raise ValueError(f"{source}: hold_blocks must be in (0, 1), got "
+                             f"{spec.hold_blocks!r}")
         if spec.condition not in ("worst", "mean"):
             raise ValueError(f"{source}: condition {spec.condition!r} is not worst or mean")
         if spec.design not in ("blocks", "samples", "tail"):

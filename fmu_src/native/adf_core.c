@@ -647,6 +647,7 @@ void adf_reset(adf_state *s) {
     s->hist_head = 0; s->hist_count = 0;
     s->onset[0] = s->onset[1] = s->onset[2] = 0;
     s->size[0] = s->size[1] = s->size[2] = 0.0;
+    s->fault_sum[0] = s->fault_sum[1] = s->fault_sum[2] = s->fault_count = 0.0;
     s->time = 0.0; s->pending_dt = 0.0;
     initial_record(s);
 }
@@ -759,8 +760,8 @@ static int build_detectors(adf_state *s, double dt, char *msg, size_t len) {
 
 /* decision.isolate_rays: the ray of largest |cos| to the size vector; the confidence is
  * that |cos| minus the best |cos| of another fault code (docs/v2-design.md 4.5). */
-static int isolate_rays(adf_state *s, int with_absorbed, double *confidence) {
-    double s0 = s->size[0], s1 = s->size[1], s2 = s->size[2];
+static int isolate_rays(adf_state *s, double s0, double s1, double s2, int with_absorbed,
+                        double *confidence) {
     double nv = sqrt(s0 * s0 + s1 * s1 + s2 * s2), cosv[4], rival = 0.0;
     int i, best = 0, code;
     if (!(nv > 0.0)) { *confidence = 0.0; return ADF_FAULT_UNDETERMINED; }
@@ -791,11 +792,22 @@ static void fire(adf_state *s, const double g[4], const double gammas[4]) {
         if (g[i] >= gammas[i]) s->fired |= 1 << (i + 1);
 }
 
-/* RayDecisionLogic._isolate_sizes: at the onset with every ray, afterwards (the wind EKF
- * rolled back and held) without the absorbed-pitot ray */
-static void isolate_sizes(adf_state *s, int onset) {
+/* RayDecisionLogic._isolate_vector: the rays on the mean of the residuals x[0..2] since the
+ * alarm onset; at the onset with every ray, afterwards (the wind EKF rolled back and held)
+ * without the absorbed-pitot ray */
+static void isolate_vector(adf_state *s, const double x[3], int onset) {
+    int i;
+    double n;
+    if (onset) {
+        for (i = 0; i < 3; i++) s->fault_sum[i] = 0.0;
+        s->fault_count = 0.0;
+    }
+    for (i = 0; i < 3; i++) s->fault_sum[i] += x[i];
+    s->fault_count += 1.0;
+    n = s->fault_count;
     if (s->fired == CLOG_BIT) { s->fault_code = ADF_FAULT_PITOT; s->confidence = 1.0; }
-    else s->fault_code = isolate_rays(s, onset, &s->confidence);
+    else s->fault_code = isolate_rays(s, s->fault_sum[0] / n, s->fault_sum[1] / n,
+                                      s->fault_sum[2] / n, onset, &s->confidence);
 }
 
 static void remember(adf_state *s) {  /* V2Channels.remember: the EKF state, newest first */
@@ -938,7 +950,7 @@ int adf_step(adf_state *s, const adf_inputs *in, double dt, adf_outputs *out, ch
                 s->alarm = 1;
                 s->alarm_count++;
                 s->normal_restored = 0;
-                isolate_sizes(s, 1);
+                isolate_vector(s, x, 1);
                 s->hold_ekf = s->hold_observer = 1;
                 /* the wind EKF back to its state before the earliest onset of the fired
                  * residual channels (it absorbed part of a slow fault before the hold) */
@@ -953,7 +965,7 @@ int adf_step(adf_state *s, const adf_inputs *in, double dt, adf_outputs *out, ch
             int h0 = gg[0] < gammas[0] && gg[1] < gammas[1] && gg[2] < gammas[2] &&
                      gg[3] < gammas[3];
             s->alarm_time += dt;
-            if (s->alarm_time <= c->isolation_time) { fire(s, gg, gammas); isolate_sizes(s, 0); }
+            if (s->alarm_time <= c->isolation_time) { fire(s, gg, gammas); isolate_vector(s, x, 0); }
             s->normal_time = (r4 <= 1.0 && h0) ? s->normal_time + dt : 0.0;
             if (s->normal_time >= c->reset_confirm_time) {
                 s->alarm = 0;

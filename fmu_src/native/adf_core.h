@@ -18,7 +18,7 @@
 
 #include <stddef.h>
 
-#define ADF_VERSION 1           /* bump when adf_state changes layout */
+#define ADF_VERSION 2           /* bump when adf_state changes layout */
 #define ADF_MAX_GLR 2048        /* largest matched-GLR window [samples] */
 #define ADF_MAX_VD 1024         /* largest variance-drop window [tested samples] */
 #define ADF_MAX_SLOPE 1024      /* largest slope window (47) [samples] */
@@ -156,6 +156,7 @@ typedef struct {
     int fired;                   /* channels fired in the suspicion episode: bits 1..4 */
     double normal_time, alarm_time, confidence;
     double size[3];
+    double fault_sum[3], fault_count;  /* residuals summed since the alarm onset (isolation) */
     int onset[3];                /* onset (samples ago) of each channel's strongest detector */
     /* the wind EKF's recent states (v_w, psi_w, a), ring, newest at hist_head: the
      * roll-back at the alarm onset (V2Channels.remember / recall) */
