@@ -97,8 +97,9 @@ LOGIC_P = 13
 # ------------------------------------------------------------------ v2 segments
 # (detection = "v2", airspeed_fdi.v2_channels; offsets within the v2 segment of F, S, P)
 # F: gust power, last pitot sample, gust statistic and estimate; decision: confidence,
-# normal time, alarm time, the fault vector's sum (3) and count; the floated statistics (one per detector, v2_detector_names
-# order); the clog detector's scalars, then its two windows of W floats
+# normal time, alarm time, the fault vector's sum (3) and count; the floated statistics
+# (one per detector, v2_detector_names order); the clog detector's scalars, then its two
+# windows of W floats
 (VF_G_POWER, VF_G_LAST, VF_G_STAT, VF_G_EST, VF_CONF, VF_NORMAL_TIME, VF_ALARM_TIME) = range(7)
 VF_FAULT_SUM = 7  # 3 values: the residuals summed since the alarm onset; then their count
 VF_FAULT_COUNT = 10
