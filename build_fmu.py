@@ -121,7 +121,7 @@ def _pythonfmu_build(spec: FmuSpec, workdir: Path, config_file: Path | None = No
     if not spec.variable_step:
         cmd.append("--no-variable-step")
     cmd += extra
-    seed = numba_seed(workdir)
+    seed = numba_seed(workdir, config_file)
     if seed is not None:  # resources/numba_seed: the compiled kernels (see numba_seed)
         cmd.append(str(seed))
     if spec.bundle_models:  # resources/models/<aircraft>.toml, where the plant looks for it
@@ -148,17 +148,26 @@ from airspeed_fdi import _numba_cache
 _numba_cache.install()
 import airframe_sim_slave, airspeed_diagnoser_slave
 from airspeed_fdi.config import DiagnoserConfig
-airspeed_diagnoser_slave.warm_up(DiagnoserConfig())
+for path in sys.argv[1:]:
+    airspeed_diagnoser_slave.warm_up(DiagnoserConfig.from_toml(path))
 airframe_sim_slave.warm_up()
 print(_numba_cache.cache_root())
 """
+#: the configurations whose kernels every FMU's seed holds besides the diagnoser's own
+#: start values: one per detection scheme (``detection`` is a parameter a host may set
+#: before initialisation), the paper's and v2
+SEED_PRESETS = (ROOT / "models" / "presets" / "paper.toml", NATIVE_DEFAULT_CONFIG)
 
 
-def numba_seed(workdir: Path) -> Path | None:
-    """``workdir/numba_seed``: the kernel cache folders of airspeed_fdi/_numba_cache.py
-    (compiled, or loaded, by the slaves' warm-ups in a subprocess, then copied), which every
-    FMU ships so that a new machine loads them at instantiation instead of compiling; None
-    without numba."""
+def numba_seed(workdir: Path, config_file: Path | None = None) -> Path | None:
+    """``workdir/numba_seed``: the kernel cache folders of airspeed_fdi/_numba_cache.py,
+    which every FMU ships so that a new machine loads them at instantiation instead of
+    compiling; None without numba.
+
+    The slaves' warm-ups compile (or load from the user's cache) the kernels of
+    ``config_file`` (the diagnoser's start values; default DEFAULT_CONFIG), of
+    :data:`SEED_PRESETS` (every detection scheme) and of AirframeSim in a subprocess; the
+    user's cache folders of those kernels are then copied."""
     env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1",
                PYTHONPATH=os.pathsep.join(p for p in (str(ROOT), str(FMU_SRC),
                                                       os.environ.get("PYTHONPATH")) if p))
@@ -166,8 +175,9 @@ def numba_seed(workdir: Path) -> Path | None:
         import numba  # noqa: F401
     except ImportError:
         return None
-    proc = subprocess.run([sys.executable, "-c", SEED_CODE], capture_output=True, text=True,
-                          env=env, cwd=workdir)
+    configs = dict.fromkeys(str(p) for p in (config_file or DEFAULT_CONFIG, *SEED_PRESETS))
+    proc = subprocess.run([sys.executable, "-c", SEED_CODE, *configs], capture_output=True,
+                          text=True, env=env, cwd=workdir)
     if proc.returncode != 0:
         raise BuildError(f"compiling the numba kernels for the seed failed:\n{proc.stderr}")
     from airspeed_fdi import _numba_cache

@@ -2,6 +2,8 @@
 
     python benchmarks/bench_exits.py                 # 50 fresh processes per host and FMU
     python benchmarks/bench_exits.py --runs 5 --fmus AirspeedDiagnoser
+    python benchmarks/bench_exits.py --round-robin --jsonl exits.jsonl --resume
+                                                     # interruptible: rerun to continue
 
 Hosts: the ``fmpy simulate`` command, a ``simulate_fmu`` script, a plain ``FMU2Slave`` loop
 (free the instance, as a user's script does), the same loop without freeInstance, a
@@ -163,20 +165,46 @@ def c_host_command(exe: Path, fmu: Path, stop: float, workdir: Path) -> list[str
             str(len(bools)), "1", "0", "0", *map(str, vrs)]
 
 
+def read_jsonl(jsonl: Path) -> list[dict]:
+    """The results appended to ``jsonl`` by earlier round-robin runs (none if missing)."""
+    import json
+
+    if not jsonl.is_file():
+        return []
+    return [json.loads(line) for line in jsonl.read_text().splitlines() if line.strip()]
+
+
 def round_robin(fmus: list[Path], hosts: list[str], runs: int, stop: float,
-                jsonl: Path | None = None) -> dict[tuple[str, str], collections.Counter]:
-    """``runs`` rounds of one fresh process per (FMU, host): stopped at any time, every pair
-    has been run about equally often.  Each result is appended to ``jsonl`` as it comes."""
+                jsonl: Path | None = None, resume: bool = False,
+                times: dict[tuple[str, str], list[float]] | None = None,
+                ) -> dict[tuple[str, str], collections.Counter]:
+    """Rounds of one fresh process per (FMU, host) until each pair has ``runs``: stopped at
+    any time, every pair has been run about equally often.  Each result is appended to
+    ``jsonl`` as it comes; with ``resume`` the results already in ``jsonl`` count (a pair
+    that has ``runs`` is not run again).  The wall time of each process is appended to
+    ``times[(fmu stem, host)]`` when given (the resumed ones too)."""
     import json
 
     counts: dict[tuple[str, str], collections.Counter] = {
         (f.stem, h): collections.Counter() for f in fmus for h in hosts}
+    times = {} if times is None else times
+    for key in counts:
+        times.setdefault(key, [])
+    if resume and jsonl is not None:
+        for rec in read_jsonl(jsonl):
+            key = (rec["fmu"], rec["host"])
+            if key in counts:
+                counts[key][rec["exit"]] += 1
+                times[key].append(rec["s"])
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     with tempfile.TemporaryDirectory() as cwd:
         exe = compile_c_host(Path(cwd)) if any(h in C_HOSTS for h in hosts) else None
-        for r in range(runs):
+        r = 0
+        while any(sum(c.values()) < runs for c in counts.values()):
             for fmu in fmus:
                 for host in hosts:
+                    if sum(counts[(fmu.stem, host)].values()) >= runs:
+                        continue
                     if host in C_HOSTS:
                         cmd = c_host_command(exe, fmu, stop, Path(cwd))
                         host_env = c_host_env(no_finalize=host == "C host (no finalize)")
@@ -185,15 +213,18 @@ def round_robin(fmus: list[Path], hosts: list[str], runs: int, stop: float,
                     start = time.perf_counter()
                     proc = subprocess.run(cmd, capture_output=True, env=host_env, cwd=cwd,
                                           timeout=900)
+                    wall = time.perf_counter() - start
                     code = proc.returncode if proc.returncode >= 0 else 128 - proc.returncode
                     counts[(fmu.stem, host)][code] += 1
+                    times[(fmu.stem, host)].append(wall)
                     if jsonl is not None:
                         with jsonl.open("a") as fh:
                             fh.write(json.dumps({
                                 "round": r, "fmu": fmu.stem, "host": host, "exit": code,
-                                "s": round(time.perf_counter() - start, 2),
+                                "s": round(wall, 2),
                                 "stderr": proc.stderr.decode(errors="replace")[-300:]
                                 if code else ""}) + "\n")
+            r += 1
     return counts
 
 
@@ -238,6 +269,9 @@ def main() -> int:
                         help="one process per (FMU, host) per round instead of host by host")
     parser.add_argument("--jsonl", type=Path, default=None,
                         help="with --round-robin: append each process's result here")
+    parser.add_argument("--resume", action="store_true",
+                        help="with --round-robin --jsonl: count the results already in the "
+                             "file and run each pair only up to --runs")
     args = parser.parse_args()
     hosts = list(args.hosts)
     why = c_host_available()
@@ -251,12 +285,21 @@ def main() -> int:
             print("skipping libcosimpy: not installed")
             hosts.remove("libcosimpy")
     if args.round_robin:
+        times: dict[tuple[str, str], list[float]] = {}
         counts = round_robin([args.fmu_dir / f"{n}.fmu" for n in args.fmus], hosts,
-                             args.runs, args.stop, args.jsonl)
+                             args.runs, args.stop, args.jsonl, args.resume, times)
+        print(f"{'FMU':20s} {'host':22s} exit codes (round robin)        s/process (min-max)")
         for (name, host), codes in counts.items():
             text = ", ".join(f"{code}: {n}" for code, n in sorted(codes.items()))
-            print(f"{name:20s} {host:22s} {text}")
-        return 0 if all(set(c) <= {0} for c in counts.values()) else 1
+            wall = times[(name, host)]
+            print(f"{name:20s} {host:22s} {text:30s} {min(wall):.1f}-{max(wall):.1f}")
+        total = sum(counts.values(), collections.Counter())
+        print(f"all: {', '.join(f'{code}: {n}' for code, n in sorted(total.items()))}")
+        if args.jsonl is not None:
+            for rec in read_jsonl(args.jsonl):
+                if rec["exit"] and (rec["fmu"], rec["host"]) in counts:
+                    print(f"{rec['fmu']} {rec['host']} exit {rec['exit']}: {rec['stderr']}")
+        return 0 if set(total) <= {0} else 1
     print(f"{'FMU':20s} {'host':22s} exit codes over {args.runs} fresh processes   "
           f"s/process (min-max)")
     failures: list[str] = []

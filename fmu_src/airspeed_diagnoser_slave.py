@@ -121,8 +121,10 @@ class AirspeedDiagnoser(GuardedSlave, Fmi2Slave):
         register_variables(self, diagnoser_variables(defaults))
         check_interface(self)
         self.diagnoser = None  # the airspeed_fdi.diagnoser.Diagnoser, at initialisation
+        self._warmed = None  #: the configuration the kernels were warmed up with
         if in_fmu(self):  # not at build time
             compile_off_the_call_stack(warm_up, defaults)
+            self._warmed = defaults
 
     def initialize(self) -> None:
         values = {name: getattr(self, name) for name in CONFIG_FIELDS}
@@ -130,6 +132,12 @@ class AirspeedDiagnoser(GuardedSlave, Fmi2Slave):
             config = DiagnoserConfig(**values)
         except ValueError as exc:  # the message names the parameter and the bound
             raise ValueError(f"invalid parameter: {exc}") from None
+        if self._warmed is not None and config != self._warmed:
+            # parameters set before initialisation (another detection scheme, other
+            # channels) may call kernels the start values did not: load them now, not in
+            # the first detection step (nothing is compiled when they are in the cache)
+            compile_off_the_call_stack(warm_up, config)
+            self._warmed = config
         global _POSITIONAL
         _POSITIONAL = _positional_inputs()
         self.diagnoser = diagnoser_class()(config)

@@ -262,3 +262,69 @@ def test_fmus_ship_the_compiled_kernels_and_load_them(diagnoser_fmu: Path, airfr
     assert misses == 0 and hits >= 3, proc.stdout
     folders = sorted(p.name.rsplit("-", 1)[0] for p in tmp_path.iterdir())
     assert folders == ["airspeed_fdi", "airspeed_fdi-plant"], folders
+
+
+FIRST_DETECTION_SCRIPT = """
+    import gc, sys, time
+    from fmpy import read_model_description, extract
+    from fmpy.fmi2 import FMU2Slave
+    from fmpy.util import read_csv
+    fmu, trace, detection = sys.argv[1], sys.argv[2], sys.argv[3]
+    md = read_model_description(fmu)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    start = {v.name: v.start for v in md.modelVariables}
+    names = ["v_pitot", "v_gps", "psi_gps", "theta", "n_prop", "alpha", "h_p"]
+    data = read_csv(trace)
+    s = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu),
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="a")
+    s.instantiate(); s.setupExperiment(startTime=0.0); s.enterInitializationMode()
+    if detection != start["detection"]:  # the host switches the scheme before initialising
+        s.setString([vr["detection"]], [detection])
+    s.exitInitializationMode()
+
+    def census():
+        from numba.core.registry import CPUDispatcher
+        return {o.py_func.__qualname__: (len(o.overloads),
+                                         sum(o.stats.cache_misses.values()))
+                for o in gc.get_objects()
+                if isinstance(o, CPUDispatcher) and "airspeed_fdi" in o.py_func.__module__}
+
+    ready = census()
+    refs, g = [vr[n] for n in names], [vr["g1"], vr["g2"], vr["g3"]]
+    first = round(float(start["settle_time"]) / 0.1)  # the first detection step
+    worst, moved = 0.0, 0.0
+    for k in range(first + 20):
+        s.setReal(refs, [float(data[n][k]) for n in names])
+        t0 = time.perf_counter()
+        s.doStep(currentCommunicationPoint=0.1 * k, communicationStepSize=0.1)
+        if k >= first:
+            worst = max(worst, time.perf_counter() - t0)
+            moved = max(moved, *(abs(x - y) for x, y in zip(s.getReal(g), g0)))
+        g0 = s.getReal(g)
+    after = census()
+    changed = {n: (ready.get(n), c) for n, c in after.items() if c != ready.get(n) or c[1]}
+    print("dispatchers", len(after), "changed", changed, "moved", moved, "worst_ms",
+          1e3 * worst)
+"""
+
+
+@pytest.mark.parametrize("fixture, detection", [("diagnoser_fmu", "paper"),
+                                                ("diagnoser_v2_fmu", "v2"),
+                                                ("diagnoser_fmu", "v2")])
+def test_first_detection_step_does_not_compile(fixture: str, detection: str, tmp_path: Path,
+                                               request: pytest.FixtureRequest) -> None:
+    """Issue 12 (no stall in a run): on a machine with an empty kernel cache, the steps
+    through the first detection steps (after settle_time) compile nothing and load nothing:
+    every kernel they call was loaded from the FMU's seed at instantiation or
+    initialisation.  For the shipped (paper) FMU, the FMU built with the v2 preset, and the
+    shipped FMU switched to detection = "v2" before initialisation (warmed up in
+    exitInitializationMode).  ~2 s each."""
+    pytest.importorskip("numba")
+    fmu = request.getfixturevalue(fixture)
+    proc = run_script(FIRST_DETECTION_SCRIPT, str(fmu), str(REF / "pitot_step_in.csv"),
+                      detection, env_extra={"NUMBA_CACHE_DIR": str(tmp_path)})
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    words = proc.stdout.split()
+    assert int(words[1]) >= 3, proc.stdout  # the kernels are numba dispatchers here
+    assert words[3] == "{}", proc.stdout  # no overload added, no cache miss, anywhere
+    assert float(words[5]) > 0.0, proc.stdout  # the detectors ran: the statistics moved
