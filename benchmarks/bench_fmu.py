@@ -3,6 +3,8 @@ the composed two-FMU co-simulation of one flight hour at 10 Hz.
 
     python benchmarks/bench_fmu.py [--steps 6000] [--hours 1] [--baseline-rev c93ed56]
     python benchmarks/bench_fmu.py --stall-only [--baseline-rev c93ed56]
+    python benchmarks/bench_fmu.py --instantiate-only --repeats 7 --baseline-rev HEAD \
+        [--fmus AirspeedDiagnoser AirframeSim]
 
 Goals (issues 9, 12): the diagnoser FMU at least half the passthrough's steps/s; one flight
 hour of the composed system in under 2 s on one core.  Each side (this checkout, and the
@@ -166,6 +168,84 @@ def stall(fmu: Path, cache: Path, steps: int) -> dict[str, float]:
             "cpu_of_max_do_step_ms": 1e3 * cpu_at_worst, "gc_runs": gcs}
 
 
+INSTANTIATE_SCRIPT = r"""
+import sys, time
+from fmpy import read_model_description, extract
+from fmpy.fmi2 import FMU2Slave
+fmu = sys.argv[1]
+md = read_model_description(fmu)
+s = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu),
+              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="a")
+print("INSTANTIATE", file=sys.stderr, flush=True)
+t0 = time.perf_counter()
+s.instantiate()
+t = time.perf_counter() - t0
+s.freeInstance()
+print(t)
+"""
+#: import-time buckets of the instantiation breakdown: (label, module name prefixes)
+IMPORT_BUCKETS = (("numba + llvmlite", ("numba", "llvmlite")),
+                  ("scipy (numba's BLAS probe)", ("scipy",)),
+                  ("airspeed_fdi + slaves", ("airspeed_fdi", "airspeed_diagnoser_slave",
+                                             "airframe_sim_slave")),
+                  ("pythonfmu", ("pythonfmu",)))
+
+
+def instantiate_once(fmu: Path, cache: Path, importtime: bool = False
+                     ) -> tuple[float, dict[str, float]]:
+    """fmi2Instantiate [s] of ``fmu`` in a fresh plain-fmpy process with the kernel cache in
+    ``cache``; with ``importtime`` also the self time [s] of the modules imported during it
+    (``python -X importtime``), summed per :data:`IMPORT_BUCKETS` (the rest: "other")."""
+    import re
+
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    env["NUMBA_CACHE_DIR"] = str(cache)
+    flags = ["-X", "importtime"] if importtime else []
+    out = subprocess.run([sys.executable, *flags, "-c", INSTANTIATE_SCRIPT, str(fmu)],
+                         capture_output=True, text=True, env=env, check=True,
+                         cwd=tempfile.gettempdir())
+    buckets: dict[str, float] = {}
+    if importtime:
+        after = out.stderr.split("INSTANTIATE", 1)[-1]
+        for self_us, name in re.findall(r"import time:\s+(\d+) \|\s+\d+ \| *(\S+)", after):
+            label = next((lab for lab, prefixes in IMPORT_BUCKETS
+                          if name.split(".")[0] in prefixes), "other")
+            buckets[label] = buckets.get(label, 0.0) + int(self_us) * 1e-6
+    return float(out.stdout.split()[-1]), buckets
+
+
+def instantiate_figures(sides: dict[str, Path], repeats: int) -> dict[str, dict]:
+    """Warm instantiation (the kernel cache filled by a first, untimed process) of each
+    side's FMU, ``repeats`` fresh processes per side, alternating; then one ``-X importtime``
+    process per side for the breakdown."""
+    figures: dict[str, dict] = {label: {"warm_s": []} for label in sides}
+    with tempfile.TemporaryDirectory() as tmp:
+        caches = {label: Path(tmp) / str(k) for k, label in enumerate(sides)}
+        for label, fmu in sides.items():
+            figures[label]["cold_s"] = instantiate_once(fmu, caches[label])[0]
+        for _ in range(repeats):
+            for label, fmu in sides.items():
+                figures[label]["warm_s"].append(instantiate_once(fmu, caches[label])[0])
+        for label, fmu in sides.items():
+            t, buckets = instantiate_once(fmu, caches[label], importtime=True)
+            figures[label]["importtime_instantiate_s"] = t
+            figures[label]["importtime_self_s"] = buckets
+    return figures
+
+
+def print_instantiate(name: str, fig: dict) -> None:
+    warm = fig["warm_s"]
+    print(f"  {name}: warm {min(warm):.3f}-{max(warm):.3f} s (median "
+          f"{sorted(warm)[len(warm) // 2]:.3f} s, {len(warm)} processes); first (cold) "
+          f"{fig['cold_s']:.2f} s")
+    parts = fig["importtime_self_s"]
+    total = fig["importtime_instantiate_s"]
+    text = ", ".join(f"{label} {1e3 * v:.0f}" for label, v in
+                     sorted(parts.items(), key=lambda kv: -kv[1]))
+    print(f"    under -X importtime {1e3 * total:.0f} ms: imports (self time, ms) {text}; "
+          f"not imports {1e3 * (total - sum(parts.values())):.0f} ms")
+
+
 def build_revision(rev: str, dest: Path,
                    names: tuple[str, ...] = ("AirspeedDiagnoser",)) -> Path:
     """The FMUs ``names`` built from git revision ``rev`` (the baseline) into ``dest``;
@@ -235,6 +315,12 @@ def main() -> int:
     parser.add_argument("--json", type=Path, default=None, help="also write the figures here")
     parser.add_argument("--stall-only", action="store_true",
                         help="only the instantiate / largest-doStep figures")
+    parser.add_argument("--instantiate-only", action="store_true",
+                        help="only fmi2Instantiate, warm, --repeats processes per FMU and "
+                             "side, with an import-time breakdown")
+    parser.add_argument("--fmus", nargs="+", default=["AirspeedDiagnoser"],
+                        choices=["AirspeedDiagnoser", "AirframeSim"],
+                        help="with --instantiate-only: these FMUs")
     parser.add_argument("--stall-steps", type=int, default=36000,
                         help="doSteps per stall run (36000 = a flight hour at 10 Hz)")
     parser.add_argument("--repeats", type=int, default=2, help="stall runs per case")
@@ -246,6 +332,26 @@ def main() -> int:
     args = parser.parse_args()
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    if args.instantiate_only:
+        with tempfile.TemporaryDirectory() as tmp:
+            subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--dest", tmp,
+                            "--no-ssp", "--only", *args.fmus], check=True, capture_output=True)
+            base = None
+            if args.baseline_rev:
+                base = build_revision(args.baseline_rev, Path(tmp) / "base",
+                                      tuple(args.fmus)).parent
+            figures = {}
+            for name in args.fmus:
+                sides = {"this checkout": Path(tmp) / f"{name}.fmu"}
+                if base is not None:
+                    sides[f"baseline {args.baseline_rev}"] = base / f"{name}.fmu"
+                print(f"{name}: fmi2Instantiate in fresh plain-fmpy processes, one core")
+                figures[name] = instantiate_figures(sides, args.repeats)
+                for label, fig in figures[name].items():
+                    print_instantiate(label, fig)
+        if args.json:
+            args.json.write_text(json.dumps(figures, indent=2) + "\n")
+        return 0
     if args.stall_only:
         with tempfile.TemporaryDirectory() as tmp:
             subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--dest", tmp,

@@ -28,6 +28,7 @@ from airspeed_fdi_fmu_support import (
     check_interface,
     compile_off_the_call_stack,
     in_fmu,
+    numba_blas_probe_without_scipy_linalg,
     register_variables,
 )
 from pythonfmu import DefaultExperiment, Fmi2Slave
@@ -83,17 +84,18 @@ def warm_up(config: DiagnoserConfig, samples: int = 60) -> None:
     also exercises the switch between the two.
     """
     config = config.replace(settle_time=0.0)
-    diagnoser_cls = diagnoser_class()
-    for engine in ("auto", "reference"):
-        diagnoser = diagnoser_cls(config, engine=engine)
-        for k in range(samples):
-            wobble = math.sin(0.7 * k) + 0.5 * math.sin(2.3 * k)
-            v_pitot = 50.0 + (0.3 * wobble if k < samples // 3 else 0.0) + (
-                8.0 if k > 2 * samples // 3 else 0.0)
-            diagnoser.step_values(v_pitot, 48.0 + 0.2 * wobble, 0.3, 0.05,
-                                  75.0 + 0.5 * wobble, 0.05, 300.0, True, dt=0.1)
-            if k == samples // 2:
-                diagnoser.logic  # noqa: B018 - the objects become current (a tune does this)
+    with numba_blas_probe_without_scipy_linalg():  # numba's target starts in the first step
+        diagnoser_cls = diagnoser_class()
+        for engine in ("auto", "reference"):
+            diagnoser = diagnoser_cls(config, engine=engine)
+            for k in range(samples):
+                wobble = math.sin(0.7 * k) + 0.5 * math.sin(2.3 * k)
+                v_pitot = 50.0 + (0.3 * wobble if k < samples // 3 else 0.0) + (
+                    8.0 if k > 2 * samples // 3 else 0.0)
+                diagnoser.step_values(v_pitot, 48.0 + 0.2 * wobble, 0.3, 0.05,
+                                      75.0 + 0.5 * wobble, 0.05, 300.0, True, dt=0.1)
+                if k == samples // 2:
+                    diagnoser.logic  # noqa: B018 - the objects become current (as a tune)
 
 
 def sample_time(step_size: float) -> float:

@@ -23,11 +23,13 @@ slave class per script.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import pickle
 import sys
 import traceback
 import xml.etree.ElementTree as ET
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -120,6 +122,53 @@ def compile_off_the_call_stack(fn: Any, *args: Any) -> Any:
     if "error" in result:
         raise result["error"]
     return result.get("value")
+
+
+#: the scipy modules numba's BLAS probe imports, by their names in ``scipy/linalg``
+_CYTHON_LINALG = ("cython_blas", "cython_lapack")
+
+
+@contextlib.contextmanager
+def numba_blas_probe_without_scipy_linalg() -> Iterator[None]:
+    """Within: scipy's ``cython_blas`` and ``cython_lapack`` are importable without the
+    ``scipy.linalg`` package (each loaded alone from its file); after: their names are removed
+    from ``sys.modules`` again.
+
+    Why: numba's first compile or cache load in a process initialises its CPU target, whose
+    ``numba.np.arraymath`` probes for BLAS at import with ``import scipy.linalg.cython_blas``.
+    That imports the whole ``scipy.linalg`` package first (0.15-0.2 s here, most of it
+    scipy's array-API layer), which the diagnoser never uses: a quarter of a warm
+    instantiation.  The two Cython modules alone take ~3 ms.  Nothing changes for numba
+    (the same extension modules: BLAS is found) nor for the host: a later ``import
+    scipy.linalg.cython_blas`` imports the package as usual and gets the same module object
+    (an extension module is initialised once per process).  A no-op when ``scipy.linalg``
+    is imported already; where scipy's layout differs numba imports it as before.
+    """
+    import importlib.machinery
+    import importlib.util
+
+    loaded: dict[str, Any] = {}
+    try:
+        scipy_spec = None if "scipy.linalg" in sys.modules else importlib.util.find_spec("scipy")
+        folders = [str(Path(f) / "linalg")
+                   for f in (scipy_spec.submodule_search_locations or ())] if scipy_spec else []
+        for name in _CYTHON_LINALG if folders else ():
+            full = f"scipy.linalg.{name}"
+            found = importlib.machinery.PathFinder.find_spec(name, folders)
+            if full in sys.modules or found is None or found.origin is None:
+                break
+            spec = importlib.util.spec_from_file_location(full, found.origin)
+            module = importlib.util.module_from_spec(spec)
+            sys.modules[full] = loaded[full] = module
+            spec.loader.exec_module(module)
+    except Exception:  # noqa: BLE001 - another scipy: numba imports scipy.linalg itself
+        pass
+    try:
+        yield
+    finally:
+        for full, module in loaded.items():
+            if sys.modules.get(full) is module:
+                del sys.modules[full]
 
 
 def in_fmu(slave: Any) -> bool:

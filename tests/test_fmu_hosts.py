@@ -328,3 +328,29 @@ def test_first_detection_step_does_not_compile(fixture: str, detection: str, tmp
     assert int(words[1]) >= 3, proc.stdout  # the kernels are numba dispatchers here
     assert words[3] == "{}", proc.stdout  # no overload added, no cache miss, anywhere
     assert float(words[5]) > 0.0, proc.stdout  # the detectors ran: the statistics moved
+
+
+def test_numba_blas_probe_without_scipy_linalg_changes_nothing_for_numba_or_the_host() -> None:
+    """The diagnoser's warm-up lets numba's BLAS probe find scipy's Cython BLAS/LAPACK
+    without importing the scipy.linalg package (0.15-0.2 s of a warm instantiation):
+    inside, numba starts its target with BLAS found and scipy.linalg not imported; after,
+    the host's ``import scipy.linalg.cython_blas`` gives the same module, as an attribute
+    of the package, and numba's BLAS-backed np.dot works."""
+    pytest.importorskip("numba")
+    proc = run_script("""
+        import sys
+        sys.path.insert(0, sys.argv[1])
+        from airspeed_fdi_fmu_support import numba_blas_probe_without_scipy_linalg
+        with numba_blas_probe_without_scipy_linalg():
+            blas = sys.modules.get("scipy.linalg.cython_blas")
+            from numba.np import arraymath  # numba's probe, as at its first compile
+            print("inside", arraymath._HAVE_BLAS, "scipy.linalg" in sys.modules,
+                  blas is not None)
+        print("after", "scipy.linalg.cython_blas" in sys.modules)
+        import numpy as np, numba, scipy.linalg.cython_blas
+        print("same", scipy.linalg.cython_blas is blas,
+              float(numba.njit(lambda a, b: np.dot(a, b))(np.eye(3), np.ones(3)).sum()))
+    """, str(ROOT / "fmu_src"))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert proc.stdout.split() == ["inside", "True", "False", "True", "after", "False",
+                                   "same", "True", "3.0"], proc.stdout
