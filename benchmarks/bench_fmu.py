@@ -185,7 +185,7 @@ print(t)
 """
 #: import-time buckets of the instantiation breakdown: (label, module name prefixes)
 IMPORT_BUCKETS = (("numba + llvmlite", ("numba", "llvmlite")),
-                  ("scipy (numba's BLAS probe)", ("scipy",)),
+                  ("scipy", ("scipy",)),
                   ("airspeed_fdi + slaves", ("airspeed_fdi", "airspeed_diagnoser_slave",
                                              "airframe_sim_slave")),
                   ("pythonfmu", ("pythonfmu",)))

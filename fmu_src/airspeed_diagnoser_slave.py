@@ -11,7 +11,8 @@ tunable.  See fmu_src/README.md.
 
 The GLRTs use the library's numba kernel where the host's Python can import numba and its
 numpy reference otherwise (the two agree to about 1e-14 relative); the kernels are compiled
-(or loaded from the user's cache) at instantiation, never inside doStep.
+(or loaded from the user's cache) at instantiation for the start values (and again at
+initialisation for parameters set to other values), never inside doStep.
 """
 
 from __future__ import annotations
