@@ -309,42 +309,182 @@ int adf_glr_init(adf_glr *g, int window, double sigma, const double ar[2], int r
 void adf_glr_reset(adf_glr *g) {
     memset(g->num, 0, sizeof g->num);
     memset(g->ls, 0, sizeof g->ls);
-    g->count = 0; g->statistic = 0.0; g->estimate = 0.0; g->onset = 0;
+    g->count = 0; g->base = 0; g->statistic = 0.0; g->estimate = 0.0; g->onset = 0;
+}
+
+/* The running sums of the onsets aged lo..hi-1 (num[a + off], ls[a + off]) take the new
+ * sample, num += psi sig[a] and ls += x sig[a] (the library's additions
+ * "num[1:] = num[:-1] + psi * sig[1:]", in place), and the largest l(a) = num^2 scale[a]
+ * among them joins (*best, *arg): a larger l wins, an equal l only at a smaller age
+ * (np.argmax keeps the first maximum).
+ *
+ * Versions of one loop, chosen when compiled (ADF_SIMD: 0 scalar, 1 SSE2 = baseline x86-64,
+ * 2 SSE2 and AVX2 chosen at run time by the CPU; default 2 with GCC/clang on x86-64, else
+ * 1 or 0).  Each lane does the scalar sums, no reassociation and no fused multiply-add
+ * (the AVX2 version is compiled for "avx2", which has none); the lanes' maxima are exact
+ * values, so the maximum and its first age do not depend on the order of comparison:
+ * every version gives the scalar numbers bit for bit (tests/test_native_simd.py). */
+#ifndef ADF_SIMD
+#if defined(__x86_64__) && defined(__GNUC__)
+#define ADF_SIMD 2
+#elif defined(__SSE2__)
+#define ADF_SIMD 1
+#else
+#define ADF_SIMD 0
+#endif
+#endif
+
+static int glr_scalar(double *restrict num, double *restrict ls, const double *restrict sig,
+                      const double *restrict scale, int k, int hi, int off, double psi,
+                      double x, double *best, int *arg) {
+    double b = *best;
+    int a = *arg;
+    for (; k < hi; k++) {
+        double n = num[k + off] + psi * sig[k], l;
+        num[k + off] = n;
+        ls[k + off] += x * sig[k];
+        l = n * n * scale[k];
+        if (l > b || (l == b && k < a)) { b = l; a = k; }
+    }
+    *best = b;
+    *arg = a;
+    return k;
+}
+
+#if ADF_SIMD >= 1
+#include <emmintrin.h>
+/* The SIMD passes take only the lanes' maxima (two accumulators, so that the latency of
+ * max does not set the pace) and then, when the maximum beats *best, look for its first
+ * age by recomputing l = num^2 scale[a] (the same products: equal bits) from lo on. */
+static int glr_sse2(double *restrict num, double *restrict ls, const double *restrict sig,
+                    const double *restrict scale, int k, int hi, int off, double psi,
+                    double x, double *best, int *arg) {
+    const __m128d vpsi = _mm_set1_pd(psi), vx = _mm_set1_pd(x);
+    __m128d m0 = _mm_set1_pd(-1.0), m1 = m0, vb;
+    double lane[2], b;
+    int lo = k;
+    for (; k + 4 <= hi; k += 4) {
+        const __m128d s0 = _mm_loadu_pd(sig + k), s1 = _mm_loadu_pd(sig + k + 2);
+        const __m128d n0 = _mm_add_pd(_mm_loadu_pd(num + k + off), _mm_mul_pd(vpsi, s0));
+        const __m128d n1 = _mm_add_pd(_mm_loadu_pd(num + k + 2 + off), _mm_mul_pd(vpsi, s1));
+        _mm_storeu_pd(num + k + off, n0);
+        _mm_storeu_pd(num + k + 2 + off, n1);
+        _mm_storeu_pd(ls + k + off, _mm_add_pd(_mm_loadu_pd(ls + k + off), _mm_mul_pd(vx, s0)));
+        _mm_storeu_pd(ls + k + 2 + off, _mm_add_pd(_mm_loadu_pd(ls + k + 2 + off),
+                                                   _mm_mul_pd(vx, s1)));
+        m0 = _mm_max_pd(_mm_mul_pd(_mm_mul_pd(n0, n0), _mm_loadu_pd(scale + k)), m0);
+        m1 = _mm_max_pd(_mm_mul_pd(_mm_mul_pd(n1, n1), _mm_loadu_pd(scale + k + 2)), m1);
+    }
+    _mm_storeu_pd(lane, _mm_max_pd(m0, m1));
+    b = lane[0] > lane[1] ? lane[0] : lane[1];
+    if (b > *best) {  /* the first age of b (ages before lo are older: *arg kept on a tie) */
+        int j;
+        vb = _mm_set1_pd(b);
+        for (j = lo;; j += 2) {
+            const __m128d n = _mm_loadu_pd(num + j + off);
+            const int eq = _mm_movemask_pd(_mm_cmpeq_pd(
+                _mm_mul_pd(_mm_mul_pd(n, n), _mm_loadu_pd(scale + j)), vb));
+            if (eq) { *arg = j + ((eq & 1) ? 0 : 1); break; }
+        }
+        *best = b;
+    }
+    return k;
+}
+#endif
+
+#if ADF_SIMD >= 2
+#include <immintrin.h>
+/* four lanes (AVX2: run only where the CPU has it) */
+__attribute__((target("avx2")))
+static int glr_avx2(double *restrict num, double *restrict ls, const double *restrict sig,
+                    const double *restrict scale, int k, int hi, int off, double psi,
+                    double x, double *best, int *arg) {
+    const __m256d vpsi = _mm256_set1_pd(psi), vx = _mm256_set1_pd(x);
+    __m256d m0 = _mm256_set1_pd(-1.0), m1 = m0, vb;
+    double lane[4], b;
+    int lo = k, i;
+    for (; k + 8 <= hi; k += 8) {
+        const __m256d s0 = _mm256_loadu_pd(sig + k), s1 = _mm256_loadu_pd(sig + k + 4);
+        const __m256d n0 = _mm256_add_pd(_mm256_loadu_pd(num + k + off),
+                                         _mm256_mul_pd(vpsi, s0));
+        const __m256d n1 = _mm256_add_pd(_mm256_loadu_pd(num + k + 4 + off),
+                                         _mm256_mul_pd(vpsi, s1));
+        _mm256_storeu_pd(num + k + off, n0);
+        _mm256_storeu_pd(num + k + 4 + off, n1);
+        _mm256_storeu_pd(ls + k + off, _mm256_add_pd(_mm256_loadu_pd(ls + k + off),
+                                                     _mm256_mul_pd(vx, s0)));
+        _mm256_storeu_pd(ls + k + 4 + off, _mm256_add_pd(_mm256_loadu_pd(ls + k + 4 + off),
+                                                         _mm256_mul_pd(vx, s1)));
+        m0 = _mm256_max_pd(_mm256_mul_pd(_mm256_mul_pd(n0, n0), _mm256_loadu_pd(scale + k)),
+                           m0);
+        m1 = _mm256_max_pd(_mm256_mul_pd(_mm256_mul_pd(n1, n1),
+                                         _mm256_loadu_pd(scale + k + 4)), m1);
+    }
+    _mm256_storeu_pd(lane, _mm256_max_pd(m0, m1));
+    b = lane[0];
+    for (i = 1; i < 4; i++) b = lane[i] > b ? lane[i] : b;
+    if (b > *best) {
+        int j;
+        vb = _mm256_set1_pd(b);
+        for (j = lo;; j += 4) {
+            const __m256d n = _mm256_loadu_pd(num + j + off);
+            const int eq = _mm256_movemask_pd(_mm256_cmp_pd(
+                _mm256_mul_pd(_mm256_mul_pd(n, n), _mm256_loadu_pd(scale + j)), vb, _CMP_EQ_OQ));
+            if (eq) {
+                for (i = 0; !(eq & (1 << i)); i++) continue;
+                *arg = j + i;
+                break;
+            }
+        }
+        *best = b;
+    }
+    return k;
+}
+#endif
+
+static void glr_ages(double *num, double *ls, const double *sig, const double *scale,
+                     int lo, int hi, int off, double psi, double x, double *best, int *arg) {
+    int k = lo;
+#if ADF_SIMD >= 2
+    if (hi - k >= 16 && __builtin_cpu_supports("avx2"))
+        k = glr_avx2(num, ls, sig, scale, k, hi, off, psi, x, best, arg);
+#endif
+#if ADF_SIMD >= 1
+    if (hi - k >= 4) k = glr_sse2(num, ls, sig, scale, k, hi, off, psi, x, best, arg);
+#endif
+    glr_scalar(num, ls, sig, scale, k, hi, off, psi, x, best, arg);
 }
 
 /* MatchedGLR.update: statistic = max over onsets a of (sum psi s)^2 / (2 I sum s^2).
- * One backward pass shifts the running sums by one age ("num[1:] = num[:-1] + psi sig[1:]",
- * the same additions) and takes the maximum; ">=" going backwards keeps the smallest age
- * among equal maxima, as np.argmax.  Ages at or beyond the sample count are never read
- * (the library fills them, unused), so they are not updated.  (Measured: 2-3x faster than
- * a shift pass then a maximum pass; a ring buffer without the data movement was no faster.)
- */
+ * num and ls hold age a at [base + a]: a new sample steps base down by one, so that every
+ * onset ages in place (no data movement) and the new one (age 0) takes the free slot;
+ * when base reaches 0 the live sums move once to the top (every ADF_GLR_RING - window
+ * samples).  Ages at or beyond the sample count are neither updated nor read (the library
+ * fills them, unused). */
 double adf_glr_update(adf_glr *g, double x) {
     double z = x / g->sigma, psi, best, l;
-    double *num = g->num, *ls = g->ls;
-    const double *sig = g->sig, *scale = g->scale;
-    int m = g->window, k, a = 0, n;
+    int m = g->window, b, n, a = 0;
     if (g->robust == ADF_SCORE_GAUSS) psi = z;
     else if (g->robust == ADF_SCORE_HUBER)
         psi = z < -g->huber_c ? -g->huber_c : (z > g->huber_c ? g->huber_c : z);
     else psi = 2.0 * z / (1.0 + z * z);
+    if (g->base == 0) {  /* the onsets that stay (ages 0..m-2) to the top */
+        int keep = g->count < m - 1 ? g->count : m - 1, top = ADF_GLR_RING - m + 1;
+        memmove(g->num + top, g->num, (size_t)keep * sizeof *g->num);
+        memmove(g->ls + top, g->ls, (size_t)keep * sizeof *g->ls);
+        g->base = top;
+    }
+    b = --g->base;
     g->count = g->count + 1 < m ? g->count + 1 : m;
     n = g->count;
-    best = -1.0;
-    for (k = n - 1; k >= 1; k--) {
-        double nk = num[k - 1] + psi * sig[k];
-        num[k] = nk;
-        ls[k] = ls[k - 1] + x * sig[k];
-        l = nk * nk * scale[k];
-        if (l >= best) { best = l; a = k; }
-    }
-    num[0] = psi * sig[0];
-    ls[0] = x * sig[0];
-    l = num[0] * num[0] * scale[0];
-    if (l >= best) { best = l; a = 0; }
+    g->num[b] = psi * g->sig[0];
+    g->ls[b] = x * g->sig[0];
+    l = g->num[b] * g->num[b] * g->scale[0];
+    best = l > -1.0 ? l : -1.0;  /* age 0 */
+    glr_ages(g->num, g->ls, g->sig, g->scale, 1, n, b, psi, x, &best, &a);
     g->statistic = best;
     g->onset = a;
-    g->estimate = ls[a] / g->den[a];
+    g->estimate = g->ls[b + a] / g->den[a];
     return g->statistic;
 }
 

@@ -20,6 +20,7 @@
 
 #define ADF_VERSION 2           /* bump when adf_state changes layout */
 #define ADF_MAX_GLR 2048        /* largest matched-GLR window [samples] */
+#define ADF_GLR_RING (ADF_MAX_GLR + 64)  /* room of a GLR's running sums */
 #define ADF_MAX_VD 1024         /* largest variance-drop window [tested samples] */
 #define ADF_MAX_SLOPE 1024      /* largest slope window (47) [samples] */
 #define ADF_MSG 256
@@ -97,9 +98,10 @@ typedef struct {  /* airspeed_fdi.reset.SlopeEstimator */
 
 typedef struct {  /* airspeed_fdi.detectors.matched_glr.MatchedGLR (step/ramp/explicit) */
     int window, robust, count, onset;
+    int base;                   /* num, ls: age a at [base + a] (see adf_glr_update) */
     double sigma, huber_c, statistic, estimate;
-    double sig[ADF_MAX_GLR], den[ADF_MAX_GLR], scale[ADF_MAX_GLR];
-    double num[ADF_MAX_GLR], ls[ADF_MAX_GLR];
+    double sig[ADF_MAX_GLR], den[ADF_MAX_GLR], scale[ADF_MAX_GLR];  /* by age */
+    double num[ADF_GLR_RING], ls[ADF_GLR_RING];  /* running sums by onset */
 } adf_glr;
 
 typedef struct {  /* airspeed_fdi.detectors.gust_intensity.GustIntensity */

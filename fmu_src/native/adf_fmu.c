@@ -29,8 +29,10 @@ static const char *const OBSERVER_MODELS[2] = {"one", "two"};
 
 /* each input and output variable's index in the core's inputs / outputs (per instance:
  * no shared mutable state between instances or threads) */
-static int resolve_slots(int *slot, char *msg, size_t len) {
-    int i, k;
+static int resolve_slots(adf_fmu *f, char *msg, size_t len) {
+    int *slot = f->slot, i, k;
+    for (k = 0; k < 8; k++) f->input_var[k] = -1;
+    f->n_out = 0;
     for (i = 0; i < ADF_NVARS; i++) {
         const adf_var *v = &ADF_VARS[i];
         int found = -1;
@@ -50,6 +52,12 @@ static int resolve_slots(int *slot, char *msg, size_t len) {
             return -1;
         }
         slot[i] = found;
+        if (v->causality == ADF_C_INPUT) {
+            f->input_var[found] = i;
+        } else {
+            f->out_var[f->n_out] = i;
+            f->out_slot[f->n_out++] = found;
+        }
     }
     return 0;
 }
@@ -100,7 +108,8 @@ adf_fmu *adf_fmu_new(const char *name, const char *token, adf_log_fn log, void *
         free(f);
         return NULL;
     }
-    if (resolve_slots(f->slot, msg, sizeof msg) != 0) {
+    f->h_last = NAN;
+    if (resolve_slots(f, msg, sizeof msg) != 0) {
         adf_fmu_error(f, ADF_S_ERROR, "instantiate: %s", msg);
         free(f);
         return NULL;
@@ -197,23 +206,34 @@ int adf_fmu_terminate(adf_fmu *f) {
 
 /* ------------------------------------------------------------------ stepping */
 static void publish(adf_fmu *f, const adf_outputs *out) {
-    int i;
-    for (i = 0; i < ADF_NVARS; i++) {
-        if (var(i)->causality != ADF_C_OUTPUT) continue;
-        {
-            const out_field *o = &OUTPUTS[f->slot[i]];
-            const char *base = (const char *)out + o->offset;
-            f->s.val[i] = o->is_int ? (double)*(const int *)base : *(const double *)base;
-        }
+    int k;
+    for (k = 0; k < f->n_out; k++) {
+        const out_field *o = &OUTPUTS[f->out_slot[k]];
+        const char *base = (const char *)out + o->offset;
+        f->s.val[f->out_var[k]] = o->is_int ? (double)*(const int *)base
+                                            : *(const double *)base;
     }
+}
+
+/* the sample time: the communication step rounded to 12 significant digits, as the
+ * pythonfmu slave does (a master counting integer nanoseconds hands over 1e8 * 1e-9 =
+ * 0.10000000000000002 s); the last step's result is kept (printing costs ~0.3 us a step) */
+static double sample_time(adf_fmu *f, double h) {
+    char text[32];
+    if (h != f->h_last) {
+        snprintf(text, sizeof text, "%.12g", h);
+        f->dt_last = strtod(text, NULL);
+        f->h_last = h;
+    }
+    return f->dt_last;
 }
 
 int adf_fmu_do_step(adf_fmu *f, double t, double h) {
     adf_inputs in;
     adf_outputs out;
     double x[8] = {0};
-    char msg[ADF_MSG], text[32];
-    int i, rc;
+    char msg[ADF_MSG];
+    int k, rc;
     if (f->s.phase != PH_STEP)
         return adf_fmu_error(f, ADF_S_ERROR, "doStep: not in step mode (call "
                              "exitInitializationMode first)");
@@ -229,14 +249,11 @@ int adf_fmu_do_step(adf_fmu *f, double t, double h) {
         adf_retune(&f->s.core, &cfg, msg, sizeof msg);
         f->s.retune = 0;
     }
-    for (i = 0; i < ADF_NVARS; i++)
-        if (var(i)->causality == ADF_C_INPUT) x[f->slot[i]] = f->s.val[i];
+    for (k = 0; k < 8; k++)
+        if (f->input_var[k] >= 0) x[k] = f->s.val[f->input_var[k]];
     in.v_pitot = x[0]; in.v_gps = x[1]; in.psi_gps = x[2]; in.theta = x[3];
     in.n_prop = x[4]; in.alpha = x[5]; in.h_p = x[6]; in.gps_valid = x[7] != 0.0;
-    /* the sample time rounded to 12 significant digits, as the pythonfmu slave does: a
-     * master counting integer nanoseconds hands over 1e8 * 1e-9 = 0.10000000000000002 s */
-    snprintf(text, sizeof text, "%.12g", h);
-    rc = adf_step(&f->s.core, &in, strtod(text, NULL), &out, msg, sizeof msg);
+    rc = adf_step(&f->s.core, &in, sample_time(f, h), &out, msg, sizeof msg);
     if (rc == ADF_BAD_DT || rc == ADF_BAD_CONFIG)
         return adf_fmu_error(f, ADF_S_ERROR, "doStep: %s", msg);
     publish(f, &out);

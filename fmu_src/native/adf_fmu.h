@@ -46,6 +46,11 @@ typedef void (*adf_log_fn)(void *env, const char *instance, int status,
 typedef struct {
     adf_snapshot s;
     int slot[ADF_NVARS];        /* input index / output index of each variable, -1 else */
+    /* derived from the table at instantiation (not state): the variable of each core
+     * input (-1: none), and the output variables with their adf_outputs field */
+    int input_var[8];
+    int n_out, out_var[ADF_NVARS], out_slot[ADF_NVARS];
+    double h_last, dt_last;     /* the last communication step and its rounded sample time */
     adf_log_fn log;
     void *env;
     int logging;

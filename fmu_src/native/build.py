@@ -315,9 +315,16 @@ def write_sources(version: str, variables: tuple[tables.FmuVariable, ...], guid:
     return [dest / s for s in _sources(version)]
 
 
+#: optimisation flags of the shipped binaries: portable (no -march: the FMU runs on any
+#: x86-64; the matched GLRs choose SSE2 or AVX2 at run time, adf_core.c), and no fused
+#: multiply-add or other reassociation (-ffp-contract=off; never -ffast-math), so that
+#: the results are the library's to round-off on every machine
+OPT_FLAGS = ("-O2", "-ffp-contract=off")
+
+
 def compile_binary(sources: list[Path], out: Path, cc: str | None = None) -> Path:
     """The shared library of an FMU, with fmpy's FMI headers; NativeBuildError on failure."""
-    cmd = [cc or compiler(), "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-fPIC",
+    cmd = [cc or compiler(), "-std=c99", *OPT_FLAGS, "-Wall", "-Wextra", "-Werror", "-fPIC",
            "-shared", "-fvisibility=hidden", f"-I{fmi_headers()}", f"-I{sources[0].parent}",
            "-o", str(out), *(str(s) for s in sources if s.suffix == ".c"), "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True)

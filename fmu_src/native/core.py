@@ -17,7 +17,9 @@ from typing import Any
 HERE = Path(__file__).resolve().parent
 CORE_SOURCES = (HERE / "adf_core.c",)
 CORE_HEADERS = (HERE / "adf_core.h",)
+OPT_FLAGS = ("-O2", "-ffp-contract=off")  #: as build.OPT_FLAGS (the shipped FMUs)
 MAX_GLR, MAX_VD, MAX_SLOPE = 2048, 1024, 1024
+GLR_RING = MAX_GLR + 64  #: adf_core.h ADF_GLR_RING
 D = C.c_double
 I = C.c_int  # noqa: E741 - the C type
 
@@ -47,9 +49,10 @@ class Slope(C.Structure):
 
 
 class Glr(C.Structure):
-    _fields_ = [(n, I) for n in ("window", "robust", "count", "onset")] + \
+    _fields_ = [(n, I) for n in ("window", "robust", "count", "onset", "base")] + \
         [(n, D) for n in ("sigma", "huber_c", "statistic", "estimate")] + \
-        [(n, D * MAX_GLR) for n in ("sig", "den", "scale", "num", "ls")]
+        [(n, D * MAX_GLR) for n in ("sig", "den", "scale")] + \
+        [(n, D * GLR_RING) for n in ("num", "ls")]
 
 
 class Gust(C.Structure):
@@ -88,17 +91,21 @@ class Outputs(C.Structure):
     _fields_ = list(OUTPUT_FIELDS)
 
 
-def compile_core(dest: Path, compiler: str | None = None) -> Path:
-    """``dest/libadf_core.so`` from adf_core.c (-O2, libm); RuntimeError with the compiler's
-    message on failure."""
+def compile_core(dest: Path, compiler: str | None = None, defines: dict[str, int] | None = None,
+                 sources: tuple[Path, ...] = CORE_SOURCES) -> Path:
+    """``dest/libadf_core.so`` from adf_core.c (the FMUs' flags, build.OPT_FLAGS; libm);
+    ``defines``: preprocessor macros (``{"ADF_SIMD": 0}``: the scalar GLR loop);
+    ``sources``: another copy of adf_core.c (the benchmark's baseline).  RuntimeError with
+    the compiler's message on failure."""
     cc = compiler or shutil.which("gcc") or shutil.which("cc")
     if cc is None:
         raise RuntimeError("no C compiler (gcc/cc) found")
     dest.mkdir(parents=True, exist_ok=True)
     out = dest / "libadf_core.so"
-    proc = subprocess.run([cc, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic",
-                           "-fPIC", "-shared", "-o", str(out), *map(str, CORE_SOURCES), "-lm"],
-                          capture_output=True, text=True)
+    macros = [f"-D{k}={v}" for k, v in (defines or {}).items()]
+    proc = subprocess.run([cc, "-std=c99", *OPT_FLAGS, *macros, "-Wall", "-Wextra", "-Werror",
+                           "-pedantic", "-fPIC", "-shared", "-o", str(out),
+                           *map(str, sources), "-lm"], capture_output=True, text=True)
     if proc.returncode != 0:
         raise RuntimeError(f"compiling the native core failed:\n{proc.stderr}")
     return out
