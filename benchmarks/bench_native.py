@@ -2,6 +2,7 @@
 core, the C core against the library from Python, and fresh C-host processes.
 
     python benchmarks/bench_native.py [--steps 36000] [--repeats 5] [--exits 250] [--json P]
+                                      [--baseline GIT_REF]
 
 Figures, each over ``--repeats`` runs in this one process (ranges, the machine is shared):
 
@@ -14,8 +15,16 @@ Figures, each over ``--repeats`` runs in this one process (ranges, the machine i
    pinned to one core (taskset), FMI 2.0 and 3.0; goal >= 1e6 steps/s.
 3. The diagnoser from Python on a whole trace: the library's ``Diagnoser.run`` (detection
    "v2"; its numba kernel, and the objects) against the C core in one ctypes call
-   (adf_run_trace).
+   (adf_run_trace, the best of 3 calls).
 4. ``--exits N``: N fresh C-host processes per native FMU (400 samples each), exit codes.
+
+``--baseline REF`` (a commit of this repository, e.g. the one before a speed change): its
+``fmu_src/native`` sources are built too (``git archive``; its build_fmu.py), and every
+repeat runs them beside the current ones, alternating which goes first: the fmpy loop of its
+FMI 2.0 FMU, its C host rates (FMI 2.0 and 3.0) and its core through ctypes, with the
+speed-up of the current sources as ranges over the repeats.  The C host reports its rate by
+wall clock and by its own CPU time (``cpu``: without the time other processes on the shared
+core took).
 """
 
 from __future__ import annotations
@@ -85,12 +94,13 @@ def fmi3_rate(path: Path, rows: list[list[float]]) -> float:
 
 
 def host_rate(exe: Path, fmu: Path, steps: int, work: Path,
-              env: dict[str, str] | None = None) -> float:
-    """steps/s of bench_host.c on ``fmu`` (environment PATH only unless ``env``)."""
+              env: dict[str, str] | None = None) -> tuple[float, float]:
+    """steps/s of bench_host.c on ``fmu`` by wall clock and by its CPU time (environment
+    PATH only unless ``env``)."""
     from fmpy import read_model_description
 
     md = read_model_description(str(fmu))
-    unzip = work / fmu.stem
+    unzip = work / "unzipped" / fmu.parent.name / fmu.stem  # the baseline's have the same stem
     if not unzip.exists():
         with zipfile.ZipFile(fmu) as zf:
             zf.extractall(unzip)
@@ -103,9 +113,32 @@ def host_rate(exe: Path, fmu: Path, steps: int, work: Path,
            *map(str, vrs)]
     if shutil.which("taskset"):
         cmd = ["taskset", "-c", "0", *cmd]
-    out = subprocess.run(cmd, capture_output=True, text=True,
-                         env=env or {"PATH": "/usr/bin:/bin"}).stdout.split()
-    return float(out[out.index("steps_per_s") + 1])
+    proc = subprocess.run(cmd, capture_output=True, text=True,
+                          env=env or {"PATH": "/usr/bin:/bin"})
+    out = proc.stdout.split()
+    if "steps_per_s" not in out:
+        raise RuntimeError(f"bench_host on {fmu.name} failed ({proc.returncode}): "
+                           f"{proc.stderr.strip()}")
+    return float(out[out.index("steps_per_s") + 1]), float(out[out.index("cpu_steps_per_s")
+                                                                + 1])
+
+
+def build_baseline(ref: str, work: Path) -> tuple[Path, Path, Path]:
+    """The native FMUs (FMI 2.0, 3.0) and libadf_core.so of commit ``ref``."""
+    src = work / "baseline_src"
+    src.mkdir()
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", ref], capture_output=True)
+    if archive.returncode != 0:
+        raise SystemExit(f"--baseline {ref}: {archive.stderr.decode().strip()}")
+    subprocess.run(["tar", "-x", "-C", str(src)], input=archive.stdout, check=True)
+    dest = work / "baseline"
+    proc = subprocess.run([sys.executable, str(src / "build_fmu.py"), "--only", *nb.KINDS,
+                           "--dest", str(dest), "--no-ssp"], capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise SystemExit(f"--baseline {ref}: building its native FMUs failed:\n{proc.stderr}")
+    lib = nc.compile_core(dest / "core", sources=(src / "fmu_src" / "native" / "adf_core.c",))
+    fmi2, fmi3 = (dest / f"{k}.fmu" for k in nb.KINDS)
+    return fmi2, fmi3, lib
 
 
 def python_env() -> dict[str, str]:
@@ -138,6 +171,23 @@ def span(values: list[float]) -> str:
     return f"{min(values):,.0f}-{max(values):,.0f} (median {statistics.median(values):,.0f})"
 
 
+def times(values: list[float]) -> str:
+    return (f"x{min(values):.2f}-{max(values):.2f} (median "
+            f"{statistics.median(values):.2f})")
+
+
+def core_rate(core: nc.NativeCore, config: DiagnoserConfig, tel: dict[str, np.ndarray],
+              n: int, best_of: int = 3) -> float:
+    """samples/s of the C core in one ctypes call (adf_run_trace) on ``tel``: the best of
+    ``best_of`` fresh diagnosers (one call takes milliseconds)."""
+    rates = []
+    for _ in range(best_of):
+        t0 = time.perf_counter()
+        nc.NativeDiagnoser(core, nc.core_values(core, config)).run(tel, 0.1)
+        rates.append(n / (time.perf_counter() - t0))
+    return max(rates)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=36000)
@@ -145,6 +195,8 @@ def main() -> int:
     parser.add_argument("--host-steps", type=int, default=3_000_000)
     parser.add_argument("--exits", type=int, default=0)
     parser.add_argument("--json", type=Path)
+    parser.add_argument("--baseline", metavar="GIT_REF",
+                        help="also run the native sources of this commit, interleaved")
     args = parser.parse_args()
     work = Path(tempfile.mkdtemp(prefix="bench_native_"))
     proc = subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--only", "Passthrough",
@@ -159,25 +211,44 @@ def main() -> int:
     res: dict[str, list[float]] = {k: [] for k in ("native2", "passthrough", "ratio",
                                                    "native3", "host2", "host3", "library",
                                                    "ctypes", "core_ratio", "host_passthrough",
-                                                   "objects", "host_ratio")}
+                                                   "objects", "host_ratio", "host2_cpu",
+                                                   "host3_cpu")}
+    base = build_baseline(args.baseline, work) if args.baseline else None
+    if base:
+        res.update({k: [] for k in ("base_native2", "base_ratio", "base_host2",
+                                    "base_host2_cpu", "base_host3", "base_host3_cpu",
+                                    "base_ctypes", "gain_native2", "gain_host2",
+                                    "gain_host2_cpu", "gain_host3", "gain_host3_cpu",
+                                    "gain_ctypes")})
     exe = work / "bench_host"
     subprocess.run([nb.compiler(), "-std=c99", "-O2", "-o", str(exe),
                     str(ROOT / "fmu_src" / "native" / "bench_host.c"), "-ldl", "-lm"],
                    check=True)
     core = nc.NativeCore(nc.compile_core(work / "core"))
+    base_core = nc.NativeCore(base[2]) if base else None
     config = DiagnoserConfig.from_toml(CONFIG)
     data = read_csv(TRACE)
     tel = {k: np.asarray(data[k]) for k in INPUT_NAMES}
+    n = len(data["time"])
     for r in range(args.repeats):
+        first = r % 2 == 0 or not base  # alternate which of current / baseline goes first
+        if base and not first:
+            res["base_native2"].append(fmi2_rate(base[0], rows))
         a, b = fmi2_rate(native2, rows), fmi2_rate(passthrough, rows)
+        if base and first:
+            res["base_native2"].append(fmi2_rate(base[0], rows))
         res["native2"].append(a)
         res["passthrough"].append(b)
         res["ratio"].append(a / b)
         res["native3"].append(fmi3_rate(native3, rows[: args.steps // 4]))
-        res["host2"].append(host_rate(exe, native2, args.host_steps, work))
-        res["host3"].append(host_rate(exe, native3, args.host_steps, work))
+        for key, fmu, i in (("host2", native2, 0), ("host3", native3, 1)):
+            runs = [(key, fmu)] + ([(f"base_{key}", base[i])] if base else [])
+            for name, path in runs if first else runs[::-1]:
+                wall, cpu = host_rate(exe, path, args.host_steps, work)
+                res[name].append(wall)
+                res[f"{name}_cpu"].append(cpu)
         res["host_passthrough"].append(host_rate(exe, passthrough, args.host_steps // 20,
-                                                 work, python_env()))
+                                                 work, python_env())[0])
         res["host_ratio"].append(res["host2"][-1] / res["host_passthrough"][-1])
         Diagnoser(config).run(tel, 0.1)  # numba: load or compile the kernel first
         t0 = time.perf_counter()
@@ -186,24 +257,36 @@ def main() -> int:
         t0 = time.perf_counter()
         Diagnoser(config, engine="reference").run(tel, 0.1)
         res["objects"].append(len(data["time"]) / (time.perf_counter() - t0))
-        t0 = time.perf_counter()
-        nc.NativeDiagnoser(core, nc.core_values(core, config)).run(tel, 0.1)
-        c = len(data["time"]) / (time.perf_counter() - t0)
+        if base_core and not first:
+            res["base_ctypes"].append(core_rate(base_core, config, tel, n))
+        c = core_rate(core, config, tel, n)
+        if base_core and first:
+            res["base_ctypes"].append(core_rate(base_core, config, tel, n))
         res["library"].append(lib)
         res["ctypes"].append(c)
         res["core_ratio"].append(c / lib)
         print(f"repeat {r + 1}: native FMI 2.0 {a:,.0f}/s, passthrough {b:,.0f}/s "
               f"(x{a / b:.1f}); FMI 3.0 {res['native3'][-1]:,.0f}/s; C host "
-              f"{res['host2'][-1]:,.0f}/s (FMI 2.0), {res['host3'][-1]:,.0f}/s (FMI 3.0), "
+              f"{res['host2'][-1]:,.0f}/s (FMI 2.0; CPU time {res['host2_cpu'][-1]:,.0f}/s), "
+              f"{res['host3'][-1]:,.0f}/s (FMI 3.0), "
               f"passthrough {res['host_passthrough'][-1]:,.0f}/s; "
               f"library {lib:,.0f}/s, C core via ctypes {c:,.0f}/s", flush=True)
+        if base:
+            res["base_ratio"].append(res["base_native2"][-1] / b)
+            for key in ("native2", "host2", "host2_cpu", "host3", "host3_cpu", "ctypes"):
+                res[f"gain_{key}"].append(res[key][-1] / res[f"base_{key}"][-1])
+            print(f"  baseline {args.baseline}: native FMI 2.0 {res['base_native2'][-1]:,.0f}/s"
+                  f", C host {res['base_host2'][-1]:,.0f}/s (CPU time "
+                  f"{res['base_host2_cpu'][-1]:,.0f}/s), C core via ctypes "
+                  f"{res['base_ctypes'][-1]:,.0f}/s", flush=True)
     print(f"\nfmpy loop, {args.steps} steps, {args.repeats} repeats (steps/s):")
     print(f"  native FMI 2.0   {span(res['native2'])}")
     print(f"  passthrough      {span(res['passthrough'])}")
     print(f"  ratio            {min(res['ratio']):.1f}-{max(res['ratio']):.1f} (goal >= 5)")
     print(f"  native FMI 3.0   {span(res['native3'])} (fmpy FMU3Slave wrappers)")
     print(f"C host, one core, {args.host_steps} steps: FMI 2.0 {span(res['host2'])}, "
-          f"FMI 3.0 {span(res['host3'])} (goal >= 1,000,000)")
+          f"FMI 3.0 {span(res['host3'])} (goal >= 1,000,000); by its CPU time: FMI 2.0 "
+          f"{span(res['host2_cpu'])}, FMI 3.0 {span(res['host3_cpu'])}")
     print(f"C host, passthrough pythonfmu FMU (libpython preloaded): "
           f"{span(res['host_passthrough'])}; native FMI 2.0 / passthrough "
           f"x{min(res['host_ratio']):.0f}-{max(res['host_ratio']):.0f}")
@@ -211,7 +294,19 @@ def main() -> int:
           f"{span(res['library'])} (numba kernel: {'yes' if kernel_available() else 'no'}), "
           f"objects {span(res['objects'])}, C core (ctypes, one call) {span(res['ctypes'])}, "
           f"x{min(res['core_ratio']):.1f}-{max(res['core_ratio']):.1f} the kernel")
-    report: dict[str, object] = {"machine": os.uname().nodename, **res}
+    if base:
+        print(f"\nbaseline {args.baseline}, the same repeats (current / baseline):")
+        print(f"  fmpy loop FMI 2.0  {span(res['base_native2'])} steps/s (ratio to the "
+              f"passthrough {min(res['base_ratio']):.1f}-{max(res['base_ratio']):.1f}); "
+              f"speed-up {times(res['gain_native2'])}")
+        for key, label in (("host2", "C host FMI 2.0"), ("host3", "C host FMI 3.0")):
+            print(f"  {label:<18} {span(res[f'base_{key}'])} steps/s, CPU time "
+                  f"{span(res[f'base_{key}_cpu'])}; speed-up {times(res[f'gain_{key}'])}, "
+                  f"by CPU time {times(res[f'gain_{key}_cpu'])}")
+        print(f"  C core via ctypes  {span(res['base_ctypes'])} samples/s; speed-up "
+              f"{times(res['gain_ctypes'])}")
+    report: dict[str, object] = {"machine": os.uname().nodename, "baseline": args.baseline,
+                                 **res}
     if args.exits:
         for fmu, src in ((native2, "fmi2_host.c"), (native3, "fmi3_host.c")):
             codes = exits(fmu, ROOT / "tests" / "c_host" / src, args.exits, work)

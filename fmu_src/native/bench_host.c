@@ -6,7 +6,9 @@
  *
  * RESOURCES: the FMI 2.0 resources URI (file:///...) or the FMI 3.0 resource path.
  *
- * Prints "steps N seconds S steps_per_s R".  Exit 0 on success, 1 on an FMI error. */
+ * Prints "steps N seconds S steps_per_s R cpu_seconds C cpu_steps_per_s Q checksum X": wall
+ * clock, and this process's CPU time (not counting the time other processes on a shared
+ * core took).  Exit 0 on success, 1 on an FMI error. */
 #define _POSIX_C_SOURCE 199309L
 #include <dlfcn.h>
 #include <math.h>
@@ -60,8 +62,8 @@ int main(int argc, char **argv) {
     int version, k, rc = 0;
     long steps, n;
     unsigned vr_in[8], vr_out[4];
-    double in[7], out[4], t = 0.0, h = 0.1, seconds, sink = 0.0;
-    struct timespec a, b;
+    double in[7], out[4], t = 0.0, h = 0.1, seconds, cpu, sink = 0.0;
+    struct timespec a, b, c0, c1;
     void *lib, *c;
     if (argc != 18) {
         fprintf(stderr, "usage: %s 2|3 LIBRARY RESOURCES TOKEN STEPS VR_IN(7) VR_GPS "
@@ -87,6 +89,7 @@ int main(int argc, char **argv) {
         ((Call)sym(lib, "fmi2EnterInitializationMode"))(c);
         if (((Call)sym(lib, "fmi2ExitInitializationMode"))(c) != 0) return 1;
         clock_gettime(CLOCK_MONOTONIC, &a);
+        clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &c0);
         for (n = 0; n < steps && rc == 0; n++) {
             double w = sin(0.7 * n) + 0.5 * sin(2.3 * n);
             in[0] = 50.0 + 0.3 * w; in[1] = 48.0 + 0.2 * w; in[2] = 0.3; in[3] = 0.05;
@@ -99,6 +102,7 @@ int main(int argc, char **argv) {
             t += h;
         }
         clock_gettime(CLOCK_MONOTONIC, &b);
+        clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &c1);
         ((Free)sym(lib, "fmi2FreeInstance"))(c);
         {   /* pythonfmu only (the passthrough baseline): release its interpreter */
             void (*fin)(void) = (void (*)(void))dlsym(lib, "finalizePythonInterpreter");
@@ -117,6 +121,7 @@ int main(int argc, char **argv) {
         ((Enter3)sym(lib, "fmi3EnterInitializationMode"))(c, 0, 0.0, 0.0, 0, 0.0);
         if (((Call)sym(lib, "fmi3ExitInitializationMode"))(c) != 0) return 1;
         clock_gettime(CLOCK_MONOTONIC, &a);
+        clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &c0);
         for (n = 0; n < steps && rc == 0; n++) {
             double w = sin(0.7 * n) + 0.5 * sin(2.3 * n);
             in[0] = 50.0 + 0.3 * w; in[1] = 48.0 + 0.2 * w; in[2] = 0.3; in[3] = 0.05;
@@ -129,10 +134,12 @@ int main(int argc, char **argv) {
             t += h;
         }
         clock_gettime(CLOCK_MONOTONIC, &b);
+        clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &c1);
         ((Free)sym(lib, "fmi3FreeInstance"))(c);
     }
     seconds = (double)(b.tv_sec - a.tv_sec) + 1e-9 * (double)(b.tv_nsec - a.tv_nsec);
-    printf("steps %ld seconds %.6f steps_per_s %.1f checksum %.6g\n", n, seconds, n / seconds,
-           sink);
+    cpu = (double)(c1.tv_sec - c0.tv_sec) + 1e-9 * (double)(c1.tv_nsec - c0.tv_nsec);
+    printf("steps %ld seconds %.6f steps_per_s %.1f cpu_seconds %.6f cpu_steps_per_s %.1f "
+           "checksum %.6g\n", n, seconds, n / seconds, cpu, n / cpu, sink);
     return rc ? 1 : 0;
 }
