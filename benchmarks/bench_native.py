@@ -15,7 +15,9 @@ Figures, each over ``--repeats`` runs in this one process (ranges, the machine i
    pinned to one core (taskset), FMI 2.0 and 3.0; goal >= 1e6 steps/s.
 3. The diagnoser from Python on a whole trace: the library's ``Diagnoser.run`` (detection
    "v2"; its numba kernel, and the objects) against the C core in one ctypes call
-   (adf_run_trace, the best of 3 calls).
+   (adf_run_trace, the best of 3 calls) on the pitot-step flight (its first 150 s settle:
+   no detector runs); and the C core alone on the five reference flights one after the
+   other with settle_time 0 (15,005 samples, every one through the detectors; by CPU time).
 4. ``--exits N``: N fresh C-host processes per native FMU (400 samples each), exit codes.
 
 ``--baseline REF`` (a commit of this repository, e.g. the one before a speed change): its
@@ -39,6 +41,7 @@ import sys
 import tempfile
 import time
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -58,6 +61,7 @@ from airspeed_fdi.diagnoser import kernel_available  # noqa: E402
 from airspeed_fdi.signals import INPUT_NAMES, OUTPUT_NAMES  # noqa: E402
 
 TRACE = ROOT / "tests" / "reference" / "pitot_step_in.csv"
+FLIGHTS = ("fault_free", "pitot_step", "gps_bias", "pitot_clog", "thrust_loss")
 CONFIG = ROOT / "models" / "presets" / "v2_banshee.toml"
 
 
@@ -177,15 +181,22 @@ def times(values: list[float]) -> str:
 
 
 def core_rate(core: nc.NativeCore, config: DiagnoserConfig, tel: dict[str, np.ndarray],
-              n: int, best_of: int = 3) -> float:
+              n: int, best_of: int = 3, clock: Callable[[], float] = time.perf_counter
+              ) -> float:
     """samples/s of the C core in one ctypes call (adf_run_trace) on ``tel``: the best of
     ``best_of`` fresh diagnosers (one call takes milliseconds)."""
     rates = []
     for _ in range(best_of):
-        t0 = time.perf_counter()
+        t0 = clock()
         nc.NativeDiagnoser(core, nc.core_values(core, config)).run(tel, 0.1)
-        rates.append(n / (time.perf_counter() - t0))
+        rates.append(n / (clock() - t0))
     return max(rates)
+
+
+def all_flights() -> dict[str, np.ndarray]:
+    """The five reference flights one after the other (the inputs)."""
+    parts = [read_csv(ROOT / "tests" / "reference" / f"{f}_in.csv") for f in FLIGHTS]
+    return {k: np.concatenate([np.asarray(p[k]) for p in parts]) for k in INPUT_NAMES}
 
 
 def main() -> int:
@@ -212,14 +223,14 @@ def main() -> int:
                                                    "native3", "host2", "host3", "library",
                                                    "ctypes", "core_ratio", "host_passthrough",
                                                    "objects", "host_ratio", "host2_cpu",
-                                                   "host3_cpu")}
+                                                   "host3_cpu", "core_all")}
     base = build_baseline(args.baseline, work) if args.baseline else None
     if base:
         res.update({k: [] for k in ("base_native2", "base_ratio", "base_host2",
                                     "base_host2_cpu", "base_host3", "base_host3_cpu",
-                                    "base_ctypes", "gain_native2", "gain_host2",
-                                    "gain_host2_cpu", "gain_host3", "gain_host3_cpu",
-                                    "gain_ctypes")})
+                                    "base_ctypes", "base_core_all", "gain_native2",
+                                    "gain_host2", "gain_host2_cpu", "gain_host3",
+                                    "gain_host3_cpu", "gain_ctypes", "gain_core_all")})
     exe = work / "bench_host"
     subprocess.run([nb.compiler(), "-std=c99", "-O2", "-o", str(exe),
                     str(ROOT / "fmu_src" / "native" / "bench_host.c"), "-ldl", "-lm"],
@@ -230,6 +241,8 @@ def main() -> int:
     data = read_csv(TRACE)
     tel = {k: np.asarray(data[k]) for k in INPUT_NAMES}
     n = len(data["time"])
+    every = all_flights()
+    every_config = config.replace(settle_time=0.0)
     for r in range(args.repeats):
         first = r % 2 == 0 or not base  # alternate which of current / baseline goes first
         if base and not first:
@@ -257,11 +270,12 @@ def main() -> int:
         t0 = time.perf_counter()
         Diagnoser(config, engine="reference").run(tel, 0.1)
         res["objects"].append(len(data["time"]) / (time.perf_counter() - t0))
-        if base_core and not first:
-            res["base_ctypes"].append(core_rate(base_core, config, tel, n))
-        c = core_rate(core, config, tel, n)
-        if base_core and first:
-            res["base_ctypes"].append(core_rate(base_core, config, tel, n))
+        cores = [("", core)] + ([("base_", base_core)] if base_core else [])
+        for prefix, lib_ in cores if first else cores[::-1]:
+            res[f"{prefix}ctypes"].append(core_rate(lib_, config, tel, n))
+            res[f"{prefix}core_all"].append(core_rate(
+                lib_, every_config, every, len(every["v_pitot"]), clock=time.process_time))
+        c = res["ctypes"][-1]
         res["library"].append(lib)
         res["ctypes"].append(c)
         res["core_ratio"].append(c / lib)
@@ -273,7 +287,8 @@ def main() -> int:
               f"library {lib:,.0f}/s, C core via ctypes {c:,.0f}/s", flush=True)
         if base:
             res["base_ratio"].append(res["base_native2"][-1] / b)
-            for key in ("native2", "host2", "host2_cpu", "host3", "host3_cpu", "ctypes"):
+            for key in ("native2", "host2", "host2_cpu", "host3", "host3_cpu", "ctypes",
+                        "core_all"):
                 res[f"gain_{key}"].append(res[key][-1] / res[f"base_{key}"][-1])
             print(f"  baseline {args.baseline}: native FMI 2.0 {res['base_native2'][-1]:,.0f}/s"
                   f", C host {res['base_host2'][-1]:,.0f}/s (CPU time "
@@ -283,6 +298,14 @@ def main() -> int:
     print(f"  native FMI 2.0   {span(res['native2'])}")
     print(f"  passthrough      {span(res['passthrough'])}")
     print(f"  ratio            {min(res['ratio']):.1f}-{max(res['ratio']):.1f} (goal >= 5)")
+    # what the loop costs besides the FMU's own work (its C host CPU time per step), and
+    # the ratio a native FMU taking no time at all would reach
+    over = [1e6 / a - 1e6 / c for a, c in zip(res["native2"], res["host2_cpu"], strict=True)]
+    ceiling = [1e6 / p / o for p, o in zip(res["passthrough"], over, strict=True)]
+    res["loop_overhead_us"], res["ratio_ceiling"] = over, ceiling
+    print(f"  loop overhead    {min(over):.1f}-{max(over):.1f} us a step (fmpy loop time minus "
+          f"the C host's CPU time); a native step taking no time: ratio "
+          f"{min(ceiling):.1f}-{max(ceiling):.1f}")
     print(f"  native FMI 3.0   {span(res['native3'])} (fmpy FMU3Slave wrappers)")
     print(f"C host, one core, {args.host_steps} steps: FMI 2.0 {span(res['host2'])}, "
           f"FMI 3.0 {span(res['host3'])} (goal >= 1,000,000); by its CPU time: FMI 2.0 "
@@ -294,6 +317,8 @@ def main() -> int:
           f"{span(res['library'])} (numba kernel: {'yes' if kernel_available() else 'no'}), "
           f"objects {span(res['objects'])}, C core (ctypes, one call) {span(res['ctypes'])}, "
           f"x{min(res['core_ratio']):.1f}-{max(res['core_ratio']):.1f} the kernel")
+    print(f"C core alone (ctypes), the five reference flights with every sample through the "
+          f"detectors (settle_time 0, CPU time): {span(res['core_all'])} samples/s")
     if base:
         print(f"\nbaseline {args.baseline}, the same repeats (current / baseline):")
         print(f"  fmpy loop FMI 2.0  {span(res['base_native2'])} steps/s (ratio to the "
@@ -305,6 +330,8 @@ def main() -> int:
                   f"by CPU time {times(res[f'gain_{key}_cpu'])}")
         print(f"  C core via ctypes  {span(res['base_ctypes'])} samples/s; speed-up "
               f"{times(res['gain_ctypes'])}")
+        print(f"  C core, all flights {span(res['base_core_all'])} samples/s; speed-up "
+              f"{times(res['gain_core_all'])}")
     report: dict[str, object] = {"machine": os.uname().nodename, "baseline": args.baseline,
                                  **res}
     if args.exits:

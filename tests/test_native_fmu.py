@@ -280,3 +280,31 @@ def test_two_instances_in_one_process_are_independent(fmus: dict[str, Path],
         b.close()
         for name in ("r1", "g2", "u_hat", "alarm", "fault_code"):
             np.testing.assert_array_equal(np.array([g[name] for g in got]), solo[name])
+
+
+def test_communication_step_rounded_as_the_pythonfmu_slave(fmus: dict[str, Path],
+                                                          core: nc.NativeCore,
+                                                          step_trace: dict[str, np.ndarray]
+                                                          ) -> None:
+    """The sample time is the step rounded to 12 digits (a master counting nanoseconds
+    hands over 1e8 * 1e-9 s), kept from one step to the next until the step changes: steps
+    alternating 0.1 / 1e8 * 1e-9 give the record of 0.1 throughout, steps alternating
+    0.1 / 0.05 the core's record with those sample times."""
+    n = 1700  # past the 150 s settling: the detectors run
+    tel = {k: step_trace[k][:n] for k in (*REAL_INPUTS, "gps_valid")}
+    values = nc.core_values(core, DiagnoserConfig.from_toml(CONFIG))
+    for steps, sample_times in (((0.1, 1e8 * 1e-9), (0.1, 0.1)), ((0.1, 0.05), (0.1, 0.05))):
+        ref = nc.NativeDiagnoser(core, values)
+        want = [ref.step(*(float(tel[k][i]) for k in REAL_INPUTS), bool(tel["gps_valid"][i]),
+                         sample_times[i % 2]) for i in range(n)]
+        for kind, path in fmus.items():
+            drv = FmuDriver(path)
+            try:
+                for i in range(n):
+                    drv.step(tuple(float(tel[k][i]) for k in REAL_INPUTS),
+                             bool(tel["gps_valid"][i]), steps[i % 2])
+                    got = drv.record()
+                    for name in ("r1", "r2", "g1", "g2", "u_hat", "wind_speed"):
+                        assert got[name] == want[i][name], (kind, steps, i, name)
+            finally:
+                drv.close()

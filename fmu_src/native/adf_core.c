@@ -262,6 +262,16 @@ double adf_slope_update(adf_slope *sl, double t, double r) {
 }
 
 /* ------------------------------------------------------------------ matched GLR */
+/* ADF_SIMD: the versions of the GLR loop compiled in (see glr_ages) */
+#ifndef ADF_SIMD
+#if defined(__x86_64__) && defined(__GNUC__)
+#define ADF_SIMD 2
+#elif defined(__SSE2__)
+#define ADF_SIMD 1
+#else
+#define ADF_SIMD 0
+#endif
+#endif
 /* matched_glr.huber_information: E[clip(z, -c, c)^2], z ~ N(0, 1) */
 double adf_huber_information(double c) {
     double phi = exp(-0.5 * c * c) / sqrt(2.0 * PI);
@@ -287,6 +297,9 @@ int adf_glr_init(adf_glr *g, int window, double sigma, const double ar[2], int r
     double info, acc = 0.0;
     double f[ADF_MAX_GLR];  /* scratch (stack) */
     if (window < 3 || window > ADF_MAX_GLR) return -1;
+#if ADF_SIMD >= 2
+    __builtin_cpu_init();  /* the CPU's features, for glr_ages (idempotent) */
+#endif
     memset(g, 0, sizeof *g);
     g->window = window; g->sigma = sigma; g->robust = robust; g->huber_c = huber_c;
     if (shape == 2) {
@@ -320,19 +333,10 @@ void adf_glr_reset(adf_glr *g) {
  *
  * Versions of one loop, chosen when compiled (ADF_SIMD: 0 scalar, 1 SSE2 = baseline x86-64,
  * 2 SSE2 and AVX2 chosen at run time by the CPU; default 2 with GCC/clang on x86-64, else
- * 1 or 0).  Each lane does the scalar sums, no reassociation and no fused multiply-add
+ * 1 or 0; -march is never needed).  Each lane does the scalar sums, no reassociation and no fused multiply-add
  * (the AVX2 version is compiled for "avx2", which has none); the lanes' maxima are exact
  * values, so the maximum and its first age do not depend on the order of comparison:
  * every version gives the scalar numbers bit for bit (tests/test_native_simd.py). */
-#ifndef ADF_SIMD
-#if defined(__x86_64__) && defined(__GNUC__)
-#define ADF_SIMD 2
-#elif defined(__SSE2__)
-#define ADF_SIMD 1
-#else
-#define ADF_SIMD 0
-#endif
-#endif
 
 static int glr_scalar(double *restrict num, double *restrict ls, const double *restrict sig,
                       const double *restrict scale, int k, int hi, int off, double psi,
@@ -353,40 +357,42 @@ static int glr_scalar(double *restrict num, double *restrict ls, const double *r
 
 #if ADF_SIMD >= 1
 #include <emmintrin.h>
-/* The SIMD passes take only the lanes' maxima (two accumulators, so that the latency of
- * max does not set the pace) and then, when the maximum beats *best, look for its first
- * age by recomputing l = num^2 scale[a] (the same products: equal bits) from lo on. */
+/* The SIMD passes keep, besides the sums, each block's lane maxima of l (a block: one
+ * iteration, 4 or 8 ages); when the largest beats *best, its first age is found in the
+ * first block that holds it, by recomputing l = num^2 scale[a] there (the same products:
+ * equal bits).  Ages before lo are older: on a tie *arg stays. */
 static int glr_sse2(double *restrict num, double *restrict ls, const double *restrict sig,
                     const double *restrict scale, int k, int hi, int off, double psi,
                     double x, double *best, int *arg) {
     const __m128d vpsi = _mm_set1_pd(psi), vx = _mm_set1_pd(x);
-    __m128d m0 = _mm_set1_pd(-1.0), m1 = m0, vb;
+    __m128d m = _mm_set1_pd(-1.0), vb;
+    __m128d block[ADF_MAX_GLR / 4 + 1];
     double lane[2], b;
-    int lo = k;
+    int lo = k, nb = 0, j;
     for (; k + 4 <= hi; k += 4) {
         const __m128d s0 = _mm_loadu_pd(sig + k), s1 = _mm_loadu_pd(sig + k + 2);
         const __m128d n0 = _mm_add_pd(_mm_loadu_pd(num + k + off), _mm_mul_pd(vpsi, s0));
         const __m128d n1 = _mm_add_pd(_mm_loadu_pd(num + k + 2 + off), _mm_mul_pd(vpsi, s1));
+        __m128d l;
         _mm_storeu_pd(num + k + off, n0);
         _mm_storeu_pd(num + k + 2 + off, n1);
         _mm_storeu_pd(ls + k + off, _mm_add_pd(_mm_loadu_pd(ls + k + off), _mm_mul_pd(vx, s0)));
         _mm_storeu_pd(ls + k + 2 + off, _mm_add_pd(_mm_loadu_pd(ls + k + 2 + off),
                                                    _mm_mul_pd(vx, s1)));
-        m0 = _mm_max_pd(_mm_mul_pd(_mm_mul_pd(n0, n0), _mm_loadu_pd(scale + k)), m0);
-        m1 = _mm_max_pd(_mm_mul_pd(_mm_mul_pd(n1, n1), _mm_loadu_pd(scale + k + 2)), m1);
+        l = _mm_max_pd(_mm_mul_pd(_mm_mul_pd(n0, n0), _mm_loadu_pd(scale + k)),
+                       _mm_mul_pd(_mm_mul_pd(n1, n1), _mm_loadu_pd(scale + k + 2)));
+        block[nb++] = l;
+        m = _mm_max_pd(l, m);
     }
-    _mm_storeu_pd(lane, _mm_max_pd(m0, m1));
+    _mm_storeu_pd(lane, m);
     b = lane[0] > lane[1] ? lane[0] : lane[1];
-    if (b > *best) {  /* the first age of b (ages before lo are older: *arg kept on a tie) */
-        int j;
+    if (b > *best) {
         vb = _mm_set1_pd(b);
-        for (j = lo;; j += 2) {
-            const __m128d n = _mm_loadu_pd(num + j + off);
-            const int eq = _mm_movemask_pd(_mm_cmpeq_pd(
-                _mm_mul_pd(_mm_mul_pd(n, n), _mm_loadu_pd(scale + j)), vb));
-            if (eq) { *arg = j + ((eq & 1) ? 0 : 1); break; }
-        }
+        for (j = 0; !_mm_movemask_pd(_mm_cmpeq_pd(block[j], vb)); j++) continue;
+        for (j = lo + 4 * j;; j++)
+            if (num[j + off] * num[j + off] * scale[j] == b) break;
         *best = b;
+        *arg = j;
     }
     return k;
 }
@@ -400,43 +406,38 @@ static int glr_avx2(double *restrict num, double *restrict ls, const double *res
                     const double *restrict scale, int k, int hi, int off, double psi,
                     double x, double *best, int *arg) {
     const __m256d vpsi = _mm256_set1_pd(psi), vx = _mm256_set1_pd(x);
-    __m256d m0 = _mm256_set1_pd(-1.0), m1 = m0, vb;
+    __m256d m = _mm256_set1_pd(-1.0), vb;
+    __m256d block[ADF_MAX_GLR / 8 + 1];
     double lane[4], b;
-    int lo = k, i;
+    int lo = k, nb = 0, i, j;
     for (; k + 8 <= hi; k += 8) {
         const __m256d s0 = _mm256_loadu_pd(sig + k), s1 = _mm256_loadu_pd(sig + k + 4);
         const __m256d n0 = _mm256_add_pd(_mm256_loadu_pd(num + k + off),
                                          _mm256_mul_pd(vpsi, s0));
         const __m256d n1 = _mm256_add_pd(_mm256_loadu_pd(num + k + 4 + off),
                                          _mm256_mul_pd(vpsi, s1));
+        __m256d l;
         _mm256_storeu_pd(num + k + off, n0);
         _mm256_storeu_pd(num + k + 4 + off, n1);
         _mm256_storeu_pd(ls + k + off, _mm256_add_pd(_mm256_loadu_pd(ls + k + off),
                                                      _mm256_mul_pd(vx, s0)));
         _mm256_storeu_pd(ls + k + 4 + off, _mm256_add_pd(_mm256_loadu_pd(ls + k + 4 + off),
                                                          _mm256_mul_pd(vx, s1)));
-        m0 = _mm256_max_pd(_mm256_mul_pd(_mm256_mul_pd(n0, n0), _mm256_loadu_pd(scale + k)),
-                           m0);
-        m1 = _mm256_max_pd(_mm256_mul_pd(_mm256_mul_pd(n1, n1),
-                                         _mm256_loadu_pd(scale + k + 4)), m1);
+        l = _mm256_max_pd(_mm256_mul_pd(_mm256_mul_pd(n0, n0), _mm256_loadu_pd(scale + k)),
+                          _mm256_mul_pd(_mm256_mul_pd(n1, n1), _mm256_loadu_pd(scale + k + 4)));
+        block[nb++] = l;
+        m = _mm256_max_pd(l, m);
     }
-    _mm256_storeu_pd(lane, _mm256_max_pd(m0, m1));
+    _mm256_storeu_pd(lane, m);
     b = lane[0];
     for (i = 1; i < 4; i++) b = lane[i] > b ? lane[i] : b;
     if (b > *best) {
-        int j;
         vb = _mm256_set1_pd(b);
-        for (j = lo;; j += 4) {
-            const __m256d n = _mm256_loadu_pd(num + j + off);
-            const int eq = _mm256_movemask_pd(_mm256_cmp_pd(
-                _mm256_mul_pd(_mm256_mul_pd(n, n), _mm256_loadu_pd(scale + j)), vb, _CMP_EQ_OQ));
-            if (eq) {
-                for (i = 0; !(eq & (1 << i)); i++) continue;
-                *arg = j + i;
-                break;
-            }
-        }
+        for (j = 0; !_mm256_movemask_pd(_mm256_cmp_pd(block[j], vb, _CMP_EQ_OQ)); j++) continue;
+        for (j = lo + 8 * j;; j++)
+            if (num[j + off] * num[j + off] * scale[j] == b) break;
         *best = b;
+        *arg = j;
     }
     return k;
 }

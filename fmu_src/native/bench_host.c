@@ -1,6 +1,7 @@
 /* Throughput of a native diagnoser FMU in a C host (no Python in the process): per step
  * set the 7 real inputs and gps_valid, doStep, get 4 real outputs (the FMI_NOTES
- * measurement), on a synthetic steady flight with a wobble.
+ * measurement), on a synthetic steady flight with a wobble (a table of WOBBLE samples,
+ * repeated: the host's own work per step is a few loads).
  *
  *   bench_host 2|3 LIBRARY RESOURCES TOKEN STEPS VR_IN(7) VR_GPS VR_OUT(4)
  *
@@ -52,6 +53,9 @@ static void log3_(void *e, int s, const char *c, const char *m) {
     (void)e; (void)c;
     fprintf(stderr, "[%d] %s\n", s, m);
 }
+#define WOBBLE 4096
+static double wobble[WOBBLE];
+
 static void *sym(void *lib, const char *name) {
     void *f = dlsym(lib, name);
     if (!f) { fprintf(stderr, "bench_host: %s missing\n", name); exit(2); }
@@ -74,6 +78,7 @@ int main(int argc, char **argv) {
     steps = atol(argv[5]);
     for (k = 0; k < 8; k++) vr_in[k] = (unsigned)strtoul(argv[6 + k], NULL, 10);
     for (k = 0; k < 4; k++) vr_out[k] = (unsigned)strtoul(argv[14 + k], NULL, 10);
+    for (k = 0; k < WOBBLE; k++) wobble[k] = sin(0.7 * k) + 0.5 * sin(2.3 * k);
     lib = dlopen(argv[2], RTLD_NOW | RTLD_LOCAL);
     if (!lib) { fprintf(stderr, "bench_host: %s\n", dlerror()); return 2; }
     if (version == 2) {
@@ -91,7 +96,7 @@ int main(int argc, char **argv) {
         clock_gettime(CLOCK_MONOTONIC, &a);
         clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &c0);
         for (n = 0; n < steps && rc == 0; n++) {
-            double w = sin(0.7 * n) + 0.5 * sin(2.3 * n);
+            double w = wobble[n % WOBBLE];
             in[0] = 50.0 + 0.3 * w; in[1] = 48.0 + 0.2 * w; in[2] = 0.3; in[3] = 0.05;
             in[4] = 75.0 + 0.5 * w; in[5] = 0.05; in[6] = 300.0;
             rc |= set_r(c, vr_in, 7, in);
@@ -123,7 +128,7 @@ int main(int argc, char **argv) {
         clock_gettime(CLOCK_MONOTONIC, &a);
         clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &c0);
         for (n = 0; n < steps && rc == 0; n++) {
-            double w = sin(0.7 * n) + 0.5 * sin(2.3 * n);
+            double w = wobble[n % WOBBLE];
             in[0] = 50.0 + 0.3 * w; in[1] = 48.0 + 0.2 * w; in[2] = 0.3; in[3] = 0.05;
             in[4] = 75.0 + 0.5 * w; in[5] = 0.05; in[6] = 300.0;
             rc |= set_r(c, vr_in, 7, in, 7);
