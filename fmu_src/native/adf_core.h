@@ -18,7 +18,7 @@
 
 #include <stddef.h>
 
-#define ADF_VERSION 2           /* bump when adf_state changes layout */
+#define ADF_VERSION 3           /* bump when adf_state changes layout (3: GLR sums by base) */
 #define ADF_MAX_GLR 2048        /* largest matched-GLR window [samples] */
 #define ADF_GLR_RING (ADF_MAX_GLR + 64)  /* room of a GLR's running sums */
 #define ADF_MAX_VD 1024         /* largest variance-drop window [tested samples] */

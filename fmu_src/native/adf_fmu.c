@@ -217,7 +217,7 @@ static void publish(adf_fmu *f, const adf_outputs *out) {
 
 /* the sample time: the communication step rounded to 12 significant digits, as the
  * pythonfmu slave does (a master counting integer nanoseconds hands over 1e8 * 1e-9 =
- * 0.10000000000000002 s); the last step's result is kept (printing costs ~0.3 us a step) */
+ * 0.10000000000000002 s); the last step's result is kept (printing costs ~0.2 us a step) */
 static double sample_time(adf_fmu *f, double h) {
     char text[32];
     if (h != f->h_last) {
