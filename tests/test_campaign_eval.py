@@ -311,6 +311,30 @@ def test_evaluation_tasks_fly_every_fault_at_every_level():
     assert {t.window_s for t in tasks if t.kind == "step"} == {10.0}
 
 
+def test_onsets_spread_over_the_pattern_by_seed():
+    """onset_spread_s: each fault flight's onset (and length) shifted by spread x u(seed),
+    the same on every call; fault-free flights untouched."""
+    from airspeed_fdi.campaign.evaluate import evaluation_tasks, onset_fraction
+
+    spec = EvaluateSpec(turbulence=("light",), h0_flights_per_level=2,
+                        fault_turbulence=("light",), step_sizes=(3.0,), ramp_sizes=(),
+                        seeds_per_size=40, other_faults=(), onset_s=300.0,
+                        detect_window_s=60.0, onset_spread_s=60.0)
+    tasks = evaluation_tasks(spec, {})
+    steps = [t for t in tasks if t.kind == "step"]
+    shifts = np.array([t.onset_s - 300.0 for t in steps])
+    assert np.all((shifts >= 0.0) & (shifts <= 60.0))
+    assert shifts.std() > 10.0  # spread, not one phase (uniform: std 17 s)
+    for t in steps:
+        assert t.onset_s == pytest.approx(300.0 + round(60.0 * onset_fraction(t.seed), 1))
+        assert t.duration_s == pytest.approx(t.onset_s + 60.0)
+    assert [t.onset_s for t in evaluation_tasks(spec, {}) if t.kind == "step"] == \
+        [t.onset_s for t in steps]
+    assert all(t.onset_s is None for t in tasks if t.kind == "h0")
+    with pytest.raises(ValueError, match="onset_spread_s"):
+        load_spec("evaluate", None, {"onset_spread_s": -1.0})
+
+
 # ------------------------------------------------------------------ tail fit
 
 

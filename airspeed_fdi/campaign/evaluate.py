@@ -41,6 +41,12 @@ P_REQUIRED = 0.95
 OTHER_FAULT_SIZE = {"icing": (8.0, 0.5)}
 
 
+def onset_fraction(seed: int) -> float:
+    """u in [0, 1) of a fault flight's onset shift (:attr:`EvaluateSpec.onset_spread_s`),
+    a function of its seed only: the same campaign gives the same onsets."""
+    return float(np.random.default_rng([seed, 0x0A5E7]).random())
+
+
 def evaluation_tasks(spec: EvaluateSpec, schemes: dict[str, Any]) -> list[FlightTask]:
     """All flights of an evaluation campaign (fault flights at every ``fault_turbulence``)."""
     pairs = scheme_pairs(schemes)
@@ -50,6 +56,10 @@ def evaluation_tasks(spec: EvaluateSpec, schemes: dict[str, Any]) -> list[Flight
     def add(**kw: Any) -> None:
         nonlocal seed
         kw.setdefault("window_s", spec.windows.get(kw["kind"]))
+        if kw["kind"] != "h0" and spec.onset_spread_s > 0.0:  # the onset's phase
+            shift = round(spec.onset_spread_s * onset_fraction(seed), 1)
+            kw["onset_s"] += shift
+            kw["duration_s"] += shift
         tasks.append(FlightTask(seed=seed, settle_s=spec.settle_s, schemes=pairs,
                                 backend=spec.backend,
                                 extra=tuple(sorted(spec.scenario.items())), **kw))

@@ -8,6 +8,7 @@ are errors naming the file and the key.
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -69,6 +70,10 @@ class EvaluateSpec:
     ramp_slopes: tuple[float, ...] = (0.5, 0.35)
     seeds_per_size: int = 20
     onset_s: float = 180.0  #: fault onset in fault flights [s]
+    #: each fault flight's onset is onset_s + onset_spread_s x u, u uniform in [0, 1) drawn
+    #: from the flight's seed: faults start at every phase of the flight pattern (the
+    #: simulated circuit turns ~20 s of every ~60 s), not always on the same leg [s]
+    onset_spread_s: float = 0.0
     detect_window_s: float = 90.0  #: time allowed after the fault is complete [s]
     other_faults: tuple[str, ...] = ("clog", "icing", "gps_bias", "thrust_loss",
                                      "engine_failure")
@@ -144,6 +149,9 @@ def _validate(spec: Any, source: str) -> None:
         for name, path in spec.schemes.items():
             if not isinstance(path, str):
                 raise ValueError(f"{source}: schemes.{name} must be a TOML path (text)")
+        if not (spec.onset_spread_s >= 0.0 and math.isfinite(spec.onset_spread_s)):
+            raise ValueError(f"{source}: onset_spread_s must be >= 0 s, got "
+                             f"{spec.onset_spread_s!r}")
         if spec.goal_scheme and spec.schemes and spec.goal_scheme not in spec.schemes:
             raise ValueError(f"{source}: goal_scheme {spec.goal_scheme!r} is not one of the "
                              f"schemes ({', '.join(spec.schemes)})")
