@@ -262,15 +262,23 @@ double adf_slope_update(adf_slope *sl, double t, double r) {
 }
 
 /* ------------------------------------------------------------------ matched GLR */
-/* ADF_SIMD: the versions of the GLR loop compiled in (see glr_ages) */
+/* ADF_SIMD: the versions of the GLR loop compiled in (see glr_ages).  The run-time AVX2
+ * choice only with GCC/clang on x86-64 Linux (the shipped binaries; elsewhere
+ * __builtin_cpu_supports and 32-byte stack alignment are not always there): SSE2 on other
+ * x86-64 systems, scalar on other processors. */
 #ifndef ADF_SIMD
-#if defined(__x86_64__) && defined(__GNUC__)
+#if defined(__x86_64__) && defined(__GNUC__) && defined(__linux__)
 #define ADF_SIMD 2
-#elif defined(__SSE2__)
+#elif defined(__SSE2__) || defined(_M_X64)
 #define ADF_SIMD 1
 #else
 #define ADF_SIMD 0
 #endif
+#endif
+#if defined(_MSC_VER) && !defined(__clang__)
+#define ADF_RESTRICT __restrict  /* MSVC's C has no C99 restrict before C11 mode */
+#else
+#define ADF_RESTRICT restrict
 #endif
 /* matched_glr.huber_information: E[clip(z, -c, c)^2], z ~ N(0, 1) */
 double adf_huber_information(double c) {
@@ -338,8 +346,8 @@ void adf_glr_reset(adf_glr *g) {
  * values, so the maximum and its first age do not depend on the order of comparison:
  * every version gives the scalar numbers bit for bit (tests/test_native_simd.py). */
 
-static int glr_scalar(double *restrict num, double *restrict ls, const double *restrict sig,
-                      const double *restrict scale, int k, int hi, int off, double psi,
+static int glr_scalar(double *ADF_RESTRICT num, double *ADF_RESTRICT ls, const double *ADF_RESTRICT sig,
+                      const double *ADF_RESTRICT scale, int k, int hi, int off, double psi,
                       double x, double *best, int *arg) {
     double b = *best;
     int a = *arg;
@@ -361,8 +369,8 @@ static int glr_scalar(double *restrict num, double *restrict ls, const double *r
  * iteration, 4 or 8 ages); when the largest beats *best, its first age is found in the
  * first block that holds it, by recomputing l = num^2 scale[a] there (the same products:
  * equal bits).  Ages before lo are older: on a tie *arg stays. */
-static int glr_sse2(double *restrict num, double *restrict ls, const double *restrict sig,
-                    const double *restrict scale, int k, int hi, int off, double psi,
+static int glr_sse2(double *ADF_RESTRICT num, double *ADF_RESTRICT ls, const double *ADF_RESTRICT sig,
+                    const double *ADF_RESTRICT scale, int k, int hi, int off, double psi,
                     double x, double *best, int *arg) {
     const __m128d vpsi = _mm_set1_pd(psi), vx = _mm_set1_pd(x);
     __m128d m = _mm_set1_pd(-1.0), vb;
@@ -402,8 +410,8 @@ static int glr_sse2(double *restrict num, double *restrict ls, const double *res
 #include <immintrin.h>
 /* four lanes (AVX2: run only where the CPU has it) */
 __attribute__((target("avx2")))
-static int glr_avx2(double *restrict num, double *restrict ls, const double *restrict sig,
-                    const double *restrict scale, int k, int hi, int off, double psi,
+static int glr_avx2(double *ADF_RESTRICT num, double *ADF_RESTRICT ls, const double *ADF_RESTRICT sig,
+                    const double *ADF_RESTRICT scale, int k, int hi, int off, double psi,
                     double x, double *best, int *arg) {
     const __m256d vpsi = _mm256_set1_pd(psi), vx = _mm256_set1_pd(x);
     __m256d m = _mm256_set1_pd(-1.0), vb;
