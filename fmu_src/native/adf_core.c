@@ -340,15 +340,16 @@ void adf_glr_reset(adf_glr *g) {
  * (np.argmax keeps the first maximum).
  *
  * Versions of one loop, chosen when compiled (ADF_SIMD: 0 scalar, 1 SSE2 = baseline x86-64,
- * 2 SSE2 and AVX2 chosen at run time by the CPU; default 2 with GCC/clang on x86-64, else
- * 1 or 0; -march is never needed).  Each lane does the scalar sums, no reassociation and no fused multiply-add
- * (the AVX2 version is compiled for "avx2", which has none); the lanes' maxima are exact
- * values, so the maximum and its first age do not depend on the order of comparison:
- * every version gives the scalar numbers bit for bit (tests/test_native_simd.py). */
+ * 2 SSE2 and AVX2 chosen at run time by the CPU; default 2 with GCC/clang on x86-64 Linux,
+ * else 1 or 0; -march is never needed).  Each lane does the scalar sums, no reassociation
+ * and no fused multiply-add (the AVX2 version is compiled for "avx2", which has none); the
+ * lanes' maxima are exact values, so the maximum and its first age do not depend on the
+ * order of comparison: every version gives the scalar numbers bit for bit
+ * (tests/test_native_simd.py). */
 
-static int glr_scalar(double *ADF_RESTRICT num, double *ADF_RESTRICT ls, const double *ADF_RESTRICT sig,
-                      const double *ADF_RESTRICT scale, int k, int hi, int off, double psi,
-                      double x, double *best, int *arg) {
+static int glr_scalar(double *ADF_RESTRICT num, double *ADF_RESTRICT ls,
+                      const double *ADF_RESTRICT sig, const double *ADF_RESTRICT scale, int k,
+                      int hi, int off, double psi, double x, double *best, int *arg) {
     double b = *best;
     int a = *arg;
     for (; k < hi; k++) {
@@ -369,9 +370,9 @@ static int glr_scalar(double *ADF_RESTRICT num, double *ADF_RESTRICT ls, const d
  * iteration, 4 or 8 ages); when the largest beats *best, its first age is found in the
  * first block that holds it, by recomputing l = num^2 scale[a] there (the same products:
  * equal bits).  Ages before lo are older: on a tie *arg stays. */
-static int glr_sse2(double *ADF_RESTRICT num, double *ADF_RESTRICT ls, const double *ADF_RESTRICT sig,
-                    const double *ADF_RESTRICT scale, int k, int hi, int off, double psi,
-                    double x, double *best, int *arg) {
+static int glr_sse2(double *ADF_RESTRICT num, double *ADF_RESTRICT ls,
+                    const double *ADF_RESTRICT sig, const double *ADF_RESTRICT scale, int k,
+                    int hi, int off, double psi, double x, double *best, int *arg) {
     const __m128d vpsi = _mm_set1_pd(psi), vx = _mm_set1_pd(x);
     __m128d m = _mm_set1_pd(-1.0), vb;
     __m128d block[ADF_MAX_GLR / 4 + 1];
@@ -384,7 +385,8 @@ static int glr_sse2(double *ADF_RESTRICT num, double *ADF_RESTRICT ls, const dou
         __m128d l;
         _mm_storeu_pd(num + k + off, n0);
         _mm_storeu_pd(num + k + 2 + off, n1);
-        _mm_storeu_pd(ls + k + off, _mm_add_pd(_mm_loadu_pd(ls + k + off), _mm_mul_pd(vx, s0)));
+        _mm_storeu_pd(ls + k + off, _mm_add_pd(_mm_loadu_pd(ls + k + off),
+                                               _mm_mul_pd(vx, s0)));
         _mm_storeu_pd(ls + k + 2 + off, _mm_add_pd(_mm_loadu_pd(ls + k + 2 + off),
                                                    _mm_mul_pd(vx, s1)));
         l = _mm_max_pd(_mm_mul_pd(_mm_mul_pd(n0, n0), _mm_loadu_pd(scale + k)),
@@ -410,9 +412,9 @@ static int glr_sse2(double *ADF_RESTRICT num, double *ADF_RESTRICT ls, const dou
 #include <immintrin.h>
 /* four lanes (AVX2: run only where the CPU has it) */
 __attribute__((target("avx2")))
-static int glr_avx2(double *ADF_RESTRICT num, double *ADF_RESTRICT ls, const double *ADF_RESTRICT sig,
-                    const double *ADF_RESTRICT scale, int k, int hi, int off, double psi,
-                    double x, double *best, int *arg) {
+static int glr_avx2(double *ADF_RESTRICT num, double *ADF_RESTRICT ls,
+                    const double *ADF_RESTRICT sig, const double *ADF_RESTRICT scale, int k,
+                    int hi, int off, double psi, double x, double *best, int *arg) {
     const __m256d vpsi = _mm256_set1_pd(psi), vx = _mm256_set1_pd(x);
     __m256d m = _mm256_set1_pd(-1.0), vb;
     __m256d block[ADF_MAX_GLR / 8 + 1];
@@ -431,8 +433,9 @@ static int glr_avx2(double *ADF_RESTRICT num, double *ADF_RESTRICT ls, const dou
                                                      _mm256_mul_pd(vx, s0)));
         _mm256_storeu_pd(ls + k + 4 + off, _mm256_add_pd(_mm256_loadu_pd(ls + k + 4 + off),
                                                          _mm256_mul_pd(vx, s1)));
-        l = _mm256_max_pd(_mm256_mul_pd(_mm256_mul_pd(n0, n0), _mm256_loadu_pd(scale + k)),
-                          _mm256_mul_pd(_mm256_mul_pd(n1, n1), _mm256_loadu_pd(scale + k + 4)));
+        l = _mm256_max_pd(
+            _mm256_mul_pd(_mm256_mul_pd(n0, n0), _mm256_loadu_pd(scale + k)),
+            _mm256_mul_pd(_mm256_mul_pd(n1, n1), _mm256_loadu_pd(scale + k + 4)));
         block[nb++] = l;
         m = _mm256_max_pd(l, m);
     }
@@ -441,7 +444,8 @@ static int glr_avx2(double *ADF_RESTRICT num, double *ADF_RESTRICT ls, const dou
     for (i = 1; i < 4; i++) b = lane[i] > b ? lane[i] : b;
     if (b > *best) {
         vb = _mm256_set1_pd(b);
-        for (j = 0; !_mm256_movemask_pd(_mm256_cmp_pd(block[j], vb, _CMP_EQ_OQ)); j++) continue;
+        for (j = 0; !_mm256_movemask_pd(_mm256_cmp_pd(block[j], vb, _CMP_EQ_OQ)); j++)
+            continue;
         for (j = lo + 8 * j;; j++)
             if (num[j + off] * num[j + off] * scale[j] == b) break;
         *best = b;
