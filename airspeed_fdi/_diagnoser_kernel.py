@@ -670,15 +670,15 @@ if AVAILABLE:
         return OK
 
     @njit
-    def _step_v2(P, L, F, S, v_pitot, v_gps, gps_valid, r1, r2, r3, v_gps2air, v_thrust, dt,  # noqa: ANN001, ANN202
-                 ef, of, ds):
+    def _step_v2(P, L, F, S, v_pitot, v_gps, psi_gps, gps_valid, r1, r2, r3, v_gps2air,  # noqa: ANN001, ANN202
+                 v_thrust, dt, ef, of, ds):
         """:meth:`Diagnoser._step_v2` from the residuals on: gust factor, whitening and the
         matched GLRs, the clog channel, slopes (47), :class:`RayDecisionLogic`, the record.
         ``ds``: the paper logic's S segment (its holds gate the estimators); the v2 logic
         keeps it in step."""
         f0, s0, p0, w = L[L_V2F], L[L_V2S], L[L_V2P], L[L_V2W]
         hn = L[L_V2H]
-        vf = F[f0:f0 + VF_CLOG + VC_SQ + 2 * w + 3 * hn]
+        vf = F[f0:f0 + VF_CLOG + VC_SQ + 2 * w + 3 * hn + hn - 2]
         vs = S[s0:s0 + V2_S]
         vp = P[p0:p0 + V2_P]
         _v2_kernel.gust_update(vf, vs, vp, v_pitot)
@@ -686,6 +686,8 @@ if AVAILABLE:
         order = L[L_ORDER]
         fw, sw, pw = L[L_FW], L[L_SW], L[L_PW]
         feed = F[T_TIME] > P[PT_SETTLE]
+        if feed and gps_valid:  # the turn gate follows the samples R1 and R3 are fed
+            _v2_kernel.feed_course(vf, vs, w, hn, psi_gps)
         if feed:
             if gps_valid:
                 e = whiten(F[fw:fw + order], S[sw:sw + WH_S], P[pw:pw + order], r1)
@@ -702,12 +704,13 @@ if AVAILABLE:
             return BAIL
         if feed and gps_valid:
             _v2_kernel.clog_update(vf, vs, vp, w, v_pitot, v_gps)
-        g1, z1, a1 = _v2_kernel.channel(F, S, P, L, vf, vp, 0)
-        g2, z2, a2 = _v2_kernel.channel(F, S, P, L, vf, vp, 1)
-        g3, z3, a3 = _v2_kernel.channel(F, S, P, L, vf, vp, 2)
+        closed = _v2_kernel.closed_gates(vf, vs, vp, L, w, hn)
+        g1, z1, a1 = _v2_kernel.channel(F, S, P, L, vf, vp, 0, closed)
+        g2, z2, a2 = _v2_kernel.channel(F, S, P, L, vf, vp, 1, closed)
+        g3, z3, a3 = _v2_kernel.channel(F, S, P, L, vf, vp, 2, closed)
         factor = _v2_kernel.gust_factor(vf, vp)
         gc = vf[VF_CLOG + _v2_kernel.VC_STAT] / factor / vp[_v2_kernel.VP_THRESHOLDS + 8]
-        _v2_kernel.floated(F, L, vf, vp)
+        _v2_kernel.floated(F, L, vf, vp, closed)
         r4, rollback = _v2_kernel.decide_v2(vf, vs, vp, g1, g2, g3, gc, l1, r1_dot, l2, r2_dot,
                                             dt, r1, r2, r3, a1, a2, a3)
         if rollback > 0:  # the wind EKF back to its state before the fault's onset
@@ -816,7 +819,7 @@ if AVAILABLE:
             r3 = 0.0
 
         if L[L_V2] != 0:
-            return _step_v2(P, L, F, S, v_pitot, v_gps, gps_valid, r1, r2, r3, v_gps2air,
+            return _step_v2(P, L, F, S, v_pitot, v_gps, psi_gps, gps_valid, r1, r2, r3, v_gps2air,
                             v_thrust, dt, ef, of, ds)
         fw, sw, pw = L[L_FW], L[L_SW], L[L_PW]
         fg, sg = L[L_FG], L[L_SG]

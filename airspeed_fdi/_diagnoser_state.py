@@ -103,7 +103,8 @@ LOGIC_P = 13
 (VF_G_POWER, VF_G_LAST, VF_G_STAT, VF_G_EST, VF_CONF, VF_NORMAL_TIME, VF_ALARM_TIME) = range(7)
 VF_FAULT_SUM = 7  # 3 values: the residuals summed since the alarm onset; then their count
 VF_FAULT_COUNT = 10
-VF_FLOATED = 11
+VF_COURSE_LAST, VF_COURSE_U = 11, 12  # turn gate: last course given, unwrapped course [rad]
+VF_FLOATED = 13
 N_V2_DETECTORS = 9  #: 8 matched GLRs (r1: 3, r2: 3, r3: 2) and the clog detector
 N_MATCHED = 8
 VF_CLOG = VF_FLOATED + N_V2_DETECTORS
@@ -112,8 +113,11 @@ VC_SQ = 7  # then sq[W], ref_sq[W]
 # S: gust has-last; decision: alarm, fault, hold_ekf, hold_obs, restored, fired bits, count;
 # clog: count, has-last, block count, onset
 (VS_G_HAS_LAST, VS_ALARM, VS_FAULT, VS_HOLD_EKF, VS_HOLD_OBS, VS_RESTORED, VS_FIRED,
- VS_ALARM_COUNT, VS_C_COUNT, VS_C_HAS_LAST, VS_C_N_ACC, VS_C_ONSET, VS_H_COUNT) = range(13)
-V2_S = 13  # VS_H_COUNT: EKF states kept in the history (after the clog windows in F: H x 3)
+ VS_ALARM_COUNT, VS_C_COUNT, VS_C_HAS_LAST, VS_C_N_ACC, VS_C_ONSET, VS_H_COUNT,
+ VS_COURSE_HAS, VS_COURSE_COUNT) = range(15)
+# VS_H_COUNT: EKF states kept in the history (after the clog windows in F: H x 3, then the
+# turn gate's courses, H - 2 = the ramp window, newest first; VS_COURSE_COUNT of them set)
+V2_S = 15
 # P: gust tau, sigma_ref, clip; decision: gammas (4), hold levels (4), R4 axes, confirm time,
 # isolation time, alarm rule code, R4 exponent (2.0, see PD_R4_EXPONENT), min |cos|; rays
 # (4 x code, d0, d1, d2, used at the onset only); thresholds (9); clog: block, window, min
@@ -122,8 +126,8 @@ V2_S = 13  # VS_H_COUNT: EKF states kept in the history (after the clog windows 
 VP_GAMMA = 3  # 4 values
 VP_HOLD = 7  # 4 values
 (VP_R_AXIS, VP_RDOT_AXIS, VP_CONFIRM, VP_ISO_TIME, VP_RULE, VP_R4_EXPONENT,
- VP_MIN_COS) = range(11, 18)
-VP_RAYS = 18  # 4 x 5
+ VP_MIN_COS, VP_TURN_GATE) = range(11, 19)
+VP_RAYS = 19  # 4 x 5
 N_RAYS = 4
 RAY_P = 5
 VP_THRESHOLDS = VP_RAYS + RAY_P * N_RAYS  # 9
@@ -190,7 +194,7 @@ def v2_layout(lay: np.ndarray, windows: tuple[int, ...], clog_window: int,
     f, s, p = int(lay[L_NF]), int(lay[L_NS]), int(lay[L_NP])
     lay[L_V2], lay[L_V2W], lay[L_V2H] = 1, clog_window, history
     lay[L_V2F], lay[L_V2S], lay[L_V2P] = f, s, p
-    f += VF_CLOG + VC_SQ + 2 * clog_window + 3 * history
+    f += VF_CLOG + VC_SQ + 2 * clog_window + 3 * history + (history - 2)
     s += V2_S
     p += V2_P
     for k, m in enumerate(windows):
@@ -312,9 +316,9 @@ def _pack_v2(v2: Any, logic: Any, fired: int, lay: np.ndarray, P: np.ndarray, F:
     P[p0 + VP_G_TAU], P[p0 + VP_G_SIGMA], P[p0 + VP_G_CLIP] = gp.tau, gp.sigma_ref, gp.clip
     P[p0 + VP_GAMMA:p0 + VP_GAMMA + 4] = logic.gammas
     P[p0 + VP_HOLD:p0 + VP_HOLD + 4] = logic.hold_levels
-    P[p0 + VP_R_AXIS:p0 + VP_MIN_COS + 1] = (
+    P[p0 + VP_R_AXIS:p0 + VP_TURN_GATE + 1] = (
         logic.r_axis, logic.rdot_axis, logic.confirm_time, logic.isolation_time,
-        float(RULE_CODES[logic.alarm_rule]), 2.0, MIN_COS)
+        float(RULE_CODES[logic.alarm_rule]), 2.0, MIN_COS, v2.design.turn_gate)
     for k, (code, ray) in enumerate(logic.rays):
         P[p0 + VP_RAYS + RAY_P * k:p0 + VP_RAYS + RAY_P * k + RAY_P] = (
             float(code), *ray, 1.0 if k in logic.onset_only else 0.0)
@@ -344,6 +348,14 @@ def _pack_v2(v2: Any, logic: Any, fired: int, lay: np.ndarray, P: np.ndarray, F:
     h = v2.history
     F[c + VC_SQ + 2 * w:c + VC_SQ + 2 * w + h.size] = h.ravel()
     S[s0 + VS_H_COUNT] = v2.history_count
+    if v2.courses.size != h.shape[0] - 2:
+        raise Incompatible("v2: course history not of the ramp window")
+    k0 = c + VC_SQ + 2 * w + h.size
+    F[k0:k0 + v2.courses.size] = v2.courses
+    F[f0 + VF_COURSE_LAST] = 0.0 if v2.course_last is None else v2.course_last
+    F[f0 + VF_COURSE_U] = v2.course_unwrapped
+    S[s0 + VS_COURSE_HAS] = v2.course_last is not None
+    S[s0 + VS_COURSE_COUNT] = v2.course_count
     if (clog._last is None) != (clog._ref_last is None):
         raise Incompatible("v2: clog reference out of step")
     S[s0 + VS_C_COUNT], S[s0 + VS_C_HAS_LAST] = clog._count, clog._last is not None
@@ -396,6 +408,11 @@ def _unpack_v2(d: Any, lay: np.ndarray, F: np.ndarray, S: np.ndarray) -> None:
     h = v2.history
     h[:] = F[c + VC_SQ + 2 * w:c + VC_SQ + 2 * w + h.size].reshape(h.shape)
     v2.history_count = s[s0 + VS_H_COUNT]
+    k0 = c + VC_SQ + 2 * w + h.size
+    v2.courses[:] = F[k0:k0 + v2.courses.size]
+    v2.course_last = f[f0 + VF_COURSE_LAST] if s[s0 + VS_COURSE_HAS] else None
+    v2.course_unwrapped = f[f0 + VF_COURSE_U]
+    v2.course_count = s[s0 + VS_COURSE_COUNT]
     clog._count, clog._n_acc, clog.onset = s[s0 + VS_C_COUNT], s[s0 + VS_C_N_ACC], \
         s[s0 + VS_C_ONSET]
     for k, det in enumerate(_matched(v2)):

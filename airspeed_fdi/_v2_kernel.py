@@ -49,6 +49,8 @@ from airspeed_fdi._diagnoser_state import (
     VF_ALARM_TIME,
     VF_CLOG,
     VF_CONF,
+    VF_COURSE_LAST,
+    VF_COURSE_U,
     VF_FAULT_COUNT,
     VF_FAULT_SUM,
     VF_FLOATED,
@@ -72,12 +74,15 @@ from airspeed_fdi._diagnoser_state import (
     VP_RDOT_AXIS,
     VP_RULE,
     VP_THRESHOLDS,
+    VP_TURN_GATE,
     VS_ALARM,
     VS_ALARM_COUNT,
     VS_C_COUNT,
     VS_C_HAS_LAST,
     VS_C_N_ACC,
     VS_C_ONSET,
+    VS_COURSE_COUNT,
+    VS_COURSE_HAS,
     VS_FAULT,
     VS_FIRED,
     VS_G_HAS_LAST,
@@ -99,6 +104,8 @@ AVAILABLE = numba is not None
 CHANNEL_FIRST = (0, 3, 6)
 CHANNEL_COUNT = (3, 3, 2)
 CLOG_BIT = 1 << CLOG
+#: the matched GLRs under the turn gate (v2_channels.TURN_GATED), v2_detector_names order
+GATED = (True, True, False, False, False, False, True, True)
 
 if AVAILABLE:
     from airspeed_fdi import _numba_cache
@@ -399,8 +406,58 @@ if AVAILABLE:
                            P[pm:pm + MP_SIG + 3 * m], m, e)
 
     @njit
-    def channel(F, S, P, L, f, p, j):  # noqa: ANN001, ANN202
-        """:meth:`V2Channels.channel` -> (g, size [m/s]) of residual channel ``j``."""
+    def feed_course(f, s, w, hn, psi):  # noqa: ANN001, ANN202
+        """:meth:`V2Channels.feed_course`: the unwrapped course into the turn gate's
+        history (newest first, H - 2 entries after the EKF history)."""
+        if s[VS_COURSE_HAS] == 0:
+            u = psi
+        else:
+            d = psi - f[VF_COURSE_LAST]
+            while d > math.pi:
+                d -= 2.0 * math.pi
+            while d <= -math.pi:
+                d += 2.0 * math.pi
+            u = f[VF_COURSE_U] + d
+        f[VF_COURSE_LAST] = psi
+        f[VF_COURSE_U] = u
+        s[VS_COURSE_HAS] = 1
+        n = hn - 2
+        c0 = VF_CLOG + VC_SQ + 2 * w + 3 * hn
+        for k in range(n - 1, 0, -1):
+            f[c0 + k] = f[c0 + k - 1]
+        f[c0] = u
+        count = s[VS_COURSE_COUNT] + 1
+        s[VS_COURSE_COUNT] = count if count < n else n
+
+    @njit
+    def closed_gates(f, s, p, L, w, hn):  # noqa: ANN001, ANN202
+        """Bit k set: matched GLR k is under the turn gate and the course spans more than
+        ``v2_turn_gate_rad`` over its window (:meth:`V2Channels._gated`)."""
+        c0 = VF_CLOG + VC_SQ + 2 * w + 3 * hn
+        bits = 0
+        for k in range(N_MATCHED):
+            if not GATED[k]:
+                continue
+            m = L[L_V2M + 4 * k + 3]
+            n = m if m < s[VS_COURSE_COUNT] else s[VS_COURSE_COUNT]
+            if n == 0:
+                continue
+            lo = f[c0]
+            hi = f[c0]
+            for i in range(1, n):
+                x = f[c0 + i]
+                if x < lo:
+                    lo = x
+                if x > hi:
+                    hi = x
+            if hi - lo > p[VP_TURN_GATE]:
+                bits |= 1 << k
+        return bits
+
+    @njit
+    def channel(F, S, P, L, f, p, j, closed):  # noqa: ANN001, ANN202
+        """:meth:`V2Channels.channel` -> (g, size [m/s]) of residual channel ``j``
+        (``closed``: the bits of :func:`closed_gates`)."""
         factor = gust_factor(f, p)
         g = -1.0
         size = 0.0
@@ -408,6 +465,12 @@ if AVAILABLE:
         for k in range(CHANNEL_FIRST[j], CHANNEL_FIRST[j] + CHANNEL_COUNT[j]):
             b = L_V2M + 4 * k
             fm, sm, pm = L[b], L[b + 1], L[b + 2]
+            if (closed >> k) & 1:  # in a turn: 0, no size
+                if 0.0 > g:
+                    g = 0.0
+                    size = 0.0
+                    onset = 0
+                continue
             v = F[fm + MF_STAT] / factor / p[VP_THRESHOLDS + k]
             if v > g:
                 g = v
@@ -438,9 +501,10 @@ if AVAILABLE:
         return f[i], f[i + 1], f[i + 2]
 
     @njit
-    def floated(F, L, f, p):  # noqa: ANN001, ANN202
+    def floated(F, L, f, p, closed):  # noqa: ANN001, ANN202
         """:meth:`V2Channels.statistics` into the floated slots of ``f``."""
         factor = gust_factor(f, p)
         for k in range(N_MATCHED):
-            f[VF_FLOATED + k] = F[L[L_V2M + 4 * k] + MF_STAT] / factor
+            f[VF_FLOATED + k] = 0.0 if (closed >> k) & 1 else \
+                F[L[L_V2M + 4 * k] + MF_STAT] / factor
         f[VF_FLOATED + N_V2_DETECTORS - 1] = f[VF_CLOG + VC_STAT] / factor

@@ -142,6 +142,10 @@ class DiagnoserConfig:
                                     0.0, strict_lo=True)
     v2_huber_c: float = param(1.345, "1", "Huber clip c of the matched GLRs' score (95 % "
                               "Gaussian efficiency)", 0.0, strict_lo=True)
+    v2_turn_gate_rad: float = param(
+        0.3, "rad", "turn gate: the long-window step/ramp GLRs of the wind-dependent channels "
+        "R1 and R3 are ignored while the GPS course within their window spans more than "
+        "this (a turn shows the wind estimate's error in R1 and R3)", 0.0, strict_lo=True)
     v2_gust_tau_s: float = param(5.0, "s", "time constant of the on-line gust intensity "
                                  "(floating thresholds)", 0.0, strict_lo=True)
     v2_gust_clip: float = param(3.0, "1", "gust intensity: each squared difference clipped "

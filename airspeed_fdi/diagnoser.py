@@ -429,7 +429,7 @@ class Diagnoser:
         sample = ResidualSample(r_ekf, r_obs, v_gps2air, v_thrust)
         feed = detecting(self._time, c.settle_time)
         if self._v2 is not None:
-            return self._step_v2(sample, feed, gps_valid, v_pitot, v_gps, dt)
+            return self._step_v2(sample, feed, gps_valid, v_pitot, v_gps, psi_gps, dt)
         r, g, levels, slopes = [], [], [], []
         for ch, (value, needs_gps), det, white, slope, extra in zip(
                 self._channels, self._taps, self._glrts, self._whiteners, self._slopes,
@@ -465,11 +465,13 @@ class Diagnoser:
         return self._last
 
     def _step_v2(self, sample: ResidualSample, feed: bool, gps_valid: bool, v_pitot: float,
-                 v_gps: float, dt: float) -> tuple[Any, ...]:
+                 v_gps: float, psi_gps: float, dt: float) -> tuple[Any, ...]:
         """The channels and decision of ``detection = "v2"`` (airspeed_fdi.v2_channels)."""
         v2, logic, ekf = self._v2, self._logic, self._ekf
         v2.feed_gust(v_pitot)  # the floating-threshold factor follows every good sample
         v2.remember(ekf.v_w, ekf.psi_w, ekf.a)
+        if feed and gps_valid:  # the turn gate follows the samples R1 and R3 are fed
+            v2.feed_course(psi_gps)
         r, levels, slopes = [], [], []
         for j, ((value, needs_gps), white, slope) in enumerate(zip(
                 self._taps, self._whiteners, self._slopes, strict=True)):

@@ -56,6 +56,16 @@ V2_DETECTORS: dict[str, tuple[str, ...]] = {
     "clog": ("variance_drop",),
 }
 RESIDUAL_CHANNELS = ("r1", "r2", "r3")
+#: detectors under the turn gate (``v2_turn_gate_rad``): the long-window GLRs of the
+#: channels that depend on the wind estimate.  On a straight leg a wind-estimate error
+#: along the track is absorbed (pitot bias and along-track wind are indistinguishable
+#: there); a heading change shows it in R1 and R3 as a slow transient of the size of the
+#: error times the heading change, which a 10-30 s GLR integrates like a fault (the six
+#: largest fault-free block maxima of these detectors on 12 design hours, seeds
+#: 7000-7103, all fell in turns of 0.8-2.0 rad).  R2 (pitot - thrust model) does not
+#: depend on the wind, and step_kf's short signature does not integrate the transient.
+TURN_GATED = {("r1", "step_huber"), ("r1", "ramp_huber"), ("r3", "step_huber"),
+              ("r3", "ramp_huber")}
 #: the detector kinds of a residual channel: "step" (size b), "ramp" (size rate x age)
 STEP, RAMP = 0, 1
 _KINDS = {"step_huber": STEP, "ramp_huber": RAMP, "step_kf": STEP}
@@ -141,6 +151,7 @@ class V2Design:
     gust: GustIntensityParams
     clog: VarianceDropParams
     rays: tuple[tuple[int, tuple[float, float, float]], ...]
+    turn_gate: float  #: course span [rad] above which the TURN_GATED detectors are ignored
 
 
 def v2_design(config: Any) -> V2Design:
@@ -163,7 +174,7 @@ def v2_design(config: Any) -> V2Design:
         difference=True)
     return V2Design(_samples(config, "v2_step_window_s"), _samples(config, "v2_ramp_window_s"),
                     (k1, k2), whitening, sigmas, thresholds, gust, clog,
-                    signature_rays(k1, k2))
+                    signature_rays(k1, k2), float(config.v2_turn_gate_rad))
 
 
 def _detector(config: Any, design: V2Design, j: int, name: str) -> StepGLR | RampGLR:
@@ -197,6 +208,18 @@ class V2Channels:
                                for j, ch in enumerate(RESIDUAL_CHANNELS))
         self.kinds = tuple(tuple(_KINDS[name] for name in V2_DETECTORS[ch])
                            for ch in RESIDUAL_CHANNELS)
+        #: per detector: its window [samples] if under the turn gate, else 0
+        self.gate_windows = tuple(tuple(det.params.window if (ch, name) in TURN_GATED else 0
+                                        for det, name in zip(dets, V2_DETECTORS[ch],
+                                                             strict=True))
+                                  for ch, dets in zip(RESIDUAL_CHANNELS, self.detectors,
+                                                      strict=True))
+        # the unwrapped GPS course [rad] of the samples fed to R1/R3, newest first (the
+        # turn gate's span over a detector's window)
+        self.courses = np.zeros(design.ramp_window)
+        self.course_count = 0
+        self.course_last: float | None = None  # last course as given [rad]
+        self.course_unwrapped = 0.0
         self.thresholds = design.thresholds
         self.gust = GustIntensity(design.gust)
         self.clog = VarianceDrop(design.clog)
@@ -225,6 +248,35 @@ class V2Channels:
     def feed_gust(self, v_pitot: float) -> None:
         self.gust.update(v_pitot)
 
+    def feed_course(self, psi_gps: float) -> None:
+        """The GPS course [rad] of a sample fed to R1/R3, unwrapped (each change taken
+        into (-pi, pi]), into the newest-first history of the turn gate."""
+        if self.course_last is None:
+            u = psi_gps
+        else:
+            d = psi_gps - self.course_last
+            while d > math.pi:
+                d -= 2.0 * math.pi
+            while d <= -math.pi:
+                d += 2.0 * math.pi
+            u = self.course_unwrapped + d
+        self.course_last, self.course_unwrapped = psi_gps, u
+        c = self.courses
+        c[1:] = c[:-1]
+        c[0] = u
+        self.course_count = min(self.course_count + 1, c.size)
+
+    def course_span(self, window: int) -> float:
+        """max - min of the course over the newest ``window`` fed samples [rad]."""
+        n = min(window, self.course_count)
+        if n == 0:
+            return 0.0
+        c = self.courses[:n]
+        return float(c.max() - c.min())
+
+    def _gated(self, window: int) -> bool:
+        return window > 0 and self.course_span(window) > self.design.turn_gate
+
     def feed_residual(self, j: int, e: float) -> None:
         """Channel ``j`` (0..2): one whitened residual sample [m/s] to each detector."""
         for det in self.detectors[j]:
@@ -235,9 +287,12 @@ class V2Channels:
         self.clog.update(v_pitot)
 
     def statistics(self) -> list[float]:
-        """Every detector's statistic over the factor [nats], v2_detector_names order."""
+        """Every detector's statistic over the factor [nats], v2_detector_names order (0
+        for a detector under the turn gate while it is closed)."""
         f = self.factor
-        out = [det.statistic / f for dets in self.detectors for det in dets]
+        out = [0.0 if self._gated(w) else det.statistic / f
+               for dets, ws in zip(self.detectors, self.gate_windows, strict=True)
+               for det, w in zip(dets, ws, strict=True)]
         out.append(self.clog.statistic / f)
         return out
 
@@ -248,6 +303,10 @@ class V2Channels:
         f = self.factor
         g, size, onset = -1.0, 0.0, 0
         for k, (det, kind) in enumerate(zip(self.detectors[j], self.kinds[j], strict=True)):
+            if self._gated(self.gate_windows[j][k]):  # in a turn: 0, no size
+                if 0.0 > g:
+                    g, size, onset = 0.0, 0.0, 0
+                continue
             v = det.statistic / f / self.thresholds[offset + k]
             if v > g:
                 g = v

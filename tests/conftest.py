@@ -51,12 +51,12 @@ def fmu_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 V2_CONFIG = ROOT / "models" / "presets" / "v2_banshee.toml"  #: the calibrated v2 preset
 #: the provisional v2 operating point of examples/calibrate_v2.py (Huber c 1.345, hold at 0.5
-#: of the thresholds, thresholds 1.25 x the largest floated statistic of 9.4 fault-free
-#: hours, nats): a sensitive point at which every fault family of the reference flights
-#: raises its alarm (the preset's tail-fitted ones miss the 5 m/s GPS bias), for the tests
-#: of the v2 decision logic and of the native port
+#: of the thresholds, no turn gate, thresholds 1.25 x the largest floated statistic of 9.4
+#: fault-free hours, nats): a sensitive point at which every fault family of the reference
+#: flights raises its alarm (the preset's tail-fitted ones miss the 5 m/s GPS bias), for the
+#: tests of the v2 decision logic and of the native port
 V2_SENSITIVE_THRESHOLDS = {
-    "v2_huber_c": 1.345, "hold_fraction": 0.5,
+    "v2_huber_c": 1.345, "hold_fraction": 0.5, "v2_turn_gate_rad": 1e9,
     "threshold_r1_step_huber": 19.5, "threshold_r1_ramp_huber": 23.0,
     "threshold_r1_step_kf": 3.49, "threshold_r2_step_huber": 14.7,
     "threshold_r2_ramp_huber": 19.6, "threshold_r2_step_kf": 3.58,

@@ -76,6 +76,19 @@ def test_reference_flights(core: nc.NativeCore, flight: str, engine: str) -> Non
             np.testing.assert_array_equal(trace[name], want[name])
 
 
+#: the preset as calibrated: Huber c 3, its hold level and the turn gate on
+PRESET = DiagnoserConfig.from_toml(ROOT / "models" / "presets" / "v2_banshee.toml")
+
+
+@pytest.mark.parametrize("flight", FLIGHTS)
+def test_reference_flights_at_the_preset_with_the_turn_gate(core: nc.NativeCore,
+                                                            flight: str) -> None:
+    """The calibrated preset (the turn gate closes in every turn of these circuits)."""
+    assert PRESET.v2_turn_gate_rad < 1.0
+    data = read_csv(ROOT / "tests" / "reference" / f"{flight}_in.csv")
+    compare(core, PRESET, {k: np.asarray(data[k]) for k in INPUT_NAMES}, flight)
+
+
 @settings(max_examples=15)
 @given(st.integers(0, 2**32 - 1), st.sampled_from(("any", "two_of_three", "paper")))
 def test_random_traces(core: nc.NativeCore, seed: int, rule: str) -> None:

@@ -505,3 +505,38 @@ def test_set_thresholds_retunes_the_running_diagnoser(flight, engine):
     assert b.logic.gammas[3] == 3.0 and b.logic.hold_levels[3] == 1.5
     with pytest.raises(ValueError, match="r2_sigma: only thresholds can change"):
         b.set_thresholds(b.config.replace(r2_sigma=1.0))
+
+
+# ------------------------------------------------------------------ the turn gate
+def test_course_is_unwrapped_across_north_and_its_span_taken_over_the_window():
+    ch = V2Channels(V2.replace(v2_turn_gate_rad=0.3))
+    for psi in (math.pi - 0.05, -math.pi + 0.05, -math.pi + 0.15):  # across +-pi
+        ch.feed_course(psi)
+    np.testing.assert_allclose(ch.courses[:3], [math.pi + 0.15, math.pi + 0.05,
+                                                math.pi - 0.05], rtol=0, atol=1e-12)
+    assert ch.course_span(2) == pytest.approx(0.1, abs=1e-12)
+    assert ch.course_span(10) == pytest.approx(0.2, abs=1e-12)  # only 3 samples so far
+    assert not ch._gated(10) and not ch._gated(0)  # window 0: not a gated detector
+    ch.feed_course(-math.pi + 0.40)  # the span reaches 0.45 rad > 0.3
+    assert ch._gated(10) and not ch._gated(1)
+
+
+def test_a_gated_detector_reads_zero_and_gives_no_size():
+    ch = V2Channels(V2.replace(v2_turn_gate_rad=0.3))
+    for e in np.linspace(0.0, 3.0, 50):  # a step-like rise on R1: statistics > 0
+        ch.feed_course(0.0)
+        ch.feed_residual(0, float(e))
+    g_open, size_open, _ = ch.channel(0, 0)
+    stats_open = ch.statistics()
+    ch.feed_course(1.0)  # a 1-rad turn now lies in every window
+    ch.feed_residual(0, 3.0)
+    stats = ch.statistics()
+    names = v2_detector_names(V2)
+    for k, name in enumerate(names):
+        if name in ("r1.step_huber", "r1.ramp_huber", "r3.step_huber", "r3.ramp_huber"):
+            assert stats[k] == 0.0, name
+        elif name == "r1.step_kf":
+            assert stats[k] > 0.0 and stats_open[k] > 0.0
+    g, size, onset = ch.channel(0, 0)
+    assert g == ch.detectors[0][2].statistic / ch.factor / ch.thresholds[2]  # step_kf only
+    assert g_open > 0.0 and size_open != 0.0

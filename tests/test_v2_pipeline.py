@@ -95,6 +95,34 @@ def test_shipped_configuration_is_quiet_on_the_fault_free_flight(light_flight):
     assert out["turbulence_factor"].min() >= 1.0
 
 
+def test_turn_gate_closes_in_turns_and_the_engines_agree(light_flight):
+    """The preset as calibrated (turn gate 0.3 rad): the long-window GLRs of R1 and R3 read
+    0 while their window holds a turn, R2's and the step_kf ones never; both engines give
+    the same statistics."""
+    preset = DiagnoserConfig.from_toml(MODELS_DIR / "presets" / "v2_banshee.toml")
+    out, st = Diagnoser(preset).run_with_statistics(light_flight, DT)
+    ref_out, ref_st = Diagnoser(preset, engine="reference").run_with_statistics(
+        light_flight, DT)
+    for name in st:
+        np.testing.assert_allclose(st[name], ref_st[name], rtol=1e-9, atol=0.0,
+                                   err_msg=name)
+    np.testing.assert_array_equal(out["alarm"], ref_out["alarm"])
+    t = light_flight["time"]
+    after = t > preset.settle_time + preset.v2_ramp_window_s
+    course = np.unwrap(light_flight["psi_gps"])
+    for name in ("r1.step_huber", "r1.ramp_huber", "r3.step_huber", "r3.ramp_huber"):
+        zero = st[name][after] == 0.0
+        assert 0.2 < zero.mean() < 0.95, name  # closed in the turns, open on the legs
+    for name in ("r2.step_huber", "r2.ramp_huber", "r1.step_kf", "r2.step_kf"):
+        assert not (st[name][after] == 0.0).any(), name
+    # closed exactly where the course spans more than the gate over the step window
+    m = int(round(preset.v2_step_window_s / DT))
+    k = np.flatnonzero(after)
+    span = np.array([np.ptp(course[i - m + 1:i + 1]) for i in k])
+    np.testing.assert_array_equal(st["r1.step_huber"][k] == 0.0,
+                                  span > preset.v2_turn_gate_rad)
+
+
 @pytest.fixture(scope="module")
 def runs(light_flight) -> dict[str, dict[str, np.ndarray]]:
     """Each family's faulty flight through both engines (checked to agree)."""

@@ -513,6 +513,7 @@ void adf_config_default(adf_config *c) {
     c->slope_window = 20; c->r4_r_axis = 2.0; c->r4_rdot_axis = 1.0;
     c->reset_confirm_time = 10.0; c->v_max = 150.0;
     c->v2_step_window_s = 10.0; c->v2_ramp_window_s = 30.0; c->v2_huber_c = 1.345;
+    c->v2_turn_gate_rad = 0.3;
     c->v2_gust_tau_s = 5.0; c->v2_gust_clip = 3.0; c->v2_gust_p_ref = 0.4;
     c->sigma[0] = 0.281; c->sigma[1] = 0.259; c->sigma[2] = 0.0625;
     for (i = 0; i < 3; i++) { c->thr_step_huber[i] = 40.0; c->thr_ramp_huber[i] = 40.0; }
@@ -593,6 +594,7 @@ int adf_config_check(const adf_config *c, char *msg, size_t len) {
     CHECK(c->v2_step_window_s > 0.0, "v2_step_window_s", c->v2_step_window_s, "> 0");
     CHECK(c->v2_ramp_window_s > 0.0, "v2_ramp_window_s", c->v2_ramp_window_s, "> 0");
     CHECK(c->v2_huber_c > 0.0, "v2_huber_c", c->v2_huber_c, "> 0");
+    CHECK(c->v2_turn_gate_rad > 0.0, "v2_turn_gate_rad", c->v2_turn_gate_rad, "> 0");
     CHECK(c->v2_gust_tau_s > 0.0, "v2_gust_tau_s", c->v2_gust_tau_s, "> 0");
     CHECK(c->v2_gust_clip >= 1.0, "v2_gust_clip", c->v2_gust_clip, ">= 1");
     CHECK(c->v2_gust_p_ref > 0.0, "v2_gust_p_ref", c->v2_gust_p_ref, "> 0");
@@ -645,6 +647,7 @@ void adf_reset(adf_state *s) {
     s->normal_time = s->alarm_time = s->confidence = 0.0;
     s->fired = 0;
     s->hist_head = 0; s->hist_count = 0;
+    s->course_has = s->course_count = 0; s->course_last = s->course_u = 0.0;
     s->onset[0] = s->onset[1] = s->onset[2] = 0;
     s->size[0] = s->size[1] = s->size[2] = 0.0;
     s->fault_sum[0] = s->fault_sum[1] = s->fault_sum[2] = s->fault_count = 0.0;
@@ -753,6 +756,7 @@ static int build_detectors(adf_state *s, double dt, char *msg, size_t len) {
     set_ray(s, 2, ADF_FAULT_GPS_WIND, -1.0, 0.0, 1.0);
     set_ray(s, 3, ADF_FAULT_PROPULSION, 0.0, -1.0, -1.0);
     s->hist_len = m_ramp + 2;  /* reaches before the oldest candidate onset */
+    s->course_len = m_ramp;    /* the longest window under the turn gate */
     s->dt0 = dt;
     s->built = 1;
     return ADF_OK;
@@ -824,6 +828,39 @@ static void recall(adf_state *s, int back) {  /* V2Channels.recall into the EKF 
     s->ekf.v_w = h[0]; s->ekf.psi_w = h[1]; s->ekf.a = h[2];
 }
 
+#define ADF_PI 3.141592653589793  /* math.pi */
+
+/* V2Channels.feed_course: the GPS course unwrapped (each change into (-pi, pi]) into the
+ * newest-first history of the turn gate */
+static void feed_course(adf_state *s, double psi) {
+    double u;
+    int k;
+    if (!s->course_has) u = psi;
+    else {
+        double d = psi - s->course_last;
+        while (d > ADF_PI) d -= 2.0 * ADF_PI;
+        while (d <= -ADF_PI) d += 2.0 * ADF_PI;
+        u = s->course_u + d;
+    }
+    s->course_last = psi; s->course_u = u; s->course_has = 1;
+    for (k = s->course_len - 1; k > 0; k--) s->course[k] = s->course[k - 1];
+    s->course[0] = u;
+    if (s->course_count < s->course_len) s->course_count++;
+}
+
+/* V2Channels._gated: the course spans more than the gate over the newest `window` samples */
+static int turn_gated(const adf_state *s, int window) {
+    int n = window < s->course_count ? window : s->course_count, i;
+    double lo, hi;
+    if (n == 0) return 0;
+    lo = hi = s->course[0];
+    for (i = 1; i < n; i++) {
+        if (s->course[i] < lo) lo = s->course[i];
+        if (s->course[i] > hi) hi = s->course[i];
+    }
+    return hi - lo > s->cfg.v2_turn_gate_rad;
+}
+
 static void reject(adf_state *s, double dt, adf_outputs *out) {
     s->pending_dt += dt;
     s->last.input_ok = 0;
@@ -893,6 +930,7 @@ int adf_step(adf_state *s, const adf_inputs *in, double dt, adf_outputs *out, ch
     x[1] = r_obs;
     x[2] = gps ? v_gps2air - v_thrust : 0.0;  /* (38) */
     feed = s->time > c->settle_time;
+    if (feed && gps) feed_course(s, in->psi_gps);  /* the turn gate follows R1/R3's samples */
     for (i = 0; i < 3; i++) {
         int live = i == 1 || gps;
         if (feed && live) {
@@ -907,11 +945,16 @@ int adf_step(adf_state *s, const adf_inputs *in, double dt, adf_outputs *out, ch
     if (feed && gps) adf_vdrop_update(&s->clog, in->v_pitot, in->v_gps);  /* clog (4.3) */
     for (i = 0; i < 3; i++) {  /* V2Channels.channel: largest stat / factor / threshold */
         double v, gi = -1.0, size = 0.0;
-        int onset = 0;
-        v = s->step[i].statistic / factor / c->thr_step_huber[i];
-        if (v > gi) { gi = v; size = s->step[i].estimate; onset = s->step[i].onset; }
-        v = s->ramp[i].statistic / factor / c->thr_ramp_huber[i];
-        if (v > gi) {
+        int onset = 0, gated = i != 1;  /* TURN_GATED: step/ramp GLRs of R1 and R3 */
+        if (gated && turn_gated(s, s->step[i].window)) {
+            if (0.0 > gi) { gi = 0.0; size = 0.0; onset = 0; }
+        } else {
+            v = s->step[i].statistic / factor / c->thr_step_huber[i];
+            if (v > gi) { gi = v; size = s->step[i].estimate; onset = s->step[i].onset; }
+        }
+        if (gated && turn_gated(s, s->ramp[i].window)) {
+            if (0.0 > gi) { gi = 0.0; size = 0.0; onset = 0; }
+        } else if ((v = s->ramp[i].statistic / factor / c->thr_ramp_huber[i]) > gi) {
             gi = v; size = s->ramp[i].estimate * (s->ramp[i].onset + 1);
             onset = s->ramp[i].onset;
         }
@@ -1019,7 +1062,8 @@ static const field_entry FIELDS[] = {
     F(hold_fraction), F(isolation_time),
     {"slope_window", offsetof(adf_config, slope_window), 1},
     F(r4_r_axis), F(r4_rdot_axis), F(reset_confirm_time), F(v_max),
-    F(v2_step_window_s), F(v2_ramp_window_s), F(v2_huber_c), F(v2_gust_tau_s),
+    F(v2_step_window_s), F(v2_ramp_window_s), F(v2_huber_c), F(v2_turn_gate_rad),
+    F(v2_gust_tau_s),
     F(v2_gust_clip), F(v2_gust_p_ref),
     FN("r1_sigma", sigma[0]), FN("r2_sigma", sigma[1]), FN("r3_sigma", sigma[2]),
     FN("threshold_r1_step_huber", thr_step_huber[0]),

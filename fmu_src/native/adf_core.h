@@ -18,7 +18,7 @@
 
 #include <stddef.h>
 
-#define ADF_VERSION 2           /* bump when adf_state changes layout */
+#define ADF_VERSION 3           /* bump when adf_state changes layout */
 #define ADF_MAX_GLR 2048        /* largest matched-GLR window [samples] */
 #define ADF_MAX_VD 1024         /* largest variance-drop window [tested samples] */
 #define ADF_MAX_SLOPE 1024      /* largest slope window (47) [samples] */
@@ -57,6 +57,7 @@ typedef struct {
     double v_max;
     /* v2 detectors (docs/v2-design.md section 4) */
     double v2_step_window_s, v2_ramp_window_s, v2_huber_c;
+    double v2_turn_gate_rad;    /* turn gate of the long-window GLRs on R1, R3 [rad] */
     double v2_gust_tau_s, v2_gust_clip, v2_gust_p_ref;
     double sigma[3];            /* r<i>_sigma [m/s] */
     double thr_step_huber[3], thr_ramp_huber[3], thr_step_kf[2];  /* [nats] */
@@ -162,6 +163,10 @@ typedef struct {
      * roll-back at the alarm onset (V2Channels.remember / recall) */
     int hist_len, hist_head, hist_count;
     double hist[ADF_MAX_GLR + 2][3];
+    /* the turn gate (V2Channels.feed_course): unwrapped GPS course of the samples fed to
+     * R1/R3, newest first, the ramp window of them */
+    double course[ADF_MAX_GLR], course_last, course_u;
+    int course_has, course_count, course_len;
     double time, pending_dt;
     adf_outputs last;
 } adf_state;
