@@ -800,7 +800,8 @@ void adf_reset(adf_state *s) {
     s->normal_time = s->alarm_time = s->confidence = 0.0;
     s->fired = 0;
     s->hist_head = 0; s->hist_count = 0;
-    s->course_has = s->course_count = 0; s->course_last = s->course_u = 0.0;
+    s->course_has = s->course_count = s->course_head = 0;
+    s->course_last = s->course_u = s->span_step = s->span_ramp = 0.0;
     s->onset[0] = s->onset[1] = s->onset[2] = 0;
     s->size[0] = s->size[1] = s->size[2] = 0.0;
     s->fault_sum[0] = s->fault_sum[1] = s->fault_sum[2] = s->fault_count = 0.0;
@@ -984,10 +985,12 @@ static void recall(adf_state *s, int back) {  /* V2Channels.recall into the EKF 
 #define ADF_PI 3.141592653589793  /* math.pi */
 
 /* V2Channels.feed_course: the GPS course unwrapped (each change into (-pi, pi]) into the
- * newest-first history of the turn gate */
+ * turn gate's ring (newest at course_head), then the course spans over the step and the ramp
+ * window (V2Channels.course_span) in one pass: max - min of the same values as the
+ * reference, so the same gate decisions */
 static void feed_course(adf_state *s, double psi) {
-    double u;
-    int k;
+    double u, lo, hi;
+    int i, k, n, n_step;
     if (!s->course_has) u = psi;
     else {
         double d = psi - s->course_last;
@@ -996,22 +999,21 @@ static void feed_course(adf_state *s, double psi) {
         u = s->course_u + d;
     }
     s->course_last = psi; s->course_u = u; s->course_has = 1;
-    for (k = s->course_len - 1; k > 0; k--) s->course[k] = s->course[k - 1];
-    s->course[0] = u;
+    s->course_head = s->course_head == 0 ? s->course_len - 1 : s->course_head - 1;
+    s->course[s->course_head] = u;
     if (s->course_count < s->course_len) s->course_count++;
-}
-
-/* V2Channels._gated: the course spans more than the gate over the newest `window` samples */
-static int turn_gated(const adf_state *s, int window) {
-    int n = window < s->course_count ? window : s->course_count, i;
-    double lo, hi;
-    if (n == 0) return 0;
-    lo = hi = s->course[0];
-    for (i = 1; i < n; i++) {
-        if (s->course[i] < lo) lo = s->course[i];
-        if (s->course[i] > hi) hi = s->course[i];
+    n = s->ramp[0].window < s->course_count ? s->ramp[0].window : s->course_count;
+    n_step = s->step[0].window < s->course_count ? s->step[0].window : s->course_count;
+    lo = hi = u;
+    s->span_step = 0.0;
+    for (i = 0, k = s->course_head; i < n; i++) {
+        double x = s->course[k];
+        if (x < lo) lo = x;
+        if (x > hi) hi = x;
+        if (i == n_step - 1) s->span_step = hi - lo;
+        if (++k == s->course_len) k = 0;
     }
-    return hi - lo > s->cfg.v2_turn_gate_rad;
+    s->span_ramp = hi - lo;
 }
 
 static void reject(adf_state *s, double dt, adf_outputs *out) {
@@ -1099,13 +1101,13 @@ int adf_step(adf_state *s, const adf_inputs *in, double dt, adf_outputs *out, ch
     for (i = 0; i < 3; i++) {  /* V2Channels.channel: largest stat / factor / threshold */
         double v, gi = -1.0, size = 0.0;
         int onset = 0, gated = i != 1;  /* TURN_GATED: step/ramp GLRs of R1 and R3 */
-        if (gated && turn_gated(s, s->step[i].window)) {
+        if (gated && s->span_step > c->v2_turn_gate_rad) {  /* V2Channels._gated */
             if (0.0 > gi) { gi = 0.0; size = 0.0; onset = 0; }
         } else {
             v = s->step[i].statistic / factor / c->thr_step_huber[i];
             if (v > gi) { gi = v; size = s->step[i].estimate; onset = s->step[i].onset; }
         }
-        if (gated && turn_gated(s, s->ramp[i].window)) {
+        if (gated && s->span_ramp > c->v2_turn_gate_rad) {
             if (0.0 > gi) { gi = 0.0; size = 0.0; onset = 0; }
         } else if ((v = s->ramp[i].statistic / factor / c->thr_ramp_huber[i]) > gi) {
             gi = v; size = s->ramp[i].estimate * (s->ramp[i].onset + 1);

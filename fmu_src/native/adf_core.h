@@ -18,8 +18,8 @@
 
 #include <stddef.h>
 
-#define ADF_VERSION 4           /* bump when adf_state changes layout (3: turn gate, 4: GLR
-                                   sums by base) */
+#define ADF_VERSION 5           /* bump when adf_state changes layout (3: turn gate, 4: GLR
+                                   sums by base, 5: the turn gate's course ring) */
 #define ADF_MAX_GLR 2048        /* largest matched-GLR window [samples] */
 #define ADF_GLR_RING (ADF_MAX_GLR + 64)  /* room of a GLR's running sums */
 #define ADF_MAX_VD 1024         /* largest variance-drop window [tested samples] */
@@ -167,9 +167,10 @@ typedef struct {
     int hist_len, hist_head, hist_count;
     double hist[ADF_MAX_GLR + 2][3];
     /* the turn gate (V2Channels.feed_course): unwrapped GPS course of the samples fed to
-     * R1/R3, newest first, the ramp window of them */
+     * R1/R3, a ring of the ramp window's length, newest at course_head */
     double course[ADF_MAX_GLR], course_last, course_u;
-    int course_has, course_count, course_len;
+    double span_step, span_ramp;  /* course span over the step / ramp window [rad] */
+    int course_has, course_count, course_len, course_head;
     double time, pending_dt;
     adf_outputs last;
 } adf_state;
