@@ -262,6 +262,24 @@ double adf_slope_update(adf_slope *sl, double t, double r) {
 }
 
 /* ------------------------------------------------------------------ matched GLR */
+/* ADF_SIMD: the versions of the GLR loop compiled in (see glr_ages).  The run-time AVX2
+ * choice only with GCC/clang on x86-64 Linux (the shipped binaries; elsewhere
+ * __builtin_cpu_supports and 32-byte stack alignment are not always there): SSE2 on other
+ * x86-64 systems, scalar on other processors. */
+#ifndef ADF_SIMD
+#if defined(__x86_64__) && defined(__GNUC__) && defined(__linux__)
+#define ADF_SIMD 2
+#elif defined(__SSE2__) || defined(_M_X64)
+#define ADF_SIMD 1
+#else
+#define ADF_SIMD 0
+#endif
+#endif
+#if defined(_MSC_VER) && !defined(__clang__)
+#define ADF_RESTRICT __restrict  /* MSVC's C has no C99 restrict before C11 mode */
+#else
+#define ADF_RESTRICT restrict
+#endif
 /* matched_glr.huber_information: E[clip(z, -c, c)^2], z ~ N(0, 1) */
 double adf_huber_information(double c) {
     double phi = exp(-0.5 * c * c) / sqrt(2.0 * PI);
@@ -287,6 +305,9 @@ int adf_glr_init(adf_glr *g, int window, double sigma, const double ar[2], int r
     double info, acc = 0.0;
     double f[ADF_MAX_GLR];  /* scratch (stack) */
     if (window < 3 || window > ADF_MAX_GLR) return -1;
+#if ADF_SIMD >= 2
+    __builtin_cpu_init();  /* the CPU's features, for glr_ages (idempotent) */
+#endif
     memset(g, 0, sizeof *g);
     g->window = window; g->sigma = sigma; g->robust = robust; g->huber_c = huber_c;
     if (shape == 2) {
@@ -309,42 +330,174 @@ int adf_glr_init(adf_glr *g, int window, double sigma, const double ar[2], int r
 void adf_glr_reset(adf_glr *g) {
     memset(g->num, 0, sizeof g->num);
     memset(g->ls, 0, sizeof g->ls);
-    g->count = 0; g->statistic = 0.0; g->estimate = 0.0; g->onset = 0;
+    g->count = 0; g->base = 0; g->statistic = 0.0; g->estimate = 0.0; g->onset = 0;
+}
+
+/* The running sums of the onsets aged lo..hi-1 (num[a + off], ls[a + off]) take the new
+ * sample, num += psi sig[a] and ls += x sig[a] (the library's additions
+ * "num[1:] = num[:-1] + psi * sig[1:]", in place), and the largest l(a) = num^2 scale[a]
+ * among them joins (*best, *arg): a larger l wins, an equal l only at a smaller age
+ * (np.argmax keeps the first maximum).
+ *
+ * Versions of one loop, chosen when compiled (ADF_SIMD: 0 scalar, 1 SSE2 = baseline x86-64,
+ * 2 SSE2 and AVX2 chosen at run time by the CPU; default 2 with GCC/clang on x86-64 Linux,
+ * else 1 or 0; -march is never needed).  Each lane does the scalar sums, no reassociation
+ * and no fused multiply-add (the AVX2 version is compiled for "avx2", which has none); the
+ * lanes' maxima are exact values, so the maximum and its first age do not depend on the
+ * order of comparison: every version gives the scalar numbers bit for bit
+ * (tests/test_native_simd.py). */
+
+static int glr_scalar(double *ADF_RESTRICT num, double *ADF_RESTRICT ls,
+                      const double *ADF_RESTRICT sig, const double *ADF_RESTRICT scale, int k,
+                      int hi, int off, double psi, double x, double *best, int *arg) {
+    double b = *best;
+    int a = *arg;
+    for (; k < hi; k++) {
+        double n = num[k + off] + psi * sig[k], l;
+        num[k + off] = n;
+        ls[k + off] += x * sig[k];
+        l = n * n * scale[k];
+        if (l > b || (l == b && k < a)) { b = l; a = k; }
+    }
+    *best = b;
+    *arg = a;
+    return k;
+}
+
+#if ADF_SIMD >= 1
+#include <emmintrin.h>
+/* The SIMD passes keep, besides the sums, each block's lane maxima of l (a block: one
+ * iteration, 4 or 8 ages); when the largest beats *best, its first age is found in the
+ * first block that holds it, by recomputing l = num^2 scale[a] there (the same products:
+ * equal bits).  Ages before lo are older: on a tie *arg stays. */
+static int glr_sse2(double *ADF_RESTRICT num, double *ADF_RESTRICT ls,
+                    const double *ADF_RESTRICT sig, const double *ADF_RESTRICT scale, int k,
+                    int hi, int off, double psi, double x, double *best, int *arg) {
+    const __m128d vpsi = _mm_set1_pd(psi), vx = _mm_set1_pd(x);
+    __m128d m = _mm_set1_pd(-1.0), vb;
+    __m128d block[ADF_MAX_GLR / 4 + 1];
+    double lane[2], b;
+    int lo = k, nb = 0, j;
+    for (; k + 4 <= hi; k += 4) {
+        const __m128d s0 = _mm_loadu_pd(sig + k), s1 = _mm_loadu_pd(sig + k + 2);
+        const __m128d n0 = _mm_add_pd(_mm_loadu_pd(num + k + off), _mm_mul_pd(vpsi, s0));
+        const __m128d n1 = _mm_add_pd(_mm_loadu_pd(num + k + 2 + off), _mm_mul_pd(vpsi, s1));
+        __m128d l;
+        _mm_storeu_pd(num + k + off, n0);
+        _mm_storeu_pd(num + k + 2 + off, n1);
+        _mm_storeu_pd(ls + k + off, _mm_add_pd(_mm_loadu_pd(ls + k + off),
+                                               _mm_mul_pd(vx, s0)));
+        _mm_storeu_pd(ls + k + 2 + off, _mm_add_pd(_mm_loadu_pd(ls + k + 2 + off),
+                                                   _mm_mul_pd(vx, s1)));
+        l = _mm_max_pd(_mm_mul_pd(_mm_mul_pd(n0, n0), _mm_loadu_pd(scale + k)),
+                       _mm_mul_pd(_mm_mul_pd(n1, n1), _mm_loadu_pd(scale + k + 2)));
+        block[nb++] = l;
+        m = _mm_max_pd(l, m);
+    }
+    _mm_storeu_pd(lane, m);
+    b = lane[0] > lane[1] ? lane[0] : lane[1];
+    if (b > *best) {
+        vb = _mm_set1_pd(b);
+        for (j = 0; !_mm_movemask_pd(_mm_cmpeq_pd(block[j], vb)); j++) continue;
+        for (j = lo + 4 * j;; j++)
+            if (num[j + off] * num[j + off] * scale[j] == b) break;
+        *best = b;
+        *arg = j;
+    }
+    return k;
+}
+#endif
+
+#if ADF_SIMD >= 2
+#include <immintrin.h>
+/* four lanes (AVX2: run only where the CPU has it) */
+__attribute__((target("avx2")))
+static int glr_avx2(double *ADF_RESTRICT num, double *ADF_RESTRICT ls,
+                    const double *ADF_RESTRICT sig, const double *ADF_RESTRICT scale, int k,
+                    int hi, int off, double psi, double x, double *best, int *arg) {
+    const __m256d vpsi = _mm256_set1_pd(psi), vx = _mm256_set1_pd(x);
+    __m256d m = _mm256_set1_pd(-1.0), vb;
+    __m256d block[ADF_MAX_GLR / 8 + 1];
+    double lane[4], b;
+    int lo = k, nb = 0, i, j;
+    for (; k + 8 <= hi; k += 8) {
+        const __m256d s0 = _mm256_loadu_pd(sig + k), s1 = _mm256_loadu_pd(sig + k + 4);
+        const __m256d n0 = _mm256_add_pd(_mm256_loadu_pd(num + k + off),
+                                         _mm256_mul_pd(vpsi, s0));
+        const __m256d n1 = _mm256_add_pd(_mm256_loadu_pd(num + k + 4 + off),
+                                         _mm256_mul_pd(vpsi, s1));
+        __m256d l;
+        _mm256_storeu_pd(num + k + off, n0);
+        _mm256_storeu_pd(num + k + 4 + off, n1);
+        _mm256_storeu_pd(ls + k + off, _mm256_add_pd(_mm256_loadu_pd(ls + k + off),
+                                                     _mm256_mul_pd(vx, s0)));
+        _mm256_storeu_pd(ls + k + 4 + off, _mm256_add_pd(_mm256_loadu_pd(ls + k + 4 + off),
+                                                         _mm256_mul_pd(vx, s1)));
+        l = _mm256_max_pd(
+            _mm256_mul_pd(_mm256_mul_pd(n0, n0), _mm256_loadu_pd(scale + k)),
+            _mm256_mul_pd(_mm256_mul_pd(n1, n1), _mm256_loadu_pd(scale + k + 4)));
+        block[nb++] = l;
+        m = _mm256_max_pd(l, m);
+    }
+    _mm256_storeu_pd(lane, m);
+    b = lane[0];
+    for (i = 1; i < 4; i++) b = lane[i] > b ? lane[i] : b;
+    if (b > *best) {
+        vb = _mm256_set1_pd(b);
+        for (j = 0; !_mm256_movemask_pd(_mm256_cmp_pd(block[j], vb, _CMP_EQ_OQ)); j++)
+            continue;
+        for (j = lo + 8 * j;; j++)
+            if (num[j + off] * num[j + off] * scale[j] == b) break;
+        *best = b;
+        *arg = j;
+    }
+    return k;
+}
+#endif
+
+static void glr_ages(double *num, double *ls, const double *sig, const double *scale,
+                     int lo, int hi, int off, double psi, double x, double *best, int *arg) {
+    int k = lo;
+#if ADF_SIMD >= 2
+    if (hi - k >= 16 && __builtin_cpu_supports("avx2"))
+        k = glr_avx2(num, ls, sig, scale, k, hi, off, psi, x, best, arg);
+#endif
+#if ADF_SIMD >= 1
+    if (hi - k >= 4) k = glr_sse2(num, ls, sig, scale, k, hi, off, psi, x, best, arg);
+#endif
+    glr_scalar(num, ls, sig, scale, k, hi, off, psi, x, best, arg);
 }
 
 /* MatchedGLR.update: statistic = max over onsets a of (sum psi s)^2 / (2 I sum s^2).
- * One backward pass shifts the running sums by one age ("num[1:] = num[:-1] + psi sig[1:]",
- * the same additions) and takes the maximum; ">=" going backwards keeps the smallest age
- * among equal maxima, as np.argmax.  Ages at or beyond the sample count are never read
- * (the library fills them, unused), so they are not updated.  (Measured: 2-3x faster than
- * a shift pass then a maximum pass; a ring buffer without the data movement was no faster.)
- */
+ * num and ls hold age a at [base + a]: a new sample steps base down by one, so that every
+ * onset ages in place (no data movement) and the new one (age 0) takes the free slot;
+ * when base reaches 0 the live sums move once to the top (every ADF_GLR_RING - window
+ * samples).  Ages at or beyond the sample count are neither updated nor read (the library
+ * fills them, unused). */
 double adf_glr_update(adf_glr *g, double x) {
     double z = x / g->sigma, psi, best, l;
-    double *num = g->num, *ls = g->ls;
-    const double *sig = g->sig, *scale = g->scale;
-    int m = g->window, k, a = 0, n;
+    int m = g->window, b, n, a = 0;
     if (g->robust == ADF_SCORE_GAUSS) psi = z;
     else if (g->robust == ADF_SCORE_HUBER)
         psi = z < -g->huber_c ? -g->huber_c : (z > g->huber_c ? g->huber_c : z);
     else psi = 2.0 * z / (1.0 + z * z);
+    if (g->base == 0) {  /* the onsets that stay (ages 0..m-2) to the top */
+        int keep = g->count < m - 1 ? g->count : m - 1, top = ADF_GLR_RING - m + 1;
+        memmove(g->num + top, g->num, (size_t)keep * sizeof *g->num);
+        memmove(g->ls + top, g->ls, (size_t)keep * sizeof *g->ls);
+        g->base = top;
+    }
+    b = --g->base;
     g->count = g->count + 1 < m ? g->count + 1 : m;
     n = g->count;
-    best = -1.0;
-    for (k = n - 1; k >= 1; k--) {
-        double nk = num[k - 1] + psi * sig[k];
-        num[k] = nk;
-        ls[k] = ls[k - 1] + x * sig[k];
-        l = nk * nk * scale[k];
-        if (l >= best) { best = l; a = k; }
-    }
-    num[0] = psi * sig[0];
-    ls[0] = x * sig[0];
-    l = num[0] * num[0] * scale[0];
-    if (l >= best) { best = l; a = 0; }
+    g->num[b] = psi * g->sig[0];
+    g->ls[b] = x * g->sig[0];
+    l = g->num[b] * g->num[b] * g->scale[0];
+    best = l > -1.0 ? l : -1.0;  /* age 0 */
+    glr_ages(g->num, g->ls, g->sig, g->scale, 1, n, b, psi, x, &best, &a);
     g->statistic = best;
     g->onset = a;
-    g->estimate = ls[a] / g->den[a];
+    g->estimate = g->ls[b + a] / g->den[a];
     return g->statistic;
 }
 
@@ -513,6 +666,7 @@ void adf_config_default(adf_config *c) {
     c->slope_window = 20; c->r4_r_axis = 2.0; c->r4_rdot_axis = 1.0;
     c->reset_confirm_time = 10.0; c->v_max = 150.0;
     c->v2_step_window_s = 10.0; c->v2_ramp_window_s = 30.0; c->v2_huber_c = 1.345;
+    c->v2_turn_gate_rad = 0.3;
     c->v2_gust_tau_s = 5.0; c->v2_gust_clip = 3.0; c->v2_gust_p_ref = 0.4;
     c->sigma[0] = 0.281; c->sigma[1] = 0.259; c->sigma[2] = 0.0625;
     for (i = 0; i < 3; i++) { c->thr_step_huber[i] = 40.0; c->thr_ramp_huber[i] = 40.0; }
@@ -593,6 +747,7 @@ int adf_config_check(const adf_config *c, char *msg, size_t len) {
     CHECK(c->v2_step_window_s > 0.0, "v2_step_window_s", c->v2_step_window_s, "> 0");
     CHECK(c->v2_ramp_window_s > 0.0, "v2_ramp_window_s", c->v2_ramp_window_s, "> 0");
     CHECK(c->v2_huber_c > 0.0, "v2_huber_c", c->v2_huber_c, "> 0");
+    CHECK(c->v2_turn_gate_rad > 0.0, "v2_turn_gate_rad", c->v2_turn_gate_rad, "> 0");
     CHECK(c->v2_gust_tau_s > 0.0, "v2_gust_tau_s", c->v2_gust_tau_s, "> 0");
     CHECK(c->v2_gust_clip >= 1.0, "v2_gust_clip", c->v2_gust_clip, ">= 1");
     CHECK(c->v2_gust_p_ref > 0.0, "v2_gust_p_ref", c->v2_gust_p_ref, "> 0");
@@ -645,6 +800,8 @@ void adf_reset(adf_state *s) {
     s->normal_time = s->alarm_time = s->confidence = 0.0;
     s->fired = 0;
     s->hist_head = 0; s->hist_count = 0;
+    s->course_has = s->course_count = s->course_head = 0;
+    s->course_last = s->course_u = s->span_step = s->span_ramp = 0.0;
     s->onset[0] = s->onset[1] = s->onset[2] = 0;
     s->size[0] = s->size[1] = s->size[2] = 0.0;
     s->fault_sum[0] = s->fault_sum[1] = s->fault_sum[2] = s->fault_count = 0.0;
@@ -753,6 +910,7 @@ static int build_detectors(adf_state *s, double dt, char *msg, size_t len) {
     set_ray(s, 2, ADF_FAULT_GPS_WIND, -1.0, 0.0, 1.0);
     set_ray(s, 3, ADF_FAULT_PROPULSION, 0.0, -1.0, -1.0);
     s->hist_len = m_ramp + 2;  /* reaches before the oldest candidate onset */
+    s->course_len = m_ramp;    /* the longest window under the turn gate */
     s->dt0 = dt;
     s->built = 1;
     return ADF_OK;
@@ -824,6 +982,40 @@ static void recall(adf_state *s, int back) {  /* V2Channels.recall into the EKF 
     s->ekf.v_w = h[0]; s->ekf.psi_w = h[1]; s->ekf.a = h[2];
 }
 
+#define ADF_PI 3.141592653589793  /* math.pi */
+
+/* V2Channels.feed_course: the GPS course unwrapped (each change into (-pi, pi]) into the
+ * turn gate's ring (newest at course_head), then the course spans over the step and the ramp
+ * window (V2Channels.course_span) in one pass: max - min of the same values as the
+ * reference, so the same gate decisions */
+static void feed_course(adf_state *s, double psi) {
+    double u, lo, hi;
+    int i, k, n, n_step;
+    if (!s->course_has) u = psi;
+    else {
+        double d = psi - s->course_last;
+        while (d > ADF_PI) d -= 2.0 * ADF_PI;
+        while (d <= -ADF_PI) d += 2.0 * ADF_PI;
+        u = s->course_u + d;
+    }
+    s->course_last = psi; s->course_u = u; s->course_has = 1;
+    s->course_head = s->course_head == 0 ? s->course_len - 1 : s->course_head - 1;
+    s->course[s->course_head] = u;
+    if (s->course_count < s->course_len) s->course_count++;
+    n = s->ramp[0].window < s->course_count ? s->ramp[0].window : s->course_count;
+    n_step = s->step[0].window < s->course_count ? s->step[0].window : s->course_count;
+    lo = hi = u;
+    s->span_step = 0.0;
+    for (i = 0, k = s->course_head; i < n; i++) {
+        double x = s->course[k];
+        if (x < lo) lo = x;
+        if (x > hi) hi = x;
+        if (i == n_step - 1) s->span_step = hi - lo;
+        if (++k == s->course_len) k = 0;
+    }
+    s->span_ramp = hi - lo;
+}
+
 static void reject(adf_state *s, double dt, adf_outputs *out) {
     s->pending_dt += dt;
     s->last.input_ok = 0;
@@ -893,6 +1085,7 @@ int adf_step(adf_state *s, const adf_inputs *in, double dt, adf_outputs *out, ch
     x[1] = r_obs;
     x[2] = gps ? v_gps2air - v_thrust : 0.0;  /* (38) */
     feed = s->time > c->settle_time;
+    if (feed && gps) feed_course(s, in->psi_gps);  /* the turn gate follows R1/R3's samples */
     for (i = 0; i < 3; i++) {
         int live = i == 1 || gps;
         if (feed && live) {
@@ -907,11 +1100,16 @@ int adf_step(adf_state *s, const adf_inputs *in, double dt, adf_outputs *out, ch
     if (feed && gps) adf_vdrop_update(&s->clog, in->v_pitot, in->v_gps);  /* clog (4.3) */
     for (i = 0; i < 3; i++) {  /* V2Channels.channel: largest stat / factor / threshold */
         double v, gi = -1.0, size = 0.0;
-        int onset = 0;
-        v = s->step[i].statistic / factor / c->thr_step_huber[i];
-        if (v > gi) { gi = v; size = s->step[i].estimate; onset = s->step[i].onset; }
-        v = s->ramp[i].statistic / factor / c->thr_ramp_huber[i];
-        if (v > gi) {
+        int onset = 0, gated = i != 1;  /* TURN_GATED: step/ramp GLRs of R1 and R3 */
+        if (gated && s->span_step > c->v2_turn_gate_rad) {  /* V2Channels._gated */
+            if (0.0 > gi) { gi = 0.0; size = 0.0; onset = 0; }
+        } else {
+            v = s->step[i].statistic / factor / c->thr_step_huber[i];
+            if (v > gi) { gi = v; size = s->step[i].estimate; onset = s->step[i].onset; }
+        }
+        if (gated && s->span_ramp > c->v2_turn_gate_rad) {
+            if (0.0 > gi) { gi = 0.0; size = 0.0; onset = 0; }
+        } else if ((v = s->ramp[i].statistic / factor / c->thr_ramp_huber[i]) > gi) {
             gi = v; size = s->ramp[i].estimate * (s->ramp[i].onset + 1);
             onset = s->ramp[i].onset;
         }
@@ -1019,7 +1217,8 @@ static const field_entry FIELDS[] = {
     F(hold_fraction), F(isolation_time),
     {"slope_window", offsetof(adf_config, slope_window), 1},
     F(r4_r_axis), F(r4_rdot_axis), F(reset_confirm_time), F(v_max),
-    F(v2_step_window_s), F(v2_ramp_window_s), F(v2_huber_c), F(v2_gust_tau_s),
+    F(v2_step_window_s), F(v2_ramp_window_s), F(v2_huber_c), F(v2_turn_gate_rad),
+    F(v2_gust_tau_s),
     F(v2_gust_clip), F(v2_gust_p_ref),
     FN("r1_sigma", sigma[0]), FN("r2_sigma", sigma[1]), FN("r3_sigma", sigma[2]),
     FN("threshold_r1_step_huber", thr_step_huber[0]),

@@ -18,8 +18,10 @@
 
 #include <stddef.h>
 
-#define ADF_VERSION 2           /* bump when adf_state changes layout */
+#define ADF_VERSION 5           /* bump when adf_state changes layout (3: turn gate, 4: GLR
+                                   sums by base, 5: the turn gate's course ring) */
 #define ADF_MAX_GLR 2048        /* largest matched-GLR window [samples] */
+#define ADF_GLR_RING (ADF_MAX_GLR + 64)  /* room of a GLR's running sums */
 #define ADF_MAX_VD 1024         /* largest variance-drop window [tested samples] */
 #define ADF_MAX_SLOPE 1024      /* largest slope window (47) [samples] */
 #define ADF_MSG 256
@@ -57,6 +59,7 @@ typedef struct {
     double v_max;
     /* v2 detectors (docs/v2-design.md section 4) */
     double v2_step_window_s, v2_ramp_window_s, v2_huber_c;
+    double v2_turn_gate_rad;    /* turn gate of the long-window GLRs on R1, R3 [rad] */
     double v2_gust_tau_s, v2_gust_clip, v2_gust_p_ref;
     double sigma[3];            /* r<i>_sigma [m/s] */
     double thr_step_huber[3], thr_ramp_huber[3], thr_step_kf[2];  /* [nats] */
@@ -97,9 +100,10 @@ typedef struct {  /* airspeed_fdi.reset.SlopeEstimator */
 
 typedef struct {  /* airspeed_fdi.detectors.matched_glr.MatchedGLR (step/ramp/explicit) */
     int window, robust, count, onset;
+    int base;                   /* num, ls: age a at [base + a] (see adf_glr_update) */
     double sigma, huber_c, statistic, estimate;
-    double sig[ADF_MAX_GLR], den[ADF_MAX_GLR], scale[ADF_MAX_GLR];
-    double num[ADF_MAX_GLR], ls[ADF_MAX_GLR];
+    double sig[ADF_MAX_GLR], den[ADF_MAX_GLR], scale[ADF_MAX_GLR];  /* by age */
+    double num[ADF_GLR_RING], ls[ADF_GLR_RING];  /* running sums by onset */
 } adf_glr;
 
 typedef struct {  /* airspeed_fdi.detectors.gust_intensity.GustIntensity */
@@ -162,6 +166,11 @@ typedef struct {
      * roll-back at the alarm onset (V2Channels.remember / recall) */
     int hist_len, hist_head, hist_count;
     double hist[ADF_MAX_GLR + 2][3];
+    /* the turn gate (V2Channels.feed_course): unwrapped GPS course of the samples fed to
+     * R1/R3, a ring of the ramp window's length, newest at course_head */
+    double course[ADF_MAX_GLR], course_last, course_u;
+    double span_step, span_ramp;  /* course span over the step / ramp window [rad] */
+    int course_has, course_count, course_len, course_head;
     double time, pending_dt;
     adf_outputs last;
 } adf_state;
