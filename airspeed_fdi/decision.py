@@ -369,7 +369,8 @@ class DecisionLogic:
 
 class RayDecisionLogic(DecisionLogic):
     """The v2 decision: :class:`DecisionLogic` over four channels (R1, R2, R3, clog) with
-    isolation by the direction of the fault-size vector (:func:`isolate_rays`).
+    isolation by the direction of the mean residual vector since the alarm onset
+    (:func:`isolate_rays`).
 
     * hold: the EKF at ``hold_fraction * gamma_1``, the observer at ``hold_fraction *
       gamma_2`` (as the paper); a statistic of R3 or the clog channel at its hold level

@@ -60,16 +60,17 @@ DIAGNOSER_OUTPUTS: tuple[Signal, ...] = (
     Signal("turbulence_factor", "1", "Real", "floating thresholds: every v2 threshold is "
            "currently raised x this factor (>= 1) by the on-line gust intensity"),
     Signal("isolation_confidence", "1", "Real", "|cos| margin of the isolated fault's ray "
-           "over the best ray of another fault (0..1); 0 with no alarm"),
+           "(to the mean residual vector since the alarm) over the best ray of another "
+           "fault (0..1); 0 with no alarm"),
     Signal("g_clog", "1", "Real", "clog channel statistic (variance drop of the pitot "
            "against GPS), 1 = calibrated threshold"),
     Signal("d_clog", "", "Boolean", "clog channel's own decision: g_clog >= gamma_clog"),
     Signal("fault_size_r1", "m/s", "Real", "fault size on R1 estimated by its strongest "
-           "detector (isolation vector)"),
+           "detector"),
     Signal("fault_size_r2", "m/s", "Real", "fault size on R2 estimated by its strongest "
-           "detector (isolation vector)"),
+           "detector"),
     Signal("fault_size_r3", "m/s", "Real", "fault size on R3 estimated by its strongest "
-           "detector (isolation vector)"),
+           "detector"),
 )
 
 #: telemetry the simulator and log readers provide (the diagnoser's inputs plus these)
