@@ -432,26 +432,38 @@ if AVAILABLE:
     @njit
     def closed_gates(f, s, p, L, w, hn):  # noqa: ANN001, ANN202
         """Bit k set: matched GLR k is under the turn gate and the course spans more than
-        ``v2_turn_gate_rad`` over its window (:meth:`V2Channels._gated`)."""
+        ``v2_turn_gate_rad`` over its window (:meth:`V2Channels._gated`).  The gated
+        detectors have the step or the ramp window (GATED: r1 and r3 step, ramp), so one
+        pass over the course history gives both spans (max - min of the same values as the
+        reference)."""
         c0 = VF_CLOG + VC_SQ + 2 * w + 3 * hn
+        count = s[VS_COURSE_COUNT]
+        m_step, m_ramp = L[L_V2M + 3], L[L_V2M + 4 + 3]  # r1.step_huber, r1.ramp_huber
+        n_step = m_step if m_step < count else count
+        n_ramp = m_ramp if m_ramp < count else count
+        n = n_step if n_step > n_ramp else n_ramp
+        if n == 0:
+            return 0
+        lo = f[c0]
+        hi = f[c0]
+        span_step = 0.0
+        span_ramp = 0.0
+        for i in range(n):
+            x = f[c0 + i]
+            if x < lo:
+                lo = x
+            if x > hi:
+                hi = x
+            if i == n_step - 1:
+                span_step = hi - lo
+            if i == n_ramp - 1:
+                span_ramp = hi - lo
         bits = 0
         for k in range(N_MATCHED):
-            if not GATED[k]:
-                continue
-            m = L[L_V2M + 4 * k + 3]
-            n = m if m < s[VS_COURSE_COUNT] else s[VS_COURSE_COUNT]
-            if n == 0:
-                continue
-            lo = f[c0]
-            hi = f[c0]
-            for i in range(1, n):
-                x = f[c0 + i]
-                if x < lo:
-                    lo = x
-                if x > hi:
-                    hi = x
-            if hi - lo > p[VP_TURN_GATE]:
-                bits |= 1 << k
+            if GATED[k]:
+                span = span_step if L[L_V2M + 4 * k + 3] == m_step else span_ramp
+                if span > p[VP_TURN_GATE]:
+                    bits |= 1 << k
         return bits
 
     @njit
