@@ -205,16 +205,7 @@ def round_robin(fmus: list[Path], hosts: list[str], runs: int, stop: float,
                 for host in hosts:
                     if sum(counts[(fmu.stem, host)].values()) >= runs:
                         continue
-                    if host in C_HOSTS:
-                        cmd = c_host_command(exe, fmu, stop, Path(cwd))
-                        host_env = c_host_env(no_finalize=host == "C host (no finalize)")
-                    else:
-                        cmd, host_env = command(host, fmu, stop), env
-                    start = time.perf_counter()
-                    proc = subprocess.run(cmd, capture_output=True, env=host_env, cwd=cwd,
-                                          timeout=900)
-                    wall = time.perf_counter() - start
-                    code = proc.returncode if proc.returncode >= 0 else 128 - proc.returncode
+                    code, wall, stderr = one_process(host, fmu, stop, exe, cwd, env)
                     counts[(fmu.stem, host)][code] += 1
                     times[(fmu.stem, host)].append(wall)
                     if jsonl is not None:
@@ -222,8 +213,7 @@ def round_robin(fmus: list[Path], hosts: list[str], runs: int, stop: float,
                             fh.write(json.dumps({
                                 "round": r, "fmu": fmu.stem, "host": host, "exit": code,
                                 "s": round(wall, 2),
-                                "stderr": proc.stderr.decode(errors="replace")[-300:]
-                                if code else ""}) + "\n")
+                                "stderr": stderr[-300:] if code else ""}) + "\n")
             r += 1
     return counts
 
@@ -239,22 +229,29 @@ def run(fmu: Path, host: str, runs: int, stop: float = 300.0,
     with tempfile.TemporaryDirectory() as cwd:
         exe = compile_c_host(Path(cwd)) if host in C_HOSTS else None
         for _ in range(runs):
-            if exe is not None:
-                cmd = c_host_command(exe, fmu, stop, Path(cwd))
-                host_env = c_host_env(no_finalize=host == "C host (no finalize)")
-            else:
-                cmd, host_env = command(host, fmu, stop), env
-            start = time.perf_counter()
-            proc = subprocess.run(cmd, capture_output=True, env=host_env, cwd=cwd,
-                                  timeout=900)
+            code, wall, stderr = one_process(host, fmu, stop, exe, cwd, env)
             if times is not None:
-                times.append(time.perf_counter() - start)
-            code = proc.returncode if proc.returncode >= 0 else 128 - proc.returncode
+                times.append(wall)
             codes[code] += 1
             if code != 0 and failures is not None:
-                failures.append(f"{fmu.name} {host} exit {code}: "
-                                f"{proc.stderr.decode(errors='replace')[-400:]}")
+                failures.append(f"{fmu.name} {host} exit {code}: {stderr[-400:]}")
     return codes
+
+
+def one_process(host: str, fmu: Path, stop: float, exe: Path | None, cwd: str,
+                env: dict[str, str]) -> tuple[int, float, str]:
+    """(exit code, wall [s], stderr) of one fresh ``host`` process running ``fmu`` for
+    ``stop`` s of flight (a signal N counts as 128 + N); ``exe`` the compiled C host."""
+    if host in C_HOSTS:
+        cmd = c_host_command(exe, fmu, stop, Path(cwd))
+        host_env = c_host_env(no_finalize=host == "C host (no finalize)")
+    else:
+        cmd, host_env = command(host, fmu, stop), env
+    start = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, env=host_env, cwd=cwd, timeout=900)
+    wall = time.perf_counter() - start
+    code = proc.returncode if proc.returncode >= 0 else 128 - proc.returncode
+    return code, wall, proc.stderr.decode(errors="replace")
 
 
 def main() -> int:
