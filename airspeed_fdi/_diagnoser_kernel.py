@@ -114,7 +114,6 @@ from airspeed_fdi._diagnoser_state import (
     PD_HOLD3,
     PD_ISO_DIRECTION,
     PD_ISO_TIME,
-    PD_R4_EXPONENT,
     PD_R_AXIS,
     PD_RDOT_AXIS,
     PD_RULE_TWO,
@@ -194,6 +193,7 @@ except ImportError:  # pragma: no cover - exercised only without numba
 
 AVAILABLE = numba is not None and _glrt_kernel.AVAILABLE and _v2_kernel.AVAILABLE
 OK, BAIL = 0, 1  #: status of one sample: done, or handed back to the reference path
+SNAPSHOT_EVERY = 64  #: samples between the saved states of a trace run (see _run_samples)
 HALF_PI = 0.5 * math.pi
 #: Table II fault directions of codes 1, 2, 3, taken from airspeed_fdi.decision (compile-time
 #: constants of the kernel: one table for both paths)
@@ -446,17 +446,24 @@ if AVAILABLE:
         if not math.isfinite(r):
             return 0.0, False
         buf = f[G_BUF:G_BUF + window]
+        srt = f[G_BUF + window:G_BUF + 2 * window]  # the window sorted
         head = s[GS_HEAD]
+        old = buf[head]
         buf[head] = r
         s[GS_HEAD] = head + 1 if head + 1 < window else 0
         n = s[GS_N]
-        if n < window:
+        full = n == window
+        if not full:
             n += 1
             s[GS_N] = n
+        if not _glrt_kernel.sorted_replace(srt, n, old, r, full):
+            for i in range(n):  # cannot happen for a segment packed or kept here
+                srt[i] = buf[i]
+            srt[:n].sort()
         if n < MIN_SAMPLES:
             return f[G_STAT], True
-        status, x0, beta, beta0, log_lg = _glrt_kernel.glrt_update_into(
-            buf, n, f[G_X0], f[G_BETA], refit, z, a)
+        status, x0, beta, beta0, log_lg = _glrt_kernel.glrt_update_presorted(
+            buf, srt, n, f[G_X0], f[G_BETA], refit, z, a)
         if status < 0:
             return 0.0, False
         s[GS_METHOD] = status
@@ -599,15 +606,20 @@ if AVAILABLE:
         return best
 
     @njit
+    def _r4(q1, q1_dot, q2, q2_dot):  # noqa: ANN001, ANN202
+        """(48) on the residuals and slopes over their axes: the larger of q^2 + q_dot^2 on
+        R1 and R2, squares as products (as :meth:`DecisionLogic.r4`)."""
+        a = q1 * q1 + q1_dot * q1_dot
+        b = q2 * q2 + q2_dot * q2_dot
+        return a if a > b else b
+
+    @njit
     def decide(f, s, p, g1, g2, g3, r1, r1_dot, r2, r2_dot, dt, o1, o2, o3):  # noqa: ANN001, ANN202
         """:meth:`DecisionLogic.update` (hold, alarm, isolation, (48) return to normal) on the
         logic segment; returns R4."""
-        # (48) R4 = (R/R^t)^2 + (dR/dR^t)^2, the larger on R1 and R2; the exponent comes from
-        # P so that it is libm's pow, as the reference's float ** 2 (not x * x)
-        two = p[PD_R4_EXPONENT]
-        a = (r1 / p[PD_R_AXIS]) ** two + (r1_dot / p[PD_RDOT_AXIS]) ** two
-        b = (r2 / p[PD_R_AXIS]) ** two + (r2_dot / p[PD_RDOT_AXIS]) ** two
-        r4 = a if a > b else b
+        # (48) R4 = (R/R^t)^2 + (dR/dR^t)^2, the larger on R1 and R2
+        r4 = _r4(r1 / p[PD_R_AXIS], r1_dot / p[PD_RDOT_AXIS], r2 / p[PD_R_AXIS],
+                 r2_dot / p[PD_RDOT_AXIS])
         direction = p[PD_ISO_DIRECTION] != 0.0
         if s[DS_ALARM] == 0:
             # Section VIII: hold each estimator at hold_fraction * gamma_i.
@@ -823,7 +835,7 @@ if AVAILABLE:
                             v_thrust, dt, ef, of, ds)
         fw, sw, pw = L[L_FW], L[L_SW], L[L_PW]
         fg, sg = L[L_FG], L[L_SG]
-        gsize = G_BUF + window
+        gsize = G_BUF + 2 * window  # _diagnoser_state.glrt_f_size
         g0f, g0s = F[fg:fg + gsize], S[sg:sg + GLRT_S]
         g1f, g1s = F[fg + gsize:fg + 2 * gsize], S[sg + GLRT_S:sg + 2 * GLRT_S]
         g2f, g2s = F[fg + 2 * gsize:fg + 3 * gsize], S[sg + 2 * GLRT_S:sg + 3 * GLRT_S]
@@ -901,50 +913,55 @@ if AVAILABLE:
                         o[22], o[23], o[24], o[25] != 0.0, o[26], o[27], o[28])
 
     @njit
-    def run_trace_stats(P, L, F, S, X, gps, dt, start, out, stats):  # noqa: ANN001, ANN202
-        """:func:`run_trace` of a v2 configuration, also writing each sample's floated
-        detector statistics to ``stats`` (n, 9) (NaN while the detectors are not fed)."""
+    def _run_samples(P, L, F, S, X, gps, dt, start, out, stats, with_stats):  # noqa: ANN001, ANN202
+        """Samples ``start..`` through :func:`diagnoser_step` -> the index of the first sample
+        handed back (the state as before it), or n.
+
+        The state is saved every SNAPSHOT_EVERY samples, not before each (a copy of the whole
+        state per sample was ~10 % of a paper-scheme sample): when a sample bails, the last
+        snapshot is restored and the samples since it are run again (the step is
+        deterministic: the same state and outputs), then the bailing sample is handed back."""
         n = X.shape[1]
         F0 = np.empty_like(F)
         S0 = np.empty_like(S)
         W = np.empty(2 * L[L_N])
         nd = stats.shape[1]
         fl = L[L_V2F] + _v2_kernel.VF_FLOATED
+        saved = -1
         for k in range(start, n):
-            _copy(F, F0)
-            _copy(S, S0)
+            if (k - start) % SNAPSHOT_EVERY == 0:
+                _copy(F, F0)
+                _copy(S, S0)
+                saved = k
             status = diagnoser_step(P, L, F, S, W, X[0, k], X[1, k], X[2, k], X[3, k], X[4, k],
                                     X[5, k], X[6, k], gps[k], dt)
             if status != OK:
                 _copy(F0, F)
                 _copy(S0, S)
+                for j in range(saved, k):  # the samples since the snapshot, again
+                    diagnoser_step(P, L, F, S, W, X[0, j], X[1, j], X[2, j], X[3, j],
+                                   X[4, j], X[5, j], X[6, j], gps[j], dt)
                 return k
-            _copy(F[T_LAST:T_LAST + N_OUT], out[k])
-            if F[T_TIME] > P[PT_SETTLE]:
-                for j in range(nd):
-                    stats[k, j] = F[fl + j]
-            else:
-                for j in range(nd):
-                    stats[k, j] = np.nan
+            for j in range(N_OUT):
+                out[j, k] = F[T_LAST + j]
+            if with_stats:
+                if F[T_TIME] > P[PT_SETTLE]:
+                    for j in range(nd):
+                        stats[k, j] = F[fl + j]
+                else:
+                    for j in range(nd):
+                        stats[k, j] = np.nan
         return n
+
+    @njit
+    def run_trace_stats(P, L, F, S, X, gps, dt, start, out, stats):  # noqa: ANN001, ANN202
+        """:func:`run_trace` of a v2 configuration, also writing each sample's floated
+        detector statistics to ``stats`` (n, 9) (NaN while the detectors are not fed)."""
+        return _run_samples(P, L, F, S, X, gps, dt, start, out, stats, True)
 
     @njit
     def run_trace(P, L, F, S, X, gps, dt, start, out):  # noqa: ANN001, ANN202
         """Samples ``start..`` of a trace: ``X`` (7, n) inputs in INPUT_NAMES order without
-        gps_valid, ``gps`` (n,) bool, records into ``out`` (n, N_OUT).  Returns the index of
+        gps_valid, ``gps`` (n,) bool, records into ``out`` (N_OUT, n).  Returns the index of
         the first sample handed back (state as before it), or n when all are done."""
-        n = X.shape[1]
-        F0 = np.empty_like(F)
-        S0 = np.empty_like(S)
-        W = np.empty(2 * L[L_N])
-        for k in range(start, n):
-            _copy(F, F0)
-            _copy(S, S0)
-            status = diagnoser_step(P, L, F, S, W, X[0, k], X[1, k], X[2, k], X[3, k], X[4, k],
-                                    X[5, k], X[6, k], gps[k], dt)
-            if status != OK:
-                _copy(F0, F)
-                _copy(S0, S)
-                return k
-            _copy(F[T_LAST:T_LAST + N_OUT], out[k])
-        return n
+        return _run_samples(P, L, F, S, X, gps, dt, start, out, np.empty((0, 0)), False)

@@ -52,8 +52,16 @@ EKF_F = 12
 O_U_HAT, O_THETA_UU, O_THETA_UUALPHA, O_V_THRUST, O_INNOV = range(5)
 OBS_F = 5
 # whitener: past residuals r_{k-1}, ..., r_{k-p} (p floats, no fixed index)
-# GLRT: x0, beta, beta0, log L_G, L_G, then the ring buffer of N samples
+# GLRT: x0, beta, beta0, log L_G, L_G, then the ring buffer of N samples and the same
+# samples sorted ascending (the first n of each; :func:`glrt_f_size` floats in all)
 G_X0, G_BETA, G_BETA0, G_LOGSTAT, G_STAT, G_BUF = range(6)
+
+
+def glrt_f_size(window: int) -> int:
+    """Floats of one GLRT segment of F for a window of N samples: 5 scalars, the ring buffer
+    and its sorted copy."""
+    return G_BUF + 2 * window
+
 # slope: slope, level, t_ref, sums tau, tau^2, r, tau r, then t[W], r[W] ring buffers
 SL_SLOPE, SL_LEVEL, SL_TREF, SL_ST, SL_STT, SL_SR, SL_STR, SL_BUF = range(8)
 # decision logic: time R4 <= 1 and H0 have held [s], time since the alarm onset [s]
@@ -87,12 +95,10 @@ EKF_P = 4
 PO_MASS, PO_WING_AREA, PO_GAIN, PO_ADAPT, PO_SQRT_GA, PO_TNN, PO_TNU, PO_MODEL_TWO = range(8)
 OBS_P = 8
 # whitener: coefficients a_1..a_p
-# decision logic; PD_R4_EXPONENT holds 2.0 so that the kernel's (48) calls libm's pow as the
-# reference's float ** 2 does (a constant 2 would be compiled to x * x, which differs in the
-# last bit for about 1 in 1000 values)
+# decision logic
 PD_GAMMA1, PD_GAMMA2, PD_GAMMA3, PD_HOLD1, PD_HOLD2, PD_HOLD3, PD_R_AXIS, PD_RDOT_AXIS, \
-    PD_CONFIRM, PD_ISO_TIME, PD_RULE_TWO, PD_ISO_DIRECTION, PD_R4_EXPONENT = range(13)
-LOGIC_P = 13
+    PD_CONFIRM, PD_ISO_TIME, PD_RULE_TWO, PD_ISO_DIRECTION = range(12)
+LOGIC_P = 12
 
 # ------------------------------------------------------------------ v2 segments
 # (detection = "v2", airspeed_fdi.v2_channels; offsets within the v2 segment of F, S, P)
@@ -119,15 +125,15 @@ VC_SQ = 7  # then sq[W], ref_sq[W]
 # turn gate's courses, H - 2 = the ramp window, newest first; VS_COURSE_COUNT of them set)
 V2_S = 15
 # P: gust tau, sigma_ref, clip; decision: gammas (4), hold levels (4), R4 axes, confirm time,
-# isolation time, alarm rule code, R4 exponent (2.0, see PD_R4_EXPONENT), min |cos|; rays
+# isolation time, alarm rule code, min |cos|, turn gate; rays
 # (4 x code, d0, d1, d2, used at the onset only); thresholds (9); clog: block, window, min
 # samples, gain^2, clip
 (VP_G_TAU, VP_G_SIGMA, VP_G_CLIP) = range(3)
 VP_GAMMA = 3  # 4 values
 VP_HOLD = 7  # 4 values
-(VP_R_AXIS, VP_RDOT_AXIS, VP_CONFIRM, VP_ISO_TIME, VP_RULE, VP_R4_EXPONENT,
- VP_MIN_COS, VP_TURN_GATE) = range(11, 19)
-VP_RAYS = 19  # 4 x 5
+(VP_R_AXIS, VP_RDOT_AXIS, VP_CONFIRM, VP_ISO_TIME, VP_RULE,
+ VP_MIN_COS, VP_TURN_GATE) = range(11, 18)
+VP_RAYS = 18  # 4 x 5
 N_RAYS = 4
 RAY_P = 5
 VP_THRESHOLDS = VP_RAYS + RAY_P * N_RAYS  # 9
@@ -167,7 +173,7 @@ def layout(window: int, slope_window: int, order: int,
     lay[L_REFIT0:L_REFIT2 + 1] = [int(r) for r in refit]
     f = TOP_F
     for key, size in ((L_FE, EKF_F), (L_FO, OBS_F), (L_FW, N_CHANNELS * order),
-                      (L_FG, N_CHANNELS * (G_BUF + window)),
+                      (L_FG, N_CHANNELS * glrt_f_size(window)),
                       (L_FS, N_CHANNELS * (SL_BUF + 2 * slope_window)), (L_FD, LOGIC_F)):
         lay[key] = f
         f += size
@@ -256,7 +262,7 @@ def pack(d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         P[lay[L_PD]:lay[L_PD] + LOGIC_P] = (
             *logic.gammas, *logic.hold_levels, logic.r_axis, logic.rdot_axis,
             logic.confirm_time, logic.isolation_time, float(RULE_CODES[logic.alarm_rule]),
-            1.0 if logic.isolation == "direction" else 0.0, 2.0)
+            1.0 if logic.isolation == "direction" else 0.0)
 
     F[T_TIME], F[T_PENDING_DT], F[T_GATED_TIME] = d._time, d._pending_dt, d._gated_time
     F[T_LAST:T_LAST + N_OUT] = [float(v) for v in d._last]
@@ -273,9 +279,10 @@ def pack(d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         wh, g, sl = whs[j], glrts[j], slopes[j]
         F[lay[L_FW] + j * order:lay[L_FW] + (j + 1) * order] = wh._past
         S[lay[L_SW] + j * WH_S + WS_COUNT] = wh._count
-        fg, sg = lay[L_FG] + j * (G_BUF + n), lay[L_SG] + j * GLRT_S
+        fg, sg = lay[L_FG] + j * glrt_f_size(n), lay[L_SG] + j * GLRT_S
         F[fg:fg + G_BUF] = (g.x0, g.beta, g.beta0, g.log_statistic, g.statistic)
         F[fg + G_BUF:fg + G_BUF + n] = g._buf
+        F[fg + G_BUF + n:fg + G_BUF + n + g.n] = np.sort(g._buf[:g.n])
         S[sg + GS_HEAD], S[sg + GS_N] = g._head, g.n
         S[sg + GS_METHOD] = METHODS.index(g.method) if g.method else -1
         fs, ss = lay[L_FS] + j * (SL_BUF + 2 * w), lay[L_SS] + j * SLOPE_S
@@ -318,7 +325,7 @@ def _pack_v2(v2: Any, logic: Any, fired: int, lay: np.ndarray, P: np.ndarray, F:
     P[p0 + VP_HOLD:p0 + VP_HOLD + 4] = logic.hold_levels
     P[p0 + VP_R_AXIS:p0 + VP_TURN_GATE + 1] = (
         logic.r_axis, logic.rdot_axis, logic.confirm_time, logic.isolation_time,
-        float(RULE_CODES[logic.alarm_rule]), 2.0, MIN_COS, v2.design.turn_gate)
+        float(RULE_CODES[logic.alarm_rule]), MIN_COS, v2.design.turn_gate)
     for k, (code, ray) in enumerate(logic.rays):
         P[p0 + VP_RAYS + RAY_P * k:p0 + VP_RAYS + RAY_P * k + RAY_P] = (
             float(code), *ray, 1.0 if k in logic.onset_only else 0.0)
@@ -452,7 +459,7 @@ def unpack(d: Any, lay: np.ndarray, F: np.ndarray, S: np.ndarray) -> None:
         fw = int(lay[L_FW]) + j * order
         wh._past = f[fw:fw + order]
         wh._count = s[int(lay[L_SW]) + j * WH_S + WS_COUNT]
-        fg, sg = int(lay[L_FG]) + j * (G_BUF + n), int(lay[L_SG]) + j * GLRT_S
+        fg, sg = int(lay[L_FG]) + j * glrt_f_size(n), int(lay[L_SG]) + j * GLRT_S
         g.x0, g.beta, g.beta0, g.log_statistic, g.statistic = f[fg:fg + G_BUF]
         g._buf[:] = F[fg + G_BUF:fg + G_BUF + n]
         g._head, g.n = s[sg + GS_HEAD], s[sg + GS_N]

@@ -15,15 +15,23 @@ scales), and in the statistic (42) as the product of the N ratios (no cancellati
 within a few 1e-15 of the sum of logs where log L_G < 10).  The update is a scratch-array loop
 with no allocation (:func:`glrt_update_into`).
 
-Where the time goes (about 1.5 us per update of 25 samples): the Newton iterations (4.4 per
-update from the warm start on flight residuals, as many again for the refitted null scale)
-and the sort.  Three changes that leave every result bit for bit as it was (checked on 1.2
-million updates of plant-flight residuals of both schemes): each trial point's
-log-likelihood and the Newton sums there are one pass (:func:`_loglik_and_slopes`), so an
-accepted trial's derivatives serve the next iteration; the last, converged step (full,
-unclipped, at most TOL) is taken without evaluating it, since that evaluation can only
-accept it (see :func:`_newton`); and the window is sorted by counting ranks without
-branches instead of by insertion (:func:`_sort_into`).
+Where the time goes (about 1 us per update of 25 samples): the Newton passes over the
+window, 4.4 per update from the warm start on flight residuals (as many again for the
+refitted null scale), and the sort.  What makes them cheap:
+
+* each trial point's log-likelihood and the Newton sums there are one pass
+  (:func:`_loglik_and_slopes`), so an accepted trial's derivatives serve the next iteration;
+* one division per sample in that pass (u as (x - x0) times 1 / beta) and no range check
+  per term where beta >= 1e-50: 1.4x faster per pass (the sums to an ulp of the reference's);
+* the last, converged step (full, unclipped) is taken without evaluating it, since that
+  evaluation can only accept it (see :func:`_newton`); it is the last when it is at most TOL
+  or when quadratic convergence predicts the error after it at most PREDICTED_TOL
+  (d^3 / d_prev^2): 3.8 passes per update instead of 4.4, estimates within 2e-13 of the
+  fully converged ones (measured on 36,000 updates of synthetic-flight residuals, both null
+  scales; the reference's own TOL is 1e-10);
+* the diagnoser kernel keeps each window's sorted copy up to date (:func:`sorted_replace`,
+  O(N)) and calls :func:`glrt_update_presorted`; the objects' path sorts by counting ranks
+  without branches (:func:`_sort_into`).
 
 ``AVAILABLE`` is False when numba cannot be imported; the functions are then undefined.
 """
@@ -50,6 +58,15 @@ GRAD_TOL = 1e-2
 EDGE_SLACK = 1e-9
 MAX_ITER = 100
 TOL = 1e-10
+# Newton's a-posteriori stop (:func:`_newton`): a full step of size d after one of size
+# d_prev >= d / QUADRATIC_RATIO (quadratic convergence: d = K d_prev^2) leaves an error of
+# about K d^2 = d (d / d_prev)^2; at most PREDICTED_TOL, the step is the last.
+QUADRATIC_RATIO = 1e-2
+PREDICTED_TOL = 1e-14
+NULL_PREDICTED_TOL = 1e-15  # the same for the null scale's Newton (:func:`_null_beta`)
+# the SIMD pass (:func:`_sums_vector`) where its product cannot leave the double range
+VECTOR_MIN_BETA = 1e-3  # scaled units (the largest |x| of the window in [1, 2))
+VECTOR_MAX_N = 48
 NULL_TOL = 1e-12
 LN2_HI = 6.93147180369123816490e-01  # ln 2 split so that e * LN2_HI is exact (|e| < 2^20)
 LN2_LO = 1.90821492927058770002e-10
@@ -71,35 +88,6 @@ if AVAILABLE:
             d = z[i] - p
             acc += math.log(b2 + d * d)
         return n * math.log(b) - acc
-
-    @njit
-    def _sum_log(z, n, p, b2):  # noqa: ANN001, ANN202
-        """sum_i log(b2 + (z_i - p)^2) as one log of the product of the terms, kept in range
-        by frexp (exact scaling): agrees with the sum of N logs to about 1e-15 relative."""
-        prod = 1.0
-        expo = 0
-        for i in range(n):
-            d = z[i] - p
-            t = b2 + d * d
-            if t < 1e-100:  # a tiny scale: take the term's exponent out first
-                m, e = math.frexp(t)
-                t = m
-                expo += e
-            prod *= t
-            if not 1e-100 <= prod <= 1e100:
-                m, e = math.frexp(prod)
-                prod = m
-                expo += e
-        m, e = math.frexp(prod)
-        expo += e
-        return math.log(m) + (expo * LN2_HI + expo * LN2_LO)
-
-    @njit
-    def _loglik_fast(z, n, p, b):  # noqa: ANN001, ANN202
-        """(40) as :func:`_loglik` with :func:`_sum_log` (one log instead of N).  Used where
-        the value is only compared with another under a slack of 1e-12 (line searches): the
-        estimates, which do not depend on it, come out as with :func:`_loglik`."""
-        return n * math.log(b) - _sum_log(z, n, p, b * b)
 
     @njit
     def _percentile_sorted(a, n, q):  # noqa: ANN001, ANN202
@@ -128,12 +116,38 @@ if AVAILABLE:
         return s if s > 0.0 else 1.0
 
     @njit
+    def _ll_value(m, e):  # noqa: ANN001, ANN202
+        """(40) from the product form of the passes: -log(m 2^e)."""
+        return -(math.log(m) + (e * LN2_HI + e * LN2_LO))
+
+    @njit
+    def _not_worse(m_new, e_new, m, e, slack):  # noqa: ANN001, ANN202
+        """l_new >= l - slack for l = -log(m 2^e) (m in [0.5, 1)), without a log:
+        m_new 2^e_new <= m 2^e (1 + slack) (slack < 1e-7, so exp(slack) = 1 + slack to
+        rounding)."""
+        de = e_new - e
+        if de >= 2:
+            return False
+        if de <= -2:
+            return True
+        return math.ldexp(m_new, de) <= m * (1.0 + slack)
+
+    @njit
     def _loglik_and_slopes(z, n, p, b):  # noqa: ANN001, ANN202
-        """:func:`_loglik_fast` at (p, b) and, in the same pass, the sums of Newton's
-        derivatives there (u = (x - x0) / beta, w = 1 / (1 + u^2)): sum u w, sum w,
-        sum (u^2 - 1) w^2, sum u^2 w^2, sum u w^2.  Each accumulator sees the same
-        operations in the same order as in separate passes (bit-identical)."""
-        b2 = b * b
+        """(40) at (p, b) as the product form (m, e), l = -log(m 2^e) (:func:`_ll_value`; the
+        product of t / beta = (beta^2 + d^2) / beta, d = x - x0, kept in range by frexp)
+        and, in the same pass, the sums of Newton's derivatives there (u = d / beta,
+        w = 1 / (1 + u^2)): sum u w, sum w, sum (u^2 - 1) w^2, sum u^2 w^2, sum u w^2.
+
+        u is taken as d times 1 / beta (one division per sample instead of two; u within an
+        ulp of the quotient, exact where x = x0, so w = 1 there as in the reference).  Where
+        the product cannot leave the range of doubles (beta >= VECTOR_MIN_BETA,
+        N <= VECTOR_MAX_N) the pass is :func:`_sums_vector`; else each accumulator sees the
+        operations of a separate pass, in order, and each term and the product are kept in
+        range."""
+        if b >= VECTOR_MIN_BETA and n <= VECTOR_MAX_N:
+            return _sums_vector(z, n, p, b)
+        inv_b = 1.0 / b  # b >= BETA_ABS_FLOOR: finite
         prod = 1.0
         expo = 0
         s_uw = 0.0
@@ -143,8 +157,9 @@ if AVAILABLE:
         s_ps = 0.0
         for i in range(n):
             d = z[i] - p
-            t = b2 + d * d
-            if t < 1e-100:
+            u = d * inv_b
+            t = b + d * u  # (beta^2 + d^2) / beta, in [1e-150, 2e151]
+            if not 1e-100 <= t <= 1e100:
                 m, e = math.frexp(t)
                 t = m
                 expo += e
@@ -153,7 +168,6 @@ if AVAILABLE:
                 m, e = math.frexp(prod)
                 prod = m
                 expo += e
-            u = d / b
             w = 1.0 / (1.0 + u * u)
             w2 = w * w
             s_uw += u * w
@@ -162,9 +176,43 @@ if AVAILABLE:
             s_ss += u * u * w2
             s_ps += u * w2
         m, e = math.frexp(prod)
-        expo += e
-        ll = n * math.log(b) - (math.log(m) + (expo * LN2_HI + expo * LN2_LO))
-        return ll, s_uw, s_w, s_pp, s_ss, s_ps
+        return m, expo + e, s_uw, s_w, s_pp, s_ss, s_ps
+
+    @numba.njit(cache=True, nogil=True, fastmath={"reassoc"})
+    def _sums_vector(z, n, p, b):  # noqa: ANN001, ANN202
+        """:func:`_loglik_and_slopes` for beta >= VECTOR_MIN_BETA and N <= VECTOR_MAX_N, as
+        one SIMD loop: the sums and the product may be reassociated (the compiler splits
+        them over vector lanes; the sums to ~1e-16 relative of the in-order ones), and the
+        product needs no range check: scaled |x|, |x - x0|, beta < 4 give 1e-3 <= t / beta <
+        16004, so the product of <= 48 terms is within 1e-144..1e202."""
+        inv_b = 1.0 / b
+        prod = 1.0
+        s_uw = 0.0
+        s_w = 0.0
+        s_pp = 0.0
+        s_ss = 0.0
+        s_ps = 0.0
+        for i in range(n):
+            d = z[i] - p
+            u = d * inv_b
+            prod *= b + d * u
+            w = 1.0 / (1.0 + u * u)
+            w2 = w * w
+            s_uw += u * w
+            s_w += w
+            s_pp += (u * u - 1.0) * w2
+            s_ss += u * u * w2
+            s_ps += u * w2
+        m, e = math.frexp(prod)
+        return m, e, s_uw, s_w, s_pp, s_ss, s_ps
+
+    @njit
+    def _exp_step(x):  # noqa: ANN001, ANN202
+        """exp(x) for a step in log beta: for |x| <= 1e-4 (the last Newton steps) its Taylor
+        polynomial to x^4 (error below x^5 / 100 < 1e-22, far inside rounding), else libm."""
+        if abs(x) <= 1e-4:
+            return 1.0 + x * (1.0 + x * 0.5 * (1.0 + x * (1.0 / 3.0) * (1.0 + x * 0.25)))
+        return math.exp(x)
 
     @njit
     def _newton(z, n, p, b, floor, zmin, zmax):  # noqa: ANN001, ANN202
@@ -176,11 +224,15 @@ if AVAILABLE:
         without evaluating it: along a Newton step with a negative definite Hessian the
         log-likelihood changes by -dH d / 2 >= 0 up to O(N |d|^3) (the scaled derivatives of
         (40) are bounded by a few N), far inside the line search's slack of 1e-12 (|l| + N),
-        so that evaluation could only accept."""
+        so that evaluation could only accept.  The step is the last when it is at most TOL, or
+        when it is a full Newton step of size d <= QUADRATIC_RATIO d_prev after one of size
+        d_prev: in the quadratic regime the next step would be about d (d / d_prev)^2, the
+        error left; at most PREDICTED_TOL stops."""
         bmax = max(zmax - zmin, floor)
         p = min(max(p, zmin), zmax)
         b = min(max(b, floor), bmax)
-        ll, s_uw, s_w, s_pp, s_ss, s_ps = _loglik_and_slopes(z, n, p, b)
+        lm, le, s_uw, s_w, s_pp, s_ss, s_ps = _loglik_and_slopes(z, n, p, b)
+        last = 0.0  # size of the last accepted full Newton step, else 0
         for _ in range(MAX_ITER):
             g_p = 2.0 * s_uw  # beta dl/dx0
             g_s = n - 2.0 * s_w  # dl/dlog(beta)
@@ -201,28 +253,35 @@ if AVAILABLE:
                     ds *= f
                     full = False
                 t = 1.0
-                slack = 1e-12 * (abs(ll) + n)
+                # the line search's slack (its log is off the iteration's critical path)
+                slack = 1e-12 * (abs(_ll_value(lm, le)) + n)
                 p_new = p
                 b_new = b
                 for _h in range(HALVINGS):
                     p_try = p + t * dp
-                    b_try = b * math.exp(t * ds)
+                    b_try = b * _exp_step(t * ds)
                     clipped = not (zmin <= p_try <= zmax and floor <= b_try <= bmax)
                     p_new = min(max(p_try, zmin), zmax)
                     b_new = min(max(b_try, floor), bmax)
-                    if (full and t == 1.0 and not clipped and abs(p_new - p) <= TOL * b
-                            and abs(math.log(b_new / b)) <= TOL):
+                    # log(b_new / b): t ds where b_try is not clipped
+                    size = max(abs(p_new - p) / b,
+                               abs(t * ds) if b_new == b_try else abs(math.log(b_new / b)))
+                    newton = full and t == 1.0 and not clipped
+                    if newton and (size <= TOL or (
+                            0.0 < size <= QUADRATIC_RATIO * last
+                            and size * (size / last) * (size / last) <= PREDICTED_TOL)):
                         return p_new, b_new, True  # converged (see the docstring)
-                    ll_new, n_uw, n_w, n_pp, n_ss, n_ps = _loglik_and_slopes(z, n, p_new,
-                                                                             b_new)
-                    if ll_new >= ll - slack:
+                    m_new, e_new, n_uw, n_w, n_pp, n_ss, n_ps = _loglik_and_slopes(
+                        z, n, p_new, b_new)
+                    if _not_worse(m_new, e_new, lm, le, slack):
                         accepted = True
                         break
                     t *= 0.5
                 if accepted:
+                    last = size if newton else 0.0
                     p = p_new
                     b = b_new
-                    ll = ll_new
+                    lm, le = m_new, e_new
                     s_uw, s_w, s_pp, s_ss, s_ps = n_uw, n_w, n_pp, n_ss, n_ps
             if not accepted:
                 # EM step: x0 = sum w x / sum w, beta^2 = (2/N) sum w (x - x0)^2
@@ -242,23 +301,28 @@ if AVAILABLE:
                     swd += w * d * d
                 p = p_em
                 b = min(max(math.sqrt(2.0 / n * swd), floor), bmax)
-                ll, s_uw, s_w, s_pp, s_ss, s_ps = _loglik_and_slopes(z, n, p, b)
+                lm, le, s_uw, s_w, s_pp, s_ss, s_ps = _loglik_and_slopes(z, n, p, b)
         return p, b, False
 
     @njit
     def _null_loglik_and_slopes(z, n, b):  # noqa: ANN001, ANN202
-        """:func:`_loglik_fast` at (0, b) and the null Newton sums there, sum w and
-        sum u^2 w^2 (u^2 = x^2 / beta^2, w = 1 / (1 + u^2)), in one pass (bit-identical to
-        separate passes)."""
-        b2 = b * b
+        """(40) at (0, b) in the product form (m, e) of :func:`_loglik_and_slopes` and the
+        null Newton sums there, sum w and sum u^2 w^2 (u = x / beta, taken as x times
+        1 / beta; w = 1 / (1 + u^2)), in one pass with one division per sample: as
+        :func:`_null_sums_vector` where that is safe, else each sum in the order of its own
+        pass."""
+        if b >= VECTOR_MIN_BETA and n <= VECTOR_MAX_N:
+            return _null_sums_vector(z, n, b)
+        inv_b = 1.0 / b
         prod = 1.0
         expo = 0
         s_w = 0.0
         s_h = 0.0
         for i in range(n):
-            d = z[i] - 0.0
-            t = b2 + d * d
-            if t < 1e-100:
+            x = z[i]
+            xu = x * inv_b
+            t = b + x * xu  # (beta^2 + x^2) / beta
+            if not 1e-100 <= t <= 1e100:
                 m, e = math.frexp(t)
                 t = m
                 expo += e
@@ -267,14 +331,31 @@ if AVAILABLE:
                 m, e = math.frexp(prod)
                 prod = m
                 expo += e
-            u2 = z[i] * z[i] / (b * b)
+            u2 = xu * xu
             w = 1.0 / (1.0 + u2)
             s_w += w
             s_h += u2 * w * w
         m, e = math.frexp(prod)
-        expo += e
-        ll = n * math.log(b) - (math.log(m) + (expo * LN2_HI + expo * LN2_LO))
-        return ll, s_w, s_h
+        return m, expo + e, s_w, s_h
+
+    @numba.njit(cache=True, nogil=True, fastmath={"reassoc"})
+    def _null_sums_vector(z, n, b):  # noqa: ANN001, ANN202
+        """:func:`_null_loglik_and_slopes` as one SIMD loop (see :func:`_sums_vector`;
+        scaled |x|, beta < 4 here too)."""
+        inv_b = 1.0 / b
+        prod = 1.0
+        s_w = 0.0
+        s_h = 0.0
+        for i in range(n):
+            x = z[i]
+            xu = x * inv_b
+            u2 = xu * xu
+            prod *= b + x * xu
+            w = 1.0 / (1.0 + u2)
+            s_w += w
+            s_h += u2 * w * w
+        m, e = math.frexp(prod)
+        return m, e, s_w, s_h
 
     @njit
     def _null_beta(z, n, b_start, floor):  # noqa: ANN001, ANN202
@@ -293,7 +374,8 @@ if AVAILABLE:
             return floor
         bmax = max(zabs, floor)
         b = min(max(b_start, floor), bmax)
-        cur, s_w, s_h = _null_loglik_and_slopes(z, n, b)
+        cm, ce, s_w, s_h = _null_loglik_and_slopes(z, n, b)
+        last = 0.0  # size of the last accepted full Newton step, else 0
         for _ in range(MAX_ITER):
             g = n - 2.0 * s_w
             h = s_h * -4.0
@@ -302,18 +384,26 @@ if AVAILABLE:
             ds = max(min(-g / h, MAX_STEP_LOG_BETA), -MAX_STEP_LOG_BETA)
             t = 1.0
             b_new = b
-            new = cur
+            nm, ne = cm, ce
+            slack = 1e-12 * (abs(_ll_value(cm, ce)) + n)
+            newton = False
             for _h in range(HALVINGS):
-                b_new = min(max(b * math.exp(t * ds), floor), bmax)
-                if t == 1.0 and abs(math.log(b_new / b)) <= NULL_TOL:
+                b_try = b * _exp_step(t * ds)
+                b_new = min(max(b_try, floor), bmax)
+                size = abs(t * ds) if b_new == b_try else abs(math.log(b_new / b))
+                newton = t == 1.0 and b_new == b_try and abs(ds) < MAX_STEP_LOG_BETA
+                if t == 1.0 and (size <= NULL_TOL or (
+                        newton and 0.0 < size <= QUADRATIC_RATIO * last
+                        and size * (size / last) * (size / last) <= NULL_PREDICTED_TOL)):
                     return b_new  # the last step (see the docstring)
-                new, n_w, n_h = _null_loglik_and_slopes(z, n, b_new)
-                if new >= cur - 1e-12 * (abs(cur) + n):
+                nm, ne, n_w, n_h = _null_loglik_and_slopes(z, n, b_new)
+                if _not_worse(nm, ne, cm, ce, slack):
                     break
                 t *= 0.5
-            step = abs(math.log(b_new / b))
+            step = size
+            last = step if newton else 0.0
             b = b_new
-            cur = new
+            cm, ce = nm, ne
             s_w, s_h = n_w, n_h
             if step <= NULL_TOL:
                 break
@@ -357,9 +447,60 @@ if AVAILABLE:
             xmin = min(xmin, buf[i])
             xmax = max(xmax, buf[i])
         scale = 1.0 if m == 0.0 else math.ldexp(1.0, math.frexp(m)[1] - 1)
+        inv = 1.0 / scale if scale >= 1e-300 else 0.0  # exact: a power of two
         for i in range(n):
-            z[i] = buf[i] / scale
+            z[i] = buf[i] * inv if inv != 0.0 else buf[i] / scale
         _sort_into(z, n, a)
+        return _update_scaled(z, a, n, scale, xmin, xmax, x0_prev, beta_prev, refit)
+
+    @njit
+    def sorted_replace(srt, n, old, new, full):  # noqa: ANN001, ANN202
+        """Keep ``srt[:n]`` the window sorted ascending when ``new`` enters it: with ``full``
+        (the window was full) one value equal to ``old`` (the sample ``new`` overwrote)
+        leaves first and n stays; else ``srt[:n - 1]`` held the window before.  O(N) moves
+        instead of a sort per update.  Returns False (``srt`` unchanged) when ``old`` is not
+        in ``srt[:n]``, i.e. ``srt`` does not hold the window: the caller re-sorts."""
+        m = n - 1
+        if full:
+            i = 0
+            while i < n and srt[i] != old:
+                i += 1
+            if i == n:
+                return False
+            for j in range(i, n - 1):
+                srt[j] = srt[j + 1]
+        j = m
+        while j > 0 and srt[j - 1] > new:
+            srt[j] = srt[j - 1]
+            j -= 1
+        srt[j] = new
+        return True
+
+    @njit
+    def glrt_update_presorted(buf, srt, n, x0_prev, beta_prev, refit, z, a):  # noqa: ANN001, ANN202
+        """:func:`glrt_update_into` where ``srt[:n]`` is ``buf[:n]`` sorted ascending (kept
+        by :func:`sorted_replace`): the same result bit for bit (dividing by a power of two
+        keeps the order, so the scaled sorted copy is the sorted scaled window) without the
+        N^2 sort."""
+        xmin = srt[0]
+        xmax = srt[n - 1]
+        m = max(abs(xmin), abs(xmax))
+        scale = 1.0 if m == 0.0 else math.ldexp(1.0, math.frexp(m)[1] - 1)
+        if scale >= 1e-300:  # 1 / scale is an exact power of two: the same quotients
+            inv = 1.0 / scale
+            for i in range(n):
+                z[i] = buf[i] * inv
+                a[i] = srt[i] * inv
+        else:
+            for i in range(n):
+                z[i] = buf[i] / scale
+                a[i] = srt[i] / scale
+        return _update_scaled(z, a, n, scale, xmin, xmax, x0_prev, beta_prev, refit)
+
+    @njit
+    def _update_scaled(z, a, n, scale, xmin, xmax, x0_prev, beta_prev, refit):  # noqa: ANN001, ANN202, C901
+        """The update of :func:`glrt_update` after the power-of-two scaling: ``z`` the scaled
+        window, ``a`` its sorted copy, ``xmin``/``xmax`` the window's extremes unscaled."""
         zmin = a[0]
         zmax = a[n - 1]
         s_ref = _robust_scale(a, n)
@@ -420,13 +561,16 @@ if AVAILABLE:
             b02 = b2
         # (42) sum log((b0^2 + x^2) / (b^2 + (x - x0)^2)) as the log of the product of the
         # ratios, kept in range by frexp: one log instead of N (the numpy reference takes N;
-        # the two agree to a few 1e-15 in log L_G, no cancellation)
+        # the two agree to a few 1e-15 in log L_G, no cancellation).  With beta, beta_0 >=
+        # 1e-40 every ratio is within 1e-82..1e81 (|x|, |x - x0|, beta, beta_0 <= 4 scaled),
+        # so only the product needs the range check.
         prod = 1.0
         expo = 0
+        tiny = min(b, b0) < 1e-40
         for i in range(n):
             d = z[i] - p
             t = (b02 + z[i] * z[i]) / (b2 + d * d)
-            if not 1e-100 <= t <= 1e100:
+            if tiny and not 1e-100 <= t <= 1e100:
                 m, e = math.frexp(t)
                 t = m
                 expo += e

@@ -68,7 +68,6 @@ from airspeed_fdi._diagnoser_state import (
     VP_HOLD,
     VP_ISO_TIME,
     VP_MIN_COS,
-    VP_R4_EXPONENT,
     VP_R_AXIS,
     VP_RAYS,
     VP_RDOT_AXIS,
@@ -337,9 +336,10 @@ if AVAILABLE:
         residuals R1..R3, ``a1..a3``: the channels' onsets) -> (R4 (48), roll-back
         samples)."""
         rollback = 0
-        two = p[VP_R4_EXPONENT]
-        a = (r1 / p[VP_R_AXIS]) ** two + (r1_dot / p[VP_RDOT_AXIS]) ** two
-        b = (r2 / p[VP_R_AXIS]) ** two + (r2_dot / p[VP_RDOT_AXIS]) ** two
+        q1, q1_dot = r1 / p[VP_R_AXIS], r1_dot / p[VP_RDOT_AXIS]  # (48), squares as products
+        q2, q2_dot = r2 / p[VP_R_AXIS], r2_dot / p[VP_RDOT_AXIS]
+        a = q1 * q1 + q1_dot * q1_dot
+        b = q2 * q2 + q2_dot * q2_dot
         r4 = a if a > b else b
         if s[VS_ALARM] == 0:
             hold_ekf = g1 >= p[VP_HOLD]

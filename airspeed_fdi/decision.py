@@ -305,9 +305,12 @@ class DecisionLogic:
         self.alarm_count = 0
 
     def r4(self, r1: float, r1_dot: float, r2: float, r2_dot: float) -> float:
-        """(48) R4 = (R/R^t)^2 + (dR/dR^t)^2, the larger of its values on R1 and R2."""
-        a = (r1 / self.r_axis) ** 2 + (r1_dot / self.rdot_axis) ** 2
-        b = (r2 / self.r_axis) ** 2 + (r2_dot / self.rdot_axis) ** 2
+        """(48) R4 = (R/R^t)^2 + (dR/dR^t)^2, the larger of its values on R1 and R2 (squares
+        as products, correctly rounded, as the kernels and the C core)."""
+        q1, q1_dot = r1 / self.r_axis, r1_dot / self.rdot_axis
+        q2, q2_dot = r2 / self.r_axis, r2_dot / self.rdot_axis
+        a = q1 * q1 + q1_dot * q1_dot
+        b = q2 * q2 + q2_dot * q2_dot
         return a if a > b else b
 
     def _isolate(self, offsets: tuple[float, float, float]) -> int:

@@ -546,14 +546,15 @@ class Diagnoser:
         if arrays is None:
             self._touch()
             rows = zip(*(c.tolist() for c in columns), gps.tolist(), strict=True)
+            records = np.empty((len(OUTPUT_NAMES), n))  # a row per output
             if stats is None:
-                records = np.array([self._step(*row, dt) for row in rows], dtype=float)
+                for k, row in enumerate(rows):
+                    records[:, k] = self._step(*row, dt)
             else:
                 table = np.full((n, len(v2_detector_names(self.config))), np.nan)
-                records = np.empty((n, len(OUTPUT_NAMES)))
                 settle = self.config.settle_time
                 for k, row in enumerate(rows):
-                    records[k] = self._step(*row, dt)
+                    records[:, k] = self._step(*row, dt)
                     if detecting(self._time, settle):
                         table[k] = self._v2.statistics()
                 stats.append(table)
@@ -569,17 +570,18 @@ class Diagnoser:
         out: dict[str, np.ndarray] = {}
         if "time" in telemetry:
             out["time"] = np.asarray(telemetry["time"], dtype=float)
-        records = records.reshape(n, len(OUTPUT_NAMES))
-        for j, name in enumerate(OUTPUT_NAMES):
-            out[name] = records[:, j].astype(_OUTPUT_DTYPES[BY_NAME[name].kind])
+        records = records.reshape(len(OUTPUT_NAMES), n)
+        for j, name in enumerate(OUTPUT_NAMES):  # float outputs: views of their rows
+            out[name] = records[j].astype(_OUTPUT_DTYPES[BY_NAME[name].kind], copy=False)
         return out
 
     def _run_compiled(self, arrays: tuple[np.ndarray, ...], X: np.ndarray, gps: np.ndarray,
                       dt: float, stats: np.ndarray | None = None) -> np.ndarray:
         """The trace through the kernel; a sample it hands back goes through the objects.
-        ``stats``: the v2 statistics table to fill (n, detectors), or None."""
+        ``stats``: the v2 statistics table to fill (n, detectors), or None.  Returns the
+        records as (outputs, n): a contiguous row per output."""
         n = gps.size
-        records = np.empty((n, len(OUTPUT_NAMES)))
+        records = np.empty((len(OUTPUT_NAMES), n))
         settle = self.config.settle_time
         k = 0
         while True:
@@ -591,14 +593,14 @@ class Diagnoser:
             if k >= n:
                 return records
             self._touch()
-            records[k] = self._step(*X[:, k].tolist(), bool(gps[k]), dt)
+            records[:, k] = self._step(*X[:, k].tolist(), bool(gps[k]), dt)
             if stats is not None and detecting(self._time, settle):
                 stats[k] = self._v2.statistics()
             k += 1
             arrays = self._compiled()
             if arrays is None:  # cannot happen for objects the kernel packed before
                 for j in range(k, n):
-                    records[j] = self._step(*X[:, j].tolist(), bool(gps[j]), dt)
+                    records[:, j] = self._step(*X[:, j].tolist(), bool(gps[j]), dt)
                     if stats is not None and detecting(self._time, settle):
                         stats[j] = self._v2.statistics()
                 return records

@@ -149,4 +149,5 @@ def r4(r: float, r_dot: float, r_axis: float, rdot_axis: float) -> float:
     for name, v in (("r_axis", r_axis), ("rdot_axis", rdot_axis)):
         if not (math.isfinite(v) and v > 0.0):
             raise ValueError(f"{name}: must be finite and > 0, got {v!r}")
-    return (r / r_axis) ** 2 + (r_dot / rdot_axis) ** 2  # (48)
+    q, q_dot = r / r_axis, r_dot / rdot_axis
+    return q * q + q_dot * q_dot  # (48)

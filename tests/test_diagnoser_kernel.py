@@ -81,7 +81,7 @@ def test_layout_segments_do_not_overlap():
                                       _diagnoser_state.L_FS, _diagnoser_state.L_FD))
     assert f[0] == _diagnoser_state.TOP_F and len(set(f)) == 6
     assert lay[_diagnoser_state.L_NF] == (_diagnoser_state.TOP_F + 12 + 5 + 3 * 2
-                                          + 3 * (5 + 25) + 3 * (7 + 40) + 2)
+                                          + 3 * (5 + 2 * 25) + 3 * (7 + 40) + 2)
     assert lay[_diagnoser_state.L_REFIT0 + 1] == 1
 
 
@@ -244,6 +244,29 @@ def test_sample_the_kernel_hands_back_goes_through_the_objects():
     d = Diagnoser(CALIBRATED, engine="compiled")
     rec = d.step(50.0, 52.0, 0.3, 0.05, 80.0, 0.04, 500.0, True, 5e-10)
     assert d._objects_current and rec["input_ok"] and d.time == round(5e-10, 9)
+
+
+@needs_kernel
+@pytest.mark.parametrize("v2", [False, True])
+def test_sample_handed_back_mid_trace_replays_from_the_last_snapshot(v2):
+    """The trace run saves its state every SNAPSHOT_EVERY samples: a sample handed back in
+    the middle of a stretch (the clock passing 4e6 s after 100 samples, where the kernel's
+    exact rounding ends) is re-run from the snapshot, and the records and state are the
+    streaming objects'."""
+    from airspeed_fdi import _diagnoser_kernel as k
+
+    config = CALIBRATED.replace(settle_time=0.0)
+    if v2:
+        config = config.replace(detection="v2")
+    trace = {key: v[:300] for key, v in synthetic_flight(duration=40.0, seed=6).items()}
+    start = 4e6 - 10.05  # 100 samples before the kernel's clock limit
+    assert 100 % k.SNAPSHOT_EVERY != 0
+    fast = Diagnoser(config, engine="compiled")
+    ref = Diagnoser(config, engine="reference")
+    fast.time = ref.time = start
+    got, want = fast.run(trace, dt=0.1), ref.run(trace, dt=0.1)
+    _assert_same(got, want)
+    assert _components(fast) == _components(ref)
 
 
 finite = st.floats(allow_nan=True, allow_infinity=True, width=64)
