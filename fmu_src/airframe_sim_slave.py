@@ -11,6 +11,7 @@ See fmu_src/README.md.
 
 from __future__ import annotations
 
+import operator
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +33,8 @@ from airspeed_fdi.plant.scenario import Scenario
 PARAMETERS = airframe_parameters()
 OUTPUTS = tuple(v.name for v in airframe_io() if v.causality == "output")
 STEP_TOLERANCE = 1e-9  # relative mismatch allowed between the step and the sample time
+#: the outputs a sample carries (all but loss_of_control)
+SAMPLE_OUTPUTS = tuple(name for name in OUTPUTS if name != "loss_of_control")
 
 
 def scenario_from_parameters(values: dict[str, Any],
@@ -62,6 +65,15 @@ def make_sim(scenario: Scenario) -> Any:
 
         return CompiledAircraftSim(scenario)
     return AircraftSim(scenario)
+
+
+def sample_picker(sim: Any) -> Any:
+    """For a sim with ``advance_sample``/``sample_values`` (:class:`CompiledAircraftSim`):
+    the function picking :data:`SAMPLE_OUTPUTS` from ``sample_values()``; else None."""
+    keys = getattr(sim, "SAMPLE_VALUE_KEYS", None)
+    if keys is None:
+        return None
+    return operator.itemgetter(*(keys.index(name) for name in SAMPLE_OUTPUTS))
 
 
 def warm_up(models_dir: Path | None = None) -> None:
@@ -96,6 +108,7 @@ class AirframeSim(GuardedSlave, Fmi2Slave):
         register_variables(self, PARAMETERS + airframe_io())
         check_interface(self)
         self.sim = None  # the airspeed_fdi.plant.flight.AircraftSim, at initialisation
+        self._pick = None  # sample_picker(self.sim)
         if in_fmu(self):  # compile (or load) the numba dynamics now, not in the first doStep
             compile_off_the_call_stack(self._warm_up)
 
@@ -115,6 +128,7 @@ class AirframeSim(GuardedSlave, Fmi2Slave):
         scenario = scenario_from_parameters({v.name: getattr(self, v.name) for v in PARAMETERS},
                                             self._models_dir())
         self.sim = make_sim(scenario)
+        self._pick = sample_picker(self.sim)
         self._publish(self.sim.sample)
 
     def advance(self, current_time: float, step_size: float) -> None:
@@ -126,7 +140,12 @@ class AirframeSim(GuardedSlave, Fmi2Slave):
                              f"telemetry sample per step, flight.sample_time_s = "
                              f"{sim.sample_time!r} s")
         if not sim.done:  # after the end of the flight or a loss of control: hold
-            self._publish(sim.step(bool(self.speed_hold_enable)))
+            if self._pick is not None:  # compiled: the outputs without the sample dict
+                if sim.advance_sample(bool(self.speed_hold_enable)):
+                    self._publish_values(self._pick(sim.sample_values()))
+                self.loss_of_control = sim.loss_of_control_reason is not None
+            else:
+                self._publish(sim.step(bool(self.speed_hold_enable)))
             if sim.loss_of_control_reason is not None:
                 self.log(f"control lost at t = {sim.loss_of_control_time:g} s: "
                          f"{sim.loss_of_control_reason}; the outputs hold the last sample",
@@ -138,3 +157,11 @@ class AirframeSim(GuardedSlave, Fmi2Slave):
                 self.loss_of_control = self.sim.loss_of_control_reason is not None
             else:
                 setattr(self, name, sample[name])
+
+    def _publish_values(self, values: tuple[float, ...]) -> None:
+        """:data:`SAMPLE_OUTPUTS` from :meth:`CompiledAircraftSim.sample_values` (the values
+        the sample dict holds; its Booleans are the floats compared with 0.0)."""
+        outputs = self.__dict__
+        outputs.update(zip(SAMPLE_OUTPUTS, values, strict=True))
+        outputs["gps_valid"] = outputs["gps_valid"] != 0.0
+        outputs["fault_active"] = outputs["fault_active"] != 0.0

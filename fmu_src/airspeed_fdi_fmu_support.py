@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import functools
+import operator
 import pickle
 import sys
 import traceback
@@ -90,6 +92,10 @@ def register_variables(slave: Any, variables: Any) -> None:
         slave._names_by_type[kind][vr] = var.name
         if var.name not in slave._variabilities:
             slave._inputs_by_type[kind][vr] = var.name
+    # per value-reference list (as a tuple): the getter / the attribute names, built once
+    slave._get_cache = {kind: {} for kind in slave._names_by_type}
+    slave._set_cache = {(kind, initialized): {} for kind in slave._names_by_type
+                        for initialized in (False, True)}
 
 
 def compile_off_the_call_stack(fn: Any, *args: Any) -> Any:
@@ -214,6 +220,14 @@ def describe_exception(where: str, exc: BaseException) -> str:
     return f"{where}: {type(exc).__name__}: {exc}\n{''.join(frames).rstrip()}"
 
 
+def _one_item(name: str, values: dict[str, Any]) -> tuple[Any]:
+    return (values[name],)
+
+
+def _no_items(values: dict[str, Any]) -> tuple[()]:
+    return ()
+
+
 class GuardedSlave:
     """Mixin placed before ``Fmi2Slave``: guarded FMI calls and the full FMU state.
 
@@ -297,11 +311,52 @@ class GuardedSlave:
         return True
 
     # ------------------------------------------------------------------ guarded get/set
-    # Fast paths: one attribute lookup per value reference (pythonfmu's own get/set go
-    # through a lambda and an isinstance test per variable); a value reference of the wrong
-    # type falls back to pythonfmu's method for its error message.  After initialisation
-    # the fast set path holds the inputs only: a parameter goes through _set_parameters.
+    # Fast paths: per value-reference list, an ``operator.itemgetter`` over the instance's
+    # ``__dict__`` built once (one C call for all the names; pythonfmu's own get/set go
+    # through a lambda and an isinstance test per variable) and the values converted with
+    # one ``map``; setting is one ``dict.update``.  Anything else takes the general path,
+    # which is exactly the former one: a value reference unknown or of the wrong type falls
+    # back to pythonfmu's method for its error message, and after initialisation the fast
+    # set path holds the inputs only (a parameter goes through _set_parameters).  A name the
+    # class also defines (a property would bypass ``__dict__``) never takes the fast path.
+    _CACHE_LIMIT = 1024  #: value-reference lists remembered per FMI type (then forgotten)
+
+    def _fast_names(self, names: dict[int, str], key: tuple[int, ...]) -> tuple[str, ...] | None:
+        """The attribute names of ``key`` when all are plain instance attributes, else None."""
+        try:
+            attrs = tuple(names[vr] for vr in key)
+        except KeyError:
+            return None
+        cls, values = type(self), self.__dict__
+        if any(hasattr(cls, a) or a not in values for a in attrs):
+            return None
+        return attrs
+
+    def _getter(self, kind: str, key: tuple[int, ...]) -> Any:
+        """The function ``__dict__ -> values of key``, cached (False: the general path)."""
+        attrs = self._fast_names(self._names_by_type[kind], key)
+        if attrs is None:
+            getter: Any = False
+        elif len(attrs) == 1:  # itemgetter of one name returns the value, not a tuple
+            getter = functools.partial(_one_item, attrs[0])
+        else:
+            getter = operator.itemgetter(*attrs) if attrs else _no_items
+        cache = self._get_cache[kind]
+        if len(cache) >= self._CACHE_LIMIT:
+            cache.clear()
+        cache[key] = getter
+        return getter
+
     def _get(self, kind: str, convert: Any, vrs: list[int], default: Any) -> list[Any]:
+        key = tuple(vrs)
+        getter = self._get_cache[kind].get(key)
+        if getter is None:
+            getter = self._getter(kind, key)
+        if getter:
+            try:
+                return list(map(convert, getter(self.__dict__)))
+            except Exception:  # noqa: BLE001 - the general path below says what is wrong
+                pass
         names = self._names_by_type[kind]
         try:
             return [convert(getattr(self, names[vr])) for vr in vrs]
@@ -310,6 +365,21 @@ class GuardedSlave:
             return self._guard(f"fmi2Get{kind}", fallback, vrs, default=[default] * len(vrs))
 
     def _set(self, kind: str, vrs: list[int], values: list[Any]) -> None:
+        key = tuple(vrs)
+        cache = self._set_cache[kind, self.initialized]
+        attrs = cache.get(key)
+        if attrs is None:  # False: the general path
+            names = (self._inputs_by_type if self.initialized else self._names_by_type)[kind]
+            attrs = self._fast_names(names, key) or False
+            if len(cache) >= self._CACHE_LIMIT:
+                cache.clear()
+            cache[key] = attrs
+        if attrs and len(attrs) == len(values):
+            self.__dict__.update(zip(attrs, values, strict=True))
+            return
+        self._set_general(kind, vrs, values)
+
+    def _set_general(self, kind: str, vrs: list[int], values: list[Any]) -> None:
         names = (self._inputs_by_type if self.initialized else self._names_by_type)[kind]
         try:
             for vr, value in zip(vrs, values, strict=True):

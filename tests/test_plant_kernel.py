@@ -164,6 +164,42 @@ def test_compiled_step_equals_the_flight_across_pickle_and_deepcopy(name):
     assert again["done"] is True and again["time"] == rows[-1]["time"]
 
 
+@pytest.mark.parametrize("name", ["spikes", "engine_failure_stall", "step_20hz"])
+def test_advance_sample_builds_the_same_samples_on_use(name):
+    """advance_sample (what the AirframeSim FMU steps) with the sample read only now and
+    then (also after a pickle and across noise/turbulence blocks, which replace the arrays
+    the truth is read from): every sample read, and sample_values of every step, equal the
+    flight's; a finished flight keeps the last sample."""
+    import pickle
+
+    from airspeed_fdi.plant.compiled_sim import CompiledAircraftSim
+
+    sc = CASES[name]
+    n = int(round(sc.flight.duration_s / sc.flight.sample_time_s))
+    ref = simulate_flight(sc)
+    sim = CompiledAircraftSim(sc)
+    keys = CompiledAircraftSim.SAMPLE_VALUE_KEYS
+    columns = {**ref.telemetry, **ref.truth}
+    measured = 0
+    for i in range(n):
+        if not sim.advance_sample(True):
+            break
+        measured += 1
+        values = sim.sample_values()
+        assert values == [float(columns[k][measured]) for k in keys]
+        if i % 97 == 0:  # unpickled with the sample not built yet
+            sim = pickle.loads(pickle.dumps(sim))
+        if i % 131 == 0 or sim.done:
+            sample = sim.sample
+            for k, arr in columns.items():
+                assert sample[k] == arr[measured], (i, k)
+            assert sample["done"] is sim.done
+    assert measured + 1 == ref.telemetry["time"].size
+    assert not sim.advance_sample(True) and sim.done
+    last = sim.step()
+    assert last["done"] is True and last["time"] == ref.telemetry["time"][-1]
+
+
 def test_compiled_step_needs_the_numba_backend():
     from airspeed_fdi.plant.compiled_sim import CompiledAircraftSim
 

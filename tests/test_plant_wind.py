@@ -16,6 +16,7 @@ from airspeed_fdi.plant.wind import (
     WindSpec,
     dryden_psd,
     dryden_scales,
+    dryden_zoh,
     gust_block,
     mean_wind,
 )
@@ -113,3 +114,37 @@ def test_discrete_gust_is_one_minus_cosine():
     np.testing.assert_allclose(gn, [0, 0, 1.5, 3.0, 0, 0], atol=1e-12)
     np.testing.assert_allclose(ge, [0, 0, -2.0, -4.0, 0, 0], atol=1e-12)
     np.testing.assert_allclose(gd, [0, 0, 0.5, 1.0, 0, 0], atol=1e-12)
+
+
+@pytest.mark.parametrize("level", ["light", "moderate", "severe"])
+def test_dryden_zoh_equals_the_python_control_discretisation(level):
+    """dryden_filters' coefficients (scipy alone) are python-control's bit for bit: the
+    turbulence, hence every flight, is unchanged by not importing control."""
+    from airspeed_fdi.plant.wind import discretise, dryden_scales, dryden_transfer_functions
+
+    for h, v, dt, scale in [(50.0, 18.0, 0.01, 1.0), (150.0, 25.0, 0.02, 0.5),
+                            (300.0, 33.0, 1 / 60, 1.7), (1500.0, 50.0, 0.005, 1.0),
+                            (2500.0, 25.0, 0.01, 0.3)]:
+        s = dryden_scales(level, h)
+        sigmas, lengths = tuple(scale * x for x in s[:3]), s[3:]
+        ref = discretise(dryden_transfer_functions(sigmas, lengths, v), dt)
+        got = dryden_zoh(sigmas, lengths, v, dt)
+        assert len(got) == len(ref) == 3
+        for (b, a), (b_ref, a_ref) in zip(got, ref, strict=True):
+            assert b.shape == b_ref.shape and a.shape == a_ref.shape
+            assert np.array_equal(b, b_ref) and np.array_equal(a, a_ref), (h, v, dt, scale)
+
+
+def test_turbulence_does_not_import_python_control():
+    """A Turbulence (and so a flight or the AirframeSim FMU's initialisation) does not import
+    python-control (0.5 s with the matplotlib it imports)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, numpy as np\n"
+            "from airspeed_fdi.plant.wind import Turbulence\n"
+            "Turbulence('moderate', 1.0, 150.0, 25.0, 0.01, np.random.default_rng(3))\n"
+            "print('control' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "False"

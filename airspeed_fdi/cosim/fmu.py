@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import ctypes
 import itertools
+import operator
 import shutil
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -41,6 +42,8 @@ FATAL = 4  # fmi2Fatal
 _CTYPE = {"Real": fmi2Real, "Integer": fmi2Integer, "Enumeration": fmi2Integer,
           "Boolean": fmi2Boolean}
 _TYPE_ORDER = ("Real", "Integer", "Boolean")
+#: a C function returning int whose arguments ctypes passes as given (ctypes objects)
+_RAW_FUNCTION = ctypes.CFUNCTYPE(ctypes.c_int)
 
 
 @dataclass(frozen=True)
@@ -314,53 +317,90 @@ class Fmu:
         return out
 
     # ------------------------------------------------------------------ fast paths
-    # The stepping loop calls the shared library's functions directly (fmpy's wrappers cost
-    # a few microseconds per call) with preallocated arrays; call them after instantiate.
+    # The stepping loop calls the shared library's functions directly with preallocated
+    # arrays; call them after instantiate.  fmpy's wrappers cost a few microseconds per call,
+    # and even its bare function pointers convert every argument through their ``argtypes``
+    # (~0.5 us a call): the fast paths use a second pointer to the same function without
+    # argtypes and pass ready-made ctypes arguments of the exact C types.
+    def _raw_function(self, call: str) -> Any:
+        """``call`` of this FMU's library as a function pointer without argument conversion
+        (the arguments must be ctypes objects of the C types; returns the fmi2Status)."""
+        address = ctypes.cast(self._slave._functions[call], ctypes.c_void_p).value
+        fn = _RAW_FUNCTION(address)
+        fn.restype = ctypes.c_int
+        return fn
+
     def reader(self, names: Sequence[str]) -> Callable[[], list[Any]]:
         """A function returning the current values of ``names`` (Real/Integer/Boolean/enum)
         with one FMI call per type; Booleans come back as 0/1 ints.  Fastest when the names
         are grouped by type (as :meth:`stream_order` sorts them)."""
         calls = self._prepare(names, "Get")
         grouped = [i for *_, idx, _ in calls for i in idx] == list(range(len(names)))
+        component = ctypes.c_void_p(self._slave.component)
+        raw = [(self._raw_function(call), vrs, ctypes.c_size_t(n), buf, idx, call)
+               for _, _, vrs, n, buf, idx, call in calls]
 
-        def read() -> list[Any]:
-            out: list[Any] = [] if grouped else [None] * len(names)
-            for fn, component, vrs, n, buf, idx, call in calls:
+        def read_grouped() -> list[Any]:
+            out: list[Any] = []
+            for fn, vrs, n, buf, _, call in raw:
                 status = fn(component, vrs, n, buf)
                 if status > 1:
                     raise self._failed(call, status)
-                if grouped:
-                    out += buf[:]
-                else:
-                    for i, value in zip(idx, buf[:], strict=True):
-                        out[i] = value
+                out += buf[:]
             return out
 
-        return read
-
-    def writer(self, names: Sequence[str]) -> Callable[[Sequence[Any]], None]:
-        """A function setting ``names`` from a sequence of values, one FMI call per type."""
-        calls = self._prepare(names, "Set")
-
-        convert = {"fmi2SetReal": float, "fmi2SetInteger": int,
-                   "fmi2SetBoolean": lambda v: 1 if v else 0}
-        calls = [(*c, convert[c[-1]]) for c in calls]
-
-        def write(values: Sequence[Any]) -> None:
-            for fn, component, vrs, n, buf, idx, call, conv in calls:
-                buf[:] = [conv(values[i]) for i in idx]
+        def read() -> list[Any]:
+            out: list[Any] = [None] * len(names)
+            for fn, vrs, n, buf, idx, call in raw:
                 status = fn(component, vrs, n, buf)
                 if status > 1:
+                    raise self._failed(call, status)
+                for i, value in zip(idx, buf[:], strict=True):
+                    out[i] = value
+            return out
+
+        return read_grouped if grouped else read
+
+    def writer(self, names: Sequence[str], *, only_changed: bool = False
+               ) -> Callable[[Sequence[Any]], None]:
+        """A function setting ``names`` from a sequence of values, one FMI call per type.
+
+        ``only_changed``: skip the call of a type whose values all equal those this writer
+        set last (an FMU keeps an input's value until it is set again).  Only for a writer
+        that alone sets these inputs (no other set, no fmi2SetFMUstate in between).
+        """
+        component = ctypes.c_void_p(self._slave.component)
+        convert = {"fmi2SetReal": float, "fmi2SetInteger": int, "fmi2SetBoolean": bool}
+        raw = []
+        for _, _, vrs, n, buf, idx, call in self._prepare(names, "Set"):
+            pick = operator.itemgetter(*idx) if len(idx) > 1 else (
+                lambda values, i=idx[0]: (values[i],))
+            raw.append((self._raw_function(call), vrs, ctypes.c_size_t(n), buf, pick,
+                        convert[call], call, [None]))
+
+        def write(values: Sequence[Any]) -> None:
+            for fn, vrs, n, buf, pick, conv, call, last in raw:
+                new = list(map(conv, pick(values)))
+                if only_changed:
+                    if new == last[0]:
+                        continue
+                    last[0] = new
+                buf[:] = new
+                status = fn(component, vrs, n, buf)
+                if status > 1:
+                    last[0] = None
                     raise self._failed(call, status)
 
         return write
 
     def stepper(self) -> Callable[[float, float], None]:
         """A function doing one doStep with minimal overhead (raises FmuError on failure)."""
-        fn, component = self._slave._functions["fmi2DoStep"], self._slave.component
+        fn, component = self._raw_function("fmi2DoStep"), ctypes.c_void_p(self._slave.component)
+        c_double, no_set_prior_state = ctypes.c_double, ctypes.c_int(1)
 
         def step(current_time: float, step_size: float) -> None:
-            status = fn(component, current_time, step_size, 1)
+            status = fn(component, c_double(current_time), c_double(step_size),
+                        no_set_prior_state)
             if status > 1:
                 raise self._failed("fmi2DoStep", status)
 

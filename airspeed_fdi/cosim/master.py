@@ -11,8 +11,9 @@ speed hold is released when the alarm is raised).  Any FMI failure stops the run
 
 from __future__ import annotations
 
+import operator
 import time
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -158,32 +159,52 @@ class Master:
             inputs, sources = plan.setdefault(dst_inst, ([], []))
             inputs.append(dst_var)
             sources.append((src_inst, names[src_inst].index(src_var), con.negate))
-        writers = [(fmus[inst].writer(inputs), sources)
+        order = list(fmus)
+        # per target: its writer (an input type is set only when one of its values changed:
+        # nothing else sets these inputs) and the function picking its values from the
+        # sources' current outputs (one itemgetter when they come from one FMU unnegated)
+        writers = [(fmus[inst].writer(inputs, only_changed=True), _picker(sources, order))
                    for inst, (inputs, sources) in plan.items()]
         steppers = [fmu.stepper() for fmu in fmus.values()]
-        order = list(fmus)
-        rows: dict[str, list[list[Any]]] = {inst: [readers[inst]()] for inst in order}
-        current = {inst: rows[inst][0] for inst in order}
+        read_all = [readers[inst] for inst in order]
+        tables = [[read()] for read in read_all]
+        current = [table[0] for table in tables]  # the outputs at t_k, in ``order``
         for k in range(n_steps):
-            for write, sources in writers:
-                write([(not current[s][i]) if neg else current[s][i] for s, i, neg in sources])
+            for write, pick in writers:
+                write(pick(current))
             t_k = start_time + k * h
             for step in steppers:
                 step(t_k, h)
-            for inst in order:
-                current[inst] = readers[inst]()
-                rows[inst].append(current[inst])
+            current = [read() for read in read_all]
+            for table, row in zip(tables, current, strict=True):
+                table.append(row)
         t = start_time + h * np.arange(n_steps + 1)
         outputs = {}
-        for inst in order:
-            fmu, data = fmus[inst], rows[inst]
-            table = {}
-            for j, name in enumerate(names[inst]):
-                dtype = _DTYPE.get(fmu.variable(name).type, np.float64)
-                table[name] = np.array([row[j] for row in data], dtype=dtype)
-            outputs[inst] = table
+        for inst, data in zip(order, tables, strict=True):
+            fmu = fmus[inst]
+            # one conversion of all rows (Integer and Boolean values are exact in float64)
+            block = np.array(data, dtype=np.float64).reshape(len(data), len(names[inst]))
+            outputs[inst] = {name: block[:, j].astype(_DTYPE.get(fmu.variable(name).type,
+                                                                 np.float64))
+                             for j, name in enumerate(names[inst])}
         log = [str(r) for fmu in fmus.values() for r in fmu.log]
         return CoSimResult(t, outputs, h, log)
+
+
+def _picker(sources: Sequence[tuple[str, int, bool]], order: Sequence[str]
+            ) -> Callable[[Sequence[Sequence[Any]]], Sequence[Any]]:
+    """The function giving a target's input values from the current outputs of every FMU
+    (``current[i]``: the outputs of ``order[i]``), for ``sources`` = [(source instance,
+    index in its outputs, negate)] in the target's input order."""
+    where = [(order.index(inst), i, neg) for inst, i, neg in sources]
+    first = where[0][0]
+    if all(inst == first and not neg for inst, _, neg in where):
+        pick = operator.itemgetter(*(i for _, i, _ in where))
+        if len(where) == 1:
+            return lambda current: (pick(current[first]),)
+        return lambda current: pick(current[first])
+    return lambda current: [(not current[s][i]) if neg else current[s][i]
+                            for s, i, neg in where]
 
 
 __all__ = ["Connection", "CoSimResult", "FmuError", "Master", "connect_by_name"]

@@ -10,6 +10,11 @@ block as the Python step does.
 
 The simulation state lives in small float arrays (autopilot, pitot line, GPS, roll monitor);
 the Python model objects (``autopilot``, ``sensors``) keep their initial state.
+
+``sample`` (the dict of telemetry and truth) is built when it is read, once per sample:
+:meth:`CompiledAircraftSim.advance_sample` steps without building it and
+:meth:`~CompiledAircraftSim.sample_values` gives the kernel's outputs as a list, which is
+what an FMU needs per step (the dict of 45 entries cost as much as the compiled step).
 """
 
 from __future__ import annotations
@@ -21,12 +26,16 @@ import numpy as np
 from airspeed_fdi.plant import backend as backends
 from airspeed_fdi.plant import kernel
 from airspeed_fdi.plant import sensors as sens
+from airspeed_fdi.plant.conditions import disturbance_truth
 from airspeed_fdi.plant.flight import BLOCK_SAMPLES, AircraftSim
 from airspeed_fdi.plant.scenario import Scenario
 
 
 class CompiledAircraftSim(AircraftSim):
     """:class:`AircraftSim` with a compiled ``step`` (see module docstring); needs numba."""
+
+    #: the names of :meth:`sample_values`, in order
+    SAMPLE_VALUE_KEYS = kernel.OUT_KEYS
 
     def __init__(self, scenario: Scenario) -> None:
         if backends.resolve(scenario.flight.backend) != "numba":
@@ -54,14 +63,44 @@ class CompiledAircraftSim(AircraftSim):
         self._fj, code = kernel.compiled("_first_sample")(
             cfg, self.params, self.y, self._dist2, self._noise[row], self._fault_u,
             self._state, self._buf, self._out)
-        self.sample = self._sample()
+        self._sample_dict: dict[str, Any] | None = None  #: ``sample``, once built
+        self._sample_done: bool | None = None  #: its "done" entry (None: no entry)
+        self._truth_at = (self._dist, self._envelope, 0)  #: where its disturbance truth is
         if code:
             self._finish(kernel.REASONS[code])
 
+    @property
+    def sample(self) -> dict[str, Any]:
+        """The last sample (telemetry and truth names, as :attr:`AircraftSim.sample`),
+        built on first use."""
+        s = self._sample_dict
+        if s is None:
+            s = self._sample_dict = self._sample()
+            if self._sample_done is not None:
+                s["done"] = self._sample_done
+        return s
+
+    @sample.setter
+    def sample(self, value: dict[str, Any]) -> None:
+        self._sample_dict = value
+
+    def sample_values(self) -> list[float]:
+        """The last sample's kernel outputs, in :data:`kernel.OUT_KEYS` order (Booleans as
+        0.0 / 1.0; no disturbance truth): the floats ``sample`` holds, without the dict."""
+        return self._out[:, 1].tolist()
+
     def step(self, speed_hold_enable: bool = True) -> dict[str, Any]:
         """:meth:`AircraftSim.step`, compiled: the same sample bit for bit."""
-        if self.done:
+        if not self.advance_sample(speed_hold_enable):
             return {**self.sample, "done": True}
+        return self.sample
+
+    def advance_sample(self, speed_hold_enable: bool = True) -> bool:
+        """:meth:`step` without building the sample: True when a new sample was measured,
+        False on a finished flight or a non-finite state (``sample`` then holds the last
+        one; ``done`` is set)."""
+        if self.done:
+            return False
         self.speed_hold = bool(speed_hold_enable)
         if self._kb + self.nsub > BLOCK_SAMPLES * self.nsub:
             self._block_start += BLOCK_SAMPLES * self.nsub
@@ -77,17 +116,18 @@ class CompiledAircraftSim(AircraftSim):
         self._kb += self.nsub
         self.k_sample += 1
         self.time = self.k_sample * self.sample_time
-        if code == kernel.R_NONFINITE:
+        if code == kernel.R_NONFINITE:  # nothing measured: out[:, 1] is the last sample
             self._finish(kernel.REASONS[code])
-            return {**self.sample, "done": True}
+            return False
         self.y = y_new
-        self.sample = self._sample()
+        self._sample_dict = None
+        self._truth_at = (self._dist, self._envelope, self._kb - 1)
         if code:
             self._finish(kernel.REASONS[code])
         if self.time >= self.scenario.flight.duration_s - 1e-9:
             self.done = True
-        self.sample["done"] = self.done
-        return self.sample
+        self._sample_done = self.done
+        return True
 
     # ---------------------------------------------------------------- helpers
     def _new_block(self) -> None:
@@ -100,6 +140,22 @@ class CompiledAircraftSim(AircraftSim):
         s["fault_active"] = s["fault_active"] != 0.0
         s.update(self._disturbance_truth())
         return s
+
+    def _disturbance_truth(self) -> dict[str, float | bool]:
+        """The disturbance truth of the last measured sample (its block and index were
+        kept: the block may have been replaced since)."""
+        dist, envelope, k = self._truth_at
+        k = max(k, 0)
+        return disturbance_truth(float(dist[0][k]), float(dist[1][k]), float(dist[2][k]),
+                                 envelope[k], self.turbulence.sigmas[0])
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        if "sample" in state:  # pickled before ``sample`` was built on use
+            state = {**state, "_sample_dict": state["sample"], "_sample_done": None}
+            state.pop("sample")
+            state.setdefault("_truth_at", (state["_dist"], state["_envelope"],
+                                           state["_kb"] - 1))
+        super().__setstate__(state)
 
     def _next_row(self) -> int:
         """Index in ``_noise`` of the next row of sensor noise, drawn in

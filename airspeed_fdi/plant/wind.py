@@ -159,12 +159,47 @@ def discretise(tfs: list, dt: float) -> list[tuple[np.ndarray, np.ndarray]]:
     return out
 
 
+def _leading_zeros_stripped(coefficients: np.ndarray) -> np.ndarray:
+    """``coefficients`` from the first non-zero one on (all zero: ``[0.0]``), as
+    python-control's TransferFunction stores a polynomial."""
+    nonzero = np.flatnonzero(coefficients)
+    return coefficients[nonzero[0]:] if nonzero.size else np.zeros(1)
+
+
+def dryden_zoh(sigmas: tuple[float, float, float], lengths: tuple[float, float, float],
+               airspeed: float, dt: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``discretise(dryden_transfer_functions(...), dt)`` without python-control: the same
+    ``scipy.signal.cont2discrete`` call on the same polynomials, leading zeros stripped as
+    control's TransferFunction does, so the coefficients are the same bit for bit (tested).
+    Importing control (and the matplotlib it imports) took 0.5 s of an FMU's
+    initialisation; scipy.signal is imported already."""
+    from scipy.signal import cont2discrete
+
+    su, sv, sw = sigmas
+    lu, lv, lw = lengths
+    v = airspeed
+    polynomials = [([su * math.sqrt(2 * lu / (math.pi * v))], [lu / v, 1.0])]
+    for s, ell in ((sv, lv), (sw, lw)):
+        t = ell / v
+        k = s * math.sqrt(2 * ell / (math.pi * v))
+        polynomials.append(([k * 2 * math.sqrt(3) * t, k], [4 * t * t, 4 * t, 1.0]))
+    out = []
+    for num, den in polynomials:
+        numd, dend, _ = cont2discrete(
+            (_leading_zeros_stripped(np.array(num, dtype=float)),
+             _leading_zeros_stripped(np.array(den, dtype=float))), dt, method="zoh")
+        num_d = _leading_zeros_stripped(np.asarray(numd[0, :], dtype=float))
+        den_d = _leading_zeros_stripped(np.asarray(dend, dtype=float))
+        out.append((num_d / den_d[0], den_d / den_d[0]))
+    return out
+
+
 @functools.lru_cache(maxsize=64)
 def dryden_filters(sigmas: tuple[float, float, float], lengths: tuple[float, float, float],
                    airspeed: float, dt: float) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
     """The discretised Dryden filters (b, a) of (u, v, w), read-only, remembered per process
     (the matrix exponentials of the ZOH discretisation cost more than an hour of flight)."""
-    filters = discretise(dryden_transfer_functions(sigmas, lengths, airspeed), dt)
+    filters = dryden_zoh(sigmas, lengths, airspeed, dt)
     for pair in filters:
         for arr in pair:
             arr.setflags(write=False)
