@@ -1,7 +1,8 @@
 """FMU throughput: the diagnoser FMU next to a passthrough FMU with the same interface, and
 the composed two-FMU co-simulation of one flight hour at 10 Hz.
 
-    python benchmarks/bench_fmu.py [--steps 6000] [--hours 1] [--baseline-rev c93ed56]
+    python benchmarks/bench_fmu.py [--steps 6000] [--hours 1] [--baseline-rev c93ed56] \
+        [--native-diagnoser]
     python benchmarks/bench_fmu.py --stall-only [--baseline-rev c93ed56]
     python benchmarks/bench_fmu.py --instantiate-only --repeats 7 --baseline-rev HEAD \
         [--fmus AirspeedDiagnoser AirframeSim]
@@ -14,7 +15,10 @@ run in alternating batches, so that their ratio compares neighbouring time windo
 shared machine.  Stall (issue 12): in a fresh plain-fmpy
 process, instantiate < 4 s with an empty kernel cache (cold) and < 0.5 s with the user's
 cache filled (warm); the largest single doStep over a flight hour at 10 Hz < 5 ms.
-``--baseline-rev`` also measures an FMU built from that git revision (the old path).
+``--baseline-rev`` also measures the FMUs built from that git revision (the old path),
+run by that revision's own library (master, fmpy wrapper, plant: its sources beside its
+FMUs), so that the baseline is the old path as a whole.  ``--native-diagnoser`` adds the
+composed flight with the native C diagnoser (detection v2 only) for this checkout.
 The process is pinned to one core.  The FMUs are built fresh into a temporary folder (in a
 subprocess: one airspeed_fdi per process); the input is
 the pitot_step reference trace (aircraft-simulator telemetry), repeated to --steps.
@@ -33,7 +37,11 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+#: the airspeed_fdi a --measure process runs (master, fmpy wrapper, plant): this checkout,
+#: or with --library the baseline revision's sources (the old path as a whole)
+LIBRARY = Path(sys.argv[sys.argv.index("--library") + 1]) if "--library" in sys.argv[:-1] \
+    else ROOT
+sys.path.insert(0, str(LIBRARY))
 
 from airspeed_fdi.check import read_csv  # noqa: E402
 from airspeed_fdi.cosim.fmu import Fmu  # noqa: E402
@@ -292,15 +300,21 @@ def print_stall(name: str, figures: dict[str, list[float]]) -> None:
               f"{rng(f'{label}_gc_runs', '.0f')}")
 
 
-def composed_flight(fmu_dir: Path, hours: float) -> dict[str, float]:
+def composed_flight(fmu_dir: Path, hours: float, native_diagnoser: bool = False
+                    ) -> dict[str, float]:
+    """One flight of ``hours`` of fault_free.toml through AirframeSim -> the diagnoser FMU
+    (``native_diagnoser``: AirspeedDiagnoserNative.fmu, detection v2, in place of the
+    pythonfmu AirspeedDiagnoser.fmu); initialisation and stepping times [s]."""
     from airspeed_fdi.cosim.scenario import load_setup
     from airspeed_fdi.cosim.system import system_master
 
     duration = 3600.0 * hours
-    setup = load_setup(ROOT / "models" / "scenarios" / "fault_free.toml",
+    setup = load_setup(LIBRARY / "models" / "scenarios" / "fault_free.toml",
                        {"flight.duration_s": duration})
+    master = (system_master(fmu_dir, native_diagnoser=True) if native_diagnoser
+              else system_master(fmu_dir))
     t0 = time.perf_counter()
-    result = system_master(fmu_dir).run(duration, {"airframe": setup.airframe})
+    result = master.run(duration, {"airframe": setup.airframe})
     total = time.perf_counter() - t0
     n = result.time.size - 1
     return {"steps": n, "initialize_s": result.timing["initialize"],
@@ -328,7 +342,11 @@ def main() -> int:
                         help="also measure the FMUs of this git revision (the old path)")
     parser.add_argument("--batches", type=int, default=12,
                         help="alternating 500-step batches per FMU and process")
+    parser.add_argument("--native-diagnoser", action="store_true",
+                        help="also the composed flight with the native C diagnoser FMU "
+                             "(AirspeedDiagnoserNative.fmu, detection v2 only; this checkout)")
     parser.add_argument("--measure", type=Path, default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--library", type=Path, default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
@@ -372,23 +390,27 @@ def main() -> int:
             args.json.write_text(json.dumps(figures, indent=2) + "\n")
         return 0
     if args.measure is not None:  # one side of the comparison, in its own process
-        print(json.dumps(measure(args.measure, args.steps, args.hours, args.batches)))
+        print(json.dumps(measure(args.measure, args.steps, args.hours, args.batches,
+                                 args.native_diagnoser)))
         return 0
     with tempfile.TemporaryDirectory() as tmp:
         env = {**os.environ, "PYTHONPATH": os.pathsep.join(
             p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p)}
+        native = ("AirspeedDiagnoserNative",) if args.native_diagnoser else ()
         subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--dest", tmp, "--no-ssp",
-                        "--only", *SYSTEM_FMUS], check=True, capture_output=True, env=env)
-        sides = {"this checkout": Path(tmp)}
-        if args.baseline_rev:
-            sides[f"baseline {args.baseline_rev}"] = build_revision(
-                args.baseline_rev, Path(tmp) / "base", SYSTEM_FMUS).parent
+                        "--only", *SYSTEM_FMUS, *native], check=True, capture_output=True,
+                       env=env)
+        # per side: the FMU folder and the options of its --measure processes
+        sides = {"this checkout": (Path(tmp), ["--native-diagnoser"] if native else [])}
+        if args.baseline_rev:  # its FMUs, run by its own library (src/ beside its FMUs)
+            base = build_revision(args.baseline_rev, Path(tmp) / "base", SYSTEM_FMUS).parent
+            sides[f"baseline {args.baseline_rev}"] = (base, ["--library", str(base / "src")])
         runs: dict[str, list[dict]] = {label: [] for label in sides}
         for _ in range(args.repeats):  # alternating, each in a fresh process
-            for label, fmu_dir in sides.items():
+            for label, (fmu_dir, options) in sides.items():
                 out = subprocess.run([sys.executable, __file__, "--measure", str(fmu_dir),
                                       "--steps", str(args.steps), "--hours", str(args.hours),
-                                      "--batches", str(args.batches)], check=True,
+                                      "--batches", str(args.batches), *options], check=True,
                                      capture_output=True, text=True, env=env)
                 runs[label].append(json.loads(out.stdout.splitlines()[-1]))
     print(f"FMU throughput: {args.batches} alternating batches of 500 steps of {TRACE.name} "
@@ -412,6 +434,11 @@ def main() -> int:
               f"initialise {rng('composed_initialize_s', '.2f')} s + steps "
               f"{rng('composed_stepping_s', '.2f')} s = {rng('composed_total_s', '.2f')} s "
               f"(goal < 2 s)")
+        if "composed_native_total_s" in results[0]:
+            print(f"    composed AirframeSim + AirspeedDiagnoserNative (C, detection v2 only): "
+                  f"initialise {rng('composed_native_initialize_s', '.2f')} s + steps "
+                  f"{rng('composed_native_stepping_s', '.2f')} s = "
+                  f"{rng('composed_native_total_s', '.2f')} s")
         figures[label] = results
     if args.json:
         args.json.write_text(json.dumps(figures, indent=2) + "\n")
@@ -421,8 +448,11 @@ def main() -> int:
 SYSTEM_FMUS = ("AirspeedDiagnoser", "AirframeSim", "Passthrough")
 
 
-def measure(fmu_dir: Path, steps: int, hours: float, batches: int) -> dict[str, float]:
-    """The throughput figures of the FMUs in ``fmu_dir`` (this process loads only them)."""
+def measure(fmu_dir: Path, steps: int, hours: float, batches: int,
+            native_diagnoser: bool = False) -> dict[str, float]:
+    """The throughput figures of the FMUs in ``fmu_dir`` (this process loads only them);
+    ``native_diagnoser``: also the composed flight with the native diagnoser, after the
+    pythonfmu one."""
     import statistics
 
     data = read_csv(TRACE)
@@ -440,6 +470,9 @@ def measure(fmu_dir: Path, steps: int, hours: float, batches: int) -> dict[str, 
     }
     flight = composed_flight(fmu_dir, hours)
     figures.update({f"composed_{k}": v for k, v in flight.items()})
+    if native_diagnoser:
+        flight = composed_flight(fmu_dir, hours, native_diagnoser=True)
+        figures.update({f"composed_native_{k}": v for k, v in flight.items()})
     return figures
 
 

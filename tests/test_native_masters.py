@@ -120,3 +120,21 @@ def test_fmpy_ssp_matches_our_master(ours_native, native_dir: Path,  # noqa: ANN
     for name, atol in SSP_ATOL.items():
         dev = np.max(np.abs(diag[name][1 + SETTLE:] - theirs[name][SETTLE:]))
         assert dev <= atol, f"{name}: {dev:.3g} > {atol:g}"
+
+
+def test_system_master_takes_the_native_diagnoser(ours_native, native_dir: Path) -> None:  # noqa: ANN001
+    """``system_master(..., native_diagnoser=True)`` (what ``bench_fmu.py
+    --native-diagnoser`` runs) is the system above: the native file in place of the
+    pythonfmu one, every output identical."""
+    from airspeed_fdi.cosim.system import system_master
+
+    default = system_master(native_dir)
+    assert default.paths[DIAGNOSER].name == "AirspeedDiagnoser.fmu"
+    native = system_master(native_dir, native_diagnoser=True)
+    assert native.paths == {AIRFRAME: native_dir / "AirframeSim.fmu",
+                            DIAGNOSER: native_dir / "AirspeedDiagnoserNative.fmu"}
+    got = native.run(N_STEPS * STEP, PARAMETERS)
+    for inst, table in ours_native.outputs.items():
+        for name, values in table.items():
+            assert got.outputs[inst][name].dtype == values.dtype, (inst, name)
+            assert np.array_equal(got.outputs[inst][name], values), (inst, name)

@@ -15,6 +15,9 @@ from airspeed_fdi.signals import INPUT_NAMES
 
 AIRFRAME, DIAGNOSER = "airframe", "diagnoser"
 FMU_FILES = {AIRFRAME: "AirframeSim.fmu", DIAGNOSER: "AirspeedDiagnoser.fmu"}
+#: the native C diagnoser (``build_fmu.py --only AirspeedDiagnoserNative``): the same
+#: variables as AirspeedDiagnoser.fmu, detection "v2" only
+NATIVE_DIAGNOSER_FILE = "AirspeedDiagnoserNative.fmu"
 FEEDBACK = Connection(f"{DIAGNOSER}.alarm", f"{AIRFRAME}.speed_hold_enable", negate=True)
 
 
@@ -25,8 +28,13 @@ def system_connections(feedback: bool = False) -> list[Connection]:
 
 
 def system_master(fmu_dir: str | Path, feedback: bool = False,
-                  step_size: float = 0.1) -> Master:
-    """A master over the two FMUs in ``fmu_dir``."""
+                  step_size: float = 0.1, native_diagnoser: bool = False) -> Master:
+    """A master over the two FMUs in ``fmu_dir``; ``native_diagnoser``: the native C
+    diagnoser (:data:`NATIVE_DIAGNOSER_FILE`, detection "v2" only) in place of the
+    pythonfmu one."""
     fmu_dir = Path(fmu_dir)
-    return Master({name: fmu_dir / file for name, file in FMU_FILES.items()},
+    files = dict(FMU_FILES)
+    if native_diagnoser:
+        files[DIAGNOSER] = NATIVE_DIAGNOSER_FILE
+    return Master({name: fmu_dir / file for name, file in files.items()},
                   system_connections(feedback), step_size)
