@@ -11,6 +11,7 @@ speed hold is released when the alarm is raised).  Any FMI failure stops the run
 
 from __future__ import annotations
 
+import array
 import operator
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -167,8 +168,11 @@ class Master:
                    for inst, (inputs, sources) in plan.items()]
         steppers = [fmu.stepper() for fmu in fmus.values()]
         read_all = [readers[inst] for inst in order]
-        tables = [[read()] for read in read_all]
-        current = [table[0] for table in tables]  # the outputs at t_k, in ``order``
+        current = [read() for read in read_all]  # the outputs at t_k, in ``order``
+        # the rows of each FMU, appended to one flat float array: no Python object per row
+        # for the garbage collector to walk (lists of rows cost ~10 % of the loop in
+        # collections); Integer and Boolean values are exact in float64
+        tables = [array.array("d", row) for row in current]
         for k in range(n_steps):
             for write, pick in writers:
                 write(pick(current))
@@ -177,13 +181,13 @@ class Master:
                 step(t_k, h)
             current = [read() for read in read_all]
             for table, row in zip(tables, current, strict=True):
-                table.append(row)
+                table.extend(row)
         t = start_time + h * np.arange(n_steps + 1)
         outputs = {}
         for inst, data in zip(order, tables, strict=True):
             fmu = fmus[inst]
-            # one conversion of all rows (Integer and Boolean values are exact in float64)
-            block = np.array(data, dtype=np.float64).reshape(len(data), len(names[inst]))
+            block = np.frombuffer(data, dtype=np.float64).reshape(n_steps + 1,
+                                                                   len(names[inst]))
             outputs[inst] = {name: block[:, j].astype(_DTYPE.get(fmu.variable(name).type,
                                                                  np.float64))
                              for j, name in enumerate(names[inst])}
