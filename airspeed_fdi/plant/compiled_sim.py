@@ -50,6 +50,11 @@ class CompiledAircraftSim(AircraftSim):
                                         self.autopilot.v_filt)
         st[kernel.S_PIT] = st[kernel.S_PIT + 1] = cfg[kernel.C_P_T0]
         self._state = st
+        # the model parameters as an array for the per-sample call: numba unboxes a tuple of
+        # 34 floats element by element (~1 us a call), an array in one step; same values
+        self._params = np.array(self.params, dtype=np.float64)
+        self._block_steps = BLOCK_SAMPLES * self.nsub
+        self._end_time = self.scenario.flight.duration_s - 1e-9
         self._buf = np.zeros((self.sensors.gps_delay + 1, 4))
         self._out = np.zeros((len(kernel.OUT_KEYS), 2))  # previous sample, new sample
         self._noise = np.empty((0, sens.N_ROWS))
@@ -101,30 +106,31 @@ class CompiledAircraftSim(AircraftSim):
         one; ``done`` is set)."""
         if self.done:
             return False
-        self.speed_hold = bool(speed_hold_enable)
-        if self._kb + self.nsub > BLOCK_SAMPLES * self.nsub:
-            self._block_start += BLOCK_SAMPLES * self.nsub
+        self.speed_hold = speed_hold = bool(speed_hold_enable)
+        nsub = self.nsub
+        if self._kb + nsub > self._block_steps:
+            self._block_start += self._block_steps
             self._kb = 0
             self._new_block()
         row = self._next_row()
         if self._fault_spikes:
             self._refill_fault_draws()
-        y_new, self._fj, code = kernel.compiled("_one_step")(
-            self._cfg, self.params, self.y, self.k_sample, self.speed_hold, self._dist2,
-            self._kb, self._noise, row, self._fault_u, self._fj, self._state, self._buf,
-            self._out)
-        self._kb += self.nsub
-        self.k_sample += 1
-        self.time = self.k_sample * self.sample_time
+        k_sample, kb = self.k_sample, self._kb
+        y_new, self._fj, code = _one_step()(
+            self._cfg, self._params, self.y, k_sample, speed_hold, self._dist2, kb,
+            self._noise, row, self._fault_u, self._fj, self._state, self._buf, self._out)
+        self._kb = kb = kb + nsub
+        self.k_sample = k_sample = k_sample + 1
+        self.time = k_sample * self.sample_time
         if code == kernel.R_NONFINITE:  # nothing measured: out[:, 1] is the last sample
             self._finish(kernel.REASONS[code])
             return False
         self.y = y_new
         self._sample_dict = None
-        self._truth_at = (self._dist, self._envelope, self._kb - 1)
+        self._truth_at = (self._dist, self._envelope, kb - 1)
         if code:
             self._finish(kernel.REASONS[code])
-        if self.time >= self.scenario.flight.duration_s - 1e-9:
+        if self.time >= self._end_time:
             self.done = True
         self._sample_done = self.done
         return True
@@ -155,7 +161,11 @@ class CompiledAircraftSim(AircraftSim):
             state.pop("sample")
             state.setdefault("_truth_at", (state["_dist"], state["_envelope"],
                                            state["_kb"] - 1))
+            state.setdefault("_params", np.array(state["params"], dtype=np.float64))
+            state.setdefault("_block_steps", BLOCK_SAMPLES * state["nsub"])
+            state.setdefault("_end_time", state["scenario"].flight.duration_s - 1e-9)
         super().__setstate__(state)
+
 
     def _next_row(self) -> int:
         """Index in ``_noise`` of the next row of sensor noise, drawn in
@@ -176,3 +186,14 @@ class CompiledAircraftSim(AircraftSim):
         self._fault_u = np.concatenate([self._fault_u[self._fj:],
                                         self.faults.rng.random(1024)])
         self._fj = 0
+
+
+def _one_step() -> Any:
+    """The compiled :func:`kernel._one_step` (looked up once per process)."""
+    global _ONE_STEP
+    if _ONE_STEP is None:
+        _ONE_STEP = kernel.compiled("_one_step")
+    return _ONE_STEP
+
+
+_ONE_STEP: Any = None
