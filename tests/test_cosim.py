@@ -110,3 +110,33 @@ def test_summary_separates_false_alarms_from_the_detection():
     assert on.detection is None and on.alarm_on_at_onset == pytest.approx(45.0)
     quiet = summarize(_columns([], onset=None))
     assert (quiet.fault_onset, quiet.first_alarm, quiet.false_alarms) == (None, None, 0)
+
+
+def test_writer_only_changed_skips_an_unchanged_type_only(passthrough_fmu):
+    """``writer(..., only_changed=True)`` (the master's) sets a type again only when one of
+    its values changed: an input changed behind its back stays, a changed value is set;
+    the plain writer always sets.  The passthrough copies v_pitot -> r1, gps_valid ->
+    input_ok."""
+    from airspeed_fdi.cosim.fmu import Fmu
+    from airspeed_fdi.signals import INPUT_NAMES
+
+    with Fmu(passthrough_fmu) as fmu:
+        fmu.initialize()
+        names = list(INPUT_NAMES)
+        values = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, True]
+        assert names[0] == "v_pitot" and names[-1] == "gps_valid"
+        changed, always = fmu.writer(names, only_changed=True), fmu.writer(names)
+        step, read = fmu.stepper(), fmu.reader(["r1", "input_ok"])
+        changed(values)
+        step(0.0, 0.1)
+        assert read() == [1.0, 1]
+        fmu.set({"v_pitot": 9.0, "gps_valid": False})  # behind the writer's back
+        changed(values)  # nothing changed for this writer: no call
+        step(0.1, 0.1)
+        assert read() == [9.0, 0]
+        changed([1.5, *values[1:]])  # a Real changed: the Reals are set, not the Boolean
+        step(0.2, 0.1)
+        assert read() == [1.5, 0]
+        always(values)
+        step(0.3, 0.1)
+        assert read() == [1.0, 1]
