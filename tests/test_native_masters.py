@@ -126,10 +126,12 @@ def test_system_master_takes_the_native_diagnoser(ours_native, native_dir: Path)
     """``system_master(..., native_diagnoser=True)`` (what ``bench_fmu.py
     --native-diagnoser`` runs) is the system above: the native file in place of the
     pythonfmu one, every output identical."""
-    from airspeed_fdi.cosim.system import system_master
+    from airspeed_fdi.cosim.system import FMU_FILES, NATIVE_DIAGNOSER_FILE, system_master
 
-    default = system_master(native_dir)
-    assert default.paths[DIAGNOSER].name == "AirspeedDiagnoser.fmu"
+    assert FMU_FILES[DIAGNOSER] == "AirspeedDiagnoser.fmu"  # the default: pythonfmu
+    assert NATIVE_DIAGNOSER_FILE == "AirspeedDiagnoserNative.fmu"
+    with pytest.raises(FileNotFoundError, match="AirspeedDiagnoser.fmu: no such FMU"):
+        system_master(native_dir)  # that folder has the native diagnoser only
     native = system_master(native_dir, native_diagnoser=True)
     assert native.paths == {AIRFRAME: native_dir / "AirframeSim.fmu",
                             DIAGNOSER: native_dir / "AirspeedDiagnoserNative.fmu"}
