@@ -2,6 +2,7 @@
 one run, with ranges over repeats; the compiled single step; numba compile times.
 
     .venv/bin/python benchmarks/bench_diagnoser.py [--hours 1] [--repeats 5] [--json PATH]
+        [--baseline GIT_REF [--baseline-repeats 4]]
 
 On a synthetic flight of the given length (10 Hz, fault free, thresholds at 1e300 so the
 estimators never hold: pure H0, every sample through all three GLRTs) it measures, repeats
@@ -19,6 +20,12 @@ relative, discrete outputs exactly), re-computes g1 over a stretch with the naiv
 ``bench_glrt`` (scipy.optimize per window) as before, and times the numba compile (a fresh
 process with an empty cache directory) and the cached start-up (a second process).  Goals
 (issue): ``run`` >= 300,000 samples/s (one flight hour in < 0.12 s).
+
+``--baseline REF`` (a commit of this repository, e.g. the one before a speed change): the
+same trace through ``Diagnoser.run`` of that revision and of this checkout, each in its own
+fresh process pinned to one core (best of 5 runs per process after a warm-up), alternating
+which goes first, ``--baseline-repeats`` pairs: the speed-up measured side by side on this
+shared machine, and whether the two revisions' outputs agree (to 1e-9 relative).
 """
 
 from __future__ import annotations
@@ -27,11 +34,13 @@ import argparse
 import json
 import math
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -106,6 +115,56 @@ def _glrt_alone(residuals: list[np.ndarray], window: int) -> float:
     return time.process_time() - t0
 
 
+_TIMED_RUN = r"""
+import json, os, sys, time
+sys.path.insert(0, sys.argv[1])
+os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+import numpy as np
+from airspeed_fdi import Diagnoser, DiagnoserConfig
+data = np.load(sys.argv[2])
+trace = {k: data[k] for k in data.files}
+config = DiagnoserConfig(gamma1=1e300, gamma2=1e300, gamma3=1e300)
+Diagnoser(config).run(trace, dt=0.1)
+best = float("inf")
+for _ in range(5):
+    c0 = time.process_time()
+    out = Diagnoser(config).run(trace, dt=0.1)
+    best = min(best, time.process_time() - c0)
+np.savez(sys.argv[3], **{k: np.asarray(v) for k, v in out.items()})
+print(json.dumps({"cpu_s": best}))
+"""
+
+
+def baseline_pairs(ref: str, trace: dict[str, np.ndarray], repeats: int) -> dict[str, Any]:
+    """CPU seconds of the best ``run`` per fresh process, this checkout and ``ref``
+    alternating; and the largest relative difference of their outputs."""
+    root = Path(__file__).resolve().parents[1]
+    with tempfile.TemporaryDirectory(prefix="bench-diagnoser-") as tmp:
+        work = Path(tmp)
+        src = work / "baseline_src"
+        src.mkdir()
+        archive = subprocess.run(["git", "-C", str(root), "archive", ref], capture_output=True)
+        if archive.returncode != 0:
+            raise SystemExit(f"--baseline {ref}: {archive.stderr.decode().strip()}")
+        subprocess.run(["tar", "-x", "-C", str(src)], input=archive.stdout, check=True)
+        np.savez(work / "trace.npz", **trace)
+        sides = {"current": root, "baseline": src}
+        cpu: dict[str, list[float]] = {k: [] for k in sides}
+        for r in range(repeats):
+            order = list(sides) if r % 2 == 0 else list(sides)[::-1]
+            for side in order:
+                proc = subprocess.run(
+                    [sys.executable, "-c", _TIMED_RUN, str(sides[side]), str(work / "trace.npz"),
+                     str(work / f"{side}.npz")], capture_output=True, text=True, check=True)
+                cpu[side].append(json.loads(proc.stdout.strip().splitlines()[-1])["cpu_s"])
+        a, b = np.load(work / "current.npz"), np.load(work / "baseline.npz")
+        worst = 0.0
+        for name in a.files:
+            x, y = a[name].astype(float), b[name].astype(float)
+            worst = max(worst, float(np.max(np.abs(x - y) / np.maximum(np.abs(y), 1e-300))))
+    return {"cpu_s": cpu, "max_rel_diff": worst}
+
+
 def _span(values: list[float]) -> str:
     return f"{min(values):,.0f}-{max(values):,.0f}"
 
@@ -116,6 +175,9 @@ def main(argv: list[str] | None = None) -> int:  # noqa: C901
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--no-compile", action="store_true", help="skip the compile timing")
     parser.add_argument("--json", help="append the figures as one JSON line to this file")
+    parser.add_argument("--baseline", metavar="GIT_REF",
+                        help="also time Diagnoser.run of this revision, side by side")
+    parser.add_argument("--baseline-repeats", type=int, default=4)
     args = parser.parse_args(argv)
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
@@ -231,6 +293,17 @@ def main(argv: list[str] | None = None) -> int:  # noqa: C901
     if "numba_compile_s" in figures:
         print(f"  numba: import + first run/step {figures['numba_compile_s']:.1f} s with an "
               f"empty cache (compile), {figures['numba_cached_s']:.1f} s cached")
+    if args.baseline:
+        pairs = baseline_pairs(args.baseline, trace, args.baseline_repeats)
+        cur, base = pairs["cpu_s"]["current"], pairs["cpu_s"]["baseline"]
+        ratios = [b / c for b, c in zip(base, cur, strict=True)]
+        figures["baseline"] = {"ref": args.baseline, **pairs,
+                               "speedup": ratios}
+        print(f"  run vs {args.baseline}, {args.baseline_repeats} alternating pairs of fresh "
+              f"processes (best of 5 each): this checkout {_span([n / c for c in cur])} "
+              f"samples/CPU-s, baseline {_span([n / b for b in base])}; speed-up "
+              f"{min(ratios):.2f}-{max(ratios):.2f}x (median {statistics.median(ratios):.2f}); "
+              f"outputs: max rel. diff {pairs['max_rel_diff']:.1e}")
     if args.json:
         with open(args.json, "a") as fh:
             fh.write(json.dumps(figures) + "\n")
