@@ -519,7 +519,7 @@ if AVAILABLE:
             s[SS_N] = n
         tb[head] = t
         rb[head] = r
-        s[SS_HEAD] = (head + 1) % window
+        s[SS_HEAD] = head + 1 if head + 1 < window else 0  # (head + 1) % window
         s[SS_SINCE] += 1
         if n == 1 or s[SS_SINCE] >= window:
             _slope_recompute(f, s, window, n)
@@ -929,7 +929,7 @@ if AVAILABLE:
         fl = L[L_V2F] + _v2_kernel.VF_FLOATED
         saved = -1
         for k in range(start, n):
-            if (k - start) % SNAPSHOT_EVERY == 0:
+            if k - saved >= SNAPSHOT_EVERY or saved < 0:
                 _copy(F, F0)
                 _copy(S, S0)
                 saved = k

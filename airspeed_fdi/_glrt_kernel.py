@@ -206,6 +206,24 @@ if AVAILABLE:
         m, e = math.frexp(prod)
         return m, e, s_uw, s_w, s_pp, s_ss, s_ps
 
+    @numba.njit(cache=True, nogil=True, fastmath={"reassoc"})
+    def _log_ratio_vector(z, n, p, b2, b02):  # noqa: ANN001, ANN202
+        """sum log((b0^2 + x^2) / (b^2 + (x - x0)^2)) of (42) as the log of the ratio of two
+        products, one SIMD loop without a division per sample, for beta, beta_0 >=
+        VECTOR_MIN_BETA and N <= VECTOR_MAX_N (scaled units): each factor is within
+        1e-6..32, so both products of <= 48 factors stay within 1e-288..1e73."""
+        num = 1.0
+        den = 1.0
+        for i in range(n):
+            x = z[i]
+            d = x - p
+            num *= b02 + x * x
+            den *= b2 + d * d
+        mn, en = math.frexp(num)
+        md, ed = math.frexp(den)
+        e = en - ed
+        return math.log(mn / md) + (e * LN2_HI + e * LN2_LO)
+
     @njit
     def _exp_step(x):  # noqa: ANN001, ANN202
         """exp(x) for a step in log beta: for |x| <= 1e-4 (the last Newton steps) its Taylor
@@ -244,8 +262,10 @@ if AVAILABLE:
             if not (h_pp < 0.0 and det > 0.0) and abs(g_p) + abs(g_s) <= GRAD_TOL * TOL * n:
                 return p, b, True
             if h_pp < 0.0 and det > 0.0:
-                dp = -b * (h_ss * g_p - h_ps * g_s) / det
-                ds = -(h_pp * g_s - h_ps * g_p) / det
+                inv_det = 1.0 / det
+                dp = -b * (h_ss * g_p - h_ps * g_s) * inv_det
+                ds = -(h_pp * g_s - h_ps * g_p) * inv_det
+                inv_b = 1.0 / b
                 full = True
                 if abs(ds) > MAX_STEP_LOG_BETA:
                     f = MAX_STEP_LOG_BETA / abs(ds)
@@ -264,12 +284,12 @@ if AVAILABLE:
                     p_new = min(max(p_try, zmin), zmax)
                     b_new = min(max(b_try, floor), bmax)
                     # log(b_new / b): t ds where b_try is not clipped
-                    size = max(abs(p_new - p) / b,
+                    size = max(abs(p_new - p) * inv_b,
                                abs(t * ds) if b_new == b_try else abs(math.log(b_new / b)))
                     newton = full and t == 1.0 and not clipped
                     if newton and (size <= TOL or (
                             0.0 < size <= QUADRATIC_RATIO * last
-                            and size * (size / last) * (size / last) <= PREDICTED_TOL)):
+                            and size * size * size <= PREDICTED_TOL * last * last)):
                         return p_new, b_new, True  # converged (see the docstring)
                     m_new, e_new, n_uw, n_w, n_pp, n_ss, n_ps = _loglik_and_slopes(
                         z, n, p_new, b_new)
@@ -394,7 +414,7 @@ if AVAILABLE:
                 newton = t == 1.0 and b_new == b_try and abs(ds) < MAX_STEP_LOG_BETA
                 if t == 1.0 and (size <= NULL_TOL or (
                         newton and 0.0 < size <= QUADRATIC_RATIO * last
-                        and size * (size / last) * (size / last) <= NULL_PREDICTED_TOL)):
+                        and size * size * size <= NULL_PREDICTED_TOL * last * last)):
                     return b_new  # the last step (see the docstring)
                 nm, ne, n_w, n_h = _null_loglik_and_slopes(z, n, b_new)
                 if _not_worse(nm, ne, cm, ce, slack):
@@ -559,29 +579,28 @@ if AVAILABLE:
             b0 = b
             acc = 0.0
             b02 = b2
-        # (42) sum log((b0^2 + x^2) / (b^2 + (x - x0)^2)) as the log of the product of the
-        # ratios, kept in range by frexp: one log instead of N (the numpy reference takes N;
-        # the two agree to a few 1e-15 in log L_G, no cancellation).  With beta, beta_0 >=
-        # 1e-40 every ratio is within 1e-82..1e81 (|x|, |x - x0|, beta, beta_0 <= 4 scaled),
-        # so only the product needs the range check.
-        prod = 1.0
-        expo = 0
-        tiny = min(b, b0) < 1e-40
-        for i in range(n):
-            d = z[i] - p
-            t = (b02 + z[i] * z[i]) / (b2 + d * d)
-            if tiny and not 1e-100 <= t <= 1e100:
-                m, e = math.frexp(t)
-                t = m
-                expo += e
-            prod *= t
-            if not 1e-100 <= prod <= 1e100:
-                m, e = math.frexp(prod)
-                prod = m
-                expo += e
-        m, e = math.frexp(prod)
-        expo += e
-        acc += math.log(m) + (expo * LN2_HI + expo * LN2_LO)
+        # (42) sum log((b0^2 + x^2) / (b^2 + (x - x0)^2)) as one log of products (the numpy
+        # reference takes N logs; the two agree to a few 1e-15 in log L_G, no cancellation)
+        if min(b, b0) >= VECTOR_MIN_BETA and n <= VECTOR_MAX_N:
+            acc += _log_ratio_vector(z, n, p, b2, b02)
+        else:  # the product of the ratios, kept in range by frexp
+            prod = 1.0
+            expo = 0
+            for i in range(n):
+                d = z[i] - p
+                t = (b02 + z[i] * z[i]) / (b2 + d * d)
+                if not 1e-100 <= t <= 1e100:
+                    m, e = math.frexp(t)
+                    t = m
+                    expo += e
+                prod *= t
+                if not 1e-100 <= prod <= 1e100:
+                    m, e = math.frexp(prod)
+                    prod = m
+                    expo += e
+            m, e = math.frexp(prod)
+            expo += e
+            acc += math.log(m) + (expo * LN2_HI + expo * LN2_LO)
         if not acc > 0.0:
             acc = 0.0
         acc = min(acc, math.log(1e300))
