@@ -477,23 +477,32 @@ if AVAILABLE:
     def sorted_replace(srt, n, old, new, full):  # noqa: ANN001, ANN202
         """Keep ``srt[:n]`` the window sorted ascending when ``new`` enters it: with ``full``
         (the window was full) one value equal to ``old`` (the sample ``new`` overwrote)
-        leaves first and n stays; else ``srt[:n - 1]`` held the window before.  O(N) moves
+        leaves and n stays; else ``srt[:n - 1]`` held the window before.  O(N): two
+        branch-free counts (ranks) and one move of the values between the two places,
         instead of a sort per update.  Returns False (``srt`` unchanged) when ``old`` is not
         in ``srt[:n]``, i.e. ``srt`` does not hold the window: the caller re-sorts."""
-        m = n - 1
-        if full:
-            i = 0
-            while i < n and srt[i] != old:
-                i += 1
-            if i == n:
-                return False
-            for j in range(i, n - 1):
+        m = n if full else n - 1  # values held before
+        below_new = 0
+        for j in range(m):
+            below_new += srt[j] < new
+        if not full:  # insert at the rank of new
+            for j in range(m, below_new, -1):
+                srt[j] = srt[j - 1]
+            srt[below_new] = new
+            return True
+        at = 0  # the first place of old: the count of smaller values
+        for j in range(m):
+            at += srt[j] < old
+        if at == m or srt[at] != old:
+            return False
+        if old < new:  # the values between move down one place; new goes before the rest
+            for j in range(at, below_new - 1):
                 srt[j] = srt[j + 1]
-        j = m
-        while j > 0 and srt[j - 1] > new:
-            srt[j] = srt[j - 1]
-            j -= 1
-        srt[j] = new
+            srt[below_new - 1] = new
+        else:  # the values between move up one place
+            for j in range(at, below_new, -1):
+                srt[j] = srt[j - 1]
+            srt[below_new] = new
         return True
 
     @njit
