@@ -341,6 +341,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                              "the native FMUs, which implement v2 only, "
                              "models/presets/v2_banshee.toml)")
     args = parser.parse_args(argv)
+    if args.config is not None:  # the builds run in their own working folders
+        args.config = args.config.resolve()
     try:
         for path in ((args.config,) if args.config else (DEFAULT_CONFIG, NATIVE_DEFAULT_CONFIG)):
             load_config(path)

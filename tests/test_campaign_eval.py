@@ -362,6 +362,38 @@ def test_tail_fit_recovers_a_gpd_quantile_and_auto_picks_it():
     assert fit.ks["gpd"]["D"] < fit.ks["gumbel"]["D"]
 
 
+def test_tail_fit_confidence_takes_the_bootstrap_quantile_as_threshold():
+    """With ``confidence`` the threshold is that quantile of the whole-flight bootstrap
+    thresholds (an upper confidence bound: above the point estimate, inside the interval),
+    and the point estimate is kept beside it; without it, the point estimate."""
+    rng = np.random.default_rng(7)
+    mu, beta, p = 10.0, 2.0, 1e-4
+    flights = [rng.gumbel(mu, beta, 500) for _ in range(20)]
+    plain = fit_tail(flights, p, model="gumbel", bootstrap=40)
+    upper = fit_tail(flights, p, model="gumbel", bootstrap=40, confidence=0.95)
+    assert plain.threshold == plain.point == upper.point
+    assert plain.confidence is None and upper.confidence == 0.95
+    assert upper.point < upper.threshold < upper.ci95[1]
+    median = fit_tail(flights, p, model="gumbel", bootstrap=40, confidence=0.5)
+    assert median.threshold < upper.threshold
+    assert upper.to_dict()["point"] == upper.point
+    with pytest.raises(ValueError, match="g2: threshold confidence 0.95 needs a bootstrap"):
+        fit_tail([flights[0]], p, model="gumbel", bootstrap=40, confidence=0.95, name="g2")
+
+
+def test_threshold_confidence_is_checked_in_the_campaign_file(tmp_path):
+    path = tmp_path / "c.toml"
+    for value, bootstrap, message in (("1.5", 200, "threshold_confidence must be in"),
+                                      ("true", 200, "threshold_confidence must be in"),
+                                      ("0.95", 5, "needs bootstrap >= 20")):
+        path.write_text(f"[calibrate]\nthreshold_confidence = {value}\n"
+                        f"bootstrap = {bootstrap}\n")
+        with pytest.raises(ValueError, match=message):
+            load_spec("calibrate", path, {})
+    path.write_text("[calibrate]\nthreshold_confidence = 0.95\n")
+    assert load_spec("calibrate", path, {}).threshold_confidence == 0.95
+
+
 def test_tail_fit_errors_name_the_statistic():
     with pytest.raises(ValueError, match="r2.step_huber: no finite"):
         fit_tail([np.array([np.nan])], 1e-3, name="r2.step_huber")

@@ -34,7 +34,7 @@ def test_paper_preset_is_the_library_default_and_its_toml() -> None:
 def test_build_with_config_sets_the_start_values(tmp_path: Path) -> None:
     proc = subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--dest", str(tmp_path),
                            "--only", "AirspeedDiagnoser", "--no-ssp", "--config",
-                           str(ROOT / "models" / "presets" / "paper.toml")],
+                           "models/presets/paper.toml"],  # relative to the working folder
                           capture_output=True, text=True, env=project_env(), cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
     starts = _starts(tmp_path / "AirspeedDiagnoser.fmu")

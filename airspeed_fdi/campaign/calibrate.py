@@ -96,6 +96,7 @@ def analyse_tail(results: list[dict[str, Any]], spec: CalibrateSpec) -> dict[str
     out: dict[str, Any] = {
         "design": "tail", "false_alarm_per_hour": spec.false_alarm_per_hour,
         "detectors_n": len(names), "per_detector_per_hour": rate, "p_block": p,
+        "threshold_confidence": spec.threshold_confidence,
         "block_s": BLOCK_S, "flights": len(flights),
         "hours": float(sum(f["hours"] for f in flights)),
         "hours_by_turbulence": {lv: float(sum(f["hours"] for f in flights
@@ -105,7 +106,7 @@ def analyse_tail(results: list[dict[str, Any]], spec: CalibrateSpec) -> dict[str
     for i, name in enumerate(names):
         per_flight = [f["maxima"][i] for f in flights]
         fit = fit_tail(per_flight, p, spec.tail_model, spec.tail_quantile, spec.bootstrap,
-                       seed=i, name=name)
+                       seed=i, name=name, confidence=spec.threshold_confidence)
         d = fit.to_dict()
         by_level = {}
         for lv in levels:
@@ -304,9 +305,12 @@ def tail_toml(base: Any, analysis: dict[str, Any], spec: CalibrateSpec) -> str:
             "hours": analysis["hours"], "hours_by_turbulence": analysis["hours_by_turbulence"],
             "seeds": analysis["seeds"],
             "detectors": {name: {"model": st["model"], "threshold": st["threshold"],
+                                 "point": st.get("point", st["threshold"]),
                                  "ci95": st["ci95"], "n_blocks": st["n_blocks"],
                                  "ks_D": st["ks"].get(st["model"], {}).get("D", math.nan)}
                           for name, st in stats.items()}}
+    if spec.threshold_confidence is not None:
+        prov["threshold_confidence"] = spec.threshold_confidence
     if "hold" in analysis:
         prov["hold"] = {"hold_fraction": changes["hold_fraction"],
                         "hold_blocks": analysis["hold"]["hold_blocks"],

@@ -308,10 +308,15 @@ def tail_report(analysis: dict[str, Any]) -> list[str]:
              f"{analysis['per_detector_per_hour']:.3g}/h each, i.e. a per-block exceedance "
              f"probability p = {analysis['p_block']:.3g} of the {analysis['block_s']:g}-s "
              "block maxima (return period "
-             f"{1 / analysis['p_block'] * analysis['block_s'] / 3600:.0f} h).", "",
-             "| statistic | model | threshold [95 % bootstrap] | GPD x_p (xi, KS D / p) | "
-             "Gumbel x_p (KS D / p) | largest block | blocks | above threshold by level "
-             "(in patches) |", "|---|---|---|---|---|---|---|---|"]
+             f"{1 / analysis['p_block'] * analysis['block_s'] / 3600:.0f} h).", ""]
+    conf = analysis.get("threshold_confidence")
+    if conf is not None:
+        lines += [f"Threshold: the {100 * conf:g} % quantile of each detector's bootstrap "
+                  "thresholds (a one-sided upper confidence bound on the level of its "
+                  "budget; never below the point estimate, given beside it).", ""]
+    lines += ["| statistic | model | threshold [95 % bootstrap] | point estimate | "
+              "GPD x_p (xi, KS D / p) | Gumbel x_p (KS D / p) | largest block | blocks | "
+              "above threshold by level (in patches) |", "|---|---|---|---|---|---|---|---|---|"]
     for name, st in analysis["statistics"].items():
         g = st["params"].get("gpd")
         gpd = (f"{st['thresholds']['gpd']:.4g} ({g['xi']:.3f}, {st['ks']['gpd']['D']:.3f} / "
@@ -323,9 +328,10 @@ def tail_report(analysis: dict[str, Any]) -> list[str]:
         above = ", ".join(f"{lv} {v['above_threshold']} ({v['above_in_patch']})"
                           for lv, v in st["by_turbulence"].items())
         lo, hi = st["ci95"]
+        point = st.get("point", st["threshold"])
         lines.append(f"| {name} | {st['model']} | **{st['threshold']:.4g}** [{_f(lo, '.4g')}, "
-                     f"{_f(hi, '.4g')}] | {gpd} | {gu} | {st['empirical_max']:.4g} | "
-                     f"{st['n_blocks']} | {above} |")
+                     f"{_f(hi, '.4g')}] | {point:.4g} | {gpd} | {gu} | "
+                     f"{st['empirical_max']:.4g} | {st['n_blocks']} | {above} |")
     lines += ["", "Model: the one whose conditional distribution above u (the GPD threshold, "
               "a high quantile of the block maxima) is nearer the blocks above u (KS "
               "distance; its p-value treats the fitted parameters as known, so it is "

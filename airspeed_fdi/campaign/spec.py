@@ -44,6 +44,11 @@ class CalibrateSpec:
     tail_model: str = "auto"  #: "auto" (the better fit), "gpd" or "gumbel"
     tail_quantile: float = 0.9  #: GPD threshold u = this quantile of the block maxima
     bootstrap: int = 200  #: bootstrap resamples (of whole flights) for the 95 % intervals
+    #: "tail" design: the threshold is this quantile of its bootstrap distribution (a
+    #: one-sided upper confidence bound: with this confidence the threshold is not below the
+    #: true level of the target rate, given the calibration flights); 0.5 would be about the
+    #: point estimate; None = the point estimate of the fit itself
+    threshold_confidence: float | None = None
     #: v2 (tail design): the estimators' hold level, as a fraction of the thresholds, is the
     #: quantile of the channels' fault-free 60-s block maxima (each over its thresholds)
     #: that leaves this fraction of blocks above it: 0.01 = a hold starts in at most 1 % of
@@ -161,6 +166,14 @@ def _validate(spec: Any, source: str) -> None:
                              "gumbel")
         if not 0.0 < spec.tail_quantile < 1.0:
             raise ValueError(f"{source}: tail_quantile must be in (0, 1)")
+        if spec.threshold_confidence is not None:
+            c = spec.threshold_confidence
+            if isinstance(c, bool) or not (isinstance(c, (int, float)) and 0.0 < c < 1.0):
+                raise ValueError(f"{source}: threshold_confidence must be in (0, 1), got "
+                                 f"{c!r}")
+            if spec.bootstrap < 20:
+                raise ValueError(f"{source}: threshold_confidence needs bootstrap >= 20 "
+                                 f"resamples, got {spec.bootstrap!r}")
         if not 0.0 < spec.hold_blocks < 1.0:
             raise ValueError(f"{source}: hold_blocks must be in (0, 1), got "
                              f"{spec.hold_blocks!r}")

@@ -21,7 +21,12 @@ takes the model with the smaller distance.  (Its p-value treats the fitted param
 known, so it is optimistic: a small p-value is a clear misfit, a large one no proof.)
 
 The threshold's 95 % interval is a bootstrap over whole flights (the blocks of one flight
-are dependent: patches last minutes), refitting the chosen model each time.
+are dependent: patches last minutes), refitting the chosen model each time.  With
+``confidence`` the threshold used is that quantile of the bootstrap distribution instead of
+the point estimate: a one-sided upper confidence bound on the level of the target rate (the
+point estimate of a tail fit to ~50 h of blocks, extrapolated to a return period of
+thousands of hours, is as likely too low as too high; too low is a false-alarm rate above
+its target).
 """
 
 from __future__ import annotations
@@ -101,12 +106,15 @@ class TailFit:
     thresholds: dict[str, float] = field(default_factory=dict)  #: model -> x_p
     ci95: tuple[float, float] = (math.nan, math.nan)
     empirical_max: float = math.nan
+    point: float = math.nan  #: the point estimate x_p of the chosen model
+    confidence: float | None = None  #: the bootstrap quantile taken as threshold, if any
 
     def to_dict(self) -> dict[str, Any]:
         return {"model": self.model, "threshold": self.threshold, "p_block": self.p_block,
                 "u": self.u, "zeta": self.zeta, "n_blocks": self.n_blocks,
                 "params": self.params, "ks": self.ks, "thresholds": self.thresholds,
-                "ci95": list(self.ci95), "empirical_max": self.empirical_max}
+                "ci95": list(self.ci95), "empirical_max": self.empirical_max,
+                "point": self.point, "confidence": self.confidence}
 
 
 def _ks(tail: np.ndarray, survival: Any, s_u: float) -> dict[str, float]:
@@ -158,13 +166,16 @@ def _choose(model: str, ks: dict[str, dict[str, float]], name: str) -> str:
 
 def fit_tail(maxima_per_flight: Sequence[np.ndarray], p_block: float, model: str = "auto",
              quantile: float = 0.9, bootstrap: int = 200, seed: int = 0,
-             name: str = "statistic") -> TailFit:
+             name: str = "statistic", confidence: float | None = None) -> TailFit:
     """Tail fit of pooled block maxima and the threshold exceeded with ``p_block``.
 
     ``maxima_per_flight``: each flight's block maxima (pooled over the flights: the
     mixture of their conditions, weighted by their blocks); ``model``: "auto", "gpd" or
     "gumbel"; ``quantile``: the GPD threshold u; ``bootstrap``: resamples of whole flights
-    for the 95 % interval (0: none); ``name`` names the statistic in errors.
+    for the 95 % interval (0: none); ``name`` names the statistic in errors;
+    ``confidence``: the threshold is this quantile of the bootstrap thresholds (never below
+    the point estimate), else the point estimate.  ValueError when ``confidence`` is given
+    and fewer than half the resamples (or fewer than 10) could be fitted.
     """
     if model not in ("auto", *MODELS):
         raise ValueError(f"{name}: tail model {model!r} is not auto, gpd or gumbel")
@@ -180,7 +191,8 @@ def fit_tail(maxima_per_flight: Sequence[np.ndarray], p_block: float, model: str
     chosen = _choose(model, ks, name)
     fit = TailFit(model=chosen, threshold=float(thresholds[chosen]), p_block=p_block, u=u,
                   zeta=zeta, n_blocks=int(m.size), params=params, ks=ks,
-                  thresholds=thresholds, empirical_max=float(m.max()))
+                  thresholds=thresholds, empirical_max=float(m.max()),
+                  point=float(thresholds[chosen]), confidence=confidence)
     if bootstrap > 0 and len(flights) >= 2:
         rng = np.random.default_rng(seed)
         draws = []
@@ -196,4 +208,10 @@ def fit_tail(maxima_per_flight: Sequence[np.ndarray], p_block: float, model: str
         if len(draws) >= max(10, bootstrap // 2):
             lo, hi = np.percentile(draws, [2.5, 97.5])
             fit.ci95 = (float(lo), float(hi))
+            if confidence is not None:
+                bound = float(np.percentile(draws, 100.0 * confidence))
+                fit.threshold = max(fit.point, bound)
+    if confidence is not None and not math.isfinite(fit.ci95[0]):
+        raise ValueError(f"{name}: threshold confidence {confidence:g} needs a bootstrap "
+                         f"of >= 2 flights with >= half of {bootstrap} resamples fitted")
     return fit
