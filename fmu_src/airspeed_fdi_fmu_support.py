@@ -354,7 +354,7 @@ class GuardedSlave:
             getter = self._getter(kind, key)
         if getter:
             try:
-                return list(map(convert, getter(self.__dict__)))
+                return [*map(convert, getter(self.__dict__))]
             except Exception:  # noqa: BLE001 - the general path below says what is wrong
                 pass
         names = self._names_by_type[kind]

@@ -380,7 +380,7 @@ class Fmu:
 
         def write(values: Sequence[Any]) -> None:
             for fn, vrs, n, buf, pick, conv, call, last in raw:
-                new = list(map(conv, pick(values)))
+                new = [*map(conv, pick(values))]
                 if only_changed:
                     if new == last[0]:
                         continue
