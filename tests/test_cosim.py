@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from conftest import ROOT
@@ -140,3 +142,27 @@ def test_writer_only_changed_skips_an_unchanged_type_only(passthrough_fmu):
         always(values)
         step(0.3, 0.1)
         assert read() == [1.0, 1]
+
+
+def test_fmu_extracts_what_this_process_reads(airframe_fmu, diagnoser_fmu):
+    """Fmu leaves out the FMU's bundled airspeed_fdi package and numba seed (this process
+    imported airspeed_fdi: the slave uses that one) and extracts everything else: the
+    binaries, the slave, its support module, the aircraft models, the diagnoser's start
+    values."""
+    import zipfile
+
+    from airspeed_fdi.cosim.fmu import Fmu
+
+    for path, needed in ((airframe_fmu, "resources/models"),
+                         (diagnoser_fmu, "resources/airspeed_fdi_diagnoser_defaults.toml")):
+        with zipfile.ZipFile(path) as zf:
+            names = [n for n in zf.namelist() if not n.endswith("/")]
+        with Fmu(path) as fmu:
+            folder = Path(fmu._unzip_dir)
+            got = {str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file()}
+            fmu.initialize()  # and it runs from that
+        skipped = {n for n in names if n.startswith(("resources/airspeed_fdi/",
+                                                     "resources/numba_seed/"))}
+        assert skipped and got == set(names) - skipped
+        assert any(n.startswith(needed) for n in got)
+        assert "resources/slavemodule.txt" in got and "modelDescription.xml" in got

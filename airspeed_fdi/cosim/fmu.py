@@ -120,6 +120,19 @@ def _finalize_pythonfmu(dll: Any) -> None:
     finalize()
 
 
+#: what an airspeed-fdi FMU bundles in resources/ that is never read in this process: its
+#: copy of the airspeed_fdi package (this process imported airspeed_fdi, so the slave's
+#: ``import airspeed_fdi`` gets that one: FMI_NOTES trap 2, checked by the slave against its
+#: modelDescription.xml) and the numba kernel seed (read by ``airspeed_fdi._numba_cache``
+#: beside the package that was imported).  Not extracting them (268 of ~290 files, 8.1 of
+#: 8.9 MB) takes 0.05-0.1 s off each instantiation and as much off removing the folder.
+_NOT_READ_HERE = ("resources/airspeed_fdi/", "resources/numba_seed/")
+
+
+def _read_in_this_process(name: str) -> bool:
+    return not name.startswith(_NOT_READ_HERE)
+
+
 def _group(kinds: Sequence[str]) -> dict[str, list[int]]:
     groups: dict[str, list[int]] = {}
     for i, kind in enumerate(kinds):
@@ -149,7 +162,7 @@ class Fmu:
         self.variables = {v.name: v for v in md.modelVariables}
         self.log: list[LogRecord] = []
         self.debug_logging = debug_logging
-        self._unzip_dir = extract(str(self.path))
+        self._unzip_dir = extract(str(self.path), include=_read_in_this_process)
         self._slave = FMU2Slave(guid=md.guid, unzipDirectory=self._unzip_dir,
                                 modelIdentifier=md.coSimulation.modelIdentifier,
                                 instanceName=self.name)
