@@ -800,8 +800,11 @@ void adf_reset(adf_state *s) {
     s->normal_time = s->alarm_time = s->confidence = 0.0;
     s->fired = 0;
     s->hist_head = 0; s->hist_count = 0;
-    s->course_has = s->course_count = s->course_head = 0;
+    s->course_has = 0;
     s->course_last = s->course_u = s->span_step = s->span_ramp = 0.0;
+    s->course_t = 0;
+    for (i = 0; i < 2; i++) s->course_max[i].head = s->course_max[i].size =
+        s->course_min[i].head = s->course_min[i].size = 0;
     s->onset[0] = s->onset[1] = s->onset[2] = 0;
     s->size[0] = s->size[1] = s->size[2] = 0.0;
     s->fault_sum[0] = s->fault_sum[1] = s->fault_sum[2] = s->fault_count = 0.0;
@@ -910,7 +913,6 @@ static int build_detectors(adf_state *s, double dt, char *msg, size_t len) {
     set_ray(s, 2, ADF_FAULT_GPS_WIND, -1.0, 0.0, 1.0);
     set_ray(s, 3, ADF_FAULT_PROPULSION, 0.0, -1.0, -1.0);
     s->hist_len = m_ramp + 2;  /* reaches before the oldest candidate onset */
-    s->course_len = m_ramp;    /* the longest window under the turn gate */
     s->dt0 = dt;
     s->built = 1;
     return ADF_OK;
@@ -984,13 +986,34 @@ static void recall(adf_state *s, int back) {  /* V2Channels.recall into the EKF 
 
 #define ADF_PI 3.141592653589793  /* math.pi */
 
-/* V2Channels.feed_course: the GPS course unwrapped (each change into (-pi, pi]) into the
- * turn gate's ring (newest at course_head), then the course spans over the step and the ramp
- * window (V2Channels.course_span) in one pass: max - min of the same values as the
- * reference, so the same gate decisions */
+/* the sliding extreme `q` over the newest `window` samples after sample number `t` of value
+ * `x` arrives; returns the extreme (the largest for `is_max`, else the smallest) */
+static double extreme_push(adf_extreme *q, double x, long long t, int window, int is_max) {
+    const int cap = ADF_MAX_GLR + 1;
+    int back;
+    while (q->size && t - q->t[q->head] >= window) {  /* left the window */
+        q->head = q->head + 1 == cap ? 0 : q->head + 1;
+        q->size--;
+    }
+    while (q->size) {  /* dominated by x: never the extreme again */
+        back = (q->head + q->size - 1) % cap;
+        if (is_max ? q->v[back] <= x : q->v[back] >= x) q->size--;
+        else break;
+    }
+    back = (q->head + q->size) % cap;
+    q->v[back] = x;
+    q->t[back] = t;
+    q->size++;
+    return q->v[q->head];
+}
+
+/* V2Channels.feed_course: the GPS course unwrapped (each change into (-pi, pi]), then the
+ * course spans over the step and the ramp window (V2Channels.course_span): max - min of the
+ * same values as the reference's scan of its ring (kept by sliding extremes: O(1) per sample
+ * instead of the scan, which was ~20 % of a step), so the same gate decisions */
 static void feed_course(adf_state *s, double psi) {
-    double u, lo, hi;
-    int i, k, n, n_step;
+    double u;
+    int w;
     if (!s->course_has) u = psi;
     else {
         double d = psi - s->course_last;
@@ -999,21 +1022,13 @@ static void feed_course(adf_state *s, double psi) {
         u = s->course_u + d;
     }
     s->course_last = psi; s->course_u = u; s->course_has = 1;
-    s->course_head = s->course_head == 0 ? s->course_len - 1 : s->course_head - 1;
-    s->course[s->course_head] = u;
-    if (s->course_count < s->course_len) s->course_count++;
-    n = s->ramp[0].window < s->course_count ? s->ramp[0].window : s->course_count;
-    n_step = s->step[0].window < s->course_count ? s->step[0].window : s->course_count;
-    lo = hi = u;
-    s->span_step = 0.0;
-    for (i = 0, k = s->course_head; i < n; i++) {
-        double x = s->course[k];
-        if (x < lo) lo = x;
-        if (x > hi) hi = x;
-        if (i == n_step - 1) s->span_step = hi - lo;
-        if (++k == s->course_len) k = 0;
-    }
-    s->span_ramp = hi - lo;
+    s->course_t++;
+    w = s->step[0].window;
+    s->span_step = extreme_push(&s->course_max[0], u, s->course_t, w, 1) -
+                   extreme_push(&s->course_min[0], u, s->course_t, w, 0);
+    w = s->ramp[0].window;
+    s->span_ramp = extreme_push(&s->course_max[1], u, s->course_t, w, 1) -
+                   extreme_push(&s->course_min[1], u, s->course_t, w, 0);
 }
 
 static void reject(adf_state *s, double dt, adf_outputs *out) {

@@ -18,13 +18,23 @@
 
 #include <stddef.h>
 
-#define ADF_VERSION 5           /* bump when adf_state changes layout (3: turn gate, 4: GLR
-                                   sums by base, 5: the turn gate's course ring) */
+#define ADF_VERSION 6           /* bump when adf_state changes layout (3: turn gate, 4: GLR
+                                   sums by base, 5: the turn gate's course ring, 6: its
+                                   sliding extremes) */
 #define ADF_MAX_GLR 2048        /* largest matched-GLR window [samples] */
 #define ADF_GLR_RING (ADF_MAX_GLR + 64)  /* room of a GLR's running sums */
 #define ADF_MAX_VD 1024         /* largest variance-drop window [tested samples] */
 #define ADF_MAX_SLOPE 1024      /* largest slope window (47) [samples] */
 #define ADF_MSG 256
+
+/* a sliding-window extreme (the max, or the min) of the newest `window` samples: the
+ * candidates in order of arrival, each dominating those after it (a monotone deque, ring of
+ * ADF_MAX_GLR + 1 entries): O(1) amortised per sample instead of a scan of the window */
+typedef struct {
+    double v[ADF_MAX_GLR + 1];
+    long long t[ADF_MAX_GLR + 1];  /* the sample's number */
+    int head, size;
+} adf_extreme;
 
 enum { ADF_FAULT_NONE = 0, ADF_FAULT_PITOT = 1, ADF_FAULT_GPS_WIND = 2,
        ADF_FAULT_PROPULSION = 3, ADF_FAULT_UNDETERMINED = 9 };
@@ -166,11 +176,13 @@ typedef struct {
      * roll-back at the alarm onset (V2Channels.remember / recall) */
     int hist_len, hist_head, hist_count;
     double hist[ADF_MAX_GLR + 2][3];
-    /* the turn gate (V2Channels.feed_course): unwrapped GPS course of the samples fed to
-     * R1/R3, a ring of the ramp window's length, newest at course_head */
-    double course[ADF_MAX_GLR], course_last, course_u;
+    /* the turn gate (V2Channels.feed_course): the unwrapped GPS course of the samples fed to
+     * R1/R3 and its sliding extremes over the step [0] and ramp [1] window */
+    double course_last, course_u;
     double span_step, span_ramp;  /* course span over the step / ramp window [rad] */
-    int course_has, course_count, course_len, course_head;
+    int course_has;
+    long long course_t;           /* samples fed to the turn gate */
+    adf_extreme course_max[2], course_min[2];
     double time, pending_dt;
     adf_outputs last;
 } adf_state;
