@@ -1,6 +1,6 @@
 """The native core's matched-GLR loop (adf_core.c ``glr_ages``): its scalar, SSE2 and
-run-time AVX2 versions (compiled with ``-DADF_SIMD=0/1/2``; 2 is the shipped one) give the
-same numbers bit for bit, and the running sums stay right across their relocation (every
+run-time AVX2 and AVX-512 versions (compiled with ``-DADF_SIMD=0/1/2/3``; 3 is the shipped
+one) give the same numbers bit for bit, and the running sums stay right across their relocation (every
 ADF_GLR_RING - window samples, which the reference flights never reach).
 
 Tolerances: between the versions none (equal bits: each lane does the scalar sums, and a
@@ -26,7 +26,9 @@ from native import core as nc  # noqa: E402
 from airspeed_fdi.config import DiagnoserConfig  # noqa: E402
 from airspeed_fdi.detectors import MatchedGLRParams, RampGLR, StepGLR  # noqa: E402
 
-LEVELS = (0, 1, 2)  #: ADF_SIMD: scalar, SSE2, SSE2 + AVX2 chosen by the CPU
+#: ADF_SIMD: scalar, SSE2, SSE2 + AVX2, SSE2 + AVX2 + AVX-512F (the last two chosen by the
+#: CPU at run time: on a CPU without AVX-512F level 3 runs level 2's code)
+LEVELS = (0, 1, 2, 3)
 AR = (0.4, 0.3)
 
 

@@ -262,13 +262,13 @@ double adf_slope_update(adf_slope *sl, double t, double r) {
 }
 
 /* ------------------------------------------------------------------ matched GLR */
-/* ADF_SIMD: the versions of the GLR loop compiled in (see glr_ages).  The run-time AVX2
- * choice only with GCC/clang on x86-64 Linux (the shipped binaries; elsewhere
- * __builtin_cpu_supports and 32-byte stack alignment are not always there): SSE2 on other
- * x86-64 systems, scalar on other processors. */
+/* ADF_SIMD: the versions of the GLR loop compiled in (see glr_ages).  The run-time AVX2 and
+ * AVX-512 choices only with GCC/clang on x86-64 Linux (the shipped binaries; elsewhere
+ * __builtin_cpu_supports and 32/64-byte stack alignment are not always there): SSE2 on
+ * other x86-64 systems, scalar on other processors. */
 #ifndef ADF_SIMD
 #if defined(__x86_64__) && defined(__GNUC__) && defined(__linux__)
-#define ADF_SIMD 2
+#define ADF_SIMD 3
 #elif defined(__SSE2__) || defined(_M_X64)
 #define ADF_SIMD 1
 #else
@@ -340,9 +340,10 @@ void adf_glr_reset(adf_glr *g) {
  * (np.argmax keeps the first maximum).
  *
  * Versions of one loop, chosen when compiled (ADF_SIMD: 0 scalar, 1 SSE2 = baseline x86-64,
- * 2 SSE2 and AVX2 chosen at run time by the CPU; default 2 with GCC/clang on x86-64 Linux,
- * else 1 or 0; -march is never needed).  Each lane does the scalar sums, no reassociation
- * and no fused multiply-add (the AVX2 version is compiled for "avx2", which has none); the
+ * 2 SSE2 and AVX2 chosen at run time by the CPU, 3 also AVX-512F; default 3 with GCC/clang
+ * on x86-64 Linux, else 1 or 0; -march is never needed).  Each lane does the scalar sums, no
+ * reassociation and no fused multiply-add (the AVX2 version is compiled for "avx2", which
+ * has none; the AVX-512 one under -ffp-contract=off, with separate multiplies and adds); the
  * lanes' maxima are exact values, so the maximum and its first age do not depend on the
  * order of comparison: every version gives the scalar numbers bit for bit
  * (tests/test_native_simd.py). */
@@ -455,9 +456,57 @@ static int glr_avx2(double *ADF_RESTRICT num, double *ADF_RESTRICT ls,
 }
 #endif
 
+#if ADF_SIMD >= 3
+/* eight lanes (AVX-512F: run only where the CPU has it); as glr_avx2, 16 ages a pass */
+__attribute__((target("avx512f")))
+static int glr_avx512(double *ADF_RESTRICT num, double *ADF_RESTRICT ls,
+                      const double *ADF_RESTRICT sig, const double *ADF_RESTRICT scale, int k,
+                      int hi, int off, double psi, double x, double *best, int *arg) {
+    const __m512d vpsi = _mm512_set1_pd(psi), vx = _mm512_set1_pd(x);
+    __m512d m = _mm512_set1_pd(-1.0), vb;
+    __m512d block[ADF_MAX_GLR / 16 + 1];
+    double b;
+    int lo = k, nb = 0, j;
+    for (; k + 16 <= hi; k += 16) {
+        const __m512d s0 = _mm512_loadu_pd(sig + k), s1 = _mm512_loadu_pd(sig + k + 8);
+        const __m512d n0 = _mm512_add_pd(_mm512_loadu_pd(num + k + off),
+                                         _mm512_mul_pd(vpsi, s0));
+        const __m512d n1 = _mm512_add_pd(_mm512_loadu_pd(num + k + 8 + off),
+                                         _mm512_mul_pd(vpsi, s1));
+        __m512d l;
+        _mm512_storeu_pd(num + k + off, n0);
+        _mm512_storeu_pd(num + k + 8 + off, n1);
+        _mm512_storeu_pd(ls + k + off, _mm512_add_pd(_mm512_loadu_pd(ls + k + off),
+                                                     _mm512_mul_pd(vx, s0)));
+        _mm512_storeu_pd(ls + k + 8 + off, _mm512_add_pd(_mm512_loadu_pd(ls + k + 8 + off),
+                                                         _mm512_mul_pd(vx, s1)));
+        l = _mm512_max_pd(
+            _mm512_mul_pd(_mm512_mul_pd(n0, n0), _mm512_loadu_pd(scale + k)),
+            _mm512_mul_pd(_mm512_mul_pd(n1, n1), _mm512_loadu_pd(scale + k + 8)));
+        block[nb++] = l;
+        m = _mm512_max_pd(l, m);
+    }
+    b = _mm512_reduce_max_pd(m);  /* the exact largest lane: order does not matter */
+    if (b > *best) {
+        vb = _mm512_set1_pd(b);
+        for (j = 0; !_mm512_cmp_pd_mask(block[j], vb, _CMP_EQ_OQ); j++)
+            continue;
+        for (j = lo + 16 * j;; j++)
+            if (num[j + off] * num[j + off] * scale[j] == b) break;
+        *best = b;
+        *arg = j;
+    }
+    return k;
+}
+#endif
+
 static void glr_ages(double *num, double *ls, const double *sig, const double *scale,
                      int lo, int hi, int off, double psi, double x, double *best, int *arg) {
     int k = lo;
+#if ADF_SIMD >= 3
+    if (hi - k >= 32 && __builtin_cpu_supports("avx512f"))
+        k = glr_avx512(num, ls, sig, scale, k, hi, off, psi, x, best, arg);
+#endif
 #if ADF_SIMD >= 2
     if (hi - k >= 16 && __builtin_cpu_supports("avx2"))
         k = glr_avx2(num, ls, sig, scale, k, hi, off, psi, x, best, arg);
