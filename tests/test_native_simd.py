@@ -1,7 +1,7 @@
 """The native core's matched-GLR loop (adf_core.c ``glr_ages``): its scalar, SSE2 and
 run-time AVX2 and AVX-512 versions (compiled with ``-DADF_SIMD=0/1/2/3``; 3 is the shipped
-one) give the same numbers bit for bit, and the running sums stay right across their relocation (every
-ADF_GLR_RING - window samples, which the reference flights never reach).
+one) give the same numbers bit for bit, and the running sums stay right across their
+relocation (every ADF_GLR_RING - window samples, which the reference flights never reach).
 
 Tolerances: between the versions none (equal bits: each lane does the scalar sums, and a
 maximum does not depend on the order of comparison); against the library as
