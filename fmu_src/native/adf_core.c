@@ -262,13 +262,13 @@ double adf_slope_update(adf_slope *sl, double t, double r) {
 }
 
 /* ------------------------------------------------------------------ matched GLR */
-/* ADF_SIMD: the versions of the GLR loop compiled in (see glr_ages).  The run-time AVX2
- * choice only with GCC/clang on x86-64 Linux (the shipped binaries; elsewhere
- * __builtin_cpu_supports and 32-byte stack alignment are not always there): SSE2 on other
- * x86-64 systems, scalar on other processors. */
+/* ADF_SIMD: the versions of the GLR loop compiled in (see glr_ages).  The run-time AVX2 and
+ * AVX-512 choices only with GCC/clang on x86-64 Linux (the shipped binaries; elsewhere
+ * __builtin_cpu_supports and 32/64-byte stack alignment are not always there): SSE2 on
+ * other x86-64 systems, scalar on other processors. */
 #ifndef ADF_SIMD
 #if defined(__x86_64__) && defined(__GNUC__) && defined(__linux__)
-#define ADF_SIMD 2
+#define ADF_SIMD 3
 #elif defined(__SSE2__) || defined(_M_X64)
 #define ADF_SIMD 1
 #else
@@ -340,9 +340,10 @@ void adf_glr_reset(adf_glr *g) {
  * (np.argmax keeps the first maximum).
  *
  * Versions of one loop, chosen when compiled (ADF_SIMD: 0 scalar, 1 SSE2 = baseline x86-64,
- * 2 SSE2 and AVX2 chosen at run time by the CPU; default 2 with GCC/clang on x86-64 Linux,
- * else 1 or 0; -march is never needed).  Each lane does the scalar sums, no reassociation
- * and no fused multiply-add (the AVX2 version is compiled for "avx2", which has none); the
+ * 2 SSE2 and AVX2 chosen at run time by the CPU, 3 also AVX-512F; default 3 with GCC/clang
+ * on x86-64 Linux, else 1 or 0; -march is never needed).  Each lane does the scalar sums, no
+ * reassociation and no fused multiply-add (the AVX2 version is compiled for "avx2", which
+ * has none; the AVX-512 one under -ffp-contract=off, with separate multiplies and adds); the
  * lanes' maxima are exact values, so the maximum and its first age do not depend on the
  * order of comparison: every version gives the scalar numbers bit for bit
  * (tests/test_native_simd.py). */
@@ -455,9 +456,57 @@ static int glr_avx2(double *ADF_RESTRICT num, double *ADF_RESTRICT ls,
 }
 #endif
 
+#if ADF_SIMD >= 3
+/* eight lanes (AVX-512F: run only where the CPU has it); as glr_avx2, 16 ages a pass */
+__attribute__((target("avx512f")))
+static int glr_avx512(double *ADF_RESTRICT num, double *ADF_RESTRICT ls,
+                      const double *ADF_RESTRICT sig, const double *ADF_RESTRICT scale, int k,
+                      int hi, int off, double psi, double x, double *best, int *arg) {
+    const __m512d vpsi = _mm512_set1_pd(psi), vx = _mm512_set1_pd(x);
+    __m512d m = _mm512_set1_pd(-1.0), vb;
+    __m512d block[ADF_MAX_GLR / 16 + 1];
+    double b;
+    int lo = k, nb = 0, j;
+    for (; k + 16 <= hi; k += 16) {
+        const __m512d s0 = _mm512_loadu_pd(sig + k), s1 = _mm512_loadu_pd(sig + k + 8);
+        const __m512d n0 = _mm512_add_pd(_mm512_loadu_pd(num + k + off),
+                                         _mm512_mul_pd(vpsi, s0));
+        const __m512d n1 = _mm512_add_pd(_mm512_loadu_pd(num + k + 8 + off),
+                                         _mm512_mul_pd(vpsi, s1));
+        __m512d l;
+        _mm512_storeu_pd(num + k + off, n0);
+        _mm512_storeu_pd(num + k + 8 + off, n1);
+        _mm512_storeu_pd(ls + k + off, _mm512_add_pd(_mm512_loadu_pd(ls + k + off),
+                                                     _mm512_mul_pd(vx, s0)));
+        _mm512_storeu_pd(ls + k + 8 + off, _mm512_add_pd(_mm512_loadu_pd(ls + k + 8 + off),
+                                                         _mm512_mul_pd(vx, s1)));
+        l = _mm512_max_pd(
+            _mm512_mul_pd(_mm512_mul_pd(n0, n0), _mm512_loadu_pd(scale + k)),
+            _mm512_mul_pd(_mm512_mul_pd(n1, n1), _mm512_loadu_pd(scale + k + 8)));
+        block[nb++] = l;
+        m = _mm512_max_pd(l, m);
+    }
+    b = _mm512_reduce_max_pd(m);  /* the exact largest lane: order does not matter */
+    if (b > *best) {
+        vb = _mm512_set1_pd(b);
+        for (j = 0; !_mm512_cmp_pd_mask(block[j], vb, _CMP_EQ_OQ); j++)
+            continue;
+        for (j = lo + 16 * j;; j++)
+            if (num[j + off] * num[j + off] * scale[j] == b) break;
+        *best = b;
+        *arg = j;
+    }
+    return k;
+}
+#endif
+
 static void glr_ages(double *num, double *ls, const double *sig, const double *scale,
                      int lo, int hi, int off, double psi, double x, double *best, int *arg) {
     int k = lo;
+#if ADF_SIMD >= 3
+    if (hi - k >= 32 && __builtin_cpu_supports("avx512f"))
+        k = glr_avx512(num, ls, sig, scale, k, hi, off, psi, x, best, arg);
+#endif
 #if ADF_SIMD >= 2
     if (hi - k >= 16 && __builtin_cpu_supports("avx2"))
         k = glr_avx2(num, ls, sig, scale, k, hi, off, psi, x, best, arg);
@@ -800,8 +849,11 @@ void adf_reset(adf_state *s) {
     s->normal_time = s->alarm_time = s->confidence = 0.0;
     s->fired = 0;
     s->hist_head = 0; s->hist_count = 0;
-    s->course_has = s->course_count = s->course_head = 0;
+    s->course_has = 0;
     s->course_last = s->course_u = s->span_step = s->span_ramp = 0.0;
+    s->course_t = 0;
+    for (i = 0; i < 2; i++) s->course_max[i].head = s->course_max[i].size =
+        s->course_min[i].head = s->course_min[i].size = 0;
     s->onset[0] = s->onset[1] = s->onset[2] = 0;
     s->size[0] = s->size[1] = s->size[2] = 0.0;
     s->fault_sum[0] = s->fault_sum[1] = s->fault_sum[2] = s->fault_count = 0.0;
@@ -910,7 +962,6 @@ static int build_detectors(adf_state *s, double dt, char *msg, size_t len) {
     set_ray(s, 2, ADF_FAULT_GPS_WIND, -1.0, 0.0, 1.0);
     set_ray(s, 3, ADF_FAULT_PROPULSION, 0.0, -1.0, -1.0);
     s->hist_len = m_ramp + 2;  /* reaches before the oldest candidate onset */
-    s->course_len = m_ramp;    /* the longest window under the turn gate */
     s->dt0 = dt;
     s->built = 1;
     return ADF_OK;
@@ -984,13 +1035,34 @@ static void recall(adf_state *s, int back) {  /* V2Channels.recall into the EKF 
 
 #define ADF_PI 3.141592653589793  /* math.pi */
 
-/* V2Channels.feed_course: the GPS course unwrapped (each change into (-pi, pi]) into the
- * turn gate's ring (newest at course_head), then the course spans over the step and the ramp
- * window (V2Channels.course_span) in one pass: max - min of the same values as the
- * reference, so the same gate decisions */
+/* the sliding extreme `q` over the newest `window` samples after sample number `t` of value
+ * `x` arrives; returns the extreme (the largest for `is_max`, else the smallest) */
+static double extreme_push(adf_extreme *q, double x, long long t, int window, int is_max) {
+    const int cap = ADF_MAX_GLR + 1;
+    int back;
+    while (q->size && t - q->t[q->head] >= window) {  /* left the window */
+        q->head = q->head + 1 == cap ? 0 : q->head + 1;
+        q->size--;
+    }
+    while (q->size) {  /* dominated by x: never the extreme again */
+        back = (q->head + q->size - 1) % cap;
+        if (is_max ? q->v[back] <= x : q->v[back] >= x) q->size--;
+        else break;
+    }
+    back = (q->head + q->size) % cap;
+    q->v[back] = x;
+    q->t[back] = t;
+    q->size++;
+    return q->v[q->head];
+}
+
+/* V2Channels.feed_course: the GPS course unwrapped (each change into (-pi, pi]), then the
+ * course spans over the step and the ramp window (V2Channels.course_span): max - min of the
+ * same values as the reference's scan of its ring (kept by sliding extremes: O(1) per sample
+ * instead of the scan, which was ~20 % of a step), so the same gate decisions */
 static void feed_course(adf_state *s, double psi) {
-    double u, lo, hi;
-    int i, k, n, n_step;
+    double u;
+    int w;
     if (!s->course_has) u = psi;
     else {
         double d = psi - s->course_last;
@@ -999,21 +1071,13 @@ static void feed_course(adf_state *s, double psi) {
         u = s->course_u + d;
     }
     s->course_last = psi; s->course_u = u; s->course_has = 1;
-    s->course_head = s->course_head == 0 ? s->course_len - 1 : s->course_head - 1;
-    s->course[s->course_head] = u;
-    if (s->course_count < s->course_len) s->course_count++;
-    n = s->ramp[0].window < s->course_count ? s->ramp[0].window : s->course_count;
-    n_step = s->step[0].window < s->course_count ? s->step[0].window : s->course_count;
-    lo = hi = u;
-    s->span_step = 0.0;
-    for (i = 0, k = s->course_head; i < n; i++) {
-        double x = s->course[k];
-        if (x < lo) lo = x;
-        if (x > hi) hi = x;
-        if (i == n_step - 1) s->span_step = hi - lo;
-        if (++k == s->course_len) k = 0;
-    }
-    s->span_ramp = hi - lo;
+    s->course_t++;
+    w = s->step[0].window;
+    s->span_step = extreme_push(&s->course_max[0], u, s->course_t, w, 1) -
+                   extreme_push(&s->course_min[0], u, s->course_t, w, 0);
+    w = s->ramp[0].window;
+    s->span_ramp = extreme_push(&s->course_max[1], u, s->course_t, w, 1) -
+                   extreme_push(&s->course_min[1], u, s->course_t, w, 0);
 }
 
 static void reject(adf_state *s, double dt, adf_outputs *out) {
