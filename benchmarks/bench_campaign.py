@@ -3,12 +3,16 @@
     .venv/bin/python benchmarks/bench_campaign.py [--hours 200] [--eff-hours 100]
         [--baseline-hours 50] [--report-hours 1000] [--repeats 3] [--engine-flights 2000]
         [--eff-repeats 2] [--split-hours 5] [--profiler-hours 10] [--skip-run]
+        [--split-baseline GIT_REF [--split-repeats 3]]
 
 (a part given 0 hours, or 0 flights, is skipped).
 
 1. *One flight's split*: plant, each scheme, baselines [s per flight hour], on the first
    flight of a process (imports, numba caches: what a worker pays once) and on the next
    ones of the mix (the steady cost per flight hour).
+   With ``--split-baseline REF`` (a commit of this repository) the split of the next flights
+   also runs in fresh processes of this checkout and of REF (``git archive``), alternating,
+   ``--split-repeats`` pairs: the CPU seconds per flight hour of each part, side by side.
 1b. *Engine cost*: ``--engine-flights`` flights that cost nothing (a real flight's canned
    summary) through the engine on 2 workers, one Dask task per flight vs batched: the
    per-flight cost of scheduling, transfer and storing, i.e. the engine's ceiling.
@@ -47,6 +51,8 @@ import math
 import os
 import shutil
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -292,6 +298,50 @@ def split(hours: float) -> None:
           + f"; CPU {cpu / fh:.3f}; {load()}")
 
 
+def split_pairs(ref: str, hours: float, repeats: int) -> None:
+    """The split (:func:`split`) of this checkout and of ``ref`` in alternating fresh
+    processes; prints each part's CPU seconds per flight hour for both, and the ratio."""
+    root = Path(__file__).resolve().parents[1]
+    with tempfile.TemporaryDirectory(prefix="bench-campaign-") as tmp:
+        src = Path(tmp) / "baseline_src"
+        src.mkdir()
+        archive = subprocess.run(["git", "-C", str(root), "archive", ref], capture_output=True)
+        if archive.returncode != 0:
+            raise SystemExit(f"--split-baseline {ref}: {archive.stderr.decode().strip()}")
+        subprocess.run(["tar", "-x", "-C", str(src)], input=archive.stdout, check=True)
+        sides = {"current": root, "baseline": src}
+        parts: dict[str, list[dict[str, float]]] = {k: [] for k in sides}
+        for r in range(repeats):
+            for side in (list(sides) if r % 2 == 0 else list(sides)[::-1]):
+                cmd = [sys.executable, str(sides[side] / "benchmarks" / "bench_campaign.py"),
+                       "--hours", "0", "--eff-hours", "0", "--baseline-hours", "0",
+                       "--report-hours", "0", "--engine-flights", "0", "--profiler-hours",
+                       "0", "--split-hours", str(hours)]
+                env = dict(os.environ, PYTHONPATH=str(sides[side]))
+                out = subprocess.run(cmd, capture_output=True, text=True, env=env,
+                                     check=True).stdout
+                line = next(ln for ln in out.splitlines() if ln.startswith("next "))
+                body = line.split("]: ", 1)[1]
+                values = {}
+                for item in body.replace(";", ",").split(","):
+                    key, _, value = item.strip().partition(" ")
+                    try:
+                        values[key] = float(value.split()[0])
+                    except (ValueError, IndexError):
+                        continue
+                parts[side].append(values)
+    print(f"split, this checkout vs {ref}, {repeats} alternating pairs of fresh processes "
+          f"[s per flight hour]:")
+    for key in parts["current"][0]:
+        if not all(key in p for side in parts.values() for p in side):
+            continue
+        cur = [p[key] for p in parts["current"]]
+        base = [p[key] for p in parts["baseline"]]
+        ratio = [b / c for b, c in zip(base, cur, strict=True) if c > 0]
+        print(f"  {key:>10}: {span(cur)} vs {span(base)}"
+              + (f"; speed-up {min(ratio):.2f}-{max(ratio):.2f}x" if ratio else ""))
+
+
 _SUMMARY: dict[str, Any] = {}
 
 
@@ -336,6 +386,9 @@ def main() -> None:
                    help="repeats of the 1- and 2-worker efficiency runs (alternating order)")
     p.add_argument("--split-hours", type=float, default=5.0,
                    help="flight hours of the mix flown in-process for the split")
+    p.add_argument("--split-baseline", metavar="GIT_REF",
+                   help="also the split of this revision, in alternating fresh processes")
+    p.add_argument("--split-repeats", type=int, default=3)
     p.add_argument("--profiler-hours", type=float, default=10.0,
                    help="flight hours of each profiler on/off run (0: skip)")
     p.add_argument("--skip-run", action="store_true", help="only the report benchmark")
@@ -345,6 +398,8 @@ def main() -> None:
     run_sections = not args.skip_run
     if run_sections and args.split_hours > 0:
         split(args.split_hours)
+        if args.split_baseline:
+            split_pairs(args.split_baseline, args.split_hours, args.split_repeats)
     if run_sections and args.hours > 0:
         _, tasks = campaign_tasks(args.hours)
         fh = sum(t.hours for t in tasks)
