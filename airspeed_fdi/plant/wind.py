@@ -117,22 +117,31 @@ def dryden_scales(level: str, altitude_m: float) -> tuple[float, float, float, f
     return (su * FT, sv * FT, sw * FT, lu * FT, lv * FT, lw * FT)
 
 
-def dryden_transfer_functions(sigmas: tuple[float, float, float],
-                              lengths: tuple[float, float, float], airspeed: float) -> list:
-    """The three continuous Dryden filters H_u, H_v, H_w as ``control.TransferFunction``."""
-    import control
-
+def dryden_polynomials(sigmas: tuple[float, float, float],
+                       lengths: tuple[float, float, float], airspeed: float
+                       ) -> list[tuple[list[float], list[float]]]:
+    """The three continuous Dryden filters H_u, H_v, H_w (MIL-HDBK-1797) as (numerator,
+    denominator) coefficients in s, highest power first: H_u = sigma_u sqrt(2 L_u / (pi V))
+    / (L_u/V s + 1), H_v,w = k (2 sqrt(3) T s + 1) / (2 T s + 1)^2 with T = L/V,
+    k = sigma sqrt(2 L / (pi V))."""
     su, sv, sw = sigmas
     lu, lv, lw = lengths
     v = airspeed
-    hu = control.tf([su * math.sqrt(2 * lu / (math.pi * v))], [lu / v, 1.0])
-
-    def lateral(s: float, ell: float):
+    out = [([su * math.sqrt(2 * lu / (math.pi * v))], [lu / v, 1.0])]
+    for s, ell in ((sv, lv), (sw, lw)):
         t = ell / v
         k = s * math.sqrt(2 * ell / (math.pi * v))
-        return control.tf([k * 2 * math.sqrt(3) * t, k], [4 * t * t, 4 * t, 1.0])
+        out.append(([k * 2 * math.sqrt(3) * t, k], [4 * t * t, 4 * t, 1.0]))
+    return out
 
-    return [hu, lateral(sv, lv), lateral(sw, lw)]
+
+def dryden_transfer_functions(sigmas: tuple[float, float, float],
+                              lengths: tuple[float, float, float], airspeed: float) -> list:
+    """The three continuous Dryden filters H_u, H_v, H_w as ``control.TransferFunction``
+    (:func:`dryden_polynomials`)."""
+    import control
+
+    return [control.tf(num, den) for num, den in dryden_polynomials(sigmas, lengths, airspeed)]
 
 
 def dryden_psd(omega: np.ndarray, sigma: float, length: float, airspeed: float,
@@ -175,16 +184,8 @@ def dryden_zoh(sigmas: tuple[float, float, float], lengths: tuple[float, float, 
     initialisation; scipy.signal is imported already."""
     from scipy.signal import cont2discrete
 
-    su, sv, sw = sigmas
-    lu, lv, lw = lengths
-    v = airspeed
-    polynomials = [([su * math.sqrt(2 * lu / (math.pi * v))], [lu / v, 1.0])]
-    for s, ell in ((sv, lv), (sw, lw)):
-        t = ell / v
-        k = s * math.sqrt(2 * ell / (math.pi * v))
-        polynomials.append(([k * 2 * math.sqrt(3) * t, k], [4 * t * t, 4 * t, 1.0]))
     out = []
-    for num, den in polynomials:
+    for num, den in dryden_polynomials(sigmas, lengths, airspeed):
         numd, dend, _ = cont2discrete(
             (_leading_zeros_stripped(np.array(num, dtype=float)),
              _leading_zeros_stripped(np.array(den, dtype=float))), dt, method="zoh")
