@@ -18,7 +18,6 @@ from typing import NamedTuple
 
 import numpy as np
 from scipy.optimize import brentq
-from scipy.stats import norm
 
 SECONDS_PER_HOUR = 3600.0
 CONDITIONS = ("worst", "mean")
@@ -122,6 +121,8 @@ def weibull_fit_ci(samples: object, level: float = 0.99) -> WeibullFitCI:
     level = _probability(level, "level")
     x = _positive_samples(samples)
     b, k = weibull_fit(x)
+    from scipy.stats import norm  # here: scipy.stats takes 0.4 s to import
+
     cov = np.linalg.inv(_weibull_observed_info(x, b, k))
     zq = float(norm.ppf(0.5 + 0.5 * level))
     se_logb = math.sqrt(cov[0, 0]) / b  # delta method: var(log b) = var(b) / b^2

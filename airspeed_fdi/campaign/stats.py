@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 from scipy.ndimage import maximum_filter1d
-from scipy.stats import beta, chi2
 
 from airspeed_fdi.faults import rising_edges  # noqa: F401 - re-exported (the old home)
 
@@ -45,6 +44,8 @@ def episode_maxima(x: np.ndarray, mask: np.ndarray | None = None,
 def poisson_rate_ci(count: int, exposure: float, level: float = 0.95) -> tuple[float, float,
                                                                                float]:
     """Rate ``count / exposure`` with its exact (Garwood) two-sided interval."""
+    from scipy.stats import chi2  # here: a worker flying flights never needs scipy.stats
+
     if exposure <= 0.0:
         return math.nan, math.nan, math.nan
     a = 1.0 - level
@@ -55,6 +56,8 @@ def poisson_rate_ci(count: int, exposure: float, level: float = 0.95) -> tuple[f
 
 def binomial_ci(k: int, n: int, level: float = 0.95) -> tuple[float, float, float]:
     """Proportion ``k / n`` with its exact (Clopper-Pearson) two-sided interval."""
+    from scipy.stats import beta
+
     if n == 0:
         return math.nan, math.nan, math.nan
     a = 1.0 - level
@@ -111,6 +114,8 @@ def wilson_ci(k: int, n: int, level: float = 0.95) -> tuple[float, float, float]
 def poisson_upper(count: int, exposure: float, level: float = 0.95) -> float:
     """One-sided upper ``level`` bound of a Poisson rate: chi2(level, 2k + 2) / 2 / exposure
     (3.0 / exposure for no event at 95 %, the rule of three)."""
+    from scipy.stats import chi2
+
     if exposure <= 0.0:
         return math.nan
     return float(chi2.ppf(level, 2 * count + 2)) / 2 / exposure
