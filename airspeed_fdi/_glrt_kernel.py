@@ -116,6 +116,22 @@ if AVAILABLE:
         return s if s > 0.0 else 1.0
 
     @njit
+    def _times_in_range(prod, expo, t):  # noqa: ANN001, ANN202
+        """(prod, expo) times t, with prod 2^expo the running product: a term or a product
+        outside 1e-100..1e100 gives its exponent to expo (frexp: exact), so the product of
+        any number of finite positive terms stays in range."""
+        if not 1e-100 <= t <= 1e100:
+            m, e = math.frexp(t)
+            t = m
+            expo += e
+        prod *= t
+        if not 1e-100 <= prod <= 1e100:
+            m, e = math.frexp(prod)
+            prod = m
+            expo += e
+        return prod, expo
+
+    @njit
     def _ll_value(m, e):  # noqa: ANN001, ANN202
         """(40) from the product form of the passes: -log(m 2^e)."""
         return -(math.log(m) + (e * LN2_HI + e * LN2_LO))
@@ -159,15 +175,7 @@ if AVAILABLE:
             d = z[i] - p
             u = d * inv_b
             t = b + d * u  # (beta^2 + d^2) / beta, in [1e-150, 2e151]
-            if not 1e-100 <= t <= 1e100:
-                m, e = math.frexp(t)
-                t = m
-                expo += e
-            prod *= t
-            if not 1e-100 <= prod <= 1e100:
-                m, e = math.frexp(prod)
-                prod = m
-                expo += e
+            prod, expo = _times_in_range(prod, expo, t)
             w = 1.0 / (1.0 + u * u)
             w2 = w * w
             s_uw += u * w
@@ -342,15 +350,7 @@ if AVAILABLE:
             x = z[i]
             xu = x * inv_b
             t = b + x * xu  # (beta^2 + x^2) / beta
-            if not 1e-100 <= t <= 1e100:
-                m, e = math.frexp(t)
-                t = m
-                expo += e
-            prod *= t
-            if not 1e-100 <= prod <= 1e100:
-                m, e = math.frexp(prod)
-                prod = m
-                expo += e
+            prod, expo = _times_in_range(prod, expo, t)
             u2 = xu * xu
             w = 1.0 / (1.0 + u2)
             s_w += w
@@ -598,15 +598,7 @@ if AVAILABLE:
             for i in range(n):
                 d = z[i] - p
                 t = (b02 + z[i] * z[i]) / (b2 + d * d)
-                if not 1e-100 <= t <= 1e100:
-                    m, e = math.frexp(t)
-                    t = m
-                    expo += e
-                prod *= t
-                if not 1e-100 <= prod <= 1e100:
-                    m, e = math.frexp(prod)
-                    prod = m
-                    expo += e
+                prod, expo = _times_in_range(prod, expo, t)
             m, e = math.frexp(prod)
             expo += e
             acc += math.log(m) + (expo * LN2_HI + expo * LN2_LO)
