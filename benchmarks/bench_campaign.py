@@ -67,6 +67,9 @@ from airspeed_fdi.campaign.spec import load_spec, spec_dict
 from airspeed_fdi.campaign.tasks import FAULT_CLASS, FlightTask, scheme_pairs
 from airspeed_fdi.config import DiagnoserConfig
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _revision import export_revision  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
 FULL = ROOT / "models" / "campaigns" / "full.toml"
 OURS = ROOT / "models" / "diagnoser_banshee.toml"
@@ -303,12 +306,7 @@ def split_pairs(ref: str, hours: float, repeats: int) -> None:
     processes; prints each part's CPU seconds per flight hour for both, and the ratio."""
     root = Path(__file__).resolve().parents[1]
     with tempfile.TemporaryDirectory(prefix="bench-campaign-") as tmp:
-        src = Path(tmp) / "baseline_src"
-        src.mkdir()
-        archive = subprocess.run(["git", "-C", str(root), "archive", ref], capture_output=True)
-        if archive.returncode != 0:
-            raise SystemExit(f"--split-baseline {ref}: {archive.stderr.decode().strip()}")
-        subprocess.run(["tar", "-x", "-C", str(src)], input=archive.stdout, check=True)
+        src = export_revision(ref, Path(tmp) / "baseline_src", "--split-baseline")
         sides = {"current": root, "baseline": src}
         parts: dict[str, list[dict[str, float]]] = {k: [] for k in sides}
         for r in range(repeats):

@@ -46,6 +46,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from _revision import export_revision  # noqa: E402
 from bench_glrt import naive_log_glr  # noqa: E402
 
 from airspeed_fdi import Diagnoser, DiagnoserConfig  # noqa: E402
@@ -141,12 +142,7 @@ def baseline_pairs(ref: str, trace: dict[str, np.ndarray], repeats: int) -> dict
     root = Path(__file__).resolve().parents[1]
     with tempfile.TemporaryDirectory(prefix="bench-diagnoser-") as tmp:
         work = Path(tmp)
-        src = work / "baseline_src"
-        src.mkdir()
-        archive = subprocess.run(["git", "-C", str(root), "archive", ref], capture_output=True)
-        if archive.returncode != 0:
-            raise SystemExit(f"--baseline {ref}: {archive.stderr.decode().strip()}")
-        subprocess.run(["tar", "-x", "-C", str(src)], input=archive.stdout, check=True)
+        src = export_revision(ref, work / "baseline_src")
         np.savez(work / "trace.npz", **trace)
         sides = {"current": root, "baseline": src}
         cpu: dict[str, list[float]] = {k: [] for k in sides}

@@ -47,6 +47,9 @@ from airspeed_fdi.check import read_csv  # noqa: E402
 from airspeed_fdi.cosim.fmu import Fmu  # noqa: E402
 from airspeed_fdi.signals import INPUT_NAMES, OUTPUT_NAMES  # noqa: E402
 
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from _revision import export_revision  # noqa: E402
+
 TRACE = ROOT / "tests" / "reference" / "pitot_step_in.csv"
 
 
@@ -258,11 +261,7 @@ def build_revision(rev: str, dest: Path,
                    names: tuple[str, ...] = ("AirspeedDiagnoser",)) -> Path:
     """The FMUs ``names`` built from git revision ``rev`` (the baseline) into ``dest``;
     returns the diagnoser's path."""
-    src = dest / "src"
-    src.mkdir(parents=True)
-    archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev], capture_output=True,
-                             check=True).stdout
-    subprocess.run(["tar", "-x", "-C", str(src)], input=archive, check=True)
+    src = export_revision(rev, dest / "src", "--baseline-rev")
     subprocess.run([sys.executable, str(src / "build_fmu.py"), "--dest", str(dest), "--no-ssp",
                     "--only", *names], check=True, capture_output=True,
                    cwd=str(src), env={**os.environ, "PYTHONPATH": str(src)})

@@ -47,8 +47,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "fmu_src"))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import numpy as np  # noqa: E402
+from _revision import export_revision  # noqa: E402
 from native import build as nb  # noqa: E402
 from native import core as nc  # noqa: E402
 from native.drive import REAL_INPUTS, FmuDriver  # noqa: E402
@@ -129,12 +131,7 @@ def host_rate(exe: Path, fmu: Path, steps: int, work: Path,
 
 def build_baseline(ref: str, work: Path) -> tuple[Path, Path, Path]:
     """The native FMUs (FMI 2.0, 3.0) and libadf_core.so of commit ``ref``."""
-    src = work / "baseline_src"
-    src.mkdir()
-    archive = subprocess.run(["git", "-C", str(ROOT), "archive", ref], capture_output=True)
-    if archive.returncode != 0:
-        raise SystemExit(f"--baseline {ref}: {archive.stderr.decode().strip()}")
-    subprocess.run(["tar", "-x", "-C", str(src)], input=archive.stdout, check=True)
+    src = export_revision(ref, work / "baseline_src")
     dest = work / "baseline"
     proc = subprocess.run([sys.executable, str(src / "build_fmu.py"), "--only", *nb.KINDS,
                            "--dest", str(dest), "--no-ssp"], capture_output=True, text=True)
