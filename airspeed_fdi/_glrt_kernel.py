@@ -456,6 +456,25 @@ if AVAILABLE:
             a[r] = v
 
     @njit
+    def _pow2_scale(m):  # noqa: ANN001, ANN202
+        """The reference's power-of-two scale of a window whose largest |x| is ``m``: the
+        power of two at or below m (1 for m = 0), so the scaled window lies in (-2, 2)."""
+        return 1.0 if m == 0.0 else math.ldexp(1.0, math.frexp(m)[1] - 1)
+
+    @njit
+    def _divide_into(src, n, scale, dst):  # noqa: ANN001, ANN202
+        """``dst[:n] = src[:n] / scale`` for a power of two ``scale``: as a multiplication by
+        1 / scale where that is a double (the same correctly rounded quotients), else by
+        division."""
+        if scale >= 1e-300:
+            inv = 1.0 / scale
+            for i in range(n):
+                dst[i] = src[i] * inv
+        else:
+            for i in range(n):
+                dst[i] = src[i] / scale
+
+    @njit
     def glrt_update_into(buf, n, x0_prev, beta_prev, refit, z, a):  # noqa: ANN001, ANN202
         """:func:`glrt_update` with caller-provided scratch arrays ``z``, ``a`` of >= n floats
         (the scaled window and its sorted copy): no allocation per update."""
@@ -466,10 +485,8 @@ if AVAILABLE:
             m = max(m, abs(buf[i]))
             xmin = min(xmin, buf[i])
             xmax = max(xmax, buf[i])
-        scale = 1.0 if m == 0.0 else math.ldexp(1.0, math.frexp(m)[1] - 1)
-        inv = 1.0 / scale if scale >= 1e-300 else 0.0  # exact: a power of two
-        for i in range(n):
-            z[i] = buf[i] * inv if inv != 0.0 else buf[i] / scale
+        scale = _pow2_scale(m)
+        _divide_into(buf, n, scale, z)
         _sort_into(z, n, a)
         return _update_scaled(z, a, n, scale, xmin, xmax, x0_prev, beta_prev, refit)
 
@@ -513,17 +530,9 @@ if AVAILABLE:
         N^2 sort."""
         xmin = srt[0]
         xmax = srt[n - 1]
-        m = max(abs(xmin), abs(xmax))
-        scale = 1.0 if m == 0.0 else math.ldexp(1.0, math.frexp(m)[1] - 1)
-        if scale >= 1e-300:  # 1 / scale is an exact power of two: the same quotients
-            inv = 1.0 / scale
-            for i in range(n):
-                z[i] = buf[i] * inv
-                a[i] = srt[i] * inv
-        else:
-            for i in range(n):
-                z[i] = buf[i] / scale
-                a[i] = srt[i] / scale
+        scale = _pow2_scale(max(abs(xmin), abs(xmax)))
+        _divide_into(buf, n, scale, z)
+        _divide_into(srt, n, scale, a)
         return _update_scaled(z, a, n, scale, xmin, xmax, x0_prev, beta_prev, refit)
 
     @njit
