@@ -606,20 +606,12 @@ if AVAILABLE:
         return best
 
     @njit
-    def _r4(q1, q1_dot, q2, q2_dot):  # noqa: ANN001, ANN202
-        """(48) on the residuals and slopes over their axes: the larger of q^2 + q_dot^2 on
-        R1 and R2, squares as products (as :meth:`DecisionLogic.r4`)."""
-        a = q1 * q1 + q1_dot * q1_dot
-        b = q2 * q2 + q2_dot * q2_dot
-        return a if a > b else b
-
-    @njit
     def decide(f, s, p, g1, g2, g3, r1, r1_dot, r2, r2_dot, dt, o1, o2, o3):  # noqa: ANN001, ANN202
         """:meth:`DecisionLogic.update` (hold, alarm, isolation, (48) return to normal) on the
         logic segment; returns R4."""
         # (48) R4 = (R/R^t)^2 + (dR/dR^t)^2, the larger on R1 and R2
-        r4 = _r4(r1 / p[PD_R_AXIS], r1_dot / p[PD_RDOT_AXIS], r2 / p[PD_R_AXIS],
-                 r2_dot / p[PD_RDOT_AXIS])
+        r4 = _v2_kernel.r4_ellipse(r1 / p[PD_R_AXIS], r1_dot / p[PD_RDOT_AXIS],
+                                   r2 / p[PD_R_AXIS], r2_dot / p[PD_RDOT_AXIS])
         direction = p[PD_ISO_DIRECTION] != 0.0
         if s[DS_ALARM] == 0:
             # Section VIII: hold each estimator at hold_fraction * gamma_i.

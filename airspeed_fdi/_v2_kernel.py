@@ -330,17 +330,23 @@ if AVAILABLE:
             f[VF_CONF] = conf
 
     @njit
+    def r4_ellipse(q1, q1_dot, q2, q2_dot):  # noqa: ANN001, ANN202
+        """(48) on the residuals and slopes over their axes: the larger of q^2 + q_dot^2 on
+        R1 and R2, squares as products (as :meth:`DecisionLogic.r4`; the paper scheme's
+        kernel uses it too)."""
+        a = q1 * q1 + q1_dot * q1_dot
+        b = q2 * q2 + q2_dot * q2_dot
+        return a if a > b else b
+
+    @njit
     def decide_v2(f, s, p, g1, g2, g3, gc, r1, r1_dot, r2, r2_dot, dt, s0, s1, s2, a1, a2,  # noqa: ANN001, ANN202
                   a3):
         """:meth:`RayDecisionLogic.update` on the v2 segments (``s0..s2``: this sample's
         residuals R1..R3, ``a1..a3``: the channels' onsets) -> (R4 (48), roll-back
         samples)."""
         rollback = 0
-        q1, q1_dot = r1 / p[VP_R_AXIS], r1_dot / p[VP_RDOT_AXIS]  # (48), squares as products
-        q2, q2_dot = r2 / p[VP_R_AXIS], r2_dot / p[VP_RDOT_AXIS]
-        a = q1 * q1 + q1_dot * q1_dot
-        b = q2 * q2 + q2_dot * q2_dot
-        r4 = a if a > b else b
+        r4 = r4_ellipse(r1 / p[VP_R_AXIS], r1_dot / p[VP_RDOT_AXIS], r2 / p[VP_R_AXIS],
+                        r2_dot / p[VP_RDOT_AXIS])
         if s[VS_ALARM] == 0:
             hold_ekf = g1 >= p[VP_HOLD]
             hold_obs = g2 >= p[VP_HOLD + 1]
