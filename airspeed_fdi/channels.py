@@ -235,7 +235,7 @@ _CHANNEL_KEYS = ("residual", "whitening", "threshold", "sigma", "detectors")
 #: here because that module imports the detectors, which this registry must not need)
 V2_TABLE_DETECTORS: dict[str, tuple[str, ...]] = {
     "r1": ("step_huber", "ramp_huber", "step_kf"),
-    "r2": ("step_huber", "ramp_huber", "step_kf"),
+    "r2": ("step_huber", "ramp_huber", "step_kf", "jump"),
     "r3": ("step_huber", "ramp_huber"),
     "clog": ("variance_drop",),
 }

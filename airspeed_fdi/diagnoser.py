@@ -478,7 +478,7 @@ class Diagnoser:
             live = gps_valid or not needs_gps  # a GPS channel without GPS keeps its state
             x = value(sample) if live else 0.0
             if feed and live:
-                v2.feed_residual(j, white.update(x))
+                v2.feed_residual(j, white.update(x), x)
             slopes.append(slope.update(self._time, x) if live else 0.0)
             r.append(x)
             levels.append(slope.level)

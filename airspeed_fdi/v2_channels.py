@@ -40,6 +40,8 @@ from airspeed_fdi.detectors import (
     GustIntensity,
     GustIntensityParams,
     MatchedGLRParams,
+    PersistentJump,
+    PersistentJumpParams,
     RampGLR,
     StepGLR,
     VarianceDrop,
@@ -51,11 +53,13 @@ from airspeed_fdi.detectors import (
 #: residual channels and the clog channel, with their detectors, in output order
 V2_DETECTORS: dict[str, tuple[str, ...]] = {
     "r1": ("step_huber", "ramp_huber", "step_kf"),
-    "r2": ("step_huber", "ramp_huber", "step_kf"),
+    "r2": ("step_huber", "ramp_huber", "step_kf", "jump"),
     "r3": ("step_huber", "ramp_huber"),
     "clog": ("variance_drop",),
 }
 RESIDUAL_CHANNELS = ("r1", "r2", "r3")
+#: largest persist / reference span of the persistent jump [samples] (the C core's buffer)
+MAX_JUMP_SAMPLES = 64
 #: detectors under the turn gate (``v2_turn_gate_rad``): the long-window GLRs of the
 #: channels that depend on the wind estimate.  On a straight leg a wind-estimate error
 #: along the track is absorbed (pitot bias and along-track wind are indistinguishable
@@ -68,7 +72,10 @@ TURN_GATED = {("r1", "step_huber"), ("r1", "ramp_huber"), ("r3", "step_huber"),
               ("r3", "ramp_huber")}
 #: the detector kinds of a residual channel: "step" (size b), "ramp" (size rate x age)
 STEP, RAMP = 0, 1
-_KINDS = {"step_huber": STEP, "ramp_huber": RAMP, "step_kf": STEP}
+_KINDS = {"step_huber": STEP, "ramp_huber": RAMP, "step_kf": STEP, "jump": STEP}
+#: detectors fed the channel's raw residual instead of its whitened innovation (a step's
+#: onset is a jump of the residual; whitening spreads it over the AR signature)
+RAW_INPUT = frozenset({"jump"})
 
 
 def threshold_field(channel: str, detector: str) -> str:
@@ -109,6 +116,11 @@ def check_v2_config(config: Any) -> None:
         n = _samples(config, name)
         if n < 3:
             raise ValueError(f"{where}.{name}: the window must hold at least 3 samples of "
+                             f"v2_sample_time = {config.v2_sample_time:g} s, got {n}")
+    for name in ("v2_jump_persist_s", "v2_jump_reference_s"):
+        n = _samples(config, name)
+        if not 1 <= n <= MAX_JUMP_SAMPLES:
+            raise ValueError(f"{where}.{name}: must be 1 to {MAX_JUMP_SAMPLES} samples of "
                              f"v2_sample_time = {config.v2_sample_time:g} s, got {n}")
     if config.v2_gust_tau_s < config.v2_sample_time:
         raise ValueError(f"{where}.v2_gust_tau_s: must be at least one sample "
@@ -152,6 +164,7 @@ class V2Design:
     clog: VarianceDropParams
     rays: tuple[tuple[int, tuple[float, float, float]], ...]
     turn_gate: float  #: course span [rad] above which the TURN_GATED detectors are ignored
+    jump: tuple[int, int] = (3, 3)  #: persistent jump: (persist, reference) [samples]
 
 
 def v2_design(config: Any) -> V2Design:
@@ -174,11 +187,17 @@ def v2_design(config: Any) -> V2Design:
         difference=True)
     return V2Design(_samples(config, "v2_step_window_s"), _samples(config, "v2_ramp_window_s"),
                     (k1, k2), whitening, sigmas, thresholds, gust, clog,
-                    signature_rays(k1, k2), float(config.v2_turn_gate_rad))
+                    signature_rays(k1, k2), float(config.v2_turn_gate_rad),
+                    (_samples(config, "v2_jump_persist_s"),
+                     _samples(config, "v2_jump_reference_s")))
 
 
-def _detector(config: Any, design: V2Design, j: int, name: str) -> StepGLR | RampGLR:
+def _detector(config: Any, design: V2Design, j: int, name: str
+              ) -> StepGLR | RampGLR | PersistentJump:
     ar, sigma = design.whitening[j], design.sigmas[j]
+    if name == "jump":
+        return PersistentJump(PersistentJumpParams(persist=design.jump[0],
+                                                   reference=design.jump[1], sigma=sigma))
     if name == "ramp_huber":
         return RampGLR(MatchedGLRParams(window=design.ramp_window, sigma=sigma, ar=ar,
                                         robust="huber", huber_c=config.v2_huber_c))
@@ -208,6 +227,8 @@ class V2Channels:
                                for j, ch in enumerate(RESIDUAL_CHANNELS))
         self.kinds = tuple(tuple(_KINDS[name] for name in V2_DETECTORS[ch])
                            for ch in RESIDUAL_CHANNELS)
+        self.raw_input = tuple(tuple(name in RAW_INPUT for name in V2_DETECTORS[ch])
+                               for ch in RESIDUAL_CHANNELS)
         #: per detector: its window [samples] if under the turn gate, else 0
         self.gate_windows = tuple(tuple(det.params.window if (ch, name) in TURN_GATED else 0
                                         for det, name in zip(dets, V2_DETECTORS[ch],
@@ -277,10 +298,11 @@ class V2Channels:
     def _gated(self, window: int) -> bool:
         return window > 0 and self.course_span(window) > self.design.turn_gate
 
-    def feed_residual(self, j: int, e: float) -> None:
-        """Channel ``j`` (0..2): one whitened residual sample [m/s] to each detector."""
-        for det in self.detectors[j]:
-            det.update(e)
+    def feed_residual(self, j: int, e: float, r: float) -> None:
+        """Channel ``j`` (0..2): one sample to each detector [m/s]: the whitened residual
+        ``e``, or the raw residual ``r`` to the detectors of :data:`RAW_INPUT`."""
+        for det, raw in zip(self.detectors[j], self.raw_input[j], strict=True):
+            det.update(r if raw else e)
 
     def feed_clog(self, v_pitot: float, v_gps: float) -> None:
         self.clog.set_reference(v_gps)

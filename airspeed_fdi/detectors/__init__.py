@@ -13,7 +13,8 @@ Every detector follows one contract, so that a residual channel can hold any of 
 * plain floats and small numpy arrays: the objects pickle and deep-copy with their state.
 
 Modules: :mod:`.step_glr` (additive step, unknown size and onset, through AR whitening),
-:mod:`.ramp_glr` (additive ramp), :mod:`.variance_drop` (a clogging pitot stops seeing the
+:mod:`.ramp_glr` (additive ramp), :mod:`.persistent_jump` (a step's onset that
+neither a gust nor a noise spike makes), :mod:`.variance_drop` (a clogging pitot stops seeing the
 gusts), :mod:`.gust_intensity` (on-line gust intensity, a floating-threshold factor).
 """
 
@@ -24,15 +25,17 @@ from airspeed_fdi.detectors.matched_glr import (
     kalman_innovation_signature,
     whiten_signature,
 )
+from airspeed_fdi.detectors.persistent_jump import PersistentJump, PersistentJumpParams
 from airspeed_fdi.detectors.ramp_glr import RampGLR, ramp_signature
 from airspeed_fdi.detectors.step_glr import StepGLR, step_signature
 from airspeed_fdi.detectors.variance_drop import VarianceDrop, VarianceDropParams
 
 #: detector name -> class (the registry a channel configuration refers to)
-DETECTORS = {cls.name: cls for cls in (StepGLR, RampGLR, VarianceDrop, GustIntensity)}
+DETECTORS = {cls.name: cls for cls in (StepGLR, RampGLR, VarianceDrop, GustIntensity,
+                                       PersistentJump)}
 
 __all__ = [
     "DETECTORS", "GustIntensity", "GustIntensityParams", "MatchedGLR", "MatchedGLRParams",
-    "RampGLR", "StepGLR", "VarianceDrop", "VarianceDropParams", "kalman_innovation_signature",
+    "PersistentJump", "PersistentJumpParams", "RampGLR", "StepGLR", "VarianceDrop", "VarianceDropParams", "kalman_innovation_signature",
     "ramp_signature", "step_signature", "whiten_signature",
 ]
