@@ -27,6 +27,8 @@ from airspeed_fdi.detectors import (  # noqa: E402
     GustIntensity,
     GustIntensityParams,
     MatchedGLRParams,
+    PersistentJump,
+    PersistentJumpParams,
     RampGLR,
     StepGLR,
     VarianceDrop,
@@ -209,6 +211,69 @@ def test_matched_glr(core: nc.NativeCore, seed: int, shape: str, robust: str,
         assert close(a, b, rel=1e-11)
         assert c.onset == py.onset
         assert close(c.estimate, py.estimate, rel=1e-11, abs_=1e-12)
+
+
+def jump_trace(rng: np.random.Generator, span: int, sigma: float) -> np.ndarray:
+    """Gaussian noise of std sigma with heavy-tailed spikes (one sample each), a slow drift
+    and three steps of 8-15 sigma of either sign, ``span + 50`` samples apart (each step
+    alone in the detector's window of ``span`` samples)."""
+    gap = span + 50
+    n = 4 * gap
+    x = sigma * (rng.normal(0.0, 1.0, n) + np.cumsum(rng.normal(0.0, 0.02, n)))
+    spikes = rng.integers(0, n, n // 20)
+    x[spikes] += 3.0 * sigma * rng.standard_cauchy(spikes.size)
+    for k in (1, 2, 3):
+        x[k * gap:] += rng.choice([-1.0, 1.0]) * rng.uniform(8.0, 15.0) * sigma
+    return x
+
+
+@settings(max_examples=30)
+@given(st.integers(0, 2**32 - 1), st.integers(1, nc.MAX_JUMP), st.integers(1, nc.MAX_JUMP),
+       st.floats(0.05, 2.0))
+def test_persistent_jump(core: nc.NativeCore, seed: int, persist: int, reference: int,
+                         sigma: float) -> None:
+    """PersistentJump: statistic, estimate and onset at every sample, through spikes and
+    steps, for every persist / reference span the core takes; reset forgets every sample."""
+    rng = np.random.default_rng(seed)
+    py = PersistentJump(PersistentJumpParams(persist=persist, reference=reference,
+                                             sigma=sigma))
+    c = nc.Jump()
+    assert core.lib.adf_jump_init(C.byref(c), persist, reference, sigma) == 0
+    assert (c.persist, c.reference, c.sigma) == (persist, reference, sigma)
+    xs = jump_trace(rng, persist + reference, sigma)
+    for rerun in range(2):
+        fired = 0
+        for x in xs:
+            a = py.update(float(x))
+            b = core.lib.adf_jump_update(C.byref(c), float(x))
+            assert close(a, b) and close(c.statistic, py.statistic)
+            assert close(c.estimate, py.estimate)
+            assert (c.onset, c.count) == (py.onset, py.count)
+            fired += a > 8.0  # 4 sigma held for `persist` samples
+        assert fired > 0, "the trace's steps must move the statistic"
+        py.reset()
+        core.lib.adf_jump_reset(C.byref(c))
+        assert (c.count, c.onset, c.statistic, c.estimate) == (0, 0, 0.0, 0.0)
+
+
+def test_persistent_jump_closed_form(core: nc.NativeCore) -> None:
+    """A step of 2 after a flat level: J = 2 / sigma once p samples hold it, onset p - 1;
+    a one-sample spike never passes (the minimum over the p newest); a non-finite sample
+    is not fed (the library refuses it: ValueError)."""
+    c = nc.Jump()
+    assert core.lib.adf_jump_init(C.byref(c), 3, 4, 0.5) == 0
+    for x in (1.0,) * 6 + (25.0,):  # the spike enters the p newest
+        assert core.lib.adf_jump_update(C.byref(c), x) == 0.0
+    for x in (1.0,) * 7 + (3.0,) * 3:
+        stat = core.lib.adf_jump_update(C.byref(c), x)
+    assert stat == 0.5 * 4.0 ** 2 and c.estimate == 2.0 and c.onset == 2
+    core.lib.adf_jump_update(C.byref(c), math.nan)
+    assert c.statistic == stat and c.count == 7
+    with pytest.raises(ValueError, match="PersistentJump: sample must be a finite number"):
+        PersistentJump().update(math.nan)
+    for bad in ((0, 3, 1.0), (3, 0, 1.0), (nc.MAX_JUMP + 1, 3, 1.0), (3, nc.MAX_JUMP + 1, 1.0),
+                (3, 3, 0.0)):
+        assert core.lib.adf_jump_init(C.byref(c), *bad) == -1, bad
 
 
 def test_huber_information(core: nc.NativeCore) -> None:

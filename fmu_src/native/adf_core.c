@@ -550,6 +550,52 @@ double adf_glr_update(adf_glr *g, double x) {
     return g->statistic;
 }
 
+/* ------------------------------------------------------------------ persistent jump */
+/* PersistentJump: the p newest samples of the raw residual against the mean of the n before
+ * them (Basseville & Nikiforov 1993, 2.4; the window's minimum for its mean, so that one
+ * outlier cannot pass). */
+int adf_jump_init(adf_jump *j, int persist, int reference, double sigma) {
+    if (persist < 1 || persist > ADF_MAX_JUMP || reference < 1 || reference > ADF_MAX_JUMP ||
+        !(sigma > 0.0))
+        return -1;
+    memset(j, 0, sizeof *j);
+    j->persist = persist; j->reference = reference; j->sigma = sigma;
+    return 0;
+}
+
+void adf_jump_reset(adf_jump *j) {
+    memset(j->window, 0, sizeof j->window);
+    j->count = 0; j->onset = 0; j->statistic = 0.0; j->estimate = 0.0;
+}
+
+/* PersistentJump.update: one sample x [m/s] -> statistic [nats] (0 before p + n samples):
+ *   ref = mean of the n oldest, up = min over the p newest of (x - ref), down = min of
+ *   (ref - x); J = max(up, down) / sigma; statistic J^2 / 2 for J > 0, estimate +up or
+ *   -down.  A non-finite x is not fed (the library refuses it). */
+double adf_jump_update(adf_jump *j, double x) {
+    const int n = j->reference, m = j->persist + j->reference;
+    double ref = 0.0, up = INFINITY, down = INFINITY, size, jump;
+    int i;
+    if (!isfinite(x)) return j->statistic;
+    memmove(j->window, j->window + 1, (size_t)(m - 1) * sizeof *j->window);
+    j->window[m - 1] = x;
+    j->count = j->count + 1 < m ? j->count + 1 : m;
+    if (j->count < m) return j->statistic;
+    for (i = 0; i < n; i++) ref += j->window[i];  /* in time order, as the library */
+    ref /= n;
+    for (i = n; i < m; i++) {
+        double d = j->window[i] - ref;
+        if (d < up) up = d;        /* min(up, d) */
+        if (-d < down) down = -d;  /* min(down, -d) */
+    }
+    size = up >= down ? up : -down;
+    jump = (down > up ? down : up) / j->sigma;  /* max(up, down) */
+    j->statistic = jump > 0.0 ? 0.5 * jump * jump : 0.0;
+    j->estimate = jump > 0.0 ? size : 0.0;
+    j->onset = j->persist - 1;
+    return j->statistic;
+}
+
 /* ------------------------------------------------------------------ gust intensity */
 void adf_gust_init(adf_gust *g, double tau, double sigma_ref, double clip, int difference) {
     memset(g, 0, sizeof *g);
@@ -724,6 +770,7 @@ void adf_config_default(adf_config *c) {
     c->clog_max_window_s = 120.0; c->thr_clog = 50.0;
     c->gamma_clog = 1.0; c->v2_sample_time = 0.1; c->alarm_rule = ADF_RULE_ANY;
     c->min_cos = 0.9;
+    c->v2_jump_persist_s = 0.3; c->v2_jump_reference_s = 0.3; c->thr_jump = 40.0;
 }
 
 #define CHECK(cond, name, value, what)                                                    \
@@ -808,6 +855,22 @@ int adf_config_check(const adf_config *c, char *msg, size_t len) {
     CHECK(c->thr_clog > 0.0, "threshold_clog_variance_drop", c->thr_clog, "> 0");
     CHECK(c->gamma_clog > 0.0, "gamma_clog", c->gamma_clog, "> 0");
     CHECK(c->v2_sample_time > 0.0, "v2_sample_time", c->v2_sample_time, "> 0");
+    CHECK(c->v2_jump_persist_s > 0.0, "v2_jump_persist_s", c->v2_jump_persist_s, "> 0");
+    CHECK(c->v2_jump_reference_s > 0.0, "v2_jump_reference_s", c->v2_jump_reference_s,
+          "> 0");
+    CHECK(c->thr_jump > 0.0, "threshold_r2_jump", c->thr_jump, "> 0");
+    for (i = 0; i < 2; i++) {  /* v2_channels.check_v2_config: 1..MAX_JUMP_SAMPLES samples */
+        const double span = i == 0 ? c->v2_jump_persist_s : c->v2_jump_reference_s;
+        const double n = nearbyint(span / c->v2_sample_time);
+        if (!(n >= 1.0 && n <= ADF_MAX_JUMP)) {
+            if (msg && len)
+                snprintf(msg, len, "DiagnoserConfig.%s: must be 1 to %d samples of "
+                         "v2_sample_time = %g s, got %.0f",
+                         i == 0 ? "v2_jump_persist_s" : "v2_jump_reference_s", ADF_MAX_JUMP,
+                         c->v2_sample_time, n);
+            return ADF_BAD_CONFIG;
+        }
+    }
     if (c->alarm_rule < ADF_RULE_PAPER || c->alarm_rule > ADF_RULE_ANY)
         return fail(msg, len, "DiagnoserConfig.%s: must be paper, two_of_three or any "
                     "(code %g)", "alarm_rule", (double)c->alarm_rule);
@@ -883,6 +946,7 @@ int adf_retune(adf_state *s, const adf_config *cfg, char *msg, size_t len) {
     memcpy(s->cfg.thr_ramp_huber, cfg->thr_ramp_huber, sizeof cfg->thr_ramp_huber);
     memcpy(s->cfg.thr_step_kf, cfg->thr_step_kf, sizeof cfg->thr_step_kf);
     s->cfg.thr_clog = cfg->thr_clog;
+    s->cfg.thr_jump = cfg->thr_jump;
     return ADF_OK;
 }
 
@@ -945,6 +1009,14 @@ static int build_detectors(adf_state *s, double dt, char *msg, size_t len) {
                               "(K = %g)", i + 1, s->gain_k[i]);
             return ADF_BAD_CONFIG;
         }
+    }
+    if (adf_jump_init(&s->jump, samples(c->v2_jump_persist_s, dt),
+                      samples(c->v2_jump_reference_s, dt), c->sigma[1]) != 0) {
+        if (msg) snprintf(msg, len, "v2_jump_persist_s / v2_jump_reference_s: %d and %d "
+                          "samples at dt = %g s; the native core takes 1..%d",
+                          samples(c->v2_jump_persist_s, dt),
+                          samples(c->v2_jump_reference_s, dt), dt, ADF_MAX_JUMP);
+        return ADF_BAD_CONFIG;
     }
     adf_gust_init(&s->gust, c->v2_gust_tau_s / dt, c->v2_gust_p_ref, c->v2_gust_clip, 1);
     if (!(s->gain_k[0] > 0.0 && s->gain_k[1] <= 1.0)) {
@@ -1157,6 +1229,7 @@ int adf_step(adf_state *s, const adf_inputs *in, double dt, adf_outputs *out, ch
             adf_glr_update(&s->step[i], w);
             adf_glr_update(&s->ramp[i], w);
             if (i < 2) adf_glr_update(&s->step_kf[i], w);
+            if (i == 1) adf_jump_update(&s->jump, x[i]);  /* the raw residual */
         }
         sl[i] = live ? adf_slope_update(&s->slope[i], s->time, x[i]) : 0.0;
         lv[i] = s->slope[i].level;
@@ -1180,6 +1253,10 @@ int adf_step(adf_state *s, const adf_inputs *in, double dt, adf_outputs *out, ch
         if (i < 2) {
             v = s->step_kf[i].statistic / factor / c->thr_step_kf[i];
             if (v > gi) { gi = v; size = s->step_kf[i].estimate; onset = s->step_kf[i].onset; }
+        }
+        if (i == 1) {  /* the persistent jump (a step: its size, its onset; not gated) */
+            v = s->jump.statistic / factor / c->thr_jump;
+            if (v > gi) { gi = v; size = s->jump.estimate; onset = s->jump.onset; }
         }
         g[i] = gi;
         s->size[i] = size;
@@ -1295,6 +1372,7 @@ static const field_entry FIELDS[] = {
     F(clog_ratio), F(clog_block_s), F(clog_min_window_s), F(clog_max_window_s),
     FN("threshold_clog_variance_drop", thr_clog), F(gamma_clog), F(v2_sample_time),
     {"alarm_rule", offsetof(adf_config, alarm_rule), 1},
+    F(v2_jump_persist_s), F(v2_jump_reference_s), FN("threshold_r2_jump", thr_jump),
 };
 #undef F
 #undef FN

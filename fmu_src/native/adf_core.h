@@ -10,21 +10,23 @@
  * The numpy library (airspeed_fdi/) is the reference; every function below names the
  * library function or class it mirrors and the paper's equations.  The paper's Cauchy GLRT
  * (39)-(42) is NOT implemented here: the native core runs the v2 detectors (matched Huber
- * step/ramp GLRs, innovation-signature step GLR, gust-intensity floating threshold,
- * variance-drop clog channel).
+ * step/ramp GLRs, innovation-signature step GLR, persistent jump on R2, gust-intensity
+ * floating threshold, variance-drop clog channel).
  */
 #ifndef ADF_CORE_H
 #define ADF_CORE_H
 
 #include <stddef.h>
 
-#define ADF_VERSION 6           /* bump when adf_state changes layout (3: turn gate, 4: GLR
+#define ADF_VERSION 7           /* bump when adf_state changes layout (3: turn gate, 4: GLR
                                    sums by base, 5: the turn gate's course ring, 6: its
-                                   sliding extremes) */
+                                   sliding extremes, 7: the persistent jump on R2) */
 #define ADF_MAX_GLR 2048        /* largest matched-GLR window [samples] */
 #define ADF_GLR_RING (ADF_MAX_GLR + 64)  /* room of a GLR's running sums */
 #define ADF_MAX_VD 1024         /* largest variance-drop window [tested samples] */
 #define ADF_MAX_SLOPE 1024      /* largest slope window (47) [samples] */
+#define ADF_MAX_JUMP 64         /* largest persist / reference span of the persistent jump
+                                   [samples] (v2_channels.MAX_JUMP_SAMPLES) */
 #define ADF_MSG 256
 
 /* a sliding-window extreme (the max, or the min) of the newest `window` samples: the
@@ -79,6 +81,9 @@ typedef struct {
     double v2_sample_time;      /* [s] windows -> samples, K2 = L dt */
     int alarm_rule;             /* ADF_RULE_* */
     double min_cos;             /* isolation: undetermined below this |cos| */
+    /* persistent jump on R2 (airspeed_fdi.detectors.persistent_jump) */
+    double v2_jump_persist_s, v2_jump_reference_s;  /* p, n [s] */
+    double thr_jump;            /* threshold_r2_jump [nats] */
 } adf_config;
 
 /* ------------------------------------------------------------------ components */
@@ -115,6 +120,12 @@ typedef struct {  /* airspeed_fdi.detectors.matched_glr.MatchedGLR (step/ramp/ex
     double sig[ADF_MAX_GLR], den[ADF_MAX_GLR], scale[ADF_MAX_GLR];  /* by age */
     double num[ADF_GLR_RING], ls[ADF_GLR_RING];  /* running sums by onset */
 } adf_glr;
+
+typedef struct {  /* airspeed_fdi.detectors.persistent_jump.PersistentJump */
+    int persist, reference, count, onset;  /* p, n [samples]; samples held (<= p + n) */
+    double sigma, statistic, estimate;
+    double window[2 * ADF_MAX_JUMP];       /* the newest p + n samples, oldest first */
+} adf_jump;
 
 typedef struct {  /* airspeed_fdi.detectors.gust_intensity.GustIntensity */
     double tau, sigma_ref, clip, power, last, statistic, estimate;
@@ -162,6 +173,7 @@ typedef struct {
     adf_whitener white[3];
     adf_slope slope[3];
     adf_glr step[3], ramp[3], step_kf[2];
+    adf_jump jump;               /* on R2's raw residual (v2_channels.RAW_INPUT) */
     adf_gust gust;
     adf_vdrop clog;
     adf_gates gates;
@@ -198,7 +210,7 @@ int adf_config_check(const adf_config *cfg, char *msg, size_t len);
 int adf_init(adf_state *s, const adf_config *cfg, char *msg, size_t len);
 void adf_reset(adf_state *s);
 /* Change the tunable fields (gamma1..3, gamma_clog, hold_fraction, the v2 detector
- * thresholds) between steps. */
+ * thresholds, threshold_r2_jump included) between steps. */
 int adf_retune(adf_state *s, const adf_config *cfg, char *msg, size_t len);
 /* One telemetry sample over dt seconds; out receives the record.  ADF_BAD_DT (nothing
  * changed) when dt is not positive and finite or differs from the sizing step too much. */
@@ -232,6 +244,10 @@ int adf_glr_init(adf_glr *g, int window, double sigma, const double ar[2], int r
                  double huber_c, int shape, const double *sig);
 double adf_glr_update(adf_glr *g, double x);
 void adf_glr_reset(adf_glr *g);
+/* returns 0, or -1 when persist or reference is outside 1..ADF_MAX_JUMP or sigma <= 0 */
+int adf_jump_init(adf_jump *j, int persist, int reference, double sigma);
+void adf_jump_reset(adf_jump *j);
+double adf_jump_update(adf_jump *j, double x);
 void adf_gust_init(adf_gust *g, double tau, double sigma_ref, double clip, int difference);
 double adf_gust_update(adf_gust *g, double x);
 double adf_gust_factor(const adf_gust *g);

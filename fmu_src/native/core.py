@@ -18,7 +18,7 @@ HERE = Path(__file__).resolve().parent
 CORE_SOURCES = (HERE / "adf_core.c",)
 CORE_HEADERS = (HERE / "adf_core.h",)
 OPT_FLAGS = ("-O2", "-ffp-contract=off")  #: as build.OPT_FLAGS (the shipped FMUs)
-MAX_GLR, MAX_VD, MAX_SLOPE = 2048, 1024, 1024
+MAX_GLR, MAX_VD, MAX_SLOPE, MAX_JUMP = 2048, 1024, 1024, 64
 GLR_RING = MAX_GLR + 64  #: adf_core.h ADF_GLR_RING
 D = C.c_double
 I = C.c_int  # noqa: E741 - the C type
@@ -53,6 +53,12 @@ class Glr(C.Structure):
         [(n, D) for n in ("sigma", "huber_c", "statistic", "estimate")] + \
         [(n, D * MAX_GLR) for n in ("sig", "den", "scale")] + \
         [(n, D * GLR_RING) for n in ("num", "ls")]
+
+
+class Jump(C.Structure):
+    _fields_ = [(n, I) for n in ("persist", "reference", "count", "onset")] + \
+        [(n, D) for n in ("sigma", "statistic", "estimate")] + \
+        [("window", D * (2 * MAX_JUMP))]
 
 
 class Gust(C.Structure):
@@ -130,6 +136,9 @@ class NativeCore:
             "adf_slope_update": (D, [P(Slope), D, D]),
             "adf_glr_init": (I, [P(Glr), I, D, P(D), I, D, I, P(D)]),
             "adf_glr_update": (D, [P(Glr), D]),
+            "adf_jump_init": (I, [P(Jump), I, I, D]),
+            "adf_jump_reset": (None, [P(Jump)]),
+            "adf_jump_update": (D, [P(Jump), D]),
             "adf_gust_init": (None, [P(Gust), D, D, D, I]),
             "adf_gust_update": (D, [P(Gust), D]),
             "adf_gust_factor": (D, [P(Gust)]),
