@@ -241,7 +241,7 @@ def test_persistent_jump(core: nc.NativeCore, seed: int, persist: int, reference
     assert core.lib.adf_jump_init(C.byref(c), persist, reference, sigma) == 0
     assert (c.persist, c.reference, c.sigma) == (persist, reference, sigma)
     xs = jump_trace(rng, persist + reference, sigma)
-    for rerun in range(2):
+    for _ in range(2):  # fresh, then after reset
         fired = 0
         for x in xs:
             a = py.update(float(x))

@@ -76,6 +76,86 @@ def test_reference_flights(core: nc.NativeCore, flight: str, engine: str) -> Non
             np.testing.assert_array_equal(trace[name], want[name])
 
 
+#: the persistent jump's threshold low enough that it leads R2 at the pitot step (and still
+#: above its fault-free level on these flights, ~8 nats)
+JUMP_LEADING = 10.0
+
+
+def read_flight(flight: str) -> dict[str, np.ndarray]:
+    data = read_csv(ROOT / "tests" / "reference" / f"{flight}_in.csv")
+    return {k: np.asarray(data[k]) for k in INPUT_NAMES}
+
+
+@pytest.mark.parametrize("engine", ["auto", "reference"])
+def test_pitot_step_with_the_persistent_jump_leading(core: nc.NativeCore, engine: str) -> None:
+    """r2.jump fires and is R2's strongest detector at the step: g2, fault_size_r2 (its
+    size) and the roll-back at the alarm (its onset) come from it, in C as in Python."""
+    config = CONFIG.replace(threshold_r2_jump=JUMP_LEADING)
+    tel = read_flight("pitot_step")
+    want = compare(core, config, tel, "pitot_step, jump leading", engine)
+    out, stats = Diagnoser(config, engine=engine).run_with_statistics(tel, DT)
+    np.testing.assert_array_equal(out["g2"], want["g2"])
+    jump = stats["r2.jump"] / JUMP_LEADING
+    led = np.flatnonzero((jump >= 1.0) & (out["g2"] == jump))
+    # a jump is seen for p + n samples after the onset, the first p - 1 of them too early
+    assert led.size >= 2, "the jump must fire and lead R2"
+    first = int(np.argmax(want["alarm"]))
+    assert first == led[0] and want["fault_code"][first] == 1  # it raises the pitot alarm
+    late = Diagnoser(config.replace(threshold_r2_jump=1e9), engine=engine).run(tel, DT)
+    assert np.argmax(late["alarm"]) > first + 10  # without it the alarm comes later
+
+
+def test_threshold_r2_jump_retuned_mid_flight(core: nc.NativeCore) -> None:
+    """threshold_r2_jump is tunable: lowered 10 s before the step, in the library
+    (Diagnoser.set_thresholds) and in the core (adf_retune, as the FMUs do), the same record
+    from then on, and not the record without the change."""
+    tel = read_flight("pitot_step")
+    k = 1900
+    head = {name: col[:k] for name, col in tel.items()}
+    tail = {name: col[k:] for name, col in tel.items()}
+    py = Diagnoser(CONFIG)
+    py.run(head, DT)
+    py.set_thresholds(CONFIG.replace(threshold_r2_jump=JUMP_LEADING))
+    want = py.run(tail, DT)
+    native = nc.NativeDiagnoser(core, nc.core_values(core, CONFIG))
+    for i in range(k):
+        native.step(*(float(tel[name][i]) for name in INPUT_NAMES[:-1]),
+                    bool(tel["gps_valid"][i]), DT)
+    with pytest.raises(ValueError, match="DiagnoserConfig.threshold_r2_jump: must be > 0"):
+        native.retune({"threshold_r2_jump": 0.0})
+    native.retune({"threshold_r2_jump": JUMP_LEADING})
+    got = native.run(tail, DT)
+    for name in OUTPUT_NAMES:
+        if want[name].dtype.kind == "f":
+            np.testing.assert_allclose(got[name], want[name], rtol=REL, atol=ABS,
+                                       err_msg=name)
+        else:
+            np.testing.assert_array_equal(got[name], want[name], err_msg=name)
+    untuned = Diagnoser(CONFIG).run(tel, DT)
+    assert not np.array_equal(want["g2"], untuned["g2"][k:])
+
+
+@pytest.mark.parametrize("field, value", [
+    ("v2_jump_persist_s", 6.5), ("v2_jump_persist_s", 0.04), ("v2_jump_reference_s", 6.46),
+    ("v2_jump_reference_s", 0.0), ("threshold_r2_jump", -1.0)])
+def test_persistent_jump_fields_refused_as_by_the_library(core: nc.NativeCore, field: str,
+                                                         value: float) -> None:
+    """Spans outside 1..64 samples and non-positive values: the library's message naming
+    the field (the span's word for word; the bounds' as the core writes them, "> 0")."""
+    with pytest.raises(ValueError) as want:
+        Diagnoser(CONFIG.replace(**{field: value}))
+    values = {**nc.core_values(core, CONFIG), field: value}
+    with pytest.raises(ValueError, match=f"^DiagnoserConfig.{field}: must be ") as got:
+        nc.NativeDiagnoser(core, values)
+    if "samples" in str(want.value):
+        assert str(got.value) == str(want.value)
+    else:
+        assert str(want.value).startswith(str(got.value).split(", got")[0])
+    ok = {**values, field: 6.4 if field != "threshold_r2_jump" else 1e-3}  # 64 samples
+    nc.NativeDiagnoser(core, ok)
+    Diagnoser(CONFIG.replace(**{field: ok[field]}))
+
+
 #: the preset as calibrated: Huber c 3, its hold level and the turn gate on
 PRESET = DiagnoserConfig.from_toml(ROOT / "models" / "presets" / "v2_banshee.toml")
 

@@ -122,6 +122,39 @@ def test_fmi2_and_fmi3_equal_the_core(fmus: dict[str, Path], core: nc.NativeCore
                                               err_msg=f"{kind}.{name}")
 
 
+def test_threshold_r2_jump_tuned_during_the_run(fmus: dict[str, Path], core: nc.NativeCore,
+                                                step_trace: dict[str, np.ndarray]) -> None:
+    """threshold_r2_jump set between steps 10 s before the pitot step: both FMUs give the
+    core's record with the same change (adf_retune) at the same sample, and the persistent
+    jump then raises the alarm at the step."""
+    n, k = 2100, 1900
+    tel = {key: step_trace[key][:n] for key in (*REAL_INPUTS, "gps_valid")}
+    params = {**V2, **V2_SENSITIVE_THRESHOLDS, "settle_time": 150.0}
+    values = nc.core_values(core, DiagnoserConfig.from_toml(CONFIG))
+    ref = nc.NativeDiagnoser(core, {**values, **params})
+    rows = []
+    for i in range(n):
+        if i == k:
+            ref.retune({"threshold_r2_jump": 10.0})
+        rows.append(ref.step(*(float(tel[key][i]) for key in REAL_INPUTS),
+                             bool(tel["gps_valid"][i]), DT))
+    assert any(r["alarm"] for r in rows[k:k + 110])
+    for kind, path in fmus.items():
+        drv = FmuDriver(path, params)
+        try:
+            for i in range(n):
+                if i == k:
+                    drv.set("threshold_r2_jump", 10.0)
+                drv.step(tuple(float(tel[key][i]) for key in REAL_INPUTS),
+                         bool(tel["gps_valid"][i]), DT)
+                got = drv.record()
+                for name, want in rows[i].items():
+                    assert got[name] == pytest.approx(want, rel=REL, abs=ABS, nan_ok=True), \
+                        (kind, i, name)
+        finally:
+            drv.close()
+
+
 def test_errors_follow_the_fmi_contract(fmus: dict[str, Path]) -> None:
     """fmi2Error / fmi3Error with a logged message naming the cause; never a crash."""
     from fmpy.fmi1 import FMICallException

@@ -154,6 +154,7 @@ class NativeCore:
             "adf_config_field": (C.c_char_p, [I]),
             "adf_init": (I, [C.c_void_p, C.c_void_p, C.c_char_p, C.c_size_t]),
             "adf_reset": (None, [C.c_void_p]),
+            "adf_retune": (I, [C.c_void_p, C.c_void_p, C.c_char_p, C.c_size_t]),
             "adf_step": (I, [C.c_void_p, P(Inputs), D, P(Outputs), C.c_char_p, C.c_size_t]),
             "adf_run_trace": (C.c_long, [C.c_void_p, C.c_void_p, C.c_void_p, C.c_long, D,
                                          C.c_void_p, C.c_char_p, C.c_size_t]),
@@ -190,6 +191,17 @@ class NativeDiagnoser:
             raise ValueError(self._msg.value.decode())
         self._in = Inputs()
         self._out = Outputs()
+
+    def retune(self, values: dict[str, float]) -> None:
+        """Change tunable fields between steps (adf_retune, what the FMUs do when a tunable
+        parameter is set): the others of ``values`` must keep their values; ValueError with
+        the core's message for a field out of range."""
+        lib = self.core.lib
+        for name, value in values.items():
+            if lib.adf_config_set(self._cfg, name.encode(), float(value)) != 0:
+                raise ValueError(f"{name}: not a field of the native core")
+        if lib.adf_retune(self._state, self._cfg, self._msg, 256) != 0:
+            raise ValueError(self._msg.value.decode())
 
     def step(self, v_pitot: float, v_gps: float, psi_gps: float, theta: float, n_prop: float,
              alpha: float, h_p: float, gps_valid: bool, dt: float) -> dict[str, Any]:
