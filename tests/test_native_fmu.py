@@ -32,6 +32,8 @@ CONFIG = ROOT / "models" / "presets" / "v2_banshee.toml"
 DT = 0.1
 V2 = {"gamma1": 1.0, "gamma2": 1.0, "gamma3": 1.0}
 REL, ABS = 1e-12, 1e-12  # FMU against the core: the same C code, the same arithmetic
+#: the parameters that select a Python-only variant: accepted, no effect in C
+PYTHON_ONLY = {"detection", "extra_detectors", "glrt_window", "isolation", "null_scale"}
 
 
 @pytest.fixture(scope="module")
@@ -291,7 +293,11 @@ def test_the_c_sources_know_every_variable() -> None:
     assert nb.native_variables(config) == tables.diagnoser_variables(config)
     fields, outputs = nb.core_names()
     assert outputs == {v.name for v in tables.diagnoser_io(config) if v.causality == "output"}
-    assert fields <= {v.name for v in tables.config_parameters(config)}
+    parameters = {v.name for v in tables.config_parameters(config)}
+    assert fields <= parameters
+    # every other parameter is read by the core (a new DiagnoserConfig field fails here
+    # until adf_core.c's table has it), as fmu_src/README.md lists them
+    assert parameters - fields == PYTHON_ONLY
 
 
 def test_two_instances_in_one_process_are_independent(fmus: dict[str, Path],
