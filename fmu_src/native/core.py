@@ -117,6 +117,10 @@ def compile_core(dest: Path, compiler: str | None = None, defines: dict[str, int
     return out
 
 
+#: entry points newer than some revisions a benchmark compares with (bound when present)
+LATER = frozenset({"adf_jump_init", "adf_jump_reset", "adf_jump_update"})
+
+
 class NativeCore:
     """The loaded core library with typed entry points."""
 
@@ -160,6 +164,8 @@ class NativeCore:
                                          C.c_void_p, C.c_char_p, C.c_size_t]),
         }
         for name, (res, args) in sig.items():
+            if name in LATER and not hasattr(lib, name):
+                continue  # an older core (a benchmark's baseline revision)
             fn = getattr(lib, name)
             fn.restype = res
             fn.argtypes = args
