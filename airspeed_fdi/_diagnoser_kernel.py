@@ -28,6 +28,7 @@ import math
 
 from airspeed_fdi import _glrt_kernel, _v2_kernel
 from airspeed_fdi._diagnoser_state import (
+    CLOG_NAME,
     D_ALARM_TIME,
     D_NORMAL_TIME,
     DS_ALARM,
@@ -695,14 +696,14 @@ if AVAILABLE:
         if feed:
             if gps_valid:
                 e = whiten(F[fw:fw + order], S[sw:sw + WH_S], P[pw:pw + order], r1)
-                _v2_kernel.feed_residual(F, S, P, L, 0, e)
+                _v2_kernel.feed_residual(F, S, P, L, 0, e, r1)
             e = whiten(F[fw + order:fw + 2 * order], S[sw + WH_S:sw + 2 * WH_S],
                        P[pw + order:pw + 2 * order], r2)
-            _v2_kernel.feed_residual(F, S, P, L, 1, e)
+            _v2_kernel.feed_residual(F, S, P, L, 1, e, r2)
             if gps_valid:
                 e = whiten(F[fw + 2 * order:fw + 3 * order], S[sw + 2 * WH_S:sw + 3 * WH_S],
                            P[pw + 2 * order:pw + 3 * order], r3)
-                _v2_kernel.feed_residual(F, S, P, L, 2, e)
+                _v2_kernel.feed_residual(F, S, P, L, 2, e, r3)
         ok, r1_dot, r2_dot, l1, l2, _ = slopes_update(F, S, L, r1, r2, r3, gps_valid)
         if not ok:
             return BAIL
@@ -713,7 +714,7 @@ if AVAILABLE:
         g2, z2, a2 = _v2_kernel.channel(F, S, P, L, vf, vp, 1, closed)
         g3, z3, a3 = _v2_kernel.channel(F, S, P, L, vf, vp, 2, closed)
         factor = _v2_kernel.gust_factor(vf, vp)
-        gc = vf[VF_CLOG + _v2_kernel.VC_STAT] / factor / vp[_v2_kernel.VP_THRESHOLDS + 8]
+        gc = vf[VF_CLOG + _v2_kernel.VC_STAT] / factor / vp[_v2_kernel.VP_THRESHOLDS + CLOG_NAME]
         _v2_kernel.floated(F, L, vf, vp, closed)
         r4, rollback = _v2_kernel.decide_v2(vf, vs, vp, g1, g2, g3, gc, l1, r1_dot, l2, r2_dot,
                                             dt, r1, r2, r3, a1, a2, a3)
@@ -948,7 +949,8 @@ if AVAILABLE:
     @njit
     def run_trace_stats(P, L, F, S, X, gps, dt, start, out, stats):  # noqa: ANN001, ANN202
         """:func:`run_trace` of a v2 configuration, also writing each sample's floated
-        detector statistics to ``stats`` (n, 9) (NaN while the detectors are not fed)."""
+        detector statistics to ``stats`` (n, N_V2_DETECTORS) (NaN while the detectors are
+        not fed)."""
         return _run_samples(P, L, F, S, X, gps, dt, start, out, stats, True)
 
     @njit

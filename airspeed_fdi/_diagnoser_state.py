@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from airspeed_fdi.decision import CLOG, MIN_COS, DecisionLogic, RayDecisionLogic
+from airspeed_fdi.detectors.persistent_jump import PersistentJump
 from airspeed_fdi.glrt import CauchyGLRT
 from airspeed_fdi.reset import SlopeEstimator
 from airspeed_fdi.signals import BY_NAME, OUTPUT_NAMES
@@ -111,8 +112,12 @@ VF_FAULT_SUM = 7  # 3 values: the residuals summed since the alarm onset; then t
 VF_FAULT_COUNT = 10
 VF_COURSE_LAST, VF_COURSE_U = 11, 12  # turn gate: last course given, unwrapped course [rad]
 VF_FLOATED = 13
-N_V2_DETECTORS = 9  #: 8 matched GLRs (r1: 3, r2: 3, r3: 2) and the clog detector
+N_V2_DETECTORS = 10  #: 8 matched GLRs (r1: 3, r2: 3, r3: 2), r2's jump, the clog detector
 N_MATCHED = 8
+#: index in v2_detector_names of each matched GLR, of the persistent jump and of the clog
+MATCHED_NAMES = (0, 1, 2, 3, 4, 5, 7, 8)
+JUMP_NAME = 6
+CLOG_NAME = 9
 VF_CLOG = VF_FLOATED + N_V2_DETECTORS
 (VC_LAST, VC_ACC, VC_REF_ACC, VC_REF_LAST, VC_REF_POWER, VC_STAT, VC_EST) = range(7)
 VC_SQ = 7  # then sq[W], ref_sq[W]
@@ -146,6 +151,13 @@ MF_STAT, MF_EST, MF_NUM = 0, 1, 2
 MS_COUNT, MS_ONSET = 0, 1
 MATCHED_S = 2
 MP_SIGMA, MP_C, MP_KIND, MP_SIG = 0, 1, 2, 3
+# the persistent jump (r2.jump): F statistic, estimate, then its window[Q] (oldest first,
+# Q = persist + reference); S count, onset; P persist, reference, sigma
+JF_STAT, JF_EST, JF_WIN = 0, 1, 2
+JS_COUNT, JS_ONSET = 0, 1
+JUMP_S = 2
+JP_PERSIST, JP_REFERENCE, JP_SIGMA = 0, 1, 2
+JUMP_P = 3
 #: alarm-rule codes of the decision segments
 RULE_CODES = {"paper": 0, "two_of_three": 1, "any": 2}
 
@@ -158,7 +170,8 @@ RULE_CODES = {"paper": 0, "two_of_three": 1, "any": 2}
  # v2: flag, segment offsets, clog window W, EKF history length H
  L_V2, L_V2F, L_V2S, L_V2P, L_V2W, L_V2H) = range(31)
 L_V2M = 31  #: per matched GLR: F, S, P offsets and window M (4 entries each)
-N_LAYOUT = L_V2M + 4 * N_MATCHED
+L_V2J = L_V2M + 4 * N_MATCHED  #: the persistent jump: F, S, P offsets and window Q
+N_LAYOUT = L_V2J + 4
 
 
 class Incompatible(Exception):
@@ -193,9 +206,10 @@ def layout(window: int, slope_window: int, order: int,
 
 
 def v2_layout(lay: np.ndarray, windows: tuple[int, ...], clog_window: int,
-              history: int) -> np.ndarray:
+              history: int, jump_window: int) -> np.ndarray:
     """``lay`` extended by the v2 segments: the matched GLRs' windows M (v2_detector_names
-    order), the clog detector's window W and the EKF history's length H."""
+    order), the clog detector's window W, the EKF history's length H and the persistent
+    jump's window Q (persist + reference samples)."""
     lay = lay.copy()
     f, s, p = int(lay[L_NF]), int(lay[L_NS]), int(lay[L_NP])
     lay[L_V2], lay[L_V2W], lay[L_V2H] = 1, clog_window, history
@@ -209,6 +223,10 @@ def v2_layout(lay: np.ndarray, windows: tuple[int, ...], clog_window: int,
         f += MF_NUM + 2 * m
         s += MATCHED_S
         p += MP_SIG + 3 * m
+    lay[L_V2J:L_V2J + 4] = (f, s, p, jump_window)
+    f += JF_WIN + jump_window
+    s += JUMP_S
+    p += JUMP_P
     lay[L_NF], lay[L_NS], lay[L_NP] = f, s, p
     return lay
 
@@ -243,9 +261,8 @@ def pack(d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     if v2 is not None:
         if order != 2:
             raise Incompatible("v2 needs AR(2) whitening")
-        lay = v2_layout(lay, tuple(det.params.window for dets in v2.detectors
-                                   for det in dets), v2.clog.params.window,
-                        v2.history.shape[0])
+        lay = v2_layout(lay, tuple(det.params.window for det in _matched(v2)),
+                        v2.clog.params.window, v2.history.shape[0], _jump(v2).window.size)
     P = np.zeros(lay[L_NP])
     F = np.zeros(lay[L_NF])
     S = np.zeros(lay[L_NS], dtype=np.int64)
@@ -308,7 +325,18 @@ def pack(d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _matched(v2: Any) -> list[Any]:
-    return [det for dets in v2.detectors for det in dets]
+    """The matched GLRs of the v2 channels (v2_detector_names order, the jump left out)."""
+    return [det for dets, raws in zip(v2.detectors, v2.raw_input, strict=True)
+            for det, raw in zip(dets, raws, strict=True) if not raw]
+
+
+def _jump(v2: Any) -> Any:
+    """R2's persistent jump (the one raw-input detector the kernel implements)."""
+    raw = [det for dets, raws in zip(v2.detectors, v2.raw_input, strict=True)
+           for det, r in zip(dets, raws, strict=True) if r]
+    if len(raw) != 1 or not any(v2.raw_input[1]) or type(raw[0]) is not PersistentJump:
+        raise Incompatible("v2: the kernel implements one raw-input detector, on R2")
+    return raw[0]
 
 
 def _pack_v2(v2: Any, logic: Any, fired: int, lay: np.ndarray, P: np.ndarray, F: np.ndarray,
@@ -367,8 +395,17 @@ def _pack_v2(v2: Any, logic: Any, fired: int, lay: np.ndarray, P: np.ndarray, F:
         raise Incompatible("v2: clog reference out of step")
     S[s0 + VS_C_COUNT], S[s0 + VS_C_HAS_LAST] = clog._count, clog._last is not None
     S[s0 + VS_C_N_ACC], S[s0 + VS_C_ONSET] = clog._n_acc, clog.onset
-    for k, (det, kind) in enumerate(zip(_matched(v2), [x for ks in v2.kinds for x in ks],
-                                        strict=True)):
+    kinds = [kind for ks, raws in zip(v2.kinds, v2.raw_input, strict=True)
+             for kind, raw in zip(ks, raws, strict=True) if not raw]
+    jump = _jump(v2)
+    fj, sj, pj, q = (int(v) for v in lay[L_V2J:L_V2J + 4])
+    jp = jump.params
+    P[pj + JP_PERSIST], P[pj + JP_REFERENCE], P[pj + JP_SIGMA] = jp.persist, jp.reference, \
+        jp.sigma
+    F[fj + JF_STAT], F[fj + JF_EST] = jump.statistic, jump.estimate
+    F[fj + JF_WIN:fj + JF_WIN + q] = jump.window
+    S[sj + JS_COUNT], S[sj + JS_ONSET] = jump.count, jump.onset
+    for k, (det, kind) in enumerate(zip(_matched(v2), kinds, strict=True)):
         fm, sm, pm, m = (int(v) for v in lay[L_V2M + 4 * k:L_V2M + 4 * k + 4])
         mp = det.params
         if mp.robust != "huber" or det._sig.size != m:
@@ -428,6 +465,11 @@ def _unpack_v2(d: Any, lay: np.ndarray, F: np.ndarray, S: np.ndarray) -> None:
         det._num[:] = F[fm + MF_NUM:fm + MF_NUM + m]
         det._ls[:] = F[fm + MF_NUM + m:fm + MF_NUM + 2 * m]
         det._count, det.onset = s[sm + MS_COUNT], s[sm + MS_ONSET]
+    jump = _jump(v2)
+    fj, sj, _, q = (int(v) for v in lay[L_V2J:L_V2J + 4])
+    jump.statistic, jump.estimate = f[fj + JF_STAT], f[fj + JF_EST]
+    jump.window[:] = F[fj + JF_WIN:fj + JF_WIN + q]
+    jump.count, jump.onset = s[sj + JS_COUNT], s[sj + JS_ONSET]
 
 
 # ------------------------------------------------------------------ arrays -> objects

@@ -4,7 +4,8 @@
 The same mathematics, in the same floating-point order, as the reference objects:
 :class:`~airspeed_fdi.detectors.GustIntensity` (the floating-threshold factor),
 :class:`~airspeed_fdi.detectors.MatchedGLR` (Huber score, the step, ramp and innovation
-signatures), :class:`~airspeed_fdi.detectors.VarianceDrop` (external reference, blocks,
+signatures), :class:`~airspeed_fdi.detectors.PersistentJump` (R2's raw residual),
+:class:`~airspeed_fdi.detectors.VarianceDrop` (external reference, blocks,
 differences, reference clip), :meth:`~airspeed_fdi.v2_channels.V2Channels.channel` and
 :class:`~airspeed_fdi.decision.RayDecisionLogic`, composed as in
 :meth:`airspeed_fdi.diagnoser.Diagnoser._step_v2`.  The state is the v2 segments of
@@ -21,7 +22,18 @@ from __future__ import annotations
 import math
 
 from airspeed_fdi._diagnoser_state import (
+    JF_EST,
+    JF_STAT,
+    JF_WIN,
+    JP_PERSIST,
+    JP_REFERENCE,
+    JP_SIGMA,
+    JS_COUNT,
+    JS_ONSET,
+    JUMP_NAME,
+    L_V2J,
     L_V2M,
+    MATCHED_NAMES,
     MF_EST,
     MF_NUM,
     MF_STAT,
@@ -401,15 +413,52 @@ if AVAILABLE:
                 f[VF_NORMAL_TIME] = 0.0
         return r4, rollback
 
+    @njit
+    def jump_update(f, s, p, q, x):  # noqa: ANN001, ANN202
+        """:meth:`PersistentJump.update`: ``x`` into the window ``f[JF_WIN:JF_WIN + q]``
+        (oldest first); once full, the statistic, size and onset (same operations, in the
+        same order, as the reference)."""
+        w0 = JF_WIN
+        for i in range(q - 1):
+            f[w0 + i] = f[w0 + i + 1]
+        f[w0 + q - 1] = x
+        count = s[JS_COUNT] + 1
+        s[JS_COUNT] = count if count < q else q
+        if s[JS_COUNT] < q:
+            return
+        persist = int(p[JP_PERSIST])
+        reference = int(p[JP_REFERENCE])
+        b_lo = f[w0]
+        b_hi = f[w0]
+        for i in range(1, reference):
+            b_lo = min(b_lo, f[w0 + i])
+            b_hi = max(b_hi, f[w0 + i])
+        a_lo = f[w0 + reference]
+        a_hi = f[w0 + reference]
+        for i in range(reference + 1, q):
+            a_lo = min(a_lo, f[w0 + i])
+            a_hi = max(a_hi, f[w0 + i])
+        up = a_lo - b_hi
+        down = b_lo - a_hi
+        size = up if up >= down else -down
+        jump = max(up, down) / p[JP_SIGMA]
+        f[JF_STAT] = 0.5 * jump * jump if jump > 0.0 else 0.0
+        f[JF_EST] = size if jump > 0.0 else 0.0
+        s[JS_ONSET] = persist - 1
+
     # -------------------------------------------------------------- the channels
     @njit
-    def feed_residual(F, S, P, L, j, e):  # noqa: ANN001, ANN202
-        """:meth:`V2Channels.feed_residual`: channel ``j``'s whitened sample to its GLRs."""
+    def feed_residual(F, S, P, L, j, e, r):  # noqa: ANN001, ANN202
+        """:meth:`V2Channels.feed_residual`: channel ``j``'s whitened sample ``e`` to its
+        GLRs, its raw residual ``r`` to R2's persistent jump."""
         for k in range(CHANNEL_FIRST[j], CHANNEL_FIRST[j] + CHANNEL_COUNT[j]):
             b = L_V2M + 4 * k
             fm, sm, pm, m = L[b], L[b + 1], L[b + 2], L[b + 3]
             matched_update(F[fm:fm + MF_NUM + 2 * m], S[sm:sm + 2],
                            P[pm:pm + MP_SIG + 3 * m], m, e)
+        if j == 1:
+            fj, sj, pj, q = L[L_V2J], L[L_V2J + 1], L[L_V2J + 2], L[L_V2J + 3]
+            jump_update(F[fj:fj + JF_WIN + q], S[sj:sj + 2], P[pj:pj + 3], q, r)
 
     @njit
     def feed_course(f, s, w, hn, psi):  # noqa: ANN001, ANN202
@@ -489,7 +538,7 @@ if AVAILABLE:
                     size = 0.0
                     onset = 0
                 continue
-            v = F[fm + MF_STAT] / factor / p[VP_THRESHOLDS + k]
+            v = F[fm + MF_STAT] / factor / p[VP_THRESHOLDS + MATCHED_NAMES[k]]
             if v > g:
                 g = v
                 onset = S[sm + MS_ONSET]
@@ -497,6 +546,13 @@ if AVAILABLE:
                     size = F[fm + MF_EST] * (onset + 1)
                 else:
                     size = F[fm + MF_EST]
+        if j == 1:  # R2's persistent jump, after its GLRs (v2_detector_names order)
+            fj, sj = L[L_V2J], L[L_V2J + 1]
+            v = F[fj + JF_STAT] / factor / p[VP_THRESHOLDS + JUMP_NAME]
+            if v > g:
+                g = v
+                onset = S[sj + JS_ONSET]
+                size = F[fj + JF_EST]
         return g, size, onset
 
     @njit
@@ -523,6 +579,7 @@ if AVAILABLE:
         """:meth:`V2Channels.statistics` into the floated slots of ``f``."""
         factor = gust_factor(f, p)
         for k in range(N_MATCHED):
-            f[VF_FLOATED + k] = 0.0 if (closed >> k) & 1 else \
+            f[VF_FLOATED + MATCHED_NAMES[k]] = 0.0 if (closed >> k) & 1 else \
                 F[L[L_V2M + 4 * k] + MF_STAT] / factor
+        f[VF_FLOATED + JUMP_NAME] = F[L[L_V2J] + JF_STAT] / factor
         f[VF_FLOATED + N_V2_DETECTORS - 1] = f[VF_CLOG + VC_STAT] / factor

@@ -29,6 +29,7 @@ from airspeed_fdi.diagnoser import Diagnoser
 from airspeed_fdi.signals import INPUT_NAMES, OUTPUT_NAMES
 from airspeed_fdi.synthetic import synthetic_flight
 from airspeed_fdi.v2_channels import (
+    V2_DETECTORS,
     V2Channels,
     estimator_gains,
     threshold_field,
@@ -106,7 +107,7 @@ def test_design_windows_and_signatures_come_from_the_fields():
 def test_names_are_the_contract_keys():
     assert v2_detector_names(V2) == (
         "r1.step_huber", "r1.ramp_huber", "r1.step_kf", "r2.step_huber", "r2.ramp_huber",
-        "r2.step_kf", "r3.step_huber", "r3.ramp_huber", "clog.variance_drop")
+        "r2.step_kf", "r2.jump", "r3.step_huber", "r3.ramp_huber", "clog.variance_drop")
 
 
 # ------------------------------------------------------------------ rays and confidence
@@ -265,7 +266,7 @@ def test_the_floating_factor_divides_every_statistic():
     assert 6.0 < ch.factor < 12.0
     for j in range(3):
         for e in rng.normal(0.0, 0.3, 400):
-            ch.feed_residual(j, e + 2.0)
+            ch.feed_residual(j, e + 2.0, e + 2.0)
     f = ch.factor
     stats = ch.statistics()
     raw = [d.statistic for dets in ch.detectors for d in dets] + [ch.clog.statistic]
@@ -419,7 +420,7 @@ def test_v2_preset_is_v2_and_the_shipped_file_the_paper_scheme():
 def test_step_glr_objects_of_the_bank_pickle_with_their_state():
     ch = V2Channels(V2)
     for e in np.linspace(-1, 1, 50):
-        ch.feed_residual(0, e)
+        ch.feed_residual(0, e, e)
     again = pickle.loads(pickle.dumps(ch))
     for a, b in zip(ch.detectors[0], again.detectors[0], strict=True):
         assert isinstance(a, type(b)) and a.statistic == b.statistic
@@ -472,15 +473,19 @@ def test_isolation_is_by_the_mean_residual_vector_since_the_onset():
 
 def test_diagnoser_applies_the_roll_back_to_the_ekf(flight):
     """At the alarm sample the record's wind is the EKF's state from before the earliest
-    onset of the fired channels (its history, newest first, holds this sample at 0)."""
-    out = Diagnoser(V2, engine="reference").run(flight, DT)
+    onset of the fired channels (its history, newest first, holds this sample at 0).
+    The persistent jump is off here: it fires 2 samples after the step, while the EKF's
+    innovation gate still rejects the faulty samples (nothing to roll back yet)."""
+    cfg = V2.replace(threshold_r2_jump=1e30)
+    out = Diagnoser(cfg, engine="reference").run(flight, DT)
     k = int(np.argmax(out["alarm"]))
-    d = Diagnoser(V2, engine="reference")
+    d = Diagnoser(cfg, engine="reference")
     d.run({n: v[:k] for n, v in flight.items()}, DT)
     rec = d.step(**{n: flight[n][k] for n in INPUT_NAMES}, dt=DT)
     assert rec["alarm"] and rec["wind_speed"] == out["wind_speed"][k]
     v2, fired = d.v2, d.logic.fired
-    back = max(v2.channel(j, o)[2] + 1 for j, o in enumerate((0, 3, 6)) if j + 1 in fired)
+    offsets = (0, len(V2_DETECTORS["r1"]), len(V2_DETECTORS["r1"]) + len(V2_DETECTORS["r2"]))
+    back = max(v2.channel(j, o)[2] + 1 for j, o in enumerate(offsets) if j + 1 in fired)
     assert back >= 2
     assert rec["wind_speed"] == v2.history[min(back, v2.history_count - 1), 0]
     assert rec["wind_speed"] != v2.history[0, 0]  # the EKF's own state was replaced
@@ -525,11 +530,11 @@ def test_a_gated_detector_reads_zero_and_gives_no_size():
     ch = V2Channels(V2.replace(v2_turn_gate_rad=0.3))
     for e in np.linspace(0.0, 3.0, 50):  # a step-like rise on R1: statistics > 0
         ch.feed_course(0.0)
-        ch.feed_residual(0, float(e))
+        ch.feed_residual(0, float(e), float(e))
     g_open, size_open, _ = ch.channel(0, 0)
     stats_open = ch.statistics()
     ch.feed_course(1.0)  # a 1-rad turn now lies in every window
-    ch.feed_residual(0, 3.0)
+    ch.feed_residual(0, 3.0, 3.0)
     stats = ch.statistics()
     names = v2_detector_names(V2)
     for k, name in enumerate(names):

@@ -36,6 +36,7 @@ DETECTORS = {cls.name: cls for cls in (StepGLR, RampGLR, VarianceDrop, GustInten
 
 __all__ = [
     "DETECTORS", "GustIntensity", "GustIntensityParams", "MatchedGLR", "MatchedGLRParams",
-    "PersistentJump", "PersistentJumpParams", "RampGLR", "StepGLR", "VarianceDrop", "VarianceDropParams", "kalman_innovation_signature",
-    "ramp_signature", "step_signature", "whiten_signature",
+    "PersistentJump", "PersistentJumpParams", "RampGLR", "StepGLR", "VarianceDrop",
+    "VarianceDropParams", "kalman_innovation_signature", "ramp_signature", "step_signature",
+    "whiten_signature",
 ]

@@ -10,20 +10,25 @@ both:
 * intermittent pitot flow noise (heavy-tailed, Cauchy-like spikes) jumps as far, but does
   not stay: one sample later the reading is back.
 
-The detector compares the ``persist`` newest samples with the mean of the ``reference``
-samples before them (Basseville & Nikiforov 1993, 2.4: a change between two windows; the
-persistence replaces the window's mean by its minimum, so one outlier cannot pass):
+The detector compares the ``persist`` newest samples A with the ``reference`` samples B
+before them (Basseville & Nikiforov 1993, 2.4: a change between two windows) by the gap
+between the two sets, so that one outlier in either window cannot make a jump:
 
-    ref  = mean(x[k-p-n+1 .. k-p])                       (n = reference, p = persist)
-    up   = min_{j<p} (x[k-p+1+j] - ref),   down = min_{j<p} (ref - x[k-p+1+j])
+    A = x[k-p+1 .. k],  B = x[k-p-n+1 .. k-p]                (p = persist, n = reference)
+    up   = min(A) - max(B),   down = min(B) - max(A)
     J    = max(up, down) / sigma
     statistic = J^2 / 2  for J > 0, else 0               [nats]
 
+(a spike in A raises max(A) and leaves min(A) to its neighbours; a spike in B likewise: a
+window's mean instead of its extreme would turn a spike leaving the reference into a
+persistent "jump" of a third of its size).
+
 ``statistic`` is the log-likelihood ratio of a jump of J sigma at a known onset with
-Gaussian noise of std sigma; its fault-free distribution is not chi-square (min and max
-over samples, correlated residuals), so thresholds come from fault-free data (the tail fit
-of the campaign's calibration).  ``estimate`` is the signed persistent size (+up or -down,
-unit of x); ``onset`` is p - 1 samples ago.  Before p + n samples the statistic is 0.
+Gaussian noise of std sigma; its fault-free distribution is not chi-square (extremes over
+samples, correlated residuals), so thresholds come from fault-free data (the tail fit of
+the campaign's calibration).  ``estimate`` is the signed gap (+up or -down, unit of x, a
+lower bound of the jump's size); ``onset`` is p - 1 samples ago.  Before p + n samples
+the statistic is 0.
 
 The samples are the raw residual, not its whitened innovation: whitening spreads a step
 over its AR signature and makes a spike look like one.
@@ -45,8 +50,8 @@ class PersistentJumpParams:
 
     persist: int = param(3, "samples", "p: samples the jump must hold (each beyond the "
                          "reference)", lo=1)
-    reference: int = param(3, "samples", "n: samples before the jump whose mean is the "
-                           "reference level", lo=1)
+    reference: int = param(3, "samples", "n: samples before the jump that it must clear "
+                           "(the reference window)", lo=1)
     sigma: float = param(1.0, "unit of x", "noise scale of the residual (the channel's "
                          "sigma)", lo=0.0, strict_lo=True)
 
@@ -84,15 +89,16 @@ class PersistentJump:
         self.count = min(self.count + 1, w.size)
         if self.count < w.size:
             return self.statistic
-        ref = 0.0
-        for i in range(p.reference):  # in time order, as the compiled paths
-            ref += float(w[i])
-        ref /= p.reference
-        up = down = float("inf")
-        for i in range(p.reference, w.size):
-            d = float(w[i]) - ref
-            up = min(up, d)
-            down = min(down, -d)
+        b_lo = b_hi = float(w[0])
+        for i in range(1, p.reference):
+            b_lo = min(b_lo, float(w[i]))
+            b_hi = max(b_hi, float(w[i]))
+        a_lo = a_hi = float(w[p.reference])
+        for i in range(p.reference + 1, w.size):
+            a_lo = min(a_lo, float(w[i]))
+            a_hi = max(a_hi, float(w[i]))
+        up = a_lo - b_hi
+        down = b_lo - a_hi
         size = up if up >= down else -down
         jump = max(up, down) / p.sigma
         self.statistic = 0.5 * jump * jump if jump > 0.0 else 0.0
