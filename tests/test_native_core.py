@@ -214,16 +214,18 @@ def test_matched_glr(core: nc.NativeCore, seed: int, shape: str, robust: str,
 
 
 def jump_trace(rng: np.random.Generator, span: int, sigma: float) -> np.ndarray:
-    """Gaussian noise of std sigma with heavy-tailed spikes (one sample each), a slow drift
-    and three steps of 8-15 sigma of either sign, ``span + 50`` samples apart (each step
-    alone in the detector's window of ``span`` samples)."""
+    """Gaussian noise of std sigma with heavy-tailed spikes (one sample each, none within
+    ``span`` samples of the first step: that one must pass), a slow drift and three steps
+    of 10-15 sigma of either sign, ``span + 50`` samples apart (each step alone in the
+    detector's window of ``span`` samples)."""
     gap = span + 50
     n = 4 * gap
     x = sigma * (rng.normal(0.0, 1.0, n) + np.cumsum(rng.normal(0.0, 0.02, n)))
     spikes = rng.integers(0, n, n // 20)
+    spikes = spikes[np.abs(spikes - gap) > span]
     x[spikes] += 3.0 * sigma * rng.standard_cauchy(spikes.size)
     for k in (1, 2, 3):
-        x[k * gap:] += rng.choice([-1.0, 1.0]) * rng.uniform(8.0, 15.0) * sigma
+        x[k * gap:] += rng.choice([-1.0, 1.0]) * rng.uniform(10.0, 15.0) * sigma
     return x
 
 
@@ -249,7 +251,7 @@ def test_persistent_jump(core: nc.NativeCore, seed: int, persist: int, reference
             assert close(a, b) and close(c.statistic, py.statistic)
             assert close(c.estimate, py.estimate)
             assert (c.onset, c.count) == (py.onset, py.count)
-            fired += a > 8.0  # 4 sigma held for `persist` samples
+            fired += a > 4.5  # a gap of 3 sigma between the windows
         assert fired > 0, "the trace's steps must move the statistic"
         py.reset()
         core.lib.adf_jump_reset(C.byref(c))
@@ -258,17 +260,23 @@ def test_persistent_jump(core: nc.NativeCore, seed: int, persist: int, reference
 
 def test_persistent_jump_closed_form(core: nc.NativeCore) -> None:
     """A step of 2 after a flat level: J = 2 / sigma once p samples hold it, onset p - 1;
-    a one-sample spike never passes (the minimum over the p newest); a non-finite sample
-    is not fed (the library refuses it: ValueError)."""
+    a one-sample spike passes neither entering the p newest (their minimum) nor leaving
+    for the reference (its maximum); a non-finite sample is not fed (the library refuses
+    it: ValueError)."""
     c = nc.Jump()
     assert core.lib.adf_jump_init(C.byref(c), 3, 4, 0.5) == 0
-    for x in (1.0,) * 6 + (25.0,):  # the spike enters the p newest
+    for x in (1.0,) * 6 + (25.0,) + (1.0,) * 7:  # the spike through both windows
         assert core.lib.adf_jump_update(C.byref(c), x) == 0.0
-    for x in (1.0,) * 7 + (3.0,) * 3:
+    for x in (3.0,) * 3:
         stat = core.lib.adf_jump_update(C.byref(c), x)
     assert stat == 0.5 * 4.0 ** 2 and c.estimate == 2.0 and c.onset == 2
+    # the step reaches the reference window: no gap; then down to 0.5, seen once the
+    # p newest are all 0.5 and the reference all 3: a gap of -2.5
+    for x, want in ((3.0, 0.0), (0.5, 0.0), (0.5, 0.0), (0.5, 0.5 * 5.0 ** 2)):
+        assert core.lib.adf_jump_update(C.byref(c), x) == want
+    assert c.estimate == -2.5 and c.onset == 2
     core.lib.adf_jump_update(C.byref(c), math.nan)
-    assert c.statistic == stat and c.count == 7
+    assert c.statistic == 12.5 and c.count == 7 and c.window[6] == 0.5
     with pytest.raises(ValueError, match="PersistentJump: sample must be a finite number"):
         PersistentJump().update(math.nan)
     for bad in ((0, 3, 1.0), (3, 0, 1.0), (nc.MAX_JUMP + 1, 3, 1.0), (3, nc.MAX_JUMP + 1, 1.0),

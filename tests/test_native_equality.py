@@ -76,8 +76,8 @@ def test_reference_flights(core: nc.NativeCore, flight: str, engine: str) -> Non
             np.testing.assert_array_equal(trace[name], want[name])
 
 
-#: the persistent jump's threshold low enough that it leads R2 at the pitot step (and still
-#: above its fault-free level on these flights, ~8 nats)
+#: the persistent jump's threshold low enough that it leads R2 at the pitot step by far
+#: (and above its fault-free level on these flights, < 3 nats)
 JUMP_LEADING = 10.0
 
 
@@ -97,8 +97,8 @@ def test_pitot_step_with_the_persistent_jump_leading(core: nc.NativeCore, engine
     np.testing.assert_array_equal(out["g2"], want["g2"])
     jump = stats["r2.jump"] / JUMP_LEADING
     led = np.flatnonzero((jump >= 1.0) & (out["g2"] == jump))
-    # a jump is seen for p + n samples after the onset, the first p - 1 of them too early
-    assert led.size >= 2, "the jump must fire and lead R2"
+    # the jump is seen once p samples hold it, until the step enters the reference window
+    assert led.size >= 1, "the jump must fire and lead R2"
     first = int(np.argmax(want["alarm"]))
     assert first == led[0] and want["fault_code"][first] == 1  # it raises the pitot alarm
     late = Diagnoser(config.replace(threshold_r2_jump=1e9), engine=engine).run(tel, DT)

@@ -551,9 +551,9 @@ double adf_glr_update(adf_glr *g, double x) {
 }
 
 /* ------------------------------------------------------------------ persistent jump */
-/* PersistentJump: the p newest samples of the raw residual against the mean of the n before
- * them (Basseville & Nikiforov 1993, 2.4; the window's minimum for its mean, so that one
- * outlier cannot pass). */
+/* PersistentJump: the p newest samples A of the raw residual against the n before them B
+ * (Basseville & Nikiforov 1993, 2.4: a change between two windows), by the gap between the
+ * two sets, so that one outlier in either window cannot make a jump. */
 int adf_jump_init(adf_jump *j, int persist, int reference, double sigma) {
     if (persist < 1 || persist > ADF_MAX_JUMP || reference < 1 || reference > ADF_MAX_JUMP ||
         !(sigma > 0.0))
@@ -569,25 +569,31 @@ void adf_jump_reset(adf_jump *j) {
 }
 
 /* PersistentJump.update: one sample x [m/s] -> statistic [nats] (0 before p + n samples):
- *   ref = mean of the n oldest, up = min over the p newest of (x - ref), down = min of
- *   (ref - x); J = max(up, down) / sigma; statistic J^2 / 2 for J > 0, estimate +up or
- *   -down.  A non-finite x is not fed (the library refuses it). */
+ *   up = min(A) - max(B), down = min(B) - max(A); J = max(up, down) / sigma;
+ *   statistic J^2 / 2 for J > 0, estimate +up or -down (the signed gap), onset p - 1.
+ * A non-finite x is not fed (the library refuses it). */
 double adf_jump_update(adf_jump *j, double x) {
     const int n = j->reference, m = j->persist + j->reference;
-    double ref = 0.0, up = INFINITY, down = INFINITY, size, jump;
+    const double *w = j->window;
+    double b_lo, b_hi, a_lo, a_hi, up, down, size, jump;
     int i;
     if (!isfinite(x)) return j->statistic;
     memmove(j->window, j->window + 1, (size_t)(m - 1) * sizeof *j->window);
     j->window[m - 1] = x;
     j->count = j->count + 1 < m ? j->count + 1 : m;
     if (j->count < m) return j->statistic;
-    for (i = 0; i < n; i++) ref += j->window[i];  /* in time order, as the library */
-    ref /= n;
-    for (i = n; i < m; i++) {
-        double d = j->window[i] - ref;
-        if (d < up) up = d;        /* min(up, d) */
-        if (-d < down) down = -d;  /* min(down, -d) */
+    b_lo = b_hi = w[0];
+    for (i = 1; i < n; i++) {  /* B: the reference window */
+        if (w[i] < b_lo) b_lo = w[i];
+        if (w[i] > b_hi) b_hi = w[i];
     }
+    a_lo = a_hi = w[n];
+    for (i = n + 1; i < m; i++) {  /* A: the p newest */
+        if (w[i] < a_lo) a_lo = w[i];
+        if (w[i] > a_hi) a_hi = w[i];
+    }
+    up = a_lo - b_hi;
+    down = b_lo - a_hi;
     size = up >= down ? up : -down;
     jump = (down > up ? down : up) / j->sigma;  /* max(up, down) */
     j->statistic = jump > 0.0 ? 0.5 * jump * jump : 0.0;
