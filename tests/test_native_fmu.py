@@ -233,9 +233,10 @@ def test_config_sets_the_start_values(tmp_path: Path) -> None:
 
 def test_fmu_state_get_set_serialize(fmus: dict[str, Path],
                                      step_trace: dict[str, np.ndarray]) -> None:
-    """Rewinding to a saved (or serialized and restored) state reproduces the same outputs."""
+    """Rewinding to a saved (or serialized and restored) state reproduces the same outputs
+    (with R2's persistent jump at a threshold that makes it g2: its window is state too)."""
     for kind, path in fmus.items():
-        drv = FmuDriver(path, {**V2, "settle_time": 10.0})
+        drv = FmuDriver(path, {**V2, "settle_time": 10.0, "threshold_r2_jump": 0.05})
         rows = [tuple(float(step_trace[k][i]) for k in REAL_INPUTS) for i in range(400)]
         for r in rows[:200]:
             drv.step(r, True, DT)
