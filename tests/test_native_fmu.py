@@ -127,8 +127,7 @@ def test_fmi2_and_fmi3_equal_the_core(fmus: dict[str, Path], core: nc.NativeCore
 def test_threshold_r2_jump_tuned_during_the_run(fmus: dict[str, Path], core: nc.NativeCore,
                                                 step_trace: dict[str, np.ndarray]) -> None:
     """threshold_r2_jump set between steps 10 s before the pitot step: both FMUs give the
-    core's record with the same change (adf_retune) at the same sample, and the persistent
-    jump then raises the alarm at the step."""
+    core's record with the same change (adf_retune) at the same sample (the step alarms)."""
     n, k = 2100, 1900
     tel = {key: step_trace[key][:n] for key in (*REAL_INPUTS, "gps_valid")}
     params = {**V2, **V2_SENSITIVE_THRESHOLDS, "settle_time": 150.0}
