@@ -122,3 +122,13 @@ def test_jump_spans_outside_one_to_64_samples_raise(field):
         check_v2_config(DiagnoserConfig(detection="v2", **{field: 0.01}))
     with pytest.raises(ValueError, match=f"DiagnoserConfig.{field}"):
         check_v2_config(DiagnoserConfig(detection="v2", **{field: 6.5}))
+
+
+def test_channel_table_sets_the_jump_threshold():
+    from airspeed_fdi.channels import flat_from_tables
+
+    flat, extras = flat_from_tables({"r2": {"detectors": {"jump": {"threshold": 12.5}}}},
+                                    "test.toml")
+    assert flat == {"threshold_r2_jump": 12.5} and extras == ()
+    with pytest.raises(ValueError, match="r1.detectors.jump: unknown v2 detector"):
+        flat_from_tables({"r1": {"detectors": {"jump": {"threshold": 12.5}}}}, "test.toml")
