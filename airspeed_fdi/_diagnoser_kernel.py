@@ -696,19 +696,21 @@ if AVAILABLE:
         if feed:
             if gps_valid:
                 e = whiten(F[fw:fw + order], S[sw:sw + WH_S], P[pw:pw + order], r1)
-                _v2_kernel.feed_residual(F, S, P, L, 0, e, r1)
+                _v2_kernel.feed_residual(F, S, P, L, 0, e, r1, v_gps)
             e = whiten(F[fw + order:fw + 2 * order], S[sw + WH_S:sw + 2 * WH_S],
                        P[pw + order:pw + 2 * order], r2)
-            _v2_kernel.feed_residual(F, S, P, L, 1, e, r2)
+            _v2_kernel.feed_residual(F, S, P, L, 1, e, r2, v_gps)
             if gps_valid:
                 e = whiten(F[fw + 2 * order:fw + 3 * order], S[sw + 2 * WH_S:sw + 3 * WH_S],
                            P[pw + 2 * order:pw + 3 * order], r3)
-                _v2_kernel.feed_residual(F, S, P, L, 2, e, r3)
+                _v2_kernel.feed_residual(F, S, P, L, 2, e, r3, v_gps)
         ok, r1_dot, r2_dot, l1, l2, _ = slopes_update(F, S, L, r1, r2, r3, gps_valid)
         if not ok:
             return BAIL
         if feed and gps_valid:
             _v2_kernel.clog_update(vf, vs, vp, w, v_pitot, v_gps)
+        elif feed:
+            _v2_kernel.gps_lost(F, S, L)
         closed = _v2_kernel.closed_gates(vf, vs, vp, L, w, hn)
         g1, z1, a1 = _v2_kernel.channel(F, S, P, L, vf, vp, 0, closed)
         g2, z2, a2 = _v2_kernel.channel(F, S, P, L, vf, vp, 1, closed)

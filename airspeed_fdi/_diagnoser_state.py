@@ -112,12 +112,15 @@ VF_FAULT_SUM = 7  # 3 values: the residuals summed since the alarm onset; then t
 VF_FAULT_COUNT = 10
 VF_COURSE_LAST, VF_COURSE_U = 11, 12  # turn gate: last course given, unwrapped course [rad]
 VF_FLOATED = 13
-N_V2_DETECTORS = 10  #: 8 matched GLRs (r1: 3, r2: 3, r3: 2), r2's jump, the clog detector
+N_V2_DETECTORS = 11  #: 8 matched GLRs (r1: 3, r2: 3, r3: 2), 2 jumps, the clog detector
 N_MATCHED = 8
-#: index in v2_detector_names of each matched GLR, of the persistent jump and of the clog
+#: index in v2_detector_names of each matched GLR, of each persistent jump and of the clog
 MATCHED_NAMES = (0, 1, 2, 3, 4, 5, 7, 8)
-JUMP_NAME = 6
-CLOG_NAME = 9
+#: the persistent jumps: r2.jump (R2's raw residual), r3.gps_jump (the GPS ground speed)
+N_JUMPS = 2
+JUMP_NAMES = (6, 9)
+JUMP_CHANNELS = (1, 2)
+CLOG_NAME = 10
 VF_CLOG = VF_FLOATED + N_V2_DETECTORS
 (VC_LAST, VC_ACC, VC_REF_ACC, VC_REF_LAST, VC_REF_POWER, VC_STAT, VC_EST) = range(7)
 VC_SQ = 7  # then sq[W], ref_sq[W]
@@ -170,8 +173,8 @@ RULE_CODES = {"paper": 0, "two_of_three": 1, "any": 2}
  # v2: flag, segment offsets, clog window W, EKF history length H
  L_V2, L_V2F, L_V2S, L_V2P, L_V2W, L_V2H) = range(31)
 L_V2M = 31  #: per matched GLR: F, S, P offsets and window M (4 entries each)
-L_V2J = L_V2M + 4 * N_MATCHED  #: the persistent jump: F, S, P offsets and window Q
-N_LAYOUT = L_V2J + 4
+L_V2J = L_V2M + 4 * N_MATCHED  #: per persistent jump: F, S, P offsets and window Q
+N_LAYOUT = L_V2J + 4 * N_JUMPS
 
 
 class Incompatible(Exception):
@@ -206,10 +209,10 @@ def layout(window: int, slope_window: int, order: int,
 
 
 def v2_layout(lay: np.ndarray, windows: tuple[int, ...], clog_window: int,
-              history: int, jump_window: int) -> np.ndarray:
+              history: int, jump_windows: tuple[int, ...]) -> np.ndarray:
     """``lay`` extended by the v2 segments: the matched GLRs' windows M (v2_detector_names
     order), the clog detector's window W, the EKF history's length H and the persistent
-    jump's window Q (persist + reference samples)."""
+    jumps' windows Q (persist + reference samples, JUMP_NAMES order)."""
     lay = lay.copy()
     f, s, p = int(lay[L_NF]), int(lay[L_NS]), int(lay[L_NP])
     lay[L_V2], lay[L_V2W], lay[L_V2H] = 1, clog_window, history
@@ -223,10 +226,11 @@ def v2_layout(lay: np.ndarray, windows: tuple[int, ...], clog_window: int,
         f += MF_NUM + 2 * m
         s += MATCHED_S
         p += MP_SIG + 3 * m
-    lay[L_V2J:L_V2J + 4] = (f, s, p, jump_window)
-    f += JF_WIN + jump_window
-    s += JUMP_S
-    p += JUMP_P
+    for i, q in enumerate(jump_windows):
+        lay[L_V2J + 4 * i:L_V2J + 4 * i + 4] = (f, s, p, q)
+        f += JF_WIN + q
+        s += JUMP_S
+        p += JUMP_P
     lay[L_NF], lay[L_NS], lay[L_NP] = f, s, p
     return lay
 
@@ -262,7 +266,8 @@ def pack(d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         if order != 2:
             raise Incompatible("v2 needs AR(2) whitening")
         lay = v2_layout(lay, tuple(det.params.window for det in _matched(v2)),
-                        v2.clog.params.window, v2.history.shape[0], _jump(v2).window.size)
+                        v2.clog.params.window, v2.history.shape[0],
+                        tuple(j.window.size for j in _jumps(v2)))
     P = np.zeros(lay[L_NP])
     F = np.zeros(lay[L_NF])
     S = np.zeros(lay[L_NS], dtype=np.int64)
@@ -330,13 +335,16 @@ def _matched(v2: Any) -> list[Any]:
             for det, raw in zip(dets, raws, strict=True) if not raw]
 
 
-def _jump(v2: Any) -> Any:
-    """R2's persistent jump (the one raw-input detector the kernel implements)."""
-    raw = [det for dets, raws in zip(v2.detectors, v2.raw_input, strict=True)
-           for det, r in zip(dets, raws, strict=True) if r]
-    if len(raw) != 1 or not any(v2.raw_input[1]) or type(raw[0]) is not PersistentJump:
-        raise Incompatible("v2: the kernel implements one raw-input detector, on R2")
-    return raw[0]
+def _jumps(v2: Any) -> list[Any]:
+    """The persistent jumps, JUMP_NAMES order: R2's on its raw residual, R3's on the GPS
+    ground speed (the raw-input detectors the kernel implements)."""
+    raw = [(j, det, source) for j, (dets, sources) in enumerate(zip(v2.detectors, v2.inputs,
+                                                                     strict=True))
+           for det, source in zip(dets, sources, strict=True) if source != "whitened"]
+    if [(j, source) for j, _, source in raw] != [(1, "raw"), (2, "gps_speed")] \
+            or any(type(det) is not PersistentJump for _, det, _ in raw):
+        raise Incompatible("v2: the kernel implements R2's raw jump and R3's GPS-speed jump")
+    return [det for _, det, _ in raw]
 
 
 def _pack_v2(v2: Any, logic: Any, fired: int, lay: np.ndarray, P: np.ndarray, F: np.ndarray,
@@ -397,14 +405,14 @@ def _pack_v2(v2: Any, logic: Any, fired: int, lay: np.ndarray, P: np.ndarray, F:
     S[s0 + VS_C_N_ACC], S[s0 + VS_C_ONSET] = clog._n_acc, clog.onset
     kinds = [kind for ks, raws in zip(v2.kinds, v2.raw_input, strict=True)
              for kind, raw in zip(ks, raws, strict=True) if not raw]
-    jump = _jump(v2)
-    fj, sj, pj, q = (int(v) for v in lay[L_V2J:L_V2J + 4])
-    jp = jump.params
-    P[pj + JP_PERSIST], P[pj + JP_REFERENCE], P[pj + JP_SIGMA] = jp.persist, jp.reference, \
-        jp.sigma
-    F[fj + JF_STAT], F[fj + JF_EST] = jump.statistic, jump.estimate
-    F[fj + JF_WIN:fj + JF_WIN + q] = jump.window
-    S[sj + JS_COUNT], S[sj + JS_ONSET] = jump.count, jump.onset
+    for i, jump in enumerate(_jumps(v2)):
+        fj, sj, pj, q = (int(v) for v in lay[L_V2J + 4 * i:L_V2J + 4 * i + 4])
+        jp = jump.params
+        P[pj + JP_PERSIST], P[pj + JP_REFERENCE], P[pj + JP_SIGMA] = jp.persist, \
+            jp.reference, jp.sigma
+        F[fj + JF_STAT], F[fj + JF_EST] = jump.statistic, jump.estimate
+        F[fj + JF_WIN:fj + JF_WIN + q] = jump.window
+        S[sj + JS_COUNT], S[sj + JS_ONSET] = jump.count, jump.onset
     for k, (det, kind) in enumerate(zip(_matched(v2), kinds, strict=True)):
         fm, sm, pm, m = (int(v) for v in lay[L_V2M + 4 * k:L_V2M + 4 * k + 4])
         mp = det.params
@@ -465,11 +473,11 @@ def _unpack_v2(d: Any, lay: np.ndarray, F: np.ndarray, S: np.ndarray) -> None:
         det._num[:] = F[fm + MF_NUM:fm + MF_NUM + m]
         det._ls[:] = F[fm + MF_NUM + m:fm + MF_NUM + 2 * m]
         det._count, det.onset = s[sm + MS_COUNT], s[sm + MS_ONSET]
-    jump = _jump(v2)
-    fj, sj, _, q = (int(v) for v in lay[L_V2J:L_V2J + 4])
-    jump.statistic, jump.estimate = f[fj + JF_STAT], f[fj + JF_EST]
-    jump.window[:] = F[fj + JF_WIN:fj + JF_WIN + q]
-    jump.count, jump.onset = s[sj + JS_COUNT], s[sj + JS_ONSET]
+    for i, jump in enumerate(_jumps(v2)):
+        fj, sj, _, q = (int(v) for v in lay[L_V2J + 4 * i:L_V2J + 4 * i + 4])
+        jump.statistic, jump.estimate = f[fj + JF_STAT], f[fj + JF_EST]
+        jump.window[:] = F[fj + JF_WIN:fj + JF_WIN + q]
+        jump.count, jump.onset = s[sj + JS_COUNT], s[sj + JS_ONSET]
 
 
 # ------------------------------------------------------------------ arrays -> objects

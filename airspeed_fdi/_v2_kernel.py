@@ -4,7 +4,8 @@
 The same mathematics, in the same floating-point order, as the reference objects:
 :class:`~airspeed_fdi.detectors.GustIntensity` (the floating-threshold factor),
 :class:`~airspeed_fdi.detectors.MatchedGLR` (Huber score, the step, ramp and innovation
-signatures), :class:`~airspeed_fdi.detectors.PersistentJump` (R2's raw residual),
+signatures), :class:`~airspeed_fdi.detectors.PersistentJump` (R2's raw residual, the GPS ground
+speed),
 :class:`~airspeed_fdi.detectors.VarianceDrop` (external reference, blocks,
 differences, reference clip), :meth:`~airspeed_fdi.v2_channels.V2Channels.channel` and
 :class:`~airspeed_fdi.decision.RayDecisionLogic`, composed as in
@@ -30,7 +31,8 @@ from airspeed_fdi._diagnoser_state import (
     JP_SIGMA,
     JS_COUNT,
     JS_ONSET,
-    JUMP_NAME,
+    JUMP_CHANNELS,
+    JUMP_NAMES,
     L_V2J,
     L_V2M,
     MATCHED_NAMES,
@@ -43,6 +45,7 @@ from airspeed_fdi._diagnoser_state import (
     MP_SIGMA,
     MS_COUNT,
     MS_ONSET,
+    N_JUMPS,
     N_MATCHED,
     N_RAYS,
     N_V2_DETECTORS,
@@ -446,19 +449,38 @@ if AVAILABLE:
         f[JF_EST] = size if jump > 0.0 else 0.0
         s[JS_ONSET] = persist - 1
 
+    @njit
+    def jump_reset(f, s, q):  # noqa: ANN001, ANN202
+        """:meth:`PersistentJump.reset`: the window and every output to 0."""
+        for i in range(JF_WIN + q):
+            f[i] = 0.0
+        s[JS_COUNT] = 0
+        s[JS_ONSET] = 0
+
     # -------------------------------------------------------------- the channels
     @njit
-    def feed_residual(F, S, P, L, j, e, r):  # noqa: ANN001, ANN202
+    def feed_residual(F, S, P, L, j, e, r, v_gps):  # noqa: ANN001, ANN202
         """:meth:`V2Channels.feed_residual`: channel ``j``'s whitened sample ``e`` to its
-        GLRs, its raw residual ``r`` to R2's persistent jump."""
+        GLRs, its raw residual ``r`` to R2's persistent jump, the GPS ground speed ``v_gps``
+        to R3's."""
         for k in range(CHANNEL_FIRST[j], CHANNEL_FIRST[j] + CHANNEL_COUNT[j]):
             b = L_V2M + 4 * k
             fm, sm, pm, m = L[b], L[b + 1], L[b + 2], L[b + 3]
             matched_update(F[fm:fm + MF_NUM + 2 * m], S[sm:sm + 2],
                            P[pm:pm + MP_SIG + 3 * m], m, e)
-        if j == 1:
-            fj, sj, pj, q = L[L_V2J], L[L_V2J + 1], L[L_V2J + 2], L[L_V2J + 3]
-            jump_update(F[fj:fj + JF_WIN + q], S[sj:sj + 2], P[pj:pj + 3], q, r)
+        for i in range(N_JUMPS):
+            if JUMP_CHANNELS[i] == j:
+                b = L_V2J + 4 * i
+                fj, sj, pj, q = L[b], L[b + 1], L[b + 2], L[b + 3]
+                jump_update(F[fj:fj + JF_WIN + q], S[sj:sj + 2], P[pj:pj + 3], q,
+                            r if i == 0 else v_gps)
+
+    @njit
+    def gps_lost(F, S, L):  # noqa: ANN001, ANN202
+        """:meth:`V2Channels.gps_lost`: the GPS-speed jump (the second) forgets its window."""
+        b = L_V2J + 4
+        fj, sj, q = L[b], L[b + 1], L[b + 3]
+        jump_reset(F[fj:fj + JF_WIN + q], S[sj:sj + 2], q)
 
     @njit
     def feed_course(f, s, w, hn, psi):  # noqa: ANN001, ANN202
@@ -546,13 +568,14 @@ if AVAILABLE:
                     size = F[fm + MF_EST] * (onset + 1)
                 else:
                     size = F[fm + MF_EST]
-        if j == 1:  # R2's persistent jump, after its GLRs (v2_detector_names order)
-            fj, sj = L[L_V2J], L[L_V2J + 1]
-            v = F[fj + JF_STAT] / factor / p[VP_THRESHOLDS + JUMP_NAME]
-            if v > g:
-                g = v
-                onset = S[sj + JS_ONSET]
-                size = F[fj + JF_EST]
+        for i in range(N_JUMPS):  # the channel's jump, after its GLRs (names order)
+            if JUMP_CHANNELS[i] == j:
+                fj, sj = L[L_V2J + 4 * i], L[L_V2J + 4 * i + 1]
+                v = F[fj + JF_STAT] / factor / p[VP_THRESHOLDS + JUMP_NAMES[i]]
+                if v > g:
+                    g = v
+                    onset = S[sj + JS_ONSET]
+                    size = F[fj + JF_EST]
         return g, size, onset
 
     @njit
@@ -581,5 +604,6 @@ if AVAILABLE:
         for k in range(N_MATCHED):
             f[VF_FLOATED + MATCHED_NAMES[k]] = 0.0 if (closed >> k) & 1 else \
                 F[L[L_V2M + 4 * k] + MF_STAT] / factor
-        f[VF_FLOATED + JUMP_NAME] = F[L[L_V2J] + JF_STAT] / factor
+        for i in range(N_JUMPS):
+            f[VF_FLOATED + JUMP_NAMES[i]] = F[L[L_V2J + 4 * i] + JF_STAT] / factor
         f[VF_FLOATED + N_V2_DETECTORS - 1] = f[VF_CLOG + VC_STAT] / factor

@@ -236,7 +236,7 @@ _CHANNEL_KEYS = ("residual", "whitening", "threshold", "sigma", "detectors")
 V2_TABLE_DETECTORS: dict[str, tuple[str, ...]] = {
     "r1": ("step_huber", "ramp_huber", "step_kf"),
     "r2": ("step_huber", "ramp_huber", "step_kf", "jump"),
-    "r3": ("step_huber", "ramp_huber"),
+    "r3": ("step_huber", "ramp_huber", "gps_jump"),
     "clog": ("variance_drop",),
 }
 _CLOG_KEYS = ("ratio", "detectors")

@@ -194,13 +194,17 @@ class DiagnoserConfig:
     # --- v2 persistent-jump detector (airspeed_fdi.detectors.persistent_jump), last so that
     # the earlier fields keep their FMU value references
     v2_jump_persist_s: float = param(
-        0.3, "s", "persistent jump: how long R2 must stay beyond its level before the jump "
-        "(a pitot noise spike does not stay, a step does)", 0.0, strict_lo=True)
+        0.3, "s", "persistent jumps (R2's residual, the GPS ground speed): how long the signal "
+        "must stay beyond the span before the jump (a noise spike does not stay, a step "
+        "does)", 0.0, strict_lo=True)
     v2_jump_reference_s: float = param(
-        0.3, "s", "persistent jump: the span before the jump whose mean is the level", 0.0,
+        0.3, "s", "persistent jumps: the span before the jump that the signal must clear", 0.0,
         strict_lo=True)
     threshold_r2_jump: float = param(40.0, "1", "R2 persistent-jump threshold (nats)", 0.0,
                                      strict_lo=True)
+    threshold_r3_gps_jump: float = param(
+        1000.0, "1", "R3 channel: persistent-jump threshold of the GPS ground speed (nats, "
+        "scale r3_sigma)", 0.0, strict_lo=True)
 
     def __post_init__(self) -> None:
         # one check for every field from its metadata (type, finite, bounds, choices),

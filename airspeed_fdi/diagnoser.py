@@ -478,12 +478,14 @@ class Diagnoser:
             live = gps_valid or not needs_gps  # a GPS channel without GPS keeps its state
             x = value(sample) if live else 0.0
             if feed and live:
-                v2.feed_residual(j, white.update(x), x)
+                v2.feed_residual(j, white.update(x), x, v_gps)
             slopes.append(slope.update(self._time, x) if live else 0.0)
             r.append(x)
             levels.append(slope.level)
         if feed and gps_valid:  # the clog channel compares the pitot with the GPS
             v2.feed_clog(v_pitot, v_gps)
+        elif feed:
+            v2.gps_lost()
         g, sizes, onsets = [], [], []
         for j in range(3):
             gj, size, onset = v2.channel(j, _V2_OFFSETS[j])

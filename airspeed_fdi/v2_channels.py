@@ -54,7 +54,7 @@ from airspeed_fdi.detectors import (
 V2_DETECTORS: dict[str, tuple[str, ...]] = {
     "r1": ("step_huber", "ramp_huber", "step_kf"),
     "r2": ("step_huber", "ramp_huber", "step_kf", "jump"),
-    "r3": ("step_huber", "ramp_huber"),
+    "r3": ("step_huber", "ramp_huber", "gps_jump"),
     "clog": ("variance_drop",),
 }
 RESIDUAL_CHANNELS = ("r1", "r2", "r3")
@@ -72,10 +72,16 @@ TURN_GATED = {("r1", "step_huber"), ("r1", "ramp_huber"), ("r3", "step_huber"),
               ("r3", "ramp_huber")}
 #: the detector kinds of a residual channel: "step" (size b), "ramp" (size rate x age)
 STEP, RAMP = 0, 1
-_KINDS = {"step_huber": STEP, "ramp_huber": RAMP, "step_kf": STEP, "jump": STEP}
-#: detectors fed the channel's raw residual instead of its whitened innovation (a step's
-#: onset is a jump of the residual; whitening spreads it over the AR signature)
-RAW_INPUT = frozenset({"jump"})
+_KINDS = {"step_huber": STEP, "ramp_huber": RAMP, "step_kf": STEP, "jump": STEP,
+          "gps_jump": STEP}
+#: what a detector is fed (default: the channel's whitened residual): "raw" = the channel's
+#: residual before whitening (a step's onset is a jump of the residual; whitening spreads
+#: it over the AR signature); "gps_speed" = the GPS ground speed (a GPS velocity error jumps
+#: its along-track part at once, while the aircraft's along-track acceleration, a fraction
+#: of g, moves the true ground speed by ~1 m/s in 0.3 s at most; the EKF would absorb the
+#: error in R1/R3 within ~2.5 s)
+INPUTS = {"jump": "raw", "gps_jump": "gps_speed"}
+RAW_INPUT = frozenset(INPUTS)  #: the detectors not fed the whitened residual
 
 
 def threshold_field(channel: str, detector: str) -> str:
@@ -195,7 +201,7 @@ def v2_design(config: Any) -> V2Design:
 def _detector(config: Any, design: V2Design, j: int, name: str
               ) -> StepGLR | RampGLR | PersistentJump:
     ar, sigma = design.whitening[j], design.sigmas[j]
-    if name == "jump":
+    if name in ("jump", "gps_jump"):
         return PersistentJump(PersistentJumpParams(persist=design.jump[0],
                                                    reference=design.jump[1], sigma=sigma))
     if name == "ramp_huber":
@@ -229,6 +235,8 @@ class V2Channels:
                            for ch in RESIDUAL_CHANNELS)
         self.raw_input = tuple(tuple(name in RAW_INPUT for name in V2_DETECTORS[ch])
                                for ch in RESIDUAL_CHANNELS)
+        self.inputs = tuple(tuple(INPUTS.get(name, "whitened") for name in V2_DETECTORS[ch])
+                            for ch in RESIDUAL_CHANNELS)
         #: per detector: its window [samples] if under the turn gate, else 0
         self.gate_windows = tuple(tuple(det.params.window if (ch, name) in TURN_GATED else 0
                                         for det, name in zip(dets, V2_DETECTORS[ch],
@@ -298,11 +306,20 @@ class V2Channels:
     def _gated(self, window: int) -> bool:
         return window > 0 and self.course_span(window) > self.design.turn_gate
 
-    def feed_residual(self, j: int, e: float, r: float) -> None:
-        """Channel ``j`` (0..2): one sample to each detector [m/s]: the whitened residual
-        ``e``, or the raw residual ``r`` to the detectors of :data:`RAW_INPUT`."""
-        for det, raw in zip(self.detectors[j], self.raw_input[j], strict=True):
-            det.update(r if raw else e)
+    def feed_residual(self, j: int, e: float, r: float, v_gps: float) -> None:
+        """Channel ``j`` (0..2): one sample to each detector [m/s], as :data:`INPUTS` says:
+        the whitened residual ``e``, the raw residual ``r`` or the GPS ground speed
+        ``v_gps`` (given with a GPS fix, i.e. whenever R1 and R3 are fed)."""
+        for det, source in zip(self.detectors[j], self.inputs[j], strict=True):
+            det.update(e if source == "whitened" else r if source == "raw" else v_gps)
+
+    def gps_lost(self) -> None:
+        """No GPS fix on this sample: the GPS-speed detectors forget their windows (the
+        ground speed may have changed by the time the fix is back)."""
+        for dets, sources in zip(self.detectors, self.inputs, strict=True):
+            for det, source in zip(dets, sources, strict=True):
+                if source == "gps_speed":
+                    det.reset()
 
     def feed_clog(self, v_pitot: float, v_gps: float) -> None:
         self.clog.set_reference(v_gps)

@@ -95,25 +95,50 @@ def test_bad_samples_and_parameters_raise_naming_the_cause():
         PersistentJumpParams(sigma=-1.0)
 
 
-def test_registered_and_on_r2_with_its_threshold_field():
+def test_registered_on_r2_and_r3_with_their_threshold_fields():
     assert DETECTORS["jump"] is PersistentJump
     cfg = DiagnoserConfig(detection="v2")
-    assert "r2.jump" in v2_detector_names(cfg)
+    names = v2_detector_names(cfg)
+    assert "r2.jump" in names and "r3.gps_jump" in names
     ch = V2Channels(cfg)
     jumps = [d for dets in ch.detectors for d in dets if isinstance(d, PersistentJump)]
-    assert len(jumps) == 1 and jumps[0] is ch.detectors[1][-1]
-    assert jumps[0].params.persist == 3 and jumps[0].params.reference == 3
-    assert jumps[0].params.sigma == cfg.r2_sigma
-    assert ch.thresholds[v2_detector_names(cfg).index("r2.jump")] == cfg.threshold_r2_jump
+    assert jumps == [ch.detectors[1][-1], ch.detectors[2][-1]]
+    assert [ch.inputs[1][-1], ch.inputs[2][-1]] == ["raw", "gps_speed"]
+    for det, sigma in zip(jumps, (cfg.r2_sigma, cfg.r3_sigma), strict=True):
+        assert det.params.persist == 3 and det.params.reference == 3
+        assert det.params.sigma == sigma
+    assert ch.thresholds[names.index("r2.jump")] == cfg.threshold_r2_jump
+    assert ch.thresholds[names.index("r3.gps_jump")] == cfg.threshold_r3_gps_jump
     # R2 fed a raw step: the jump sees the raw residual, the GLRs the whitened one
     for _ in range(10):
-        ch.feed_residual(1, 0.0, 0.0)
+        ch.feed_residual(1, 0.0, 0.0, 25.0)
     for _ in range(3):
-        ch.feed_residual(1, 0.0, 5.0)
+        ch.feed_residual(1, 0.0, 5.0, 25.0)
     assert jumps[0].statistic == pytest.approx(0.5 * (5.0 / cfg.r2_sigma) ** 2)
     g, size, onset = ch.channel(1, 3)
     assert size == pytest.approx(5.0) and onset == 2
     assert g == pytest.approx(jumps[0].statistic / ch.factor / cfg.threshold_r2_jump)
+
+
+def test_the_gps_speed_jump_sees_the_ground_speed_and_forgets_it_without_a_fix():
+    cfg = DiagnoserConfig(detection="v2")
+    ch = V2Channels(cfg)
+    det = ch.detectors[2][-1]
+    for _ in range(10):  # R3 steady at 0.1 m/s, the ground speed at 25 m/s
+        ch.feed_residual(2, 0.0, 0.1, 25.0)
+    for _ in range(3):  # a 5 m/s GPS speed error: R3's residual itself barely moves here
+        ch.feed_residual(2, 0.0, 0.1, 30.0)
+    assert det.statistic == pytest.approx(0.5 * (5.0 / cfg.r3_sigma) ** 2)
+    assert det.estimate == pytest.approx(5.0) and det.onset == 2
+    g, size, onset = ch.channel(2, v2_detector_names(cfg).index("r3.step_huber"))
+    assert size == pytest.approx(5.0) and onset == 2
+    for _ in range(4):
+        ch.feed_residual(1, 0.0, 0.0, 30.0)
+    ch.gps_lost()  # only the GPS-speed detector forgets
+    assert det.count == 0 and det.statistic == 0.0 and ch.detectors[1][-1].count == 4
+    for _ in range(5):  # back with the fix at another speed: no jump until 6 samples
+        ch.feed_residual(2, 0.0, 0.1, 32.0)
+        assert det.statistic == 0.0
 
 
 @pytest.mark.parametrize("field", ["v2_jump_persist_s", "v2_jump_reference_s"])

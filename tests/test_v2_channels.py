@@ -107,7 +107,8 @@ def test_design_windows_and_signatures_come_from_the_fields():
 def test_names_are_the_contract_keys():
     assert v2_detector_names(V2) == (
         "r1.step_huber", "r1.ramp_huber", "r1.step_kf", "r2.step_huber", "r2.ramp_huber",
-        "r2.step_kf", "r2.jump", "r3.step_huber", "r3.ramp_huber", "clog.variance_drop")
+        "r2.step_kf", "r2.jump", "r3.step_huber", "r3.ramp_huber", "r3.gps_jump",
+        "clog.variance_drop")
 
 
 # ------------------------------------------------------------------ rays and confidence
@@ -266,13 +267,13 @@ def test_the_floating_factor_divides_every_statistic():
     assert 6.0 < ch.factor < 12.0
     for j in range(3):
         for e in rng.normal(0.0, 0.3, 400):
-            ch.feed_residual(j, e + 2.0, e + 2.0)
+            ch.feed_residual(j, e + 2.0, e + 2.0, 25.0 + e)
     f = ch.factor
     stats = ch.statistics()
     raw = [d.statistic for dets in ch.detectors for d in dets] + [ch.clog.statistic]
     np.testing.assert_array_equal(stats, [s / f for s in raw])
     g, size, onset = ch.channel(1, 3)
-    per = [raw[3 + k] / f / ch.thresholds[3 + k] for k in range(3)]
+    per = [raw[3 + k] / f / ch.thresholds[3 + k] for k in range(4)]  # r2's 4 detectors
     assert g == max(per)
     k = int(np.argmax(per))
     best = ch.detectors[1][k]
@@ -420,7 +421,7 @@ def test_v2_preset_is_v2_and_the_shipped_file_the_paper_scheme():
 def test_step_glr_objects_of_the_bank_pickle_with_their_state():
     ch = V2Channels(V2)
     for e in np.linspace(-1, 1, 50):
-        ch.feed_residual(0, e, e)
+        ch.feed_residual(0, e, e, 25.0)
     again = pickle.loads(pickle.dumps(ch))
     for a, b in zip(ch.detectors[0], again.detectors[0], strict=True):
         assert isinstance(a, type(b)) and a.statistic == b.statistic
@@ -530,11 +531,11 @@ def test_a_gated_detector_reads_zero_and_gives_no_size():
     ch = V2Channels(V2.replace(v2_turn_gate_rad=0.3))
     for e in np.linspace(0.0, 3.0, 50):  # a step-like rise on R1: statistics > 0
         ch.feed_course(0.0)
-        ch.feed_residual(0, float(e), float(e))
+        ch.feed_residual(0, float(e), float(e), 25.0)
     g_open, size_open, _ = ch.channel(0, 0)
     stats_open = ch.statistics()
     ch.feed_course(1.0)  # a 1-rad turn now lies in every window
-    ch.feed_residual(0, 3.0, 3.0)
+    ch.feed_residual(0, 3.0, 3.0, 25.0)
     stats = ch.statistics()
     names = v2_detector_names(V2)
     for k, name in enumerate(names):

@@ -129,7 +129,8 @@ TUNABLE_PARAMETERS = ("gamma1", "gamma2", "gamma3", "hold_fraction", "gamma_clog
                       "threshold_r1_step_kf", "threshold_r2_step_huber",
                       "threshold_r2_ramp_huber", "threshold_r2_step_kf",
                       "threshold_r3_step_huber", "threshold_r3_ramp_huber",
-                      "threshold_clog_variance_drop", "threshold_r2_jump")
+                      "threshold_clog_variance_drop", "threshold_r2_jump",
+                      "threshold_r3_gps_jump")
 
 
 def config_parameters(config: DiagnoserConfig | None = None) -> tuple[FmuVariable, ...]:
