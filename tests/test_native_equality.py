@@ -105,25 +105,58 @@ def test_pitot_step_with_the_persistent_jump_leading(core: nc.NativeCore, engine
     assert np.argmax(late["alarm"]) > first + 10  # without it the alarm comes later
 
 
-def test_threshold_r2_jump_retuned_mid_flight(core: nc.NativeCore) -> None:
-    """threshold_r2_jump is tunable: lowered 10 s before the step, in the library
+#: R3's GPS-speed jump threshold at which it leads R3 at the GPS bias (fault-free < 8)
+GPS_JUMP_LEADING = 300.0
+
+
+@pytest.mark.parametrize("gap, engine", [
+    (None, "auto"), (None, "reference"), ((1990, 1997), "auto"), ((1996, 2000), "auto"),
+    ((1996, 2000), "reference")])
+def test_gps_bias_with_the_gps_jump(core: nc.NativeCore, gap: tuple[int, int] | None,
+                                    engine: str) -> None:
+    """r3.gps_jump (the GPS ground speed's persistent jump) leads R3 at the GPS bias
+    (sample 2000) and raises the alarm; a GPS gap resets it (V2Channels.gps_lost): one
+    that ends the reference span (n = 3 samples) before the bias leaves it seen, one up to
+    the onset hides it; in C as in Python."""
+    config = CONFIG.replace(threshold_r3_gps_jump=GPS_JUMP_LEADING)
+    tel = read_flight("gps_bias")
+    if gap:
+        tel["gps_valid"] = tel["gps_valid"].copy()
+        tel["gps_valid"][gap[0]:gap[1]] = False
+    want = compare(core, config, tel, f"gps_bias, gps jump leading, gap {gap}", engine)
+    out, stats = Diagnoser(config, engine=engine).run_with_statistics(tel, DT)
+    jump = stats["r3.gps_jump"] / GPS_JUMP_LEADING
+    led = np.flatnonzero((jump >= 1.0) & (out["g3"] == jump))
+    first = int(np.argmax(want["alarm"]))
+    if gap is None or gap[1] + 3 <= 2000:  # the reference window refilled before the bias
+        assert led.size >= 1 and first == led[0] and want["fault_code"][first] == 2
+    else:  # the window forgot the level before the bias
+        assert led.size == 0 and np.nanmax(jump[1900:2100]) < 0.1 and first > 2010
+
+
+@pytest.mark.parametrize("flight, field, value", [
+    ("pitot_step", "threshold_r2_jump", JUMP_LEADING),
+    ("gps_bias", "threshold_r3_gps_jump", GPS_JUMP_LEADING)])
+def test_jump_threshold_retuned_mid_flight(core: nc.NativeCore, flight: str, field: str,
+                                           value: float) -> None:
+    """The jumps' thresholds are tunable: lowered 10 s before the fault, in the library
     (Diagnoser.set_thresholds) and in the core (adf_retune, as the FMUs do), the same record
     from then on, and not the record without the change."""
-    tel = read_flight("pitot_step")
+    tel = read_flight(flight)
     k = 1900
     head = {name: col[:k] for name, col in tel.items()}
     tail = {name: col[k:] for name, col in tel.items()}
     py = Diagnoser(CONFIG)
     py.run(head, DT)
-    py.set_thresholds(CONFIG.replace(threshold_r2_jump=JUMP_LEADING))
+    py.set_thresholds(CONFIG.replace(**{field: value}))
     want = py.run(tail, DT)
     native = nc.NativeDiagnoser(core, nc.core_values(core, CONFIG))
     for i in range(k):
         native.step(*(float(tel[name][i]) for name in INPUT_NAMES[:-1]),
                     bool(tel["gps_valid"][i]), DT)
-    with pytest.raises(ValueError, match="DiagnoserConfig.threshold_r2_jump: must be > 0"):
-        native.retune({"threshold_r2_jump": 0.0})
-    native.retune({"threshold_r2_jump": JUMP_LEADING})
+    with pytest.raises(ValueError, match=f"DiagnoserConfig.{field}: must be > 0"):
+        native.retune({field: 0.0})
+    native.retune({field: value})
     got = native.run(tail, DT)
     for name in OUTPUT_NAMES:
         if want[name].dtype.kind == "f":
@@ -132,12 +165,14 @@ def test_threshold_r2_jump_retuned_mid_flight(core: nc.NativeCore) -> None:
         else:
             np.testing.assert_array_equal(got[name], want[name], err_msg=name)
     untuned = Diagnoser(CONFIG).run(tel, DT)
-    assert not np.array_equal(want["g2"], untuned["g2"][k:])
+    g = "g2" if field == "threshold_r2_jump" else "g3"
+    assert not np.array_equal(want[g], untuned[g][k:])
 
 
 @pytest.mark.parametrize("field, value", [
     ("v2_jump_persist_s", 6.5), ("v2_jump_persist_s", 0.04), ("v2_jump_reference_s", 6.46),
-    ("v2_jump_reference_s", 0.0), ("threshold_r2_jump", -1.0)])
+    ("v2_jump_reference_s", 0.0), ("threshold_r2_jump", -1.0),
+    ("threshold_r3_gps_jump", 0.0)])
 def test_persistent_jump_fields_refused_as_by_the_library(core: nc.NativeCore, field: str,
                                                          value: float) -> None:
     """Spans outside 1..64 samples and non-positive values: the library's message naming
@@ -151,7 +186,7 @@ def test_persistent_jump_fields_refused_as_by_the_library(core: nc.NativeCore, f
         assert str(got.value) == str(want.value)
     else:
         assert str(want.value).startswith(str(got.value).split(", got")[0])
-    ok = {**values, field: 6.4 if field != "threshold_r2_jump" else 1e-3}  # 64 samples
+    ok = {**values, field: 1e-3 if field.startswith("threshold") else 6.4}  # 64 samples
     nc.NativeDiagnoser(core, ok)
     Diagnoser(CONFIG.replace(**{field: ok[field]}))
 

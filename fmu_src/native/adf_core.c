@@ -777,6 +777,7 @@ void adf_config_default(adf_config *c) {
     c->gamma_clog = 1.0; c->v2_sample_time = 0.1; c->alarm_rule = ADF_RULE_ANY;
     c->min_cos = 0.9;
     c->v2_jump_persist_s = 0.3; c->v2_jump_reference_s = 0.3; c->thr_jump = 40.0;
+    c->thr_gps_jump = 1000.0;
 }
 
 #define CHECK(cond, name, value, what)                                                    \
@@ -865,6 +866,7 @@ int adf_config_check(const adf_config *c, char *msg, size_t len) {
     CHECK(c->v2_jump_reference_s > 0.0, "v2_jump_reference_s", c->v2_jump_reference_s,
           "> 0");
     CHECK(c->thr_jump > 0.0, "threshold_r2_jump", c->thr_jump, "> 0");
+    CHECK(c->thr_gps_jump > 0.0, "threshold_r3_gps_jump", c->thr_gps_jump, "> 0");
     for (i = 0; i < 2; i++) {  /* v2_channels.check_v2_config: 1..MAX_JUMP_SAMPLES samples */
         const double span = i == 0 ? c->v2_jump_persist_s : c->v2_jump_reference_s;
         const double n = nearbyint(span / c->v2_sample_time);
@@ -953,6 +955,7 @@ int adf_retune(adf_state *s, const adf_config *cfg, char *msg, size_t len) {
     memcpy(s->cfg.thr_step_kf, cfg->thr_step_kf, sizeof cfg->thr_step_kf);
     s->cfg.thr_clog = cfg->thr_clog;
     s->cfg.thr_jump = cfg->thr_jump;
+    s->cfg.thr_gps_jump = cfg->thr_gps_jump;
     return ADF_OK;
 }
 
@@ -1017,7 +1020,9 @@ static int build_detectors(adf_state *s, double dt, char *msg, size_t len) {
         }
     }
     if (adf_jump_init(&s->jump, samples(c->v2_jump_persist_s, dt),
-                      samples(c->v2_jump_reference_s, dt), c->sigma[1]) != 0) {
+                      samples(c->v2_jump_reference_s, dt), c->sigma[1]) != 0 ||
+        adf_jump_init(&s->gps_jump, samples(c->v2_jump_persist_s, dt),
+                      samples(c->v2_jump_reference_s, dt), c->sigma[2]) != 0) {
         if (msg) snprintf(msg, len, "v2_jump_persist_s / v2_jump_reference_s: %d and %d "
                           "samples at dt = %g s; the native core takes 1..%d",
                           samples(c->v2_jump_persist_s, dt),
@@ -1236,11 +1241,13 @@ int adf_step(adf_state *s, const adf_inputs *in, double dt, adf_outputs *out, ch
             adf_glr_update(&s->ramp[i], w);
             if (i < 2) adf_glr_update(&s->step_kf[i], w);
             if (i == 1) adf_jump_update(&s->jump, x[i]);  /* the raw residual */
+            if (i == 2) adf_jump_update(&s->gps_jump, in->v_gps);  /* the ground speed */
         }
         sl[i] = live ? adf_slope_update(&s->slope[i], s->time, x[i]) : 0.0;
         lv[i] = s->slope[i].level;
     }
     if (feed && gps) adf_vdrop_update(&s->clog, in->v_pitot, in->v_gps);  /* clog (4.3) */
+    else if (feed) adf_jump_reset(&s->gps_jump);  /* V2Channels.gps_lost: no fix, forget */
     for (i = 0; i < 3; i++) {  /* V2Channels.channel: largest stat / factor / threshold */
         double v, gi = -1.0, size = 0.0;
         int onset = 0, gated = i != 1;  /* TURN_GATED: step/ramp GLRs of R1 and R3 */
@@ -1260,9 +1267,10 @@ int adf_step(adf_state *s, const adf_inputs *in, double dt, adf_outputs *out, ch
             v = s->step_kf[i].statistic / factor / c->thr_step_kf[i];
             if (v > gi) { gi = v; size = s->step_kf[i].estimate; onset = s->step_kf[i].onset; }
         }
-        if (i == 1) {  /* the persistent jump (a step: its size, its onset; not gated) */
-            v = s->jump.statistic / factor / c->thr_jump;
-            if (v > gi) { gi = v; size = s->jump.estimate; onset = s->jump.onset; }
+        if (i > 0) {  /* the persistent jump (a step: its size, its onset; not gated) */
+            const adf_jump *jp = i == 1 ? &s->jump : &s->gps_jump;
+            v = jp->statistic / factor / (i == 1 ? c->thr_jump : c->thr_gps_jump);
+            if (v > gi) { gi = v; size = jp->estimate; onset = jp->onset; }
         }
         g[i] = gi;
         s->size[i] = size;
@@ -1379,6 +1387,7 @@ static const field_entry FIELDS[] = {
     FN("threshold_clog_variance_drop", thr_clog), F(gamma_clog), F(v2_sample_time),
     {"alarm_rule", offsetof(adf_config, alarm_rule), 1},
     F(v2_jump_persist_s), F(v2_jump_reference_s), FN("threshold_r2_jump", thr_jump),
+    FN("threshold_r3_gps_jump", thr_gps_jump),
 };
 #undef F
 #undef FN

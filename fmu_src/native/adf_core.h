@@ -10,8 +10,8 @@
  * The numpy library (airspeed_fdi/) is the reference; every function below names the
  * library function or class it mirrors and the paper's equations.  The paper's Cauchy GLRT
  * (39)-(42) is NOT implemented here: the native core runs the v2 detectors (matched Huber
- * step/ramp GLRs, innovation-signature step GLR, persistent jump on R2, gust-intensity
- * floating threshold, variance-drop clog channel).
+ * step/ramp GLRs, innovation-signature step GLR, persistent jumps of R2 and of the GPS
+ * ground speed, gust-intensity floating threshold, variance-drop clog channel).
  */
 #ifndef ADF_CORE_H
 #define ADF_CORE_H
@@ -20,7 +20,7 @@
 
 #define ADF_VERSION 7           /* bump when adf_state changes layout (3: turn gate, 4: GLR
                                    sums by base, 5: the turn gate's course ring, 6: its
-                                   sliding extremes, 7: the persistent jump on R2) */
+                                   sliding extremes, 7: the persistent jumps on R2, R3) */
 #define ADF_MAX_GLR 2048        /* largest matched-GLR window [samples] */
 #define ADF_GLR_RING (ADF_MAX_GLR + 64)  /* room of a GLR's running sums */
 #define ADF_MAX_VD 1024         /* largest variance-drop window [tested samples] */
@@ -81,9 +81,10 @@ typedef struct {
     double v2_sample_time;      /* [s] windows -> samples, K2 = L dt */
     int alarm_rule;             /* ADF_RULE_* */
     double min_cos;             /* isolation: undetermined below this |cos| */
-    /* persistent jump on R2 (airspeed_fdi.detectors.persistent_jump) */
+    /* persistent jumps on R2 and R3 (airspeed_fdi.detectors.persistent_jump) */
     double v2_jump_persist_s, v2_jump_reference_s;  /* p, n [s] */
     double thr_jump;            /* threshold_r2_jump [nats] */
+    double thr_gps_jump;        /* threshold_r3_gps_jump [nats] */
 } adf_config;
 
 /* ------------------------------------------------------------------ components */
@@ -173,7 +174,8 @@ typedef struct {
     adf_whitener white[3];
     adf_slope slope[3];
     adf_glr step[3], ramp[3], step_kf[2];
-    adf_jump jump;               /* on R2's raw residual (v2_channels.RAW_INPUT) */
+    adf_jump jump;               /* on R2's raw residual (v2_channels.INPUTS "raw") */
+    adf_jump gps_jump;           /* R3's: on the GPS ground speed ("gps_speed") */
     adf_gust gust;
     adf_vdrop clog;
     adf_gates gates;
@@ -210,7 +212,7 @@ int adf_config_check(const adf_config *cfg, char *msg, size_t len);
 int adf_init(adf_state *s, const adf_config *cfg, char *msg, size_t len);
 void adf_reset(adf_state *s);
 /* Change the tunable fields (gamma1..3, gamma_clog, hold_fraction, the v2 detector
- * thresholds, threshold_r2_jump included) between steps. */
+ * thresholds, the persistent jumps' included) between steps. */
 int adf_retune(adf_state *s, const adf_config *cfg, char *msg, size_t len);
 /* One telemetry sample over dt seconds; out receives the record.  ADF_BAD_DT (nothing
  * changed) when dt is not positive and finite or differs from the sizing step too much. */
