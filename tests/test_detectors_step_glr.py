@@ -217,6 +217,6 @@ def test_bad_parameters(field: str, value: object, match: str) -> None:
 
 
 def test_registry_names() -> None:
-    assert set(DETECTORS) == {"step_glr", "ramp_glr", "variance_drop", "gust_intensity"}
+    assert set(DETECTORS) == {"step_glr", "ramp_glr", "variance_drop", "gust_intensity", "jump"}
     for name, cls in DETECTORS.items():
         assert cls().name == name
