@@ -105,7 +105,8 @@ def test_pitot_step_with_the_persistent_jump_leading(core: nc.NativeCore, engine
     assert np.argmax(late["alarm"]) > first + 10  # without it the alarm comes later
 
 
-#: R3's GPS-speed jump threshold at which it leads R3 at the GPS bias (fault-free < 8)
+#: R3's GPS-speed jump threshold at which it leads R3 at the GPS bias (~680 nats there;
+#: < 8 nats on the fault-free flight), fixed here whatever the preset's calibration
 GPS_JUMP_LEADING = 300.0
 
 
