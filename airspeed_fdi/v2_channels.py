@@ -11,6 +11,10 @@ docs/v2-design.md section 4.  Per sample, for ``detection = "v2"``:
   K1 = P / (P + r), P = (q + sqrt(q^2 + 4 q r)) / 2, the steady Riccati gain of the wind EKF's
   random-walk wind state (q = ``ekf_q_wind_speed``, r = ``ekf_r``); K2 = L dt, the thrust
   observer's output injection per sample (L = ``observer_gain``, dt = ``v2_sample_time``);
+* **persistent jumps** (:class:`~airspeed_fdi.detectors.PersistentJump`, docs/v2-design.md
+  section 8): R2's raw residual (``r2.jump``) and, in R3's channel, the GPS ground speed
+  (``r3.gps_jump``) must clear the ``v2_jump_reference_s`` before the jump for
+  ``v2_jump_persist_s``: a step's onset, which neither a gust nor a noise spike makes;
 * **floating thresholds** (Balzano, Fravolini et al. 2018): a
   :class:`~airspeed_fdi.detectors.GustIntensity` on the pitot's first differences gives
   ``factor`` = max(1, P / P_ref) >= 1; every statistic is divided by it;
