@@ -30,8 +30,9 @@ the campaign's calibration).  ``estimate`` is the signed gap (+up or -down, unit
 lower bound of the jump's size); ``onset`` is p - 1 samples ago.  Before p + n samples
 the statistic is 0.
 
-The samples are the raw residual, not its whitened innovation: whitening spreads a step
-over its AR signature and makes a spike look like one.
+The v2 channels feed it R2's raw residual, not its whitened innovation (whitening spreads a
+step over its AR signature and makes a spike look like one), and the GPS ground speed, whose
+true value the aircraft's inertia keeps from jumping (:data:`airspeed_fdi.v2_channels.INPUTS`).
 """
 
 from __future__ import annotations
