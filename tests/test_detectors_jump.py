@@ -5,15 +5,23 @@ v2 channel R2 carries it."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from airspeed_fdi import DiagnoserConfig
+from airspeed_fdi import Diagnoser, DiagnoserConfig
+from airspeed_fdi.check import read_csv
 from airspeed_fdi.detectors import DETECTORS, PersistentJump, PersistentJumpParams
-from airspeed_fdi.v2_channels import V2Channels, check_v2_config, v2_detector_names
+from airspeed_fdi.faults import FAULT_GPS_WIND, FAULT_PITOT
+from airspeed_fdi.v2_channels import (
+    V2Channels,
+    check_v2_config,
+    threshold_field,
+    v2_detector_names,
+)
 
 
 def closed_form(x: np.ndarray, p: int, n: int, sigma: float) -> tuple[float, float]:
@@ -157,3 +165,26 @@ def test_channel_table_sets_the_jump_threshold():
     assert flat == {"threshold_r2_jump": 12.5} and extras == ()
     with pytest.raises(ValueError, match="r1.detectors.jump: unknown v2 detector"):
         flat_from_tables({"r1": {"detectors": {"jump": {"threshold": 12.5}}}}, "test.toml")
+
+
+# ------------------------------------------------------------------ at the shipped preset
+REFERENCE = Path(__file__).resolve().parent / "reference"
+PRESET = Path(__file__).resolve().parents[1] / "models" / "presets" / "v2_banshee.toml"
+
+
+@pytest.mark.parametrize(("case", "detector", "code"), [
+    ("pitot_step", "r2.jump", FAULT_PITOT), ("gps_bias", "r3.gps_jump", FAULT_GPS_WIND)])
+def test_the_preset_finds_the_reference_faults_at_their_onset(case, detector, code):
+    """The 8 m/s pitot step and the 5 m/s GPS speed bias of the reference flights (onset
+    200 s, turbulence factor 3-4 there) raise the alarm by their jump within 0.5 s and are
+    isolated at once; the fault-free flight raises none."""
+    data = read_csv(REFERENCE / f"{case}_in.csv")
+    cfg = DiagnoserConfig.from_toml(PRESET)
+    out, stats = Diagnoser(cfg).run_with_statistics(data, 0.1)
+    t = out["time"]
+    k = int(np.argmax(out["alarm"]))
+    assert out["alarm"][k] and 200.0 <= t[k] <= 200.5
+    assert stats[detector][k] >= getattr(cfg, threshold_field(*detector.split(".")))
+    assert out["fault_code"][k] == code and out["fault_code"][-1] == code
+    free = Diagnoser(cfg).run(read_csv(REFERENCE / "fault_free_in.csv"), 0.1)
+    assert not free["alarm"].any()
