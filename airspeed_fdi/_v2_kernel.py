@@ -106,7 +106,7 @@ from airspeed_fdi._diagnoser_state import (
     VS_RESTORED,
 )
 from airspeed_fdi.decision import CLOG
-from airspeed_fdi.faults import FAULT_PITOT, FAULT_UNDETERMINED
+from airspeed_fdi.faults import FAULT_PITOT, FAULT_PROPULSION, FAULT_UNDETERMINED
 
 try:
     import numba
@@ -284,11 +284,15 @@ if AVAILABLE:
         norm = math.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
         if not norm > 0.0:
             return FAULT_UNDETERMINED, 0.0
+        excluded = abs(s0) > p[VP_R_AXIS]  # R1 off its normal region: no propulsion ray
+        min_cos = 0.0 if excluded else p[VP_MIN_COS]
         best = -1
         best_cos = -1.0
         for k in range(N_RAYS):
             r = VP_RAYS + RAY_P * k
             if p[r + 4] != 0.0 and not onset:
+                continue
+            if excluded and int(p[r]) == FAULT_PROPULSION:
                 continue
             cos = abs(s0 * p[r + 1] + s1 * p[r + 2] + s2 * p[r + 3]) / norm
             if best < 0 or cos > best_cos:
@@ -300,11 +304,13 @@ if AVAILABLE:
             r = VP_RAYS + RAY_P * k
             if p[r + 4] != 0.0 and not onset:
                 continue
+            if excluded and int(p[r]) == FAULT_PROPULSION:
+                continue
             if int(p[r]) != code:
                 cos = abs(s0 * p[r + 1] + s1 * p[r + 2] + s2 * p[r + 3]) / norm
                 if cos > rival:
                     rival = cos
-        if best_cos < p[VP_MIN_COS]:
+        if best_cos < min_cos:
             return FAULT_UNDETERMINED, best_cos - rival
         return code, best_cos - rival
 

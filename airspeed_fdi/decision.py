@@ -215,7 +215,7 @@ def signature_rays(k1: float, k2: float) -> tuple[tuple[int, tuple[float, float,
 
 def isolate_rays(sizes: tuple[float, float, float],
                  rays: tuple[tuple[int, tuple[float, float, float]], ...],
-                 min_cos: float = MIN_COS) -> tuple[int, float]:
+                 min_cos: float = MIN_COS, r1_normal: float = math.inf) -> tuple[int, float]:
     """(fault code, confidence) of a fault-size vector (R1, R2, R3) [m/s] by its direction.
 
     The ray with the largest |cos| to ``sizes`` wins (a fault may have either sign); below
@@ -223,12 +223,25 @@ def isolate_rays(sizes: tuple[float, float, float],
     |cos| of a ray of another fault code (0..1): the margin by which the decision beats the
     best competing hypothesis (two rays of the same code do not compete).  A zero vector is
     undetermined with confidence 0.
+
+    Where |R1| exceeds ``r1_normal`` [m/s] (the R1 axis of the normal region (48)), the
+    propulsion rays are no candidates and the nearer remaining ray wins without a dead zone:
+    a propulsion fault leaves the pitot and the GPS-derived airspeed in agreement (R1 = 0 in
+    Table II), whereas in closed loop a pitot fault adds a thrust-like part (the autopilot
+    answers the wrong reading with the throttle, the held thrust model errs by as much): a
+    clogging pitot's mean residual vector lies 28-33 degrees from both the pitot and the
+    thrust ray (R2 = R1 + R3 holds identically, so the rays lie in one plane, 60 degrees
+    apart).
     """
     s0, s1, s2 = sizes
     norm = math.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
     if not norm > 0.0:
         return FAULT_UNDETERMINED, 0.0
-    cos = [abs(s0 * d[0] + s1 * d[1] + s2 * d[2]) / norm for _, d in rays]
+    excluded = abs(s0) > r1_normal
+    if excluded:
+        min_cos = 0.0
+    cos = [-1.0 if excluded and code == FAULT_PROPULSION else
+           abs(s0 * d[0] + s1 * d[1] + s2 * d[2]) / norm for code, d in rays]
     best = 0
     for k in range(1, len(rays)):
         if cos[k] > cos[best]:
@@ -445,7 +458,7 @@ class RayDecisionLogic(DecisionLogic):
             n = self.fault_count
             mean = (self.fault_sum[0] / n, self.fault_sum[1] / n, self.fault_sum[2] / n)
             self.fault_code, self.confidence = isolate_rays(
-                mean, self.rays if onset else self.held_rays)
+                mean, self.rays if onset else self.held_rays, r1_normal=self.r_axis)
 
     def update(self, g: tuple[float, ...], r1: float, r1_dot: float, r2: float,  # type: ignore[override]
                r2_dot: float, dt: float,

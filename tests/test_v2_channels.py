@@ -205,7 +205,8 @@ def test_any_channel_raises_the_alarm_and_the_rays_isolate(channel, sizes, code)
     g[channel] = 1.0
     d = lg.update(tuple(g), 0.0, 0.0, 0.0, 0.0, DT, sizes)
     assert d.alarm and d.fault_code == code and d.hold_ekf and d.hold_observer
-    assert d.confidence == (1.0 if channel == 3 else isolate_rays(sizes, RAYS)[1])
+    assert d.confidence == (1.0 if channel == 3 else
+                            isolate_rays(sizes, RAYS, r1_normal=lg.r_axis)[1])
 
 
 def test_clog_counts_under_every_rule():
@@ -446,10 +447,31 @@ def test_reevaluation_drops_the_absorbed_ray():
                           isolation_time=1.0, onset_only=(1,))
     d = lg.update((0.1, 2.0, 0.1, 0.1), 0.0, 0.0, 0.0, 0.0, DT, absorbed)
     assert d.fault_code == FAULT_PITOT
-    d = lg.update((0.1, 2.0, 0.1, 0.1), 0.0, 0.0, 0.0, 0.0, DT, (-20.0, -40.0, -30.0))
+    # thrust-like, with the mean R1 at 0 (a propulsion fault leaves R1 alone; R3 = R2 - R1)
+    thrust_like = (-absorbed[0], -40.0, -40.0 + absorbed[0])
+    d = lg.update((0.1, 2.0, 0.1, 0.1), 0.0, 0.0, 0.0, 0.0, DT, thrust_like)
     assert d.fault_code == FAULT_PROPULSION
-    mean = tuple((a + b) / 2.0 for a, b in zip(absorbed, (-20.0, -40.0, -30.0), strict=True))
-    assert d.confidence == isolate_rays(mean, lg.held_rays)[1]
+    mean = tuple((a + b) / 2.0 for a, b in zip(absorbed, thrust_like, strict=True))
+    assert mean[0] == 0.0 and d.confidence == isolate_rays(mean, lg.held_rays)[1]
+
+
+def test_r1_off_its_normal_region_rules_out_the_propulsion_ray():
+    """A closed-loop clog's mean residual vector (measured on a design flight: R1 -5.4,
+    R2 -18.2, R3 -12.8 m/s) is nearer the thrust ray than the pitot ray, but its R1 is far
+    outside the normal region (48) (2 m/s), which a propulsion fault cannot do: pitot, with
+    no dead zone.  With R1 inside the region the propulsion ray counts as before."""
+    clog = (-5.36, -18.19, -12.83)
+    held = tuple(r for k, r in enumerate(RAYS) if k != 1)  # after the onset: Table II's
+    assert isolate_rays(clog, held)[0] != FAULT_PITOT
+    code, conf = isolate_rays(clog, held, r1_normal=2.0)
+    assert code == FAULT_PITOT and conf > 0.0
+    assert isolate_rays((0.5, -6.0, -6.5), held, r1_normal=2.0)[0] == FAULT_PROPULSION
+    assert isolate_rays((-5.0, 0.1, 5.1), held, r1_normal=2.0)[0] == FAULT_GPS_WIND
+    lg = RayDecisionLogic((1.0, 1.0, 1.0, 1.0), 0.5, "any", 2.0, 1.0, 1.0, RAYS,
+                          isolation_time=1.0, onset_only=(1,))
+    for _ in range(3):  # the onset, then the held rays on the same mean
+        d = lg.update((0.1, 2.0, 0.1, 0.1), 0.0, 0.0, 0.0, 0.0, DT, clog)
+        assert d.fault_code == FAULT_PITOT
 
 
 def test_isolation_is_by_the_mean_residual_vector_since_the_onset():

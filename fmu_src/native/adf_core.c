@@ -1055,10 +1055,13 @@ static int build_detectors(adf_state *s, double dt, char *msg, size_t len) {
 static int isolate_rays(adf_state *s, double s0, double s1, double s2, int with_absorbed,
                         double *confidence) {
     double nv = sqrt(s0 * s0 + s1 * s1 + s2 * s2), cosv[4], rival = 0.0;
-    int i, best = 0, code;
+    /* R1 off its normal region (48): a propulsion fault leaves R1 at 0, so its ray is no
+     * candidate and the nearer remaining ray wins without a dead zone (isolate_rays) */
+    int i, best = 0, code, excluded = fabs(s0) > s->cfg.r4_r_axis;
     if (!(nv > 0.0)) { *confidence = 0.0; return ADF_FAULT_UNDETERMINED; }
     for (i = 0; i < 4; i++)  /* ray 1 (absorbed pitot) only at the onset: -1 = left out */
-        cosv[i] = (i == 1 && !with_absorbed) ? -1.0
+        cosv[i] = ((i == 1 && !with_absorbed)
+                   || (excluded && s->ray_code[i] == ADF_FAULT_PROPULSION)) ? -1.0
                   : fabs(s0 * s->rays[i][0] + s1 * s->rays[i][1] + s2 * s->rays[i][2]) / nv;
     for (i = 1; i < 4; i++)
         if (cosv[i] > cosv[best]) best = i;
@@ -1066,7 +1069,7 @@ static int isolate_rays(adf_state *s, double s0, double s1, double s2, int with_
     for (i = 0; i < 4; i++)
         if (s->ray_code[i] != code && cosv[i] > rival) rival = cosv[i];
     *confidence = cosv[best] - rival;
-    return cosv[best] < s->cfg.min_cos ? ADF_FAULT_UNDETERMINED : code;
+    return cosv[best] < (excluded ? 0.0 : s->cfg.min_cos) ? ADF_FAULT_UNDETERMINED : code;
 }
 
 #define CLOG_BIT (1 << 4)
