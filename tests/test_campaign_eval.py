@@ -213,6 +213,8 @@ def _campaign():
         # clog: detected 150 s before loss of control, and 60 s before it
         _flight("clog", "light", [200.0], [P], loc=350.0, h1w=5.0),
         _flight("clog", "light", [200.0], [P], loc=260.0, h1w=5.0),
+        # control lost at 60 s, before the clog's onset at 100 s: the fault never began
+        _flight("clog", "light", [], [], loc=60.0, h1w=0.1),
     ]
 
 
@@ -222,7 +224,8 @@ def test_levels_operating_point_figures():
     fa = res["false_alarms"]["ours"]
     assert (fa["all"]["count"], fa["inside"]["count"], fa["outside"]["count"]) == (2, 1, 1)
     assert fa["inside"]["hours"] == pytest.approx(0.25)
-    assert fa["outside"]["per_hour"] == pytest.approx(1 / (1.0 + 8 * 0.01 - 0.25))
+    # 9 fault flights' 0.01 h before their onsets (the one lost before its onset too)
+    assert fa["outside"]["per_hour"] == pytest.approx(1 / (1.0 + 9 * 0.01 - 0.25))
     step5 = res["groups"]["step 5"]["methods"]["ours"]
     assert (step5["detected"]["k"], step5["detected"]["n"]) == (1, 3)
     assert (step5["outside"]["k"], step5["outside"]["n"]) == (1, 2)
@@ -232,6 +235,10 @@ def test_levels_operating_point_figures():
     clog = res["groups"]["clog"]["methods"]["ours"]["clog"]
     assert clog["time_left_s"] == pytest.approx([150.0, 60.0])
     assert clog["detected_with_margin"]["k"] == 1
+    # the flight lost before its onset is no clog flight: 2 of 2, not 2 of 3
+    assert res["groups"]["clog"]["flights"] == 2
+    assert res["groups"]["clog"]["lost_before_onset"] == 1
+    assert res["groups"]["clog"]["methods"]["ours"]["detected"]["n"] == 2
     # thrust loss complete at 100 + 0.3 / 0.005 = 160 s, window 60 s: the +50 s alarm counts
     assert res["groups"]["thrust_loss 0.3"]["methods"]["ours"]["detected"]["k"] == 1
 
@@ -249,7 +256,7 @@ def test_levels_confusion_matrix_rows_are_true_classes():
 def test_levels_roc_uses_the_level_fault_free_hours():
     res = analyse_levels(_campaign(), ["ours", "px4"], ["px4"])["light"]
     curve = res["groups"]["step 5"]["methods"]["ours"]["roc"]["all"]
-    hours = 1.0 + 8 * 0.01
+    hours = 1.0 + 9 * 0.01
     assert curve["hours"] == pytest.approx(hours)
     assert curve["shipped"] == pytest.approx([1 / hours, 1 / 3])  # ep 2.0 >= 1; h1w 3.0
     outside = res["groups"]["step 5"]["methods"]["ours"]["roc"]["outside"]

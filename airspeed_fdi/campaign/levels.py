@@ -18,7 +18,10 @@ baselines, on the same flights):
 
 A fault is *detected* when the method's alarm rises between the onset and the end of the
 detection window (``FlightTask.window_s`` after the fault is complete; clog: before loss of
-control).  The isolated fault is the code ``isolation_time`` after that edge.
+control).  The isolated fault is the code ``isolation_time`` after that edge.  A fault flight
+that lost control before its onset (patchy moderate turbulence does, ~12 % of its hours)
+never had its fault: it is left out of the fault groups (counted as ``lost_before_onset``);
+its hours before the loss still count as fault-free hours.
 """
 
 from __future__ import annotations
@@ -103,6 +106,12 @@ def _quantiles(d: list[float]) -> dict[str, float]:
         return {"median": math.nan, "p95": math.nan, "max": math.nan}
     q = np.percentile(d, [50, 95, 100])
     return {"median": float(q[0]), "p95": float(q[1]), "max": float(q[2])}
+
+
+def fault_began(r: dict[str, Any]) -> bool:
+    """The flight reached its fault's onset (not lost before it)."""
+    loc = float(r.get("loss_of_control_s", math.nan))
+    return not (math.isfinite(loc) and loc < float(r["onset_s"]))
 
 
 def group_figures(flights: list[Item], method: str) -> dict[str, Any]:
@@ -221,9 +230,14 @@ def analyse_levels(items: list[Item], methods: list[str], baselines: list[str]
     out: dict[str, Any] = {}
     for level, level_items in sorted(by_level.items()):
         groups: dict[str, list[Item]] = defaultdict(list)
+        lost: dict[str, int] = defaultdict(int)
         for task, r in level_items:
-            if task.kind != "h0":
+            if task.kind == "h0":
+                continue
+            if fault_began(r):
                 groups[group_label(task)].append((task, r))
+            else:
+                lost[group_label(task)] += 1
         res: dict[str, Any] = {
             "fault_free_hours": sum(float(r["ff_hours"]) for _, r in level_items),
             "fault_free_hours_inside": sum(float(r.get("ff_hours_in", 0.0))
@@ -235,6 +249,7 @@ def analyse_levels(items: list[Item], methods: list[str], baselines: list[str]
             flights = groups[label]
             g = {"kind": flights[0][0].kind, "magnitude": flights[0][0].magnitude,
                  "rate": flights[0][0].rate, "flights": len(flights),
+                 "lost_before_onset": lost.get(label, 0),
                  "window_s": flights[0][0].window_s, "methods": {}}
             for m in methods:
                 g["methods"][m] = {**group_figures(flights, m),

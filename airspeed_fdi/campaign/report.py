@@ -236,6 +236,11 @@ def level_lines(ev: dict[str, Any], outdir: Path) -> list[str]:
                              f"{_p(r['outside'])}<br>{_f(d['median'], '.2f')} / "
                              f"{_f(d['p95'], '.2f')} s")
             L.append(f"| {label} | " + " | ".join(cells) + " |")
+        lost = {label: g.get("lost_before_onset", 0) for label, g in res["groups"].items()}
+        if any(lost.values()):
+            L += ["", "Left out (control lost before the fault's onset, so the fault never "
+                  "began; their hours before the loss count as fault-free): " + ", ".join(
+                      f"{label} {n}" for label, n in lost.items() if n) + "."]
         L += ["", "ROC summary: best P_D at <= 0.01 / 0.1 / 1 false alarms per hour "
               "(thresholds swept; '>= baselines' = at or above both autopilot checks at "
               "every rate 0.01-1 /h):", "",
