@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from airspeed_fdi.campaign.baselines import BASELINES
-from airspeed_fdi.campaign.levels import analyse_levels, goal_table
+from airspeed_fdi.campaign.levels import analyse_levels, fault_began, goal_table
 from airspeed_fdi.campaign.spec import EvaluateSpec
 from airspeed_fdi.campaign.stats import binomial_ci, poisson_rate_ci
 from airspeed_fdi.campaign.tasks import FlightTask, scheme_pairs
@@ -272,10 +272,13 @@ def analyse_evaluation(results: list[dict[str, Any]], schemes: dict[str, Any],
                        spec: EvaluateSpec) -> dict[str, Any]:
     """Every figure of the evaluation, per method (schemes, then the baselines)."""
     items = [(FlightTask.from_json(str(r["task"])), r) for r in results]
+    # a fault flight lost before its onset never had its fault: no detection figure counts
+    # it (its hours before the loss stay fault-free hours; airspeed_fdi.campaign.levels)
+    faults = [(t, r) for t, r in items if t.kind == "h0" or fault_began(r)]
     methods = list(schemes) + list(BASELINES)
     steps: dict[float, list] = defaultdict(list)
     ramps: dict[float, dict[float, list]] = defaultdict(lambda: defaultdict(list))
-    for t, r in items:
+    for t, r in faults:
         if t.kind == "step":
             steps[float(t.magnitude)].append(r)
         elif t.kind == "ramp":
@@ -301,12 +304,12 @@ def analyse_evaluation(results: list[dict[str, Any]], schemes: dict[str, Any],
             "table3": table,
             "step_delay": delays(steps, m),
             "ramp_delay": {f"{s:g}": delays(g, m) for s, g in sorted(ramps.items())},
-            "confusion": confusion(items, m),
+            "confusion": confusion(faults, m),
             "roc": {"comb": roc(all_ff, ref, m)},
-            "icing": icing(items, m),
+            "icing": icing(faults, m),
         }
         gamma1 = schemes[m].gamma1 if is_scheme else None
-        res["clogging"] = clogging(items, m, gamma1)
+        res["clogging"] = clogging(faults, m, gamma1)
         if is_scheme:
             res["roc"]["g1"] = roc(all_ff, ref, m, "g1")
             res["roc"]["g2"] = roc(all_ff, ref, m, "g2")
