@@ -154,7 +154,7 @@ MF_STAT, MF_EST, MF_NUM = 0, 1, 2
 MS_COUNT, MS_ONSET = 0, 1
 MATCHED_S = 2
 MP_SIGMA, MP_C, MP_KIND, MP_SIG = 0, 1, 2, 3
-# the persistent jump (r2.jump): F statistic, estimate, then its window[Q] (oldest first,
+# a persistent jump (JUMP_NAMES): F statistic, estimate, then its window[Q] (oldest first,
 # Q = persist + reference); S count, onset; P persist, reference, sigma
 JF_STAT, JF_EST, JF_WIN = 0, 1, 2
 JS_COUNT, JS_ONSET = 0, 1
@@ -265,7 +265,7 @@ def pack(d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     if v2 is not None:
         if order != 2:
             raise Incompatible("v2 needs AR(2) whitening")
-        lay = v2_layout(lay, tuple(det.params.window for det in _matched(v2)),
+        lay = v2_layout(lay, tuple(det.params.window for det, _ in _matched(v2)),
                         v2.clog.params.window, v2.history.shape[0],
                         tuple(j.window.size for j in _jumps(v2)))
     P = np.zeros(lay[L_NP])
@@ -329,10 +329,13 @@ def pack(d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     return P, lay, F, S
 
 
-def _matched(v2: Any) -> list[Any]:
-    """The matched GLRs of the v2 channels (v2_detector_names order, the jump left out)."""
-    return [det for dets, raws in zip(v2.detectors, v2.raw_input, strict=True)
-            for det, raw in zip(dets, raws, strict=True) if not raw]
+def _matched(v2: Any) -> list[tuple[Any, int]]:
+    """(matched GLR, kind) of the v2 channels: the detectors fed the whitened residual, in
+    v2_detector_names order (the persistent jumps left out)."""
+    return [(det, kind) for dets, kinds, sources in zip(v2.detectors, v2.kinds, v2.inputs,
+                                                         strict=True)
+            for det, kind, source in zip(dets, kinds, sources, strict=True)
+            if source == "whitened"]
 
 
 def _jumps(v2: Any) -> list[Any]:
@@ -403,8 +406,6 @@ def _pack_v2(v2: Any, logic: Any, fired: int, lay: np.ndarray, P: np.ndarray, F:
         raise Incompatible("v2: clog reference out of step")
     S[s0 + VS_C_COUNT], S[s0 + VS_C_HAS_LAST] = clog._count, clog._last is not None
     S[s0 + VS_C_N_ACC], S[s0 + VS_C_ONSET] = clog._n_acc, clog.onset
-    kinds = [kind for ks, raws in zip(v2.kinds, v2.raw_input, strict=True)
-             for kind, raw in zip(ks, raws, strict=True) if not raw]
     for i, jump in enumerate(_jumps(v2)):
         fj, sj, pj, q = (int(v) for v in lay[L_V2J + 4 * i:L_V2J + 4 * i + 4])
         jp = jump.params
@@ -413,7 +414,7 @@ def _pack_v2(v2: Any, logic: Any, fired: int, lay: np.ndarray, P: np.ndarray, F:
         F[fj + JF_STAT], F[fj + JF_EST] = jump.statistic, jump.estimate
         F[fj + JF_WIN:fj + JF_WIN + q] = jump.window
         S[sj + JS_COUNT], S[sj + JS_ONSET] = jump.count, jump.onset
-    for k, (det, kind) in enumerate(zip(_matched(v2), kinds, strict=True)):
+    for k, (det, kind) in enumerate(_matched(v2)):
         fm, sm, pm, m = (int(v) for v in lay[L_V2M + 4 * k:L_V2M + 4 * k + 4])
         mp = det.params
         if mp.robust != "huber" or det._sig.size != m:
@@ -467,7 +468,7 @@ def _unpack_v2(d: Any, lay: np.ndarray, F: np.ndarray, S: np.ndarray) -> None:
     v2.course_count = s[s0 + VS_COURSE_COUNT]
     clog._count, clog._n_acc, clog.onset = s[s0 + VS_C_COUNT], s[s0 + VS_C_N_ACC], \
         s[s0 + VS_C_ONSET]
-    for k, det in enumerate(_matched(v2)):
+    for k, (det, _) in enumerate(_matched(v2)):
         fm, sm, _, m = (int(v) for v in lay[L_V2M + 4 * k:L_V2M + 4 * k + 4])
         det.statistic, det.estimate = f[fm + MF_STAT], f[fm + MF_EST]
         det._num[:] = F[fm + MF_NUM:fm + MF_NUM + m]

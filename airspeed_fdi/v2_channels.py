@@ -85,7 +85,6 @@ _KINDS = {"step_huber": STEP, "ramp_huber": RAMP, "step_kf": STEP, "jump": STEP,
 #: of g, moves the true ground speed by ~1 m/s in 0.3 s at most; the EKF would absorb the
 #: error in R1/R3 within ~2.5 s)
 INPUTS = {"jump": "raw", "gps_jump": "gps_speed"}
-RAW_INPUT = frozenset(INPUTS)  #: the detectors not fed the whitened residual
 
 
 def threshold_field(channel: str, detector: str) -> str:
@@ -205,7 +204,7 @@ def v2_design(config: Any) -> V2Design:
 def _detector(config: Any, design: V2Design, j: int, name: str
               ) -> StepGLR | RampGLR | PersistentJump:
     ar, sigma = design.whitening[j], design.sigmas[j]
-    if name in ("jump", "gps_jump"):
+    if name in INPUTS:  # the persistent jumps (raw residual or GPS speed)
         return PersistentJump(PersistentJumpParams(persist=design.jump[0],
                                                    reference=design.jump[1], sigma=sigma))
     if name == "ramp_huber":
@@ -237,8 +236,6 @@ class V2Channels:
                                for j, ch in enumerate(RESIDUAL_CHANNELS))
         self.kinds = tuple(tuple(_KINDS[name] for name in V2_DETECTORS[ch])
                            for ch in RESIDUAL_CHANNELS)
-        self.raw_input = tuple(tuple(name in RAW_INPUT for name in V2_DETECTORS[ch])
-                               for ch in RESIDUAL_CHANNELS)
         self.inputs = tuple(tuple(INPUTS.get(name, "whitened") for name in V2_DETECTORS[ch])
                             for ch in RESIDUAL_CHANNELS)
         #: per detector: its window [samples] if under the turn gate, else 0
