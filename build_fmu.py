@@ -9,7 +9,7 @@
     python build_fmu.py --only AirspeedDiagnoserNative AirspeedDiagnoserNative3
                                             # the native C diagnoser, FMI 2.0 and FMI 3.0
                                             # (fmu_src/native/build.py; no Python on the host;
-                                            # start values models/presets/v2_banshee.toml)
+                                            # the same start values as AirspeedDiagnoser)
 
 Each FMU is built by ``pythonfmu build`` in its own process (the builder imports the slave
 module, and a module stays cached in the process that imported it), with the
@@ -52,9 +52,9 @@ from fmu_src.native.build import NativeBuildError, build_native  # noqa: E402
 FMU_SRC = ROOT / "fmu_src"
 SUPPORT = FMU_SRC / "airspeed_fdi_fmu_support.py"
 SHIM = FMU_SRC / "fmi2_status_shim.c"
+#: the shipped diagnoser configuration (diagnoser v2 calibrated for the Banshee): the start
+#: values of the pythonfmu and of the native diagnoser FMUs
 DEFAULT_CONFIG = ROOT / "models" / "diagnoser_banshee.toml"
-#: the native (C) diagnoser implements detection = "v2" only: its default start values
-NATIVE_DEFAULT_CONFIG = ROOT / "models" / "presets" / "v2_banshee.toml"
 DEFAULTS_FILE = "airspeed_fdi_diagnoser_defaults.toml"  # = the slave's DEFAULTS_FILE
 PACKAGE = ROOT / "airspeed_fdi"
 DEFAULT_DEST = ROOT / "build" / "fmus"
@@ -156,7 +156,7 @@ print(_numba_cache.cache_root())
 #: the configurations whose kernels every FMU's seed holds besides the diagnoser's own
 #: start values: one per detection scheme (``detection`` is a parameter a host may set
 #: before initialisation), the paper's and v2
-SEED_PRESETS = (ROOT / "models" / "presets" / "paper.toml", NATIVE_DEFAULT_CONFIG)
+SEED_PRESETS = (ROOT / "models" / "presets" / "paper.toml", DEFAULT_CONFIG)
 
 
 def numba_seed(workdir: Path, config_file: Path | None = None) -> Path | None:
@@ -300,15 +300,14 @@ def build(names: Sequence[str] = DEFAULT_FMUS, dest: Path = DEFAULT_DEST,
           config_file: Path | None = None) -> dict[str, Path]:
     """Build the FMUs ``names`` into ``dest`` and, when both system FMUs are built, the SSP.
     ``config_file``: the diagnoser's start values (a ``[diagnoser]`` TOML; None: the shipped
-    DEFAULT_CONFIG for the pythonfmu diagnoser, NATIVE_DEFAULT_CONFIG for the native ones)."""
-    native_config = NATIVE_DEFAULT_CONFIG if config_file is None else config_file
+    DEFAULT_CONFIG), for the pythonfmu and the native diagnoser alike."""
     config_file = DEFAULT_CONFIG if config_file is None else config_file
     out = {}
     for name in names:
         if name in NATIVE_KINDS:  # the C diagnoser: fmu_src/native/build.py
             t0 = time.perf_counter()
             try:
-                out[name] = build_native(name, Path(dest), Path(native_config), log)
+                out[name] = build_native(name, Path(dest), Path(config_file), log)
             except NativeBuildError as exc:
                 raise BuildError(str(exc)) from exc
             log(f"built and validated {out[name]} ({time.perf_counter() - t0:.1f} s)")
@@ -337,14 +336,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--config", type=Path, default=None, metavar="PATH",
                         help="diagnoser configuration ([diagnoser] TOML) whose values become "
                              "the diagnoser parameters' start values (default "
-                             "models/diagnoser_banshee.toml, the calibrated Banshee one; for "
-                             "the native FMUs, which implement v2 only, "
-                             "models/presets/v2_banshee.toml)")
+                             "models/diagnoser_banshee.toml, diagnoser v2 calibrated for the "
+                             "Banshee; the native FMUs implement v2 only)")
     args = parser.parse_args(argv)
     if args.config is not None:  # the builds run in their own working folders
         args.config = args.config.resolve()
     try:
-        for path in ((args.config,) if args.config else (DEFAULT_CONFIG, NATIVE_DEFAULT_CONFIG)):
+        for path in (args.config or DEFAULT_CONFIG,):
             load_config(path)
     except ValueError as exc:
         print(f"build_fmu.py: error: --config: {exc}", file=sys.stderr)

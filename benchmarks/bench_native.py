@@ -64,7 +64,7 @@ from airspeed_fdi.signals import INPUT_NAMES, OUTPUT_NAMES  # noqa: E402
 
 TRACE = ROOT / "tests" / "reference" / "pitot_step_in.csv"
 FLIGHTS = ("fault_free", "pitot_step", "gps_bias", "pitot_clog", "thrust_loss")
-CONFIG = ROOT / "models" / "presets" / "v2_banshee.toml"
+CONFIG = ROOT / "models" / "diagnoser_banshee.toml"
 
 
 def rows_of(steps: int) -> list[list[float]]:

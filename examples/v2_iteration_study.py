@@ -125,7 +125,7 @@ def one(args: tuple[FlightTask, str]) -> dict[str, Any]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--config", default=str(ROOT / "models" / "presets" / "v2_banshee.toml"))
+    ap.add_argument("--config", default=str(ROOT / "models" / "diagnoser_banshee.toml"))
     ap.add_argument("--flights", type=int, default=6, help="fault flights per family/level")
     ap.add_argument("--h0-hours", type=int, default=4, help="fault-free hours per level")
     ap.add_argument("--workers", type=int, default=2)

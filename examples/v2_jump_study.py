@@ -33,7 +33,7 @@ from airspeed_fdi.campaign.evaluate import onset_fraction
 from airspeed_fdi.campaign.tasks import FlightTask
 
 ROOT = Path(__file__).resolve().parents[1]
-PRESET = ROOT / "models" / "presets" / "v2_banshee.toml"
+PRESET = ROOT / "models" / "diagnoser_banshee.toml"
 DT = 0.1
 SEED0 = 7600
 SETTLE = 1500  # samples (150 s)

@@ -49,7 +49,7 @@ def fmu_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return dest
 
 
-V2_CONFIG = ROOT / "models" / "presets" / "v2_banshee.toml"  #: the calibrated v2 preset
+V2_CONFIG = ROOT / "models" / "diagnoser_banshee.toml"  #: the calibrated v2 preset
 #: the provisional v2 operating point of examples/calibrate_v2.py (Huber c 1.345, hold at 0.5
 #: of the thresholds, no turn gate, thresholds 1.25 x the largest floated statistic of 9.4
 #: fault-free hours, nats): a sensitive point at which every fault family of the reference

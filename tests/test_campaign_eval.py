@@ -478,7 +478,7 @@ def test_calibrate_tail_writes_a_config_the_diagnoser_reads(tiny_campaign, tmp_p
     from airspeed_fdi.config import DiagnoserConfig
 
     rc = main(["calibrate", "--out", str(tmp_path), "--campaign", str(tiny_campaign),
-               "--config", "models/presets/v2_banshee.toml", "--workers", "0",
+               "--config", "models/diagnoser_banshee.toml", "--workers", "0",
                "--no-progress"])
     assert rc == 0
     cal = json.loads((tmp_path / "calibration.json").read_text())
@@ -536,7 +536,7 @@ def test_calibration_runs_v2_with_every_channel_off():
     from airspeed_fdi.campaign.calibrate import NEVER, calibration_config
     from airspeed_fdi.config import DiagnoserConfig
 
-    cfg = calibration_config(DiagnoserConfig.from_toml("models/presets/v2_banshee.toml"))
+    cfg = calibration_config(DiagnoserConfig.from_toml("models/diagnoser_banshee.toml"))
     assert (cfg.gamma1, cfg.gamma2, cfg.gamma3) == (NEVER, NEVER, NEVER)
     if hasattr(cfg, "gamma_clog"):
         assert cfg.gamma_clog == NEVER

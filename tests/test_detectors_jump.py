@@ -169,7 +169,7 @@ def test_channel_table_sets_the_jump_threshold():
 
 # ------------------------------------------------------------------ at the shipped preset
 REFERENCE = Path(__file__).resolve().parent / "reference"
-PRESET = Path(__file__).resolve().parents[1] / "models" / "presets" / "v2_banshee.toml"
+PRESET = Path(__file__).resolve().parents[1] / "models" / "diagnoser_banshee.toml"
 
 
 @pytest.mark.parametrize(("case", "detector", "code"), [

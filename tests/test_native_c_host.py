@@ -36,7 +36,7 @@ def built(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[Path, Pat
     dest = tmp_path_factory.mktemp("native_host")
     out = {}
     for kind, version in nb.KINDS.items():
-        fmu = nb.build_native(kind, dest, ROOT / "models" / "presets" / "v2_banshee.toml")
+        fmu = nb.build_native(kind, dest, ROOT / "models" / "diagnoser_banshee.toml")
         exe = dest / f"fmi{version[0]}_host"
         subprocess.run([cc, "-std=c99", "-O1", "-Wall", "-Werror", "-o", str(exe),
                         str(HOSTS[version]), "-ldl"], check=True, capture_output=True)

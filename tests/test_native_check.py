@@ -4,8 +4,8 @@ checker's defaults: rtol 1e-6, atol 1e-9, discrete outputs within one 0.1 s samp
 
 The native core implements detection = "v2" only (not the paper's Cauchy GLRT of the
 shipped default), so the references here are tests/reference/v2: the pythonfmu FMU's record
-with the v2 preset models/presets/v2_banshee.toml on the inputs of tests/reference
-(``make_references.py --config models/presets/v2_banshee.toml --dest tests/reference/v2``).
+with the v2 preset models/diagnoser_banshee.toml on the inputs of tests/reference
+(``make_references.py --config models/diagnoser_banshee.toml --dest tests/reference/v2``).
 The pythonfmu diagnoser built with that preset passes them too; the library run with it is
 checked against them as well, so a regeneration that drifted from the library shows.
 """
@@ -31,7 +31,7 @@ from airspeed_fdi.signals import INPUT_NAMES, OUTPUT_NAMES  # noqa: E402
 
 REFERENCE = ROOT / "tests" / "reference"
 V2_REFERENCE = REFERENCE / "v2"
-CONFIG_FILE = ROOT / "models" / "presets" / "v2_banshee.toml"
+CONFIG_FILE = ROOT / "models" / "diagnoser_banshee.toml"
 CASES = sorted(p.name.removesuffix("_in.csv") for p in REFERENCE.glob("*_in.csv")
                if (V2_REFERENCE / p.name.replace("_in.csv", "_ref.csv")).is_file())
 

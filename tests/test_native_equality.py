@@ -25,7 +25,7 @@ from airspeed_fdi.config import DiagnoserConfig  # noqa: E402
 from airspeed_fdi.signals import INPUT_NAMES, OUTPUT_NAMES  # noqa: E402
 
 #: the v2 preset at its sensitive thresholds, so that every faulty reference flight alarms
-CONFIG = DiagnoserConfig.from_toml(ROOT / "models" / "presets" / "v2_banshee.toml").replace(
+CONFIG = DiagnoserConfig.from_toml(ROOT / "models" / "diagnoser_banshee.toml").replace(
     **V2_SENSITIVE_THRESHOLDS)
 REL = ABS = 1e-9
 DT = 0.1
@@ -193,7 +193,7 @@ def test_persistent_jump_fields_refused_as_by_the_library(core: nc.NativeCore, f
 
 
 #: the preset as calibrated: Huber c 3, its hold level and the turn gate on
-PRESET = DiagnoserConfig.from_toml(ROOT / "models" / "presets" / "v2_banshee.toml")
+PRESET = DiagnoserConfig.from_toml(ROOT / "models" / "diagnoser_banshee.toml")
 
 
 @pytest.mark.parametrize("flight", FLIGHTS)

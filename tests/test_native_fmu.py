@@ -3,7 +3,7 @@ valid, the pythonfmu diagnoser's interface, equal to the C core and to each othe
 error contract, FMU state, and a rebuild from the FMU's own sources with fmpy.build.
 
 The native FMUs run the v2 detection (their start values: the v2 preset
-models/presets/v2_banshee.toml, gamma_i = 1 the calibrated threshold).
+models/diagnoser_banshee.toml, gamma_i = 1 the calibrated threshold).
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from airspeed_fdi.check import read_csv  # noqa: E402
 from airspeed_fdi.config import DiagnoserConfig  # noqa: E402
 from airspeed_fdi.fmi import variables as tables  # noqa: E402
 
-CONFIG = ROOT / "models" / "presets" / "v2_banshee.toml"
+CONFIG = ROOT / "models" / "diagnoser_banshee.toml"
 DT = 0.1
 V2 = {"gamma1": 1.0, "gamma2": 1.0, "gamma3": 1.0}
 REL, ABS = 1e-12, 1e-12  # FMU against the core: the same C code, the same arithmetic

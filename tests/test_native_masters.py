@@ -41,7 +41,7 @@ import build_fmu  # noqa: E402
 from airspeed_fdi.cosim.master import Master  # noqa: E402
 from airspeed_fdi.cosim.system import AIRFRAME, DIAGNOSER, system_connections  # noqa: E402
 
-CONFIG_FILE = ROOT / "models" / "presets" / "v2_banshee.toml"
+CONFIG_FILE = ROOT / "models" / "diagnoser_banshee.toml"
 G_ATOL, G_RTOL = 0.02, 0.05
 EXACT = ("alarm", "fault_code", "normal_restored", "input_ok")
 

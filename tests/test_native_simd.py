@@ -112,7 +112,7 @@ def test_diagnoser_versions_agree_bit_for_bit(cores: dict[int, nc.NativeCore]) -
            "alpha": rng.normal(0.05, 0.01, n), "h_p": np.full(n, 300.0),
            "gps_valid": rng.random(n) > 0.02}
     tel["v_pitot"][4500:] += 4.0
-    config = DiagnoserConfig.from_toml(ROOT / "models" / "presets" / "v2_banshee.toml")
+    config = DiagnoserConfig.from_toml(ROOT / "models" / "diagnoser_banshee.toml")
     config = config.replace(settle_time=20.0, **V2_SENSITIVE_THRESHOLDS)
     runs = {level: nc.NativeDiagnoser(core, nc.core_values(core, config)).run(tel, 0.1)
             for level, core in cores.items()}

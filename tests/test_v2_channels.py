@@ -39,7 +39,7 @@ from airspeed_fdi.whitening import ARWhitener
 
 ROOT = Path(__file__).resolve().parents[1]
 BANSHEE = ROOT / "models" / "diagnoser_banshee.toml"
-V2_PRESET = ROOT / "models" / "presets" / "v2_banshee.toml"
+V2_PRESET = ROOT / "models" / "diagnoser_banshee.toml"
 DT = 0.1
 V2 = DiagnoserConfig(detection="v2", gamma1=1.0, gamma2=1.0, gamma3=1.0, alarm_rule="any",
                      ekf_q_wind_speed=0.01, settle_time=60.0)

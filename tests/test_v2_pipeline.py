@@ -1,4 +1,4 @@
-"""End to end through the whole v2 pipeline (the v2 preset models/presets/v2_banshee.toml
+"""End to end through the whole v2 pipeline (the v2 preset models/diagnoser_banshee.toml
 with the provisional thresholds of examples/calibrate_v2.py, 1.25 x the largest floated
 statistic of 9.4 fault-free hours: a sensitive operating point at which every family is
 detectable, so the decision logic is what is tested), one test per fault family on simulated
@@ -40,7 +40,7 @@ DURATION_S = 420.0
 ONSET_S = 200.0
 #: the v2 preset at the provisional thresholds (nats) of examples/calibrate_v2.py; the
 #: preset's own thresholds (tail fit for 0.001 false alarms/h) miss the 5 m/s GPS bias
-SHIPPED = DiagnoserConfig.from_toml(MODELS_DIR / "presets" / "v2_banshee.toml").replace(
+SHIPPED = DiagnoserConfig.from_toml(MODELS_DIR / "diagnoser_banshee.toml").replace(
     **V2_SENSITIVE_THRESHOLDS)
 #: fault family -> (end of the fault [s], detected within [s] of the onset, code)
 FAMILIES = {
@@ -99,7 +99,7 @@ def test_turn_gate_closes_in_turns_and_the_engines_agree(light_flight):
     """The preset as calibrated (turn gate 0.3 rad): the long-window GLRs of R1 and R3 read
     0 while their window holds a turn, R2's and the step_kf ones never; both engines give
     the same statistics."""
-    preset = DiagnoserConfig.from_toml(MODELS_DIR / "presets" / "v2_banshee.toml")
+    preset = DiagnoserConfig.from_toml(MODELS_DIR / "diagnoser_banshee.toml")
     out, st = Diagnoser(preset).run_with_statistics(light_flight, DT)
     ref_out, ref_st = Diagnoser(preset, engine="reference").run_with_statistics(
         light_flight, DT)
