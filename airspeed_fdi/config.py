@@ -98,8 +98,8 @@ class DiagnoserConfig:
     r3_ar1: float = param(0.77, "1", "prewhitening coefficient a_1 of R3", -2.0, 2.0)
     r3_ar2: float = param(0.22, "1", "prewhitening coefficient a_2 of R3", -1.0, 1.0)
     # The paper's real-flight thresholds.  On the simulated Banshee (moderate turbulence) the
-    # fault-free statistics reach 1e12-1e20 per hour: calibrate (models/diagnoser_banshee.toml,
-    # docs/tuning.md) before use.
+    # fault-free statistics reach 1e12-1e20 per hour: calibrate (models/presets/
+    # paper_banshee.toml, docs/tuning.md) before use.
     gamma1: float = param(3000.0, "1", "alarm threshold on g1 (R1)", 1.0)
     gamma2: float = param(100.0, "1", "alarm threshold on g2 (R2)", 1.0)
     gamma3: float = param(100.0, "1", "alarm threshold on g3 (R3)", 1.0)
@@ -239,8 +239,10 @@ class DiagnoserConfig:
         """The paper's scheme (Hansen & Blanke, Section VIII): gamma_1 = 3000, gamma_2 = 100,
         hold at gamma_i / 2, the one-parameter thrust observer, the 'paper' alarm rule (g1
         and g2).  Also ``models/presets/paper.toml``.  Equal to the library default
-        ``DiagnoserConfig()`` for now; the calibrated Banshee configuration, which the
-        diagnoser FMU ships with, is ``models/diagnoser_banshee.toml``."""
+        ``DiagnoserConfig()`` (the defaults are the paper's published numbers; v2's
+        thresholds are a calibration per aircraft, so no v2 default would hold for every
+        aircraft).  The calibrated Banshee configuration the diagnoser FMUs ship with is
+        diagnoser v2, ``models/diagnoser_banshee.toml``."""
         return cls()
 
     # ------------------------------------------------------------------ TOML

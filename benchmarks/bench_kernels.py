@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-OURS = ROOT / "models" / "diagnoser_banshee.toml"
+OURS = ROOT / "models" / "presets" / "paper_banshee.toml"
 
 #: what each process runs (its own airspeed_fdi first on sys.path): JSON on stdout
 CHILD = r"""

@@ -1,7 +1,7 @@
 """Measured tuning study of the diagnoser on the simulated Banshee (docs/tuning.md).
 
     .venv/bin/python examples/tune_diagnoser.py            # the study table (a few minutes)
-    .venv/bin/python examples/tune_diagnoser.py --write    # and models/diagnoser_banshee.toml
+    .venv/bin/python examples/tune_diagnoser.py --write    # and models/presets/paper_banshee.toml
     .venv/bin/python examples/tune_diagnoser.py --only refit_w25_qw1e-2_2of3   # one configuration
 
 Method (all flights: models/scenarios/fault_free.toml, 30 min, moderate Dryden turbulence):
@@ -233,7 +233,7 @@ def report(name: str, cfg: DiagnoserConfig, info: dict, ev: dict) -> None:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", nargs="*", help="configuration names to run")
-    ap.add_argument("--write", action="store_true", help="write models/diagnoser_banshee.toml")
+    ap.add_argument("--write", action="store_true", help="write models/presets/paper_banshee.toml")
     ap.add_argument("--chosen", default="refit_w25_qw1e-2_2of3",
                     help="configuration written by --write")
     args = ap.parse_args(argv)
@@ -245,8 +245,8 @@ def main(argv: list[str] | None = None) -> int:
         cfg, info = calibrate(DiagnoserConfig(**kw), cal, ar_scale)
         report(name, cfg, info, evaluate(cfg, held, info["raw_gammas"]))
         if args.write and name == args.chosen:
-            cfg.to_toml(ROOT / "models" / "diagnoser_banshee.toml")
-            print("  written models/diagnoser_banshee.toml")
+            cfg.to_toml(ROOT / "models" / "presets" / "paper_banshee.toml")
+            print("  written models/presets/paper_banshee.toml")
     return 0
 
 

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Set up the environment and run the main job end to end: build and validate both FMUs, then
 # co-simulate the pitot-clog scenario (the paper's incident) through them with the diagnoser
-# configuration tuned and calibrated for the simulated Banshee.
+# configuration calibrated for the simulated Banshee (diagnoser v2, the FMUs' start values).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh

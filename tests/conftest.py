@@ -49,7 +49,7 @@ def fmu_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return dest
 
 
-V2_CONFIG = ROOT / "models" / "diagnoser_banshee.toml"  #: the calibrated v2 preset
+V2_CONFIG = ROOT / "models" / "diagnoser_banshee.toml"  #: the shipped v2 configuration
 #: the provisional v2 operating point of examples/calibrate_v2.py (Huber c 1.345, hold at 0.5
 #: of the thresholds, no turn gate, thresholds 1.25 x the largest floated statistic of 9.4
 #: fault-free hours, nats): a sensitive point at which every fault family of the reference
@@ -62,21 +62,6 @@ V2_SENSITIVE_THRESHOLDS = {
     "threshold_r2_ramp_huber": 19.6, "threshold_r2_step_kf": 3.58,
     "threshold_r3_step_huber": 8.92, "threshold_r3_ramp_huber": 25.6,
     "threshold_clog_variance_drop": 76.5}
-
-
-@pytest.fixture(scope="session")
-def diagnoser_v2_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """AirspeedDiagnoser.fmu (pythonfmu) whose start values are the v2 preset (V2_CONFIG):
-    what the native FMUs and tests/reference/v2 are compared with."""
-    dest = tmp_path_factory.mktemp("fmus_v2")
-    proc = subprocess.run(
-        [sys.executable, str(ROOT / "build_fmu.py"), "--dest", str(dest), "--no-ssp",
-         "--only", "AirspeedDiagnoser", "--config", str(V2_CONFIG)],
-        capture_output=True, text=True, env=project_env(), cwd=ROOT, timeout=600)
-    if proc.returncode != 0:
-        pytest.fail(f"build_fmu.py --config {V2_CONFIG} failed (exit {proc.returncode}):\n"
-                    f"{proc.stdout}\n{proc.stderr}")
-    return dest / "AirspeedDiagnoser.fmu"
 
 
 @pytest.fixture(scope="session")

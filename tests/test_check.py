@@ -99,6 +99,37 @@ def test_fmu_matches_reference_trace(diagnoser_fmu, case, capsys):
     assert out.startswith(f"PASS {case}_ref.csv: {len(OUTPUT_NAMES)} variables x 3002 points")
 
 
+@pytest.mark.parametrize("case", ["pitot_step", "thrust_loss"])
+def test_fmu_set_to_the_paper_preset_matches_its_references(diagnoser_fmu, case, tmp_path,
+                                                            capsys):
+    """The shipped (v2) FMU with every parameter that models/presets/paper_banshee.toml sets
+    differently (detection = "paper" among them) reproduces tests/reference/paper_banshee
+    from the first sample on (row 0 holds the start values, which are the shipped ones):
+    the paper's scheme stays one parameter set away in the same FMU."""
+    import json
+
+    from airspeed_fdi.config import DiagnoserConfig
+    from airspeed_fdi.signals import BY_NAME
+
+    models = REFERENCE.parents[1] / "models"
+    shipped = DiagnoserConfig.from_toml(models / "diagnoser_banshee.toml").to_dict()
+    paper = DiagnoserConfig.from_toml(models / "presets" / "paper_banshee.toml").to_dict()
+    params = [f"{k}={json.dumps(v)}" for k, v in paper.items() if v != shipped[k]]
+    assert 'detection="paper"' in params and 'alarm_rule="two_of_three"' in params
+    record = tmp_path / f"{case}_paper.csv"
+    args = ["check", str(diagnoser_fmu), "--input", str(REFERENCE / f"{case}_in.csv"),
+            "--reference", str(record), "--update"]
+    for item in params:
+        args += ["--param", item]
+    assert main(args) == 0, capsys.readouterr().out
+    ours = {k: v[1:] for k, v in read_csv(record).items()}
+    theirs = {k: v[1:] for k, v in read_csv(REFERENCE / "paper_banshee"
+                                            / f"{case}_ref.csv").items()}
+    kinds = {name: BY_NAME[name].kind for name in OUTPUT_NAMES}
+    assert not compare(ours, theirs, kinds, OUTPUT_NAMES, rtol=1e-6, atol=1e-9, time_tol=0.1)
+    assert theirs["alarm"].max() == 1.0  # the paper's scheme finds both faults
+
+
 def test_reference_traces_are_minutes_long_at_10_hz():
     for case in CASES:
         ref = read_csv(REFERENCE / f"{case}_ref.csv")

@@ -18,15 +18,17 @@ def _args(fmu, tmp_path, *extra):
 def test_failed_check_exits_1_and_plots_every_failing_variable(diagnoser_fmu, tmp_path,
                                                                capsys):
     # the first 60 s (input rows at t_0..t_599, reference rows t_0..t_600), with the
-    # detectors settled after 5 s instead of 150 s and the paper's thresholds instead of the
-    # FMU's calibrated ones: alarm, holds and estimates follow, most outputs differ
+    # detectors settled after 5 s instead of 150 s and the paper's scheme with its own
+    # thresholds instead of the FMU's calibrated v2: alarm, holds and estimates follow, most
+    # outputs differ
     inp, ref = tmp_path / "in.csv", tmp_path / "ref.csv"
     inp.write_text("\n".join((REFERENCE / "fault_free_in.csv").read_text()
                              .splitlines()[:601]) + "\n")
     ref.write_text("\n".join((REFERENCE / "fault_free_ref.csv").read_text()
                              .splitlines()[:602]) + "\n")
     args = _args(diagnoser_fmu, tmp_path, "--param", "settle_time=5", "--param",
-                 "gamma1=3000", "--param", "gamma2=100", "--param", "gamma3=100")
+                 "detection=paper", "--param", "gamma1=3000", "--param", "gamma2=100",
+                 "--param", "gamma3=100")
     args[3], args[5] = str(inp), str(ref)
     assert main(args) == 1
     out = capsys.readouterr().out

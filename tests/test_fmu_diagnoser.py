@@ -41,8 +41,9 @@ def _slave_module():
 
 @pytest.fixture(scope="module")
 def trace() -> dict[str, np.ndarray]:
-    """250 s with an 8 m/s pitot step at 150 s: alarm, isolation, latches all exercised."""
-    return synthetic_flight(duration=250, fault="step", onset=150, magnitude=8.0, seed=4)
+    """270 s with an 8 m/s pitot step at 170 s (20 s after settle_time, so that v2's
+    persistent jump has its reference window): alarm, isolation, latches all exercised."""
+    return synthetic_flight(duration=270, fault="step", onset=170, magnitude=8.0, seed=4)
 
 
 @pytest.fixture(scope="module")
@@ -148,7 +149,7 @@ def test_fmu_refuses_invalid_parameters_at_initialisation(diagnoser_fmu, name, v
 def test_fmu_state_rollback_replays_identically(diagnoser_fmu, trace):
     """get state at the fault onset, run on, restore, replay: identical outputs, also from
     a serialised state in a second instance."""
-    n0, n1 = 1400, 1700  # onset at 150 s: the window spans hold, alarm and isolation
+    n0, n1 = 1600, 1900  # onset at 170 s: the window spans hold, alarm and isolation
     cols = {k: trace[k] for k in INPUT_NAMES}
     with Fmu(diagnoser_fmu, "a") as a, Fmu(diagnoser_fmu, "b") as b:
         a.initialize()

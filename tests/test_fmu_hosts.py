@@ -308,19 +308,16 @@ FIRST_DETECTION_SCRIPT = """
 """
 
 
-@pytest.mark.parametrize("fixture, detection", [("diagnoser_fmu", "paper"),
-                                                ("diagnoser_v2_fmu", "v2"),
-                                                ("diagnoser_fmu", "v2")])
-def test_first_detection_step_does_not_compile(fixture: str, detection: str, tmp_path: Path,
-                                               request: pytest.FixtureRequest) -> None:
+@pytest.mark.parametrize("detection", ["v2", "paper"])
+def test_first_detection_step_does_not_compile(detection: str, tmp_path: Path,
+                                               diagnoser_fmu: Path) -> None:
     """Issue 12 (no stall in a run): on a machine with an empty kernel cache, the steps
     through the first detection steps (after settle_time) compile nothing and load nothing:
     every kernel they call was loaded from the FMU's seed at instantiation or
-    initialisation.  For the shipped (paper) FMU, the FMU built with the v2 preset, and the
-    shipped FMU switched to detection = "v2" before initialisation (warmed up in
-    exitInitializationMode).  ~2 s each."""
+    initialisation.  For the shipped (v2) FMU and the shipped FMU switched to detection =
+    "paper" before initialisation (warmed up in exitInitializationMode).  ~2 s each."""
     pytest.importorskip("numba")
-    fmu = request.getfixturevalue(fixture)
+    fmu = diagnoser_fmu
     proc = run_script(FIRST_DETECTION_SCRIPT, str(fmu), str(REF / "pitot_step_in.csv"),
                       detection, env_extra={"NUMBA_CACHE_DIR": str(tmp_path)})
     assert proc.returncode == 0, proc.stdout + proc.stderr

@@ -68,9 +68,9 @@ def ours_native(native_dir: Path):  # noqa: ANN201 - a CoSimResult
 
 
 def test_our_master_native_equals_pythonfmu(ours_native, fmu_dir: Path,  # noqa: ANN001
-                                            diagnoser_v2_fmu: Path) -> None:
+                                            diagnoser_fmu: Path) -> None:
     python = master(fmu_dir / "AirframeSim.fmu",
-                    diagnoser_v2_fmu).run(N_STEPS * STEP, PARAMETERS)
+                    diagnoser_fmu).run(N_STEPS * STEP, PARAMETERS)
     diag = ours_native.outputs["diagnoser"]
     assert diag["alarm"].any() and diag["fault_code"][-1] == 1  # the pitot step, isolated
     for name, values in python.outputs["diagnoser"].items():

@@ -39,7 +39,6 @@ from airspeed_fdi.whitening import ARWhitener
 
 ROOT = Path(__file__).resolve().parents[1]
 BANSHEE = ROOT / "models" / "diagnoser_banshee.toml"
-V2_PRESET = ROOT / "models" / "diagnoser_banshee.toml"
 DT = 0.1
 V2 = DiagnoserConfig(detection="v2", gamma1=1.0, gamma2=1.0, gamma3=1.0, alarm_rule="any",
                      ekf_q_wind_speed=0.01, settle_time=60.0)
@@ -409,10 +408,11 @@ def test_channel_tables_are_the_flat_threshold_fields(tmp_path):
     assert DiagnoserConfig.from_dict(c.to_dict()) == c
 
 
-def test_v2_preset_is_v2_and_the_shipped_file_the_paper_scheme():
-    c = DiagnoserConfig.from_toml(V2_PRESET)
+def test_the_shipped_file_is_v2_and_the_presets_the_paper_scheme():
+    c = DiagnoserConfig.from_toml(BANSHEE)
     assert c.detection == "v2" and c.alarm_rule == "any"
-    assert DiagnoserConfig.from_toml(BANSHEE).detection == "paper"
+    paper_banshee = DiagnoserConfig.from_toml(ROOT / "models" / "presets" / "paper_banshee.toml")
+    assert paper_banshee.detection == "paper" and paper_banshee.alarm_rule == "two_of_three"
     assert (c.gamma1, c.gamma2, c.gamma3, c.gamma_clog) == (1.0, 1.0, 1.0, 1.0)
     assert DiagnoserConfig.paper().detection == "paper"
     assert DiagnoserConfig.from_toml(ROOT / "models" / "presets" / "paper.toml").detection \

@@ -3,7 +3,8 @@
     python tests/reference/make_references.py            # inputs from the plant + references
     python tests/reference/make_references.py --refs-only   # keep the inputs, redo *_ref.csv
     python tests/reference/make_references.py --refs-only \
-        --config models/diagnoser_banshee.toml --dest tests/reference/v2   # the v2 references
+        --config models/presets/paper_banshee.toml \
+        --dest tests/reference/paper_banshee   # the paper's scheme, on the same inputs
 
 Per case, ``Name_in.csv`` (time + the diagnoser's inputs) comes from the aircraft simulator
 (five minutes at 10 Hz: the estimators settle for 150 s, the fault starts at 200 s) and
