@@ -84,13 +84,51 @@ def test_feedback_releases_the_speed_hold_on_alarm(fmu_dir, tmp_path, capsys):
 @pytest.mark.parametrize("args, message", [
     (["no/such.toml"], "no/such.toml: no such scenario file"),
     ([str(SCENARIO), "--set", "fault.colour=red"], "unknown field 'colour'"),
-    ([str(SCENARIO), "--param", "gamma1=-3"], "gamma1: must be >= 1"),
+    ([str(SCENARIO), "--diagnoser", str(ROOT / "models" / "diagnoser_banshee.toml"),
+      "--param", "gamma1=-3"], "gamma1: must be >= 1"),
+    ([str(SCENARIO), "--fmus", "/nonexistent", "--param", "gamma1=2"],
+     "/nonexistent/AirspeedDiagnoser.fmu: no such FMU"),
     ([str(SCENARIO), "--fmus", "/nonexistent"], "run `python build_fmu.py`"),
 ])
 def test_cosim_user_errors_exit_2_with_one_line(tmp_path, capsys, args, message):
     code = main(["cosim", *args, "--out", str(tmp_path / "x")])
     err = capsys.readouterr().err
     assert code == 2 and message in err and err.count("\n") == 1, err
+
+
+def test_the_fmu_start_config_is_the_configuration_it_was_built_with(diagnoser_fmu):
+    from airspeed_fdi.config import DiagnoserConfig
+    from airspeed_fdi.cosim.scenario import fmu_start_config
+
+    shipped = DiagnoserConfig.from_toml(ROOT / "models" / "diagnoser_banshee.toml")
+    assert fmu_start_config(diagnoser_fmu) == shipped and shipped.detection == "v2"
+
+
+def test_cosim_sets_every_parameter_of_the_configuration_asked_for(fmu_dir, tmp_path,
+                                                                   capsys):
+    """The FMU starts as diagnoser v2; --diagnoser with the paper's own preset (which equals
+    the library's defaults) must still run the paper's scheme, and --param alone changes
+    only that parameter of the FMU's start values."""
+    from airspeed_fdi.config import DiagnoserConfig
+    from airspeed_fdi.cosim.scenario import load_setup
+
+    paper = DiagnoserConfig.from_toml(ROOT / "models" / "presets" / "paper.toml")
+    assert load_setup(SCENARIO, config=paper).diagnoser == paper.to_dict()
+    assert load_setup(SCENARIO).diagnoser == {}
+    runs = {}
+    for name, extra in (("paper", ["--diagnoser", str(ROOT / "models" / "presets"
+                                                      / "paper.toml")]),
+                        ("v2", ["--param", "hold_fraction=0.7"])):
+        out = tmp_path / name
+        assert main(["cosim", str(SCENARIO), "--out", str(out), "--fmus", str(fmu_dir),
+                     *SHORT, *extra]) == 0, capsys.readouterr().out
+        runs[name] = read_csv(out / "cosim.csv")
+    capsys.readouterr()
+    # the paper's g_i are likelihood ratios (>= 1 once settled), v2's statistic over its
+    # threshold (fault free: well below 1 before the onset)
+    before = (runs["v2"]["time"] > 155.0) & (runs["v2"]["time"] < 170.0)
+    assert runs["paper"]["g1"][before].min() >= 1.0
+    assert runs["v2"]["g1"][before].max() < 1.0
 
 
 def _columns(alarm_spans, onset=50.0, loss=None, n=1001):

@@ -35,7 +35,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=positive, default=None, metavar="S",
                    help="override the scenario's [flight] duration_s [s]")
     p.add_argument("--diagnoser", type=Path, default=None, metavar="CONFIG.toml",
-                   help="diagnoser configuration ([diagnoser] table); default the library's")
+                   help="diagnoser configuration ([diagnoser] table); default the FMU's "
+                        "start values (build_fmu.py --config; shipped: "
+                        "models/diagnoser_banshee.toml)")
     p.add_argument("--param", dest="params", type=key_value, action="append", default=[],
                    metavar="NAME=VALUE", help="diagnoser parameter, e.g. gamma1=2000")
     p.set_defaults(func=run)
@@ -45,17 +47,18 @@ def run(args: argparse.Namespace) -> int:
     from airspeed_fdi.config import DiagnoserConfig
     from airspeed_fdi.cosim.fmu import FmuError
     from airspeed_fdi.cosim.plot import plot_cosim
-    from airspeed_fdi.cosim.scenario import load_setup
+    from airspeed_fdi.cosim.scenario import fmu_start_config, load_setup
     from airspeed_fdi.cosim.summary import format_summary, summarize
-    from airspeed_fdi.cosim.system import system_master
+    from airspeed_fdi.cosim.system import DIAGNOSER, FMU_FILES, system_master
 
     if not args.scenario.is_file():
         raise UserError(f"{args.scenario}: no such scenario file")
     try:
-        config = (DiagnoserConfig.from_toml(args.diagnoser) if args.diagnoser
-                  else DiagnoserConfig())
-        if args.params:
-            config = DiagnoserConfig.from_dict({**config.to_dict(), **dict(args.params)},
+        config = DiagnoserConfig.from_toml(args.diagnoser) if args.diagnoser else None
+        if args.params:  # on top of --diagnoser, else of the FMU's start values
+            base = config if config is not None else fmu_start_config(
+                Path(args.fmus) / FMU_FILES[DIAGNOSER])
+            config = DiagnoserConfig.from_dict({**base.to_dict(), **dict(args.params)},
                                                source="--param")
         overrides = dict(args.overrides)
         if args.duration is not None:
@@ -80,6 +83,8 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     columns = result.columns()
     csv_path = result.to_csv(out / "cosim.csv")
+    if config is None:  # what the FMU ran: its start values
+        config = fmu_start_config(Path(args.fmus) / FMU_FILES[DIAGNOSER])
     png = plot_cosim(columns, out / "cosim.png", title=setup.scenario.name,
                      gammas=(config.gamma1, config.gamma2, config.gamma3),
                      hold_fraction=config.hold_fraction, alarm_rule=config.alarm_rule)

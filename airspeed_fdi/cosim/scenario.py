@@ -10,7 +10,7 @@ refused with a message naming the key rather than silently dropped.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -25,8 +25,10 @@ class CosimSetup:
 
     scenario: Scenario
     airframe: dict[str, Any]  #: AirframeSim parameter values by name
-    diagnoser: dict[str, Any]  #: AirspeedDiagnoser parameter values by name (non-defaults)
-    config: DiagnoserConfig = field(default_factory=DiagnoserConfig)
+    #: AirspeedDiagnoser parameter values by name: every field of the configuration asked
+    #: for ({} = the FMU's own start values)
+    diagnoser: dict[str, Any]
+    config: DiagnoserConfig | None = None  #: the configuration asked for (None: the FMU's)
 
     @property
     def stop_time(self) -> float:
@@ -67,17 +69,47 @@ def airframe_values(scenario: Scenario) -> dict[str, Any]:
 
 
 def diagnoser_values(config: DiagnoserConfig) -> dict[str, Any]:
-    """The AirspeedDiagnoser parameters that differ from the FMU's start values."""
-    default = DiagnoserConfig().to_dict()
-    return {k: v for k, v in config.to_dict().items() if default[k] != v}
+    """Every AirspeedDiagnoser parameter of ``config``: the FMU's start values are the
+    configuration it was built with (``build_fmu.py --config``), not the library's
+    defaults, so nothing may be left to them."""
+    return config.to_dict()
+
+
+def fmu_start_config(fmu: str | Path) -> DiagnoserConfig:
+    """The diagnoser configuration an FMU starts with: its parameters' start values.
+    Raises ValueError naming the FMU if it has no such parameter set."""
+    from fmpy import read_model_description
+
+    if not Path(fmu).is_file():
+        raise ValueError(f"{fmu}: no such FMU (build it with build_fmu.py)")
+    fields = DiagnoserConfig().to_dict()
+    starts = {v.name: v.start for v in read_model_description(str(fmu)).modelVariables
+              if v.causality == "parameter" and v.name in fields}
+    missing = sorted(set(fields) - set(starts))
+    if missing:
+        raise ValueError(f"{fmu}: not a diagnoser FMU of this version (no parameter "
+                         f"{', '.join(missing[:3])}{' ...' if len(missing) > 3 else ''})")
+    values: dict[str, Any] = {}
+    for name, default in fields.items():
+        text = starts[name]
+        if isinstance(default, str):
+            values[name] = text
+        elif isinstance(default, bool):
+            values[name] = text in ("true", "1")
+        elif isinstance(default, int):
+            values[name] = int(text)
+        else:
+            values[name] = float(text)
+    return DiagnoserConfig.from_dict(values, source=str(fmu))
 
 
 def load_setup(path: str | Path, overrides: Mapping[str, Any] | None = None,
                config: DiagnoserConfig | None = None) -> CosimSetup:
     """Load ``path``, apply scenario ``overrides`` (``{"fault.magnitude": 8.0}``), map both
-    FMUs' parameters.  Raises ValueError naming the file and field of any problem."""
+    FMUs' parameters (``config`` None: the diagnoser FMU's own start values).  Raises
+    ValueError naming the file and field of any problem."""
     scenario = load_scenario(path)
     if overrides:
         scenario = scenario.with_overrides(dict(overrides))
-    config = config if config is not None else DiagnoserConfig()
-    return CosimSetup(scenario, airframe_values(scenario), diagnoser_values(config), config)
+    diagnoser = diagnoser_values(config) if config is not None else {}
+    return CosimSetup(scenario, airframe_values(scenario), diagnoser, config)
