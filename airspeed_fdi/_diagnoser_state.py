@@ -128,10 +128,13 @@ VC_SQ = 7  # then sq[W], ref_sq[W]
 # clog: count, has-last, block count, onset
 (VS_G_HAS_LAST, VS_ALARM, VS_FAULT, VS_HOLD_EKF, VS_HOLD_OBS, VS_RESTORED, VS_FIRED,
  VS_ALARM_COUNT, VS_C_COUNT, VS_C_HAS_LAST, VS_C_N_ACC, VS_C_ONSET, VS_H_COUNT,
- VS_COURSE_HAS, VS_COURSE_COUNT) = range(15)
-# VS_H_COUNT: EKF states kept in the history (after the clog windows in F: H x 3, then the
-# turn gate's courses, H - 2 = the ramp window, newest first; VS_COURSE_COUNT of them set)
-V2_S = 15
+ VS_COURSE_HAS, VS_COURSE_COUNT, VS_H_HEAD, VS_COURSE_HEAD) = range(17)
+# VS_H_COUNT: EKF states kept in the history (after the clog windows in F: a ring of H slots
+# of 3 floats, the newest at slot VS_H_HEAD, age k at slot (VS_H_HEAD + k) mod H), then the
+# turn gate's courses (a ring of H - 2 = the ramp window, the newest at VS_COURSE_HEAD, age k
+# at (VS_COURSE_HEAD + k) mod (H - 2); VS_COURSE_COUNT of them set).  A new sample steps the
+# head back by one slot and overwrites the oldest: nothing is shifted.
+V2_S = 17
 # P: gust tau, sigma_ref, clip; decision: gammas (4), hold levels (4), R4 axes, confirm time,
 # isolation time, alarm rule code, min |cos|, turn gate; rays
 # (4 x code, d0, d1, d2, used at the onset only); thresholds (9); clog: block, window, min
@@ -148,11 +151,21 @@ VP_THRESHOLDS = VP_RAYS + RAY_P * N_RAYS  # 9
 VP_CLOG = VP_THRESHOLDS + N_V2_DETECTORS
 (VCP_BLOCK, VCP_WINDOW, VCP_MIN, VCP_GAIN2, VCP_CLIP) = range(5)
 V2_P = VP_CLOG + 5
-# a matched GLR: F statistic, estimate, then num[M], ls[M]; S count, onset; P sigma, Huber
-# c, kind (0 step, 1 ramp), then signature[M], den[M], scale[M]
+# a matched GLR: F statistic, estimate, then the sums num and ls in buffers of 2 M floats each;
+# S count, onset, base; P sigma, Huber c, kind (0 step, 1 ramp), then signature[M], den[M],
+# scale[M].  The sums of onset age a (a = 0..M-1) are at num[base + a], ls[base + a]: a new
+# sample steps base down by one, so every onset ages in place (the C core's way, no shift of
+# the window), and when base reaches 0 the live sums move once to the top (base M + 1, every
+# M samples).  pack writes them at base M.
 MF_STAT, MF_EST, MF_NUM = 0, 1, 2
-MS_COUNT, MS_ONSET = 0, 1
-MATCHED_S = 2
+MS_COUNT, MS_ONSET, MS_BASE = 0, 1, 2
+MATCHED_S = 3
+
+
+def matched_f_size(window: int) -> int:
+    """Floats of one matched GLR's segment of F for a window of M samples: statistic,
+    estimate and the two buffers of 2 M."""
+    return MF_NUM + 4 * window
 MP_SIGMA, MP_C, MP_KIND, MP_SIG = 0, 1, 2, 3
 # a persistent jump (JUMP_NAMES): F statistic, estimate, then its window[Q] (oldest first,
 # Q = persist + reference); S count, onset; P persist, reference, sigma
@@ -223,7 +236,7 @@ def v2_layout(lay: np.ndarray, windows: tuple[int, ...], clog_window: int,
     for k, m in enumerate(windows):
         base = L_V2M + 4 * k
         lay[base:base + 4] = (f, s, p, m)
-        f += MF_NUM + 2 * m
+        f += matched_f_size(m)
         s += MATCHED_S
         p += MP_SIG + 3 * m
     for i, q in enumerate(jump_windows):
@@ -391,13 +404,14 @@ def _pack_v2(v2: Any, logic: Any, fired: int, lay: np.ndarray, P: np.ndarray, F:
     F[c + VC_EST] = clog.estimate
     F[c + VC_SQ:c + VC_SQ + w] = clog._sq
     F[c + VC_SQ + w:c + VC_SQ + 2 * w] = clog._ref_sq
-    h = v2.history
+    h = v2.history  # newest first: the rings with their heads at slot 0
     F[c + VC_SQ + 2 * w:c + VC_SQ + 2 * w + h.size] = h.ravel()
-    S[s0 + VS_H_COUNT] = v2.history_count
+    S[s0 + VS_H_COUNT], S[s0 + VS_H_HEAD] = v2.history_count, 0
     if v2.courses.size != h.shape[0] - 2:
         raise Incompatible("v2: course history not of the ramp window")
     k0 = c + VC_SQ + 2 * w + h.size
     F[k0:k0 + v2.courses.size] = v2.courses
+    S[s0 + VS_COURSE_HEAD] = 0
     F[f0 + VF_COURSE_LAST] = 0.0 if v2.course_last is None else v2.course_last
     F[f0 + VF_COURSE_U] = v2.course_unwrapped
     S[s0 + VS_COURSE_HAS] = v2.course_last is not None
@@ -424,9 +438,9 @@ def _pack_v2(v2: Any, logic: Any, fired: int, lay: np.ndarray, P: np.ndarray, F:
         P[pm + MP_SIG + m:pm + MP_SIG + 2 * m] = det._den
         P[pm + MP_SIG + 2 * m:pm + MP_SIG + 3 * m] = det._scale
         F[fm + MF_STAT], F[fm + MF_EST] = det.statistic, det.estimate
-        F[fm + MF_NUM:fm + MF_NUM + m] = det._num
-        F[fm + MF_NUM + m:fm + MF_NUM + 2 * m] = det._ls
-        S[sm + MS_COUNT], S[sm + MS_ONSET] = det._count, det.onset
+        F[fm + MF_NUM + m:fm + MF_NUM + 2 * m] = det._num  # ages 0..M-1 at base M
+        F[fm + MF_NUM + 3 * m:fm + MF_NUM + 4 * m] = det._ls
+        S[sm + MS_COUNT], S[sm + MS_ONSET], S[sm + MS_BASE] = det._count, det.onset, m
 
 
 def _unpack_v2(d: Any, lay: np.ndarray, F: np.ndarray, S: np.ndarray) -> None:
@@ -458,11 +472,12 @@ def _unpack_v2(d: Any, lay: np.ndarray, F: np.ndarray, S: np.ndarray) -> None:
         f[c + VC_STAT], f[c + VC_EST]
     clog._sq[:] = F[c + VC_SQ:c + VC_SQ + w]
     clog._ref_sq[:] = F[c + VC_SQ + w:c + VC_SQ + 2 * w]
-    h = v2.history
-    h[:] = F[c + VC_SQ + 2 * w:c + VC_SQ + 2 * w + h.size].reshape(h.shape)
+    h = v2.history  # the rings newest first from their heads
+    ring = F[c + VC_SQ + 2 * w:c + VC_SQ + 2 * w + h.size].reshape(h.shape)
+    h[:] = np.roll(ring, -s[s0 + VS_H_HEAD], axis=0)
     v2.history_count = s[s0 + VS_H_COUNT]
     k0 = c + VC_SQ + 2 * w + h.size
-    v2.courses[:] = F[k0:k0 + v2.courses.size]
+    v2.courses[:] = np.roll(F[k0:k0 + v2.courses.size], -s[s0 + VS_COURSE_HEAD])
     v2.course_last = f[f0 + VF_COURSE_LAST] if s[s0 + VS_COURSE_HAS] else None
     v2.course_unwrapped = f[f0 + VF_COURSE_U]
     v2.course_count = s[s0 + VS_COURSE_COUNT]
@@ -471,8 +486,9 @@ def _unpack_v2(d: Any, lay: np.ndarray, F: np.ndarray, S: np.ndarray) -> None:
     for k, (det, _) in enumerate(_matched(v2)):
         fm, sm, _, m = (int(v) for v in lay[L_V2M + 4 * k:L_V2M + 4 * k + 4])
         det.statistic, det.estimate = f[fm + MF_STAT], f[fm + MF_EST]
-        det._num[:] = F[fm + MF_NUM:fm + MF_NUM + m]
-        det._ls[:] = F[fm + MF_NUM + m:fm + MF_NUM + 2 * m]
+        b = fm + MF_NUM + s[sm + MS_BASE]  # ages 0..M-1 from the base
+        det._num[:] = F[b:b + m]
+        det._ls[:] = F[b + 2 * m:b + 3 * m]
         det._count, det.onset = s[sm + MS_COUNT], s[sm + MS_ONSET]
     for i, jump in enumerate(_jumps(v2)):
         fj, sj, _, q = (int(v) for v in lay[L_V2J + 4 * i:L_V2J + 4 * i + 4])

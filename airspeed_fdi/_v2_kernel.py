@@ -36,6 +36,7 @@ from airspeed_fdi._diagnoser_state import (
     L_V2J,
     L_V2M,
     MATCHED_NAMES,
+    MATCHED_S,
     MF_EST,
     MF_NUM,
     MF_STAT,
@@ -43,6 +44,7 @@ from airspeed_fdi._diagnoser_state import (
     MP_KIND,
     MP_SIG,
     MP_SIGMA,
+    MS_BASE,
     MS_COUNT,
     MS_ONSET,
     N_JUMPS,
@@ -97,10 +99,12 @@ from airspeed_fdi._diagnoser_state import (
     VS_C_ONSET,
     VS_COURSE_COUNT,
     VS_COURSE_HAS,
+    VS_COURSE_HEAD,
     VS_FAULT,
     VS_FIRED,
     VS_G_HAS_LAST,
     VS_H_COUNT,
+    VS_H_HEAD,
     VS_HOLD_EKF,
     VS_HOLD_OBS,
     VS_RESTORED,
@@ -162,7 +166,14 @@ if AVAILABLE:
 
     @njit
     def matched_update(f, s, p, m, x):  # noqa: ANN001, ANN202
-        """:meth:`MatchedGLR.update` (Huber score) on one detector's segments."""
+        """:meth:`MatchedGLR.update` (Huber score) on one detector's segments.
+
+        The sums of onset age a are at ``num[base + a]``, ``ls[base + a]`` (buffers of 2 M):
+        the new sample steps the base down, so that ``num[base + a] += psi sig[a]`` ages
+        every onset in place with the reference's addition ``num[a] = num[a - 1] +
+        psi sig[a]`` (same operands: the same bits) and age 0 takes the freed slot; the live
+        sums move to the top once every M samples.  All M ages are updated, as the
+        reference does (its state holds them; only the first ``count`` are read)."""
         sigma = p[MP_SIGMA]
         c = p[MP_C]
         z = x / sigma
@@ -171,30 +182,40 @@ if AVAILABLE:
             psi = -c
         if psi > c:
             psi = c
-        num = f[MF_NUM:MF_NUM + m]
-        ls = f[MF_NUM + m:MF_NUM + 2 * m]
+        num = f[MF_NUM:MF_NUM + 2 * m]
+        ls = f[MF_NUM + 2 * m:MF_NUM + 4 * m]
         sig = p[MP_SIG:MP_SIG + m]
         den = p[MP_SIG + m:MP_SIG + 2 * m]
         scale = p[MP_SIG + 2 * m:MP_SIG + 3 * m]
-        for k in range(m - 1, 0, -1):
-            num[k] = num[k - 1] + psi * sig[k]
-            ls[k] = ls[k - 1] + x * sig[k]
-        num[0] = psi * sig[0]
-        ls[0] = x * sig[0]
+        b = s[MS_BASE]
+        if b == 0:  # ages 0..M-2 (1..M-1 after this sample) to the top
+            for k in range(m - 1):
+                num[m + 1 + k] = num[k]
+                ls[m + 1 + k] = ls[k]
+            b = m + 1
+        b -= 1
+        s[MS_BASE] = b
+        nb = num[b:b + m]
+        lb = ls[b:b + m]
+        for k in range(1, m):
+            nb[k] += psi * sig[k]
+            lb[k] += x * sig[k]
+        nb[0] = psi * sig[0]
+        lb[0] = x * sig[0]
         n = s[MS_COUNT] + 1
         if n > m:
             n = m
         s[MS_COUNT] = n
         best = 0
-        best_llr = num[0] * num[0] * scale[0]
+        best_llr = nb[0] * nb[0] * scale[0]
         for k in range(1, n):
-            v = num[k] * num[k] * scale[k]
+            v = nb[k] * nb[k] * scale[k]
             if v > best_llr:
                 best_llr = v
                 best = k
         f[MF_STAT] = best_llr
         s[MS_ONSET] = best
-        f[MF_EST] = ls[best] / den[best]
+        f[MF_EST] = lb[best] / den[best]
 
     @njit
     def clog_update(f, s, p, w, x, y):  # noqa: ANN001, ANN202
@@ -472,7 +493,7 @@ if AVAILABLE:
         for k in range(CHANNEL_FIRST[j], CHANNEL_FIRST[j] + CHANNEL_COUNT[j]):
             b = L_V2M + 4 * k
             fm, sm, pm, m = L[b], L[b + 1], L[b + 2], L[b + 3]
-            matched_update(F[fm:fm + MF_NUM + 2 * m], S[sm:sm + 2],
+            matched_update(F[fm:fm + MF_NUM + 4 * m], S[sm:sm + MATCHED_S],
                            P[pm:pm + MP_SIG + 3 * m], m, e)
         for i in range(N_JUMPS):
             if JUMP_CHANNELS[i] == j:
@@ -491,7 +512,7 @@ if AVAILABLE:
     @njit
     def feed_course(f, s, w, hn, psi):  # noqa: ANN001, ANN202
         """:meth:`V2Channels.feed_course`: the unwrapped course into the turn gate's
-        history (newest first, H - 2 entries after the EKF history)."""
+        history (a ring of H - 2 after the EKF history, the newest at VS_COURSE_HEAD)."""
         if s[VS_COURSE_HAS] == 0:
             u = psi
         else:
@@ -506,9 +527,9 @@ if AVAILABLE:
         s[VS_COURSE_HAS] = 1
         n = hn - 2
         c0 = VF_CLOG + VC_SQ + 2 * w + 3 * hn
-        for k in range(n - 1, 0, -1):
-            f[c0 + k] = f[c0 + k - 1]
-        f[c0] = u
+        head = s[VS_COURSE_HEAD] - 1 if s[VS_COURSE_HEAD] > 0 else n - 1
+        s[VS_COURSE_HEAD] = head
+        f[c0 + head] = u  # the oldest slot takes the newest course
         count = s[VS_COURSE_COUNT] + 1
         s[VS_COURSE_COUNT] = count if count < n else n
 
@@ -527,12 +548,19 @@ if AVAILABLE:
         n = n_step if n_step > n_ramp else n_ramp
         if n == 0:
             return 0
-        lo = f[c0]
-        hi = f[c0]
+        ring = hn - 2
+        head = s[VS_COURSE_HEAD]
+        lo = f[c0 + head]
+        hi = lo
         span_step = 0.0
         span_ramp = 0.0
-        for i in range(n):
-            x = f[c0 + i]
+        slot = c0 + head
+        end = c0 + ring
+        for i in range(n):  # ages 0..n-1: slots head.. then from the ring's start
+            x = f[slot]
+            slot += 1
+            if slot == end:
+                slot = c0
             if x < lo:
                 lo = x
             if x > hi:
@@ -586,13 +614,15 @@ if AVAILABLE:
 
     @njit
     def remember(f, s, w, hn, v_w, psi_w, a):  # noqa: ANN001, ANN202
-        """:meth:`V2Channels.remember`: the EKF state into the history (newest first)."""
-        h = f[VF_CLOG + VC_SQ + 2 * w:VF_CLOG + VC_SQ + 2 * w + 3 * hn]
-        for k in range(3 * hn - 1, 2, -1):
-            h[k] = h[k - 3]
-        h[0] = v_w
-        h[1] = psi_w
-        h[2] = a
+        """:meth:`V2Channels.remember`: the EKF state into the history, a ring of H slots of
+        3 floats (the newest at slot VS_H_HEAD: the head steps back over the oldest)."""
+        h0 = VF_CLOG + VC_SQ + 2 * w
+        head = s[VS_H_HEAD] - 1 if s[VS_H_HEAD] > 0 else hn - 1
+        s[VS_H_HEAD] = head
+        i = h0 + 3 * head
+        f[i] = v_w
+        f[i + 1] = psi_w
+        f[i + 2] = a
         n = s[VS_H_COUNT] + 1
         s[VS_H_COUNT] = n if n < hn else hn
 
@@ -600,7 +630,12 @@ if AVAILABLE:
     def recall(f, s, w, back):  # noqa: ANN001, ANN202
         """:meth:`V2Channels.recall` -> (v_w, psi_w, a) ``back`` samples ago (capped)."""
         k = back if back < s[VS_H_COUNT] - 1 else s[VS_H_COUNT] - 1
-        i = VF_CLOG + VC_SQ + 2 * w + 3 * k
+        h0 = VF_CLOG + VC_SQ + 2 * w
+        hn = (f.size - h0 + 2) // 4  # the segment ends with the rings: 3 H + (H - 2) floats
+        slot = s[VS_H_HEAD] + k
+        if slot >= hn:
+            slot -= hn
+        i = h0 + 3 * slot
         return f[i], f[i + 1], f[i + 2]
 
     @njit
