@@ -130,6 +130,9 @@ if AVAILABLE:
 
     _numba_cache.install()
     njit = numba.njit(cache=True, nogil=True)
+    #: inlined into the caller at numba's IR level (the per-sample hot path): no call and no
+    #: reference counting of the array views handed over
+    njit_inline = numba.njit(cache=True, nogil=True, inline="always")
 
     # -------------------------------------------------------------- detectors
     @njit
@@ -164,7 +167,7 @@ if AVAILABLE:
         rho = f[VF_G_POWER] / (sigma * sigma)
         return rho if rho > 1.0 else 1.0
 
-    @njit
+    @njit_inline
     def matched_update(f, s, p, m, x):  # noqa: ANN001, ANN202
         """:meth:`MatchedGLR.update` (Huber score) on one detector's segments.
 
@@ -197,7 +200,7 @@ if AVAILABLE:
         s[MS_BASE] = b
         nb = num[b:b + m]
         lb = ls[b:b + m]
-        for k in range(1, m):
+        for k in range(1, m):  # no dependence between ages: a SIMD loop
             nb[k] += psi * sig[k]
             lb[k] += x * sig[k]
         nb[0] = psi * sig[0]
@@ -206,13 +209,35 @@ if AVAILABLE:
         if n > m:
             n = m
         s[MS_COUNT] = n
-        best = 0
         best_llr = nb[0] * nb[0] * scale[0]
-        for k in range(1, n):
-            v = nb[k] * nb[k] * scale[k]
-            if v > best_llr:
-                best_llr = v
-                best = k
+        # the largest l = num^2 scale over ages 1..n-1 in four running maxima (independent
+        # chains instead of one): each is an exact value, so their maximum is the sequential
+        # scan's whatever the order; NaN never wins a comparison in either
+        m0 = m1 = m2 = m3 = -math.inf
+        k = 1
+        while k + 4 <= n:
+            v0 = nb[k] * nb[k] * scale[k]
+            v1 = nb[k + 1] * nb[k + 1] * scale[k + 1]
+            v2 = nb[k + 2] * nb[k + 2] * scale[k + 2]
+            v3 = nb[k + 3] * nb[k + 3] * scale[k + 3]
+            m0 = v0 if v0 > m0 else m0
+            m1 = v1 if v1 > m1 else m1
+            m2 = v2 if v2 > m2 else m2
+            m3 = v3 if v3 > m3 else m3
+            k += 4
+        while k < n:
+            v0 = nb[k] * nb[k] * scale[k]
+            m0 = v0 if v0 > m0 else m0
+            k += 1
+        m0 = m0 if m0 > m1 else m1
+        m2 = m2 if m2 > m3 else m3
+        top = m0 if m0 > m2 else m2
+        best = 0
+        if top > best_llr:  # the first (youngest) age holding it, as the scan's strict ">"
+            best_llr = top
+            best = 1
+            while nb[best] * nb[best] * scale[best] != top:
+                best += 1
         f[MF_STAT] = best_llr
         s[MS_ONSET] = best
         f[MF_EST] = lb[best] / den[best]
@@ -534,6 +559,36 @@ if AVAILABLE:
         s[VS_COURSE_COUNT] = count if count < n else n
 
     @njit
+    def _extremes(f, c0, ring, head, a0, a1, lo, hi):  # noqa: ANN001, ANN202
+        """(min, max) of ``lo``, ``hi`` and the courses aged a0..a1-1 of the ring at ``c0``
+        (the newest at slot ``head``): over its one or two runs of slots, two running
+        minima and maxima each (exact values: the same extremes as one scan in age order;
+        NaN never wins a comparison)."""
+        lo1, hi1 = lo, hi
+        for part in range(2):
+            if part == 0:  # ages a0.. from slot head + a0 up to the ring's end
+                i = head + a0
+                end = head + a1 if head + a1 < ring else ring
+                if i >= ring:
+                    continue
+            else:  # the ages beyond, from the ring's start
+                i = head + a0 - ring if head + a0 > ring else 0
+                end = head + a1 - ring
+            while i + 2 <= end:
+                x0 = f[c0 + i]
+                x1 = f[c0 + i + 1]
+                lo = x0 if x0 < lo else lo
+                hi = x0 if x0 > hi else hi
+                lo1 = x1 if x1 < lo1 else lo1
+                hi1 = x1 if x1 > hi1 else hi1
+                i += 2
+            if i < end:
+                x0 = f[c0 + i]
+                lo = x0 if x0 < lo else lo
+                hi = x0 if x0 > hi else hi
+        return (lo if lo < lo1 else lo1), (hi if hi > hi1 else hi1)
+
+    @njit
     def closed_gates(f, s, p, L, w, hn):  # noqa: ANN001, ANN202
         """Bit k set: matched GLR k is under the turn gate and the course spans more than
         ``v2_turn_gate_rad`` over its window (:meth:`V2Channels._gated`).  The gated
@@ -550,25 +605,12 @@ if AVAILABLE:
             return 0
         ring = hn - 2
         head = s[VS_COURSE_HEAD]
-        lo = f[c0 + head]
-        hi = lo
-        span_step = 0.0
-        span_ramp = 0.0
-        slot = c0 + head
-        end = c0 + ring
-        for i in range(n):  # ages 0..n-1: slots head.. then from the ring's start
-            x = f[slot]
-            slot += 1
-            if slot == end:
-                slot = c0
-            if x < lo:
-                lo = x
-            if x > hi:
-                hi = x
-            if i == n_step - 1:
-                span_step = hi - lo
-            if i == n_ramp - 1:
-                span_ramp = hi - lo
+        first = n_step if n_step < n_ramp else n_ramp
+        lo, hi = _extremes(f, c0, ring, head, 0, first, f[c0 + head], f[c0 + head])
+        span_first = hi - lo
+        lo, hi = _extremes(f, c0, ring, head, first, n, lo, hi)
+        span_step = span_first if n_step == first else hi - lo
+        span_ramp = span_first if n_ramp == first else hi - lo
         bits = 0
         for k in range(N_MATCHED):
             if GATED[k]:
