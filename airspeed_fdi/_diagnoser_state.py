@@ -155,8 +155,8 @@ V2_P = VP_CLOG + 5
 # S count, onset, base; P sigma, Huber c, kind (0 step, 1 ramp), then signature[M], den[M],
 # scale[M].  The sums of onset age a (a = 0..M-1) are at num[base + a], ls[base + a]: a new
 # sample steps base down by one, so every onset ages in place (the C core's way, no shift of
-# the window), and when base reaches 0 the live sums move once to the top (base M + 1, every
-# M samples).  pack writes them at base M.
+# the window), and when base reaches 0 the live sums move once to the top (every M + 1
+# samples).  pack writes them at base M.
 MF_STAT, MF_EST, MF_NUM = 0, 1, 2
 MS_COUNT, MS_ONSET, MS_BASE = 0, 1, 2
 MATCHED_S = 3

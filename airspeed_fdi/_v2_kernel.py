@@ -175,7 +175,7 @@ if AVAILABLE:
         the new sample steps the base down, so that ``num[base + a] += psi sig[a]`` ages
         every onset in place with the reference's addition ``num[a] = num[a - 1] +
         psi sig[a]`` (same operands: the same bits) and age 0 takes the freed slot; the live
-        sums move to the top once every M samples.  All M ages are updated, as the
+        sums move to the top once every M + 1 samples.  All M ages are updated, as the
         reference does (its state holds them; only the first ``count`` are read)."""
         sigma = p[MP_SIGMA]
         c = p[MP_C]
