@@ -324,6 +324,11 @@ int adf_glr_init(adf_glr *g, int window, double sigma, const double ar[2], int r
     info = robust == ADF_SCORE_GAUSS ? 1.0 : robust == ADF_SCORE_HUBER
            ? adf_huber_information(huber_c) : 0.5;
     for (k = 0; k < window; k++) g->scale[k] = 1.0 / (2.0 * info * g->den[k]);
+    /* the whitened step is 1, 1 - a1, then c = 1 - a1 - a2 from age 2 on (the same bits at
+     * every age); the ramp f_k = k + 1 gives s_k = (1 - a1 - a2) k + (1 + a2) from age 1 on */
+    g->tail = shape != 2;
+    g->tail_c = shape == 1 ? (1.0 - ar[0]) - ar[1] : 0.0;
+    g->tail_d = shape == 1 ? 1.0 + ar[1] : g->sig[window > 2 ? 2 : window - 1];
     return 0;
 }
 
@@ -331,6 +336,8 @@ void adf_glr_reset(adf_glr *g) {
     memset(g->num, 0, sizeof g->num);
     memset(g->ls, 0, sizeof g->ls);
     g->count = 0; g->base = 0; g->statistic = 0.0; g->estimate = 0.0; g->onset = 0;
+    g->since = 0; g->zeros = 0;
+    g->sp = 0.0; g->st = 0.0; g->sx = 0.0; g->stx = 0.0; g->num0 = 0.0; g->ls0 = 0.0;
 }
 
 /* The running sums of the onsets aged lo..hi-1 (num[a + off], ls[a + off]) take the new
@@ -500,6 +507,159 @@ static int glr_avx512(double *ADF_RESTRICT num, double *ADF_RESTRICT ls,
 }
 #endif
 
+
+/* The onsets aged lo..hi-1 of a signature with an affine tail (adf_glr_update): num(a) =
+ * (q[a + off] + B) + a C, l(a) = num^2 scale[a], the largest joining (*best, *arg) as in
+ * glr_scalar.  Nothing is written: the sums come from the prefix sums in B and C.  The
+ * versions (scalar, SSE2, AVX2, AVX-512F) give equal bits: each lane does the scalar
+ * operations in their order (the ages are exact doubles), no fused multiply-add. */
+static int tail_scalar(const double *ADF_RESTRICT q, const double *ADF_RESTRICT scale, int k,
+                       int hi, int off, double bb, double cc, double *best, int *arg) {
+    double b = *best;
+    int a = *arg;
+    for (; k < hi; k++) {
+        double n = (q[k + off] + bb) + (double)k * cc, l = n * n * scale[k];
+        if (l > b || (l == b && k < a)) { b = l; a = k; }
+    }
+    *best = b;
+    *arg = a;
+    return k;
+}
+
+#if ADF_SIMD >= 1
+/* the first age in lo.. whose l has the bits of b (b is one of them) */
+static int tail_first(const double *q, const double *scale, int j, int off, double bb,
+                      double cc, double b) {
+    for (;; j++) {
+        double n = (q[j + off] + bb) + (double)j * cc;
+        if (n * n * scale[j] == b) return j;
+    }
+}
+
+static int tail_sse2(const double *ADF_RESTRICT q, const double *ADF_RESTRICT scale, int k,
+                     int hi, int off, double bb, double cc, double *best, int *arg) {
+    const __m128d vb = _mm_set1_pd(bb), vc = _mm_set1_pd(cc), four = _mm_set1_pd(4.0);
+    __m128d m = _mm_set1_pd(-1.0), a0 = _mm_set_pd(k + 1, k), a1 = _mm_set_pd(k + 3, k + 2);
+    __m128d block[ADF_MAX_GLR / 4 + 1];
+    double lane[2], b;
+    int lo = k, nb = 0, j;
+    for (; k + 4 <= hi; k += 4) {
+        const __m128d n0 = _mm_add_pd(_mm_add_pd(_mm_loadu_pd(q + k + off), vb),
+                                      _mm_mul_pd(a0, vc));
+        const __m128d n1 = _mm_add_pd(_mm_add_pd(_mm_loadu_pd(q + k + 2 + off), vb),
+                                      _mm_mul_pd(a1, vc));
+        const __m128d l = _mm_max_pd(_mm_mul_pd(_mm_mul_pd(n0, n0), _mm_loadu_pd(scale + k)),
+                                     _mm_mul_pd(_mm_mul_pd(n1, n1),
+                                                _mm_loadu_pd(scale + k + 2)));
+        block[nb++] = l;
+        m = _mm_max_pd(l, m);
+        a0 = _mm_add_pd(a0, four);
+        a1 = _mm_add_pd(a1, four);
+    }
+    _mm_storeu_pd(lane, m);
+    b = lane[0] > lane[1] ? lane[0] : lane[1];
+    if (b > *best) {
+        const __m128d vm = _mm_set1_pd(b);
+        for (j = 0; !_mm_movemask_pd(_mm_cmpeq_pd(block[j], vm)); j++) continue;
+        *arg = tail_first(q, scale, lo + 4 * j, off, bb, cc, b);
+        *best = b;
+    }
+    return k;
+}
+#endif
+
+#if ADF_SIMD >= 2
+__attribute__((target("avx2")))
+static int tail_avx2(const double *ADF_RESTRICT q, const double *ADF_RESTRICT scale, int k,
+                     int hi, int off, double bb, double cc, double *best, int *arg) {
+    const __m256d vb = _mm256_set1_pd(bb), vc = _mm256_set1_pd(cc);
+    const __m256d eight = _mm256_set1_pd(8.0);
+    __m256d m = _mm256_set1_pd(-1.0);
+    __m256d a0 = _mm256_set_pd(k + 3, k + 2, k + 1, k);
+    __m256d a1 = _mm256_set_pd(k + 7, k + 6, k + 5, k + 4);
+    __m256d block[ADF_MAX_GLR / 8 + 1];
+    double lane[4], b;
+    int lo = k, nb = 0, i, j;
+    for (; k + 8 <= hi; k += 8) {
+        const __m256d n0 = _mm256_add_pd(_mm256_add_pd(_mm256_loadu_pd(q + k + off), vb),
+                                         _mm256_mul_pd(a0, vc));
+        const __m256d n1 = _mm256_add_pd(_mm256_add_pd(_mm256_loadu_pd(q + k + 4 + off), vb),
+                                         _mm256_mul_pd(a1, vc));
+        const __m256d l = _mm256_max_pd(
+            _mm256_mul_pd(_mm256_mul_pd(n0, n0), _mm256_loadu_pd(scale + k)),
+            _mm256_mul_pd(_mm256_mul_pd(n1, n1), _mm256_loadu_pd(scale + k + 4)));
+        block[nb++] = l;
+        m = _mm256_max_pd(l, m);
+        a0 = _mm256_add_pd(a0, eight);
+        a1 = _mm256_add_pd(a1, eight);
+    }
+    _mm256_storeu_pd(lane, m);
+    b = lane[0];
+    for (i = 1; i < 4; i++) b = lane[i] > b ? lane[i] : b;
+    if (b > *best) {
+        const __m256d vm = _mm256_set1_pd(b);
+        for (j = 0; !_mm256_movemask_pd(_mm256_cmp_pd(block[j], vm, _CMP_EQ_OQ)); j++)
+            continue;
+        *arg = tail_first(q, scale, lo + 8 * j, off, bb, cc, b);
+        *best = b;
+    }
+    return k;
+}
+#endif
+
+#if ADF_SIMD >= 3
+__attribute__((target("avx512f")))
+static int tail_avx512(const double *ADF_RESTRICT q, const double *ADF_RESTRICT scale, int k,
+                       int hi, int off, double bb, double cc, double *best, int *arg) {
+    const __m512d vb = _mm512_set1_pd(bb), vc = _mm512_set1_pd(cc);
+    const __m512d sixteen = _mm512_set1_pd(16.0);
+    __m512d m = _mm512_set1_pd(-1.0);
+    __m512d a0 = _mm512_set_pd(k + 7, k + 6, k + 5, k + 4, k + 3, k + 2, k + 1, k);
+    __m512d a1 = _mm512_add_pd(a0, _mm512_set1_pd(8.0));
+    __m512d block[ADF_MAX_GLR / 16 + 1];
+    double b;
+    int lo = k, nb = 0, j;
+    for (; k + 16 <= hi; k += 16) {
+        const __m512d n0 = _mm512_add_pd(_mm512_add_pd(_mm512_loadu_pd(q + k + off), vb),
+                                         _mm512_mul_pd(a0, vc));
+        const __m512d n1 = _mm512_add_pd(_mm512_add_pd(_mm512_loadu_pd(q + k + 8 + off), vb),
+                                         _mm512_mul_pd(a1, vc));
+        const __m512d l = _mm512_max_pd(
+            _mm512_mul_pd(_mm512_mul_pd(n0, n0), _mm512_loadu_pd(scale + k)),
+            _mm512_mul_pd(_mm512_mul_pd(n1, n1), _mm512_loadu_pd(scale + k + 8)));
+        block[nb++] = l;
+        m = _mm512_max_pd(l, m);
+        a0 = _mm512_add_pd(a0, sixteen);
+        a1 = _mm512_add_pd(a1, sixteen);
+    }
+    b = _mm512_reduce_max_pd(m);
+    if (b > *best) {
+        const __m512d vm = _mm512_set1_pd(b);
+        for (j = 0; !_mm512_cmp_pd_mask(block[j], vm, _CMP_EQ_OQ); j++) continue;
+        *arg = tail_first(q, scale, lo + 16 * j, off, bb, cc, b);
+        *best = b;
+    }
+    return k;
+}
+#endif
+
+static void tail_ages(const double *q, const double *scale, int lo, int hi, int off,
+                      double bb, double cc, double *best, int *arg) {
+    int k = lo;
+#if ADF_SIMD >= 3
+    if (hi - k >= 32 && __builtin_cpu_supports("avx512f"))
+        k = tail_avx512(q, scale, k, hi, off, bb, cc, best, arg);
+#endif
+#if ADF_SIMD >= 2
+    if (hi - k >= 16 && __builtin_cpu_supports("avx2"))
+        k = tail_avx2(q, scale, k, hi, off, bb, cc, best, arg);
+#endif
+#if ADF_SIMD >= 1
+    if (hi - k >= 4) k = tail_sse2(q, scale, k, hi, off, bb, cc, best, arg);
+#endif
+    tail_scalar(q, scale, k, hi, off, bb, cc, best, arg);
+}
+
 static void glr_ages(double *num, double *ls, const double *sig, const double *scale,
                      int lo, int hi, int off, double psi, double x, double *best, int *arg) {
     int k = lo;
@@ -517,12 +677,59 @@ static void glr_ages(double *num, double *ls, const double *sig, const double *s
     glr_scalar(num, ls, sig, scale, k, hi, off, psi, x, best, arg);
 }
 
+/* The prefix-sum part of the affine tail at the current sample: for an onset a samples
+ * ago (a >= 2), sum_{t = t0+2}^{n} psi_t (c (t - t0) + d) = H - H(t0 + 1) with H = c (T - t0
+ * P) + d P, P and T the sums of psi_t and t psi_t since the origin (t counted from it), so
+ * H = B + a C with B = c (T - n P) + d P and C = c P. */
+static void tail_bc(const adf_glr *g, double p, double t, double *bb, double *cc) {
+    *bb = g->tail_c * (t - (double)g->since * p) + g->tail_d * p;
+    *cc = g->tail_c * p;
+}
+
+/* The live onsets move to the top of num and ls (when base reaches 0); with an affine tail
+ * each onset's part also takes the prefix sums in (q = (q + B) + a C: the onset's whole sum
+ * now), and the sums restart from 0 at this sample (the origin), so that P and T stay
+ * bounded by ADF_GLR_REBASE samples (their rounding, relative to the sums, with them). */
+static void glr_relocate(adf_glr *g) {
+    int m = g->window, keep = g->count < m - 1 ? g->count : m - 1, top = ADF_GLR_RING - m + 1;
+    int a;
+    if (g->tail) {
+        double bb, cc, bx, cx;
+        tail_bc(g, g->sp, g->st, &bb, &cc);
+        tail_bc(g, g->sx, g->stx, &bx, &cx);
+        for (a = 1; a < keep; a++) {
+            g->num[g->base + a] = (g->num[g->base + a] + bb) + (double)a * cc;
+            g->ls[g->base + a] = (g->ls[g->base + a] + bx) + (double)a * cx;
+        }
+        g->since = 0;
+        g->sp = 0.0; g->st = 0.0; g->sx = 0.0; g->stx = 0.0;
+    }
+    memmove(g->num + top, g->num + g->base, (size_t)keep * sizeof *g->num);
+    memmove(g->ls + top, g->ls + g->base, (size_t)keep * sizeof *g->ls);
+    g->base = top;
+}
+
 /* MatchedGLR.update: statistic = max over onsets a of (sum psi s)^2 / (2 I sum s^2).
  * num and ls hold age a at [base + a]: a new sample steps base down by one, so that every
  * onset ages in place (no data movement) and the new one (age 0) takes the free slot;
- * when base reaches 0 the live sums move once to the top (every ADF_GLR_RING - window
- * samples).  Ages at or beyond the sample count are neither updated nor read (the library
- * fills them, unused). */
+ * glr_relocate moves the live ones to the top when base reaches 0 (every ADF_GLR_RING -
+ * window samples) or, with an affine tail, every ADF_GLR_REBASE samples.  Ages at or
+ * beyond the sample count are neither updated nor read (the library fills them, unused).
+ *
+ * Explicit signature (the innovation signatures): num and ls are the library's running
+ * sums, num[a] += psi sig[a] and ls[a] += x sig[a] per sample (glr_ages).
+ *
+ * Affine tail (step and ramp, s_k = c k + d for k >= 2): ages 0 and 1 are the library's sums
+ * (psi s_0; the previous psi s_0 + psi s_1: the same bits); from age 2 on num(a) = q + B + a
+ * C (tail_bc), where q, stored once when the onset is one sample old, is its age-1 sum
+ * minus its prefix-sum part then; ls likewise with x, evaluated at the best onset only.  So
+ * a sample reads q and scale per onset and writes one q: 16 bytes an onset instead of the
+ * 48 of the running sums.  The sums are the library's to rounding (another order of the
+ * same additions, bounded by glr_relocate's restart; tests/test_native_core.py rel 1e-11),
+ * so a maximum could in principle fall on another onset where two l agree to ~1e-15; the
+ * one exact tie the library makes in practice, l = 0 at the onsets inside a run of psi =
+ * 0 (zero residuals), is kept exact: those ages are skipped (their l is 0, and a tie goes
+ * to the younger onset, already counted at age 0). */
 double adf_glr_update(adf_glr *g, double x) {
     double z = x / g->sigma, psi, best, l;
     int m = g->window, b, n, a = 0;
@@ -530,24 +737,49 @@ double adf_glr_update(adf_glr *g, double x) {
     else if (g->robust == ADF_SCORE_HUBER)
         psi = z < -g->huber_c ? -g->huber_c : (z > g->huber_c ? g->huber_c : z);
     else psi = 2.0 * z / (1.0 + z * z);
-    if (g->base == 0) {  /* the onsets that stay (ages 0..m-2) to the top */
-        int keep = g->count < m - 1 ? g->count : m - 1, top = ADF_GLR_RING - m + 1;
-        memmove(g->num + top, g->num, (size_t)keep * sizeof *g->num);
-        memmove(g->ls + top, g->ls, (size_t)keep * sizeof *g->ls);
-        g->base = top;
-    }
+    if (g->base == 0 || (g->tail && g->since >= ADF_GLR_REBASE)) glr_relocate(g);
     b = --g->base;
     g->count = g->count + 1 < m ? g->count + 1 : m;
     n = g->count;
-    g->num[b] = psi * g->sig[0];
-    g->ls[b] = x * g->sig[0];
-    l = g->num[b] * g->num[b] * g->scale[0];
-    best = l > -1.0 ? l : -1.0;  /* age 0 */
-    glr_ages(g->num, g->ls, g->sig, g->scale, 1, n, b, psi, x, &best, &a);
-    g->statistic = best;
-    g->onset = a;
-    g->estimate = g->ls[b + a] / g->den[a];
-    return g->statistic;
+    if (!g->tail) {
+        g->num[b] = psi * g->sig[0];
+        g->ls[b] = x * g->sig[0];
+        l = g->num[b] * g->num[b] * g->scale[0];
+        best = l > -1.0 ? l : -1.0;  /* age 0 */
+        glr_ages(g->num, g->ls, g->sig, g->scale, 1, n, b, psi, x, &best, &a);
+        g->statistic = best;
+        g->onset = a;
+        g->estimate = g->ls[b + a] / g->den[a];
+        return g->statistic;
+    } else {
+        double i, bb, cc, bx, cx, num0 = psi * g->sig[0], ls0 = x * g->sig[0], num1 = 0.0;
+        double ls1 = 0.0, est;
+        g->since++;
+        i = (double)g->since;
+        g->sp += psi; g->st += i * psi;
+        g->sx += x; g->stx += i * x;
+        tail_bc(g, g->sp, g->st, &bb, &cc);
+        tail_bc(g, g->sx, g->stx, &bx, &cx);
+        l = num0 * num0 * g->scale[0];
+        best = l > -1.0 ? l : -1.0;  /* age 0 */
+        if (n >= 2) {
+            num1 = g->num0 + psi * g->sig[1];
+            ls1 = g->ls0 + x * g->sig[1];
+            l = num1 * num1 * g->scale[1];
+            if (l > best) { best = l; a = 1; }
+            g->num[b + 1] = num1 - (bb + cc);  /* H of this onset at age 1 */
+            g->ls[b + 1] = ls1 - (bx + cx);
+        }
+        g->zeros = psi == 0.0 ? g->zeros + 1 : 0;
+        tail_ages(g->num, g->scale, g->zeros > 2 ? g->zeros : 2, n, b, bb, cc, &best, &a);
+        g->num0 = num0;
+        g->ls0 = ls0;
+        est = a == 0 ? ls0 : a == 1 ? ls1 : (g->ls[b + a] + bx) + (double)a * cx;
+        g->statistic = best;
+        g->onset = a;
+        g->estimate = est / g->den[a];
+        return g->statistic;
+    }
 }
 
 /* ------------------------------------------------------------------ persistent jump */

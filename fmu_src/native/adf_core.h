@@ -18,11 +18,13 @@
 
 #include <stddef.h>
 
-#define ADF_VERSION 7           /* bump when adf_state changes layout (3: turn gate, 4: GLR
+#define ADF_VERSION 8           /* bump when adf_state changes layout (3: turn gate, 4: GLR
                                    sums by base, 5: the turn gate's course ring, 6: its
-                                   sliding extremes, 7: the persistent jumps on R2, R3) */
+                                   sliding extremes, 7: the persistent jumps on R2, R3,
+                                   8: the step/ramp GLRs by prefix sums) */
 #define ADF_MAX_GLR 2048        /* largest matched-GLR window [samples] */
 #define ADF_GLR_RING (ADF_MAX_GLR + 64)  /* room of a GLR's running sums */
+#define ADF_GLR_REBASE 512      /* largest span of a GLR's prefix sums [samples] */
 #define ADF_MAX_VD 1024         /* largest variance-drop window [tested samples] */
 #define ADF_MAX_SLOPE 1024      /* largest slope window (47) [samples] */
 #define ADF_MAX_JUMP 64         /* largest persist / reference span of the persistent jump
@@ -117,9 +119,17 @@ typedef struct {  /* airspeed_fdi.reset.SlopeEstimator */
 typedef struct {  /* airspeed_fdi.detectors.matched_glr.MatchedGLR (step/ramp/explicit) */
     int window, robust, count, onset;
     int base;                   /* num, ls: age a at [base + a] (see adf_glr_update) */
+    int tail;                   /* 1: s_k = tail_c k + tail_d from age 2 on (step, ramp): num
+                                   and ls hold each onset's part before the prefix sums
+                                   (adf_glr_update); 0: the running sums themselves */
+    int since;                  /* tail: samples since the prefix sums' origin */
+    int zeros;                  /* newest samples in a row with psi = 0 */
     double sigma, huber_c, statistic, estimate;
+    double tail_c, tail_d;      /* the signature's affine tail */
+    double sp, st, sx, stx;     /* tail: sums since the origin of psi, i psi, x, i x */
+    double num0, ls0;           /* tail: the previous sample's age-0 num and ls */
     double sig[ADF_MAX_GLR], den[ADF_MAX_GLR], scale[ADF_MAX_GLR];  /* by age */
-    double num[ADF_GLR_RING], ls[ADF_GLR_RING];  /* running sums by onset */
+    double num[ADF_GLR_RING], ls[ADF_GLR_RING];  /* by onset (see tail) */
 } adf_glr;
 
 typedef struct {  /* airspeed_fdi.detectors.persistent_jump.PersistentJump */
