@@ -297,6 +297,33 @@ static void whiten_signature(const double *f, int n, const double ar[2], double 
     }
 }
 
+/* An explicit signature whose tail is geometric, s_k = s_2 r^(k-2) for k >= 2 (the
+ * innovation signatures (1 - K)^k, whitened: r^(k-2) (r^2 - a1 r - a2)), to 1e-13 of s_2
+ * r^(k-2) (+ 1e-16 s_2) at every age, with 0.59 < r < 1: tail 2, w[a] = r^(a-2) (w[1] =
+ * 1/r), and the prefix sums restart every rebase samples, where r^-rebase <= 64 bounds
+ * their cancellation.  Otherwise tail 0 (the running sums). */
+static void glr_geometric(adf_glr *g) {
+    int m = g->window, k, kk = 3;
+    double s2, r;
+    g->tail = 0;
+    if (m < 4 || g->sig[2] == 0.0 || !(g->sig[3] / g->sig[2] > 0.0)) return;
+    s2 = g->sig[2];
+    for (k = 4; k < m && g->sig[k] / s2 >= 1e-3; k++) kk = k;  /* r from the longest ratio */
+    r = pow(g->sig[kk] / s2, 1.0 / (double)(kk - 2));
+    if (!(r > 0.59 && r < 1.0)) return;
+    g->rebase = (int)floor(6.0 * log(2.0) / -log(r));
+    if (g->rebase > ADF_GLR_REBASE) g->rebase = ADF_GLR_REBASE;
+    g->w[0] = 0.0;
+    g->w[1] = 1.0 / r;
+    for (k = 2; k < m; k++) {
+        g->w[k] = pow(r, (double)(k - 2));
+        if (!(fabs(g->sig[k] - s2 * g->w[k]) <= 1e-13 * fabs(s2) * (g->w[k] + 1e-3))) return;
+    }
+    g->tail = 2;
+    g->tail_c = s2;
+    g->tail_d = 1.0 / r;
+}
+
 /* MatchedGLR.__post_init__ (StepGLR: shape 0, RampGLR: shape 1, explicit signature: 2).
  * Returns 0, or -1 when the window is out of range or the signature starts with zero. */
 int adf_glr_init(adf_glr *g, int window, double sigma, const double ar[2], int robust,
@@ -326,9 +353,15 @@ int adf_glr_init(adf_glr *g, int window, double sigma, const double ar[2], int r
     for (k = 0; k < window; k++) g->scale[k] = 1.0 / (2.0 * info * g->den[k]);
     /* the whitened step is 1, 1 - a1, then c = 1 - a1 - a2 from age 2 on (the same bits at
      * every age); the ramp f_k = k + 1 gives s_k = (1 - a1 - a2) k + (1 + a2) from age 1 on */
-    g->tail = shape != 2;
-    g->tail_c = shape == 1 ? (1.0 - ar[0]) - ar[1] : 0.0;
-    g->tail_d = shape == 1 ? 1.0 + ar[1] : g->sig[window > 2 ? 2 : window - 1];
+    if (shape != 2) {
+        g->tail = 1;
+        g->rebase = ADF_GLR_REBASE;
+        g->tail_c = shape == 1 ? (1.0 - ar[0]) - ar[1] : 0.0;
+        g->tail_d = shape == 1 ? 1.0 + ar[1] : g->sig[2];
+        for (k = 0; k < window; k++) g->w[k] = (double)k;
+    } else {
+        glr_geometric(g);
+    }
     return 0;
 }
 
@@ -513,12 +546,13 @@ static int glr_avx512(double *ADF_RESTRICT num, double *ADF_RESTRICT ls,
  * glr_scalar.  Nothing is written: the sums come from the prefix sums in B and C.  The
  * versions (scalar, SSE2, AVX2, AVX-512F) give equal bits: each lane does the scalar
  * operations in their order (the ages are exact doubles), no fused multiply-add. */
-static int tail_scalar(const double *ADF_RESTRICT q, const double *ADF_RESTRICT scale, int k,
-                       int hi, int off, double bb, double cc, double *best, int *arg) {
+static int tail_scalar(const double *ADF_RESTRICT q, const double *ADF_RESTRICT w,
+                       const double *ADF_RESTRICT scale, int k, int hi, int off, double bb,
+                       double cc, double *best, int *arg) {
     double b = *best;
     int a = *arg;
     for (; k < hi; k++) {
-        double n = (q[k + off] + bb) + (double)k * cc, l = n * n * scale[k];
+        double n = (q[k + off] + bb) + w[k] * cc, l = n * n * scale[k];
         if (l > b || (l == b && k < a)) { b = l; a = k; }
     }
     *best = b;
@@ -528,40 +562,39 @@ static int tail_scalar(const double *ADF_RESTRICT q, const double *ADF_RESTRICT 
 
 #if ADF_SIMD >= 1
 /* the first age in lo.. whose l has the bits of b (b is one of them) */
-static int tail_first(const double *q, const double *scale, int j, int off, double bb,
-                      double cc, double b) {
+static int tail_first(const double *q, const double *w, const double *scale, int j, int off,
+                      double bb, double cc, double b) {
     for (;; j++) {
-        double n = (q[j + off] + bb) + (double)j * cc;
+        double n = (q[j + off] + bb) + w[j] * cc;
         if (n * n * scale[j] == b) return j;
     }
 }
 
-static int tail_sse2(const double *ADF_RESTRICT q, const double *ADF_RESTRICT scale, int k,
+static int tail_sse2(const double *ADF_RESTRICT q, const double *ADF_RESTRICT w,
+                     const double *ADF_RESTRICT scale, int k,
                      int hi, int off, double bb, double cc, double *best, int *arg) {
-    const __m128d vb = _mm_set1_pd(bb), vc = _mm_set1_pd(cc), four = _mm_set1_pd(4.0);
-    __m128d m = _mm_set1_pd(-1.0), a0 = _mm_set_pd(k + 1, k), a1 = _mm_set_pd(k + 3, k + 2);
+    const __m128d vb = _mm_set1_pd(bb), vc = _mm_set1_pd(cc);
+    __m128d m = _mm_set1_pd(-1.0);
     __m128d block[ADF_MAX_GLR / 4 + 1];
     double lane[2], b;
     int lo = k, nb = 0, j;
     for (; k + 4 <= hi; k += 4) {
         const __m128d n0 = _mm_add_pd(_mm_add_pd(_mm_loadu_pd(q + k + off), vb),
-                                      _mm_mul_pd(a0, vc));
+                                      _mm_mul_pd(_mm_loadu_pd(w + k), vc));
         const __m128d n1 = _mm_add_pd(_mm_add_pd(_mm_loadu_pd(q + k + 2 + off), vb),
-                                      _mm_mul_pd(a1, vc));
+                                      _mm_mul_pd(_mm_loadu_pd(w + k + 2), vc));
         const __m128d l = _mm_max_pd(_mm_mul_pd(_mm_mul_pd(n0, n0), _mm_loadu_pd(scale + k)),
                                      _mm_mul_pd(_mm_mul_pd(n1, n1),
                                                 _mm_loadu_pd(scale + k + 2)));
         block[nb++] = l;
         m = _mm_max_pd(l, m);
-        a0 = _mm_add_pd(a0, four);
-        a1 = _mm_add_pd(a1, four);
     }
     _mm_storeu_pd(lane, m);
     b = lane[0] > lane[1] ? lane[0] : lane[1];
     if (b > *best) {
         const __m128d vm = _mm_set1_pd(b);
         for (j = 0; !_mm_movemask_pd(_mm_cmpeq_pd(block[j], vm)); j++) continue;
-        *arg = tail_first(q, scale, lo + 4 * j, off, bb, cc, b);
+        *arg = tail_first(q, w, scale, lo + 4 * j, off, bb, cc, b);
         *best = b;
     }
     return k;
@@ -569,95 +602,130 @@ static int tail_sse2(const double *ADF_RESTRICT q, const double *ADF_RESTRICT sc
 #endif
 
 #if ADF_SIMD >= 2
-__attribute__((target("avx2")))
-static int tail_avx2(const double *ADF_RESTRICT q, const double *ADF_RESTRICT scale, int k,
-                     int hi, int off, double bb, double cc, double *best, int *arg) {
+/* AVX2 and AVX-512: each lane of the two vectors a pass keeps its largest l and the first
+ * age where it rose to it (strictly: a later equal l does not move it), so the first age of
+ * the maximum is the smallest age among the lanes that hold it: no second pass, no data
+ * dependent loop.  Affine tails make their weights (the ages) in registers (exact doubles),
+ * geometric ones read w[a] (table). */
+__attribute__((target("avx2"), always_inline))
+static inline int tail_avx2_body(const double *ADF_RESTRICT q, const double *ADF_RESTRICT w,
+                                 const double *ADF_RESTRICT scale, int k, int hi, int off,
+                                 double bb, double cc, double *best, int *arg,
+                                 const int table) {
     const __m256d vb = _mm256_set1_pd(bb), vc = _mm256_set1_pd(cc);
     const __m256d eight = _mm256_set1_pd(8.0);
-    __m256d m = _mm256_set1_pd(-1.0);
+    __m256d m0 = _mm256_set1_pd(-1.0), m1 = m0, i0 = _mm256_setzero_pd(), i1 = i0;
     __m256d a0 = _mm256_set_pd(k + 3, k + 2, k + 1, k);
-    __m256d a1 = _mm256_set_pd(k + 7, k + 6, k + 5, k + 4);
-    __m256d block[ADF_MAX_GLR / 8 + 1];
-    double lane[4], b;
-    int lo = k, nb = 0, i, j;
+    __m256d a1 = _mm256_add_pd(a0, _mm256_set1_pd(4.0));
+    double lane[8], age[8], b, first;
+    int i;
     for (; k + 8 <= hi; k += 8) {
+        const __m256d w0 = table ? _mm256_loadu_pd(w + k) : a0;
+        const __m256d w1 = table ? _mm256_loadu_pd(w + k + 4) : a1;
         const __m256d n0 = _mm256_add_pd(_mm256_add_pd(_mm256_loadu_pd(q + k + off), vb),
-                                         _mm256_mul_pd(a0, vc));
+                                         _mm256_mul_pd(w0, vc));
         const __m256d n1 = _mm256_add_pd(_mm256_add_pd(_mm256_loadu_pd(q + k + 4 + off), vb),
-                                         _mm256_mul_pd(a1, vc));
-        const __m256d l = _mm256_max_pd(
-            _mm256_mul_pd(_mm256_mul_pd(n0, n0), _mm256_loadu_pd(scale + k)),
-            _mm256_mul_pd(_mm256_mul_pd(n1, n1), _mm256_loadu_pd(scale + k + 4)));
-        block[nb++] = l;
-        m = _mm256_max_pd(l, m);
+                                         _mm256_mul_pd(w1, vc));
+        const __m256d l0 = _mm256_mul_pd(_mm256_mul_pd(n0, n0), _mm256_loadu_pd(scale + k));
+        const __m256d l1 = _mm256_mul_pd(_mm256_mul_pd(n1, n1),
+                                         _mm256_loadu_pd(scale + k + 4));
+        i0 = _mm256_blendv_pd(i0, a0, _mm256_cmp_pd(l0, m0, _CMP_GT_OQ));
+        i1 = _mm256_blendv_pd(i1, a1, _mm256_cmp_pd(l1, m1, _CMP_GT_OQ));
+        m0 = _mm256_max_pd(l0, m0);
+        m1 = _mm256_max_pd(l1, m1);
         a0 = _mm256_add_pd(a0, eight);
         a1 = _mm256_add_pd(a1, eight);
     }
-    _mm256_storeu_pd(lane, m);
+    _mm256_storeu_pd(lane, m0);
+    _mm256_storeu_pd(lane + 4, m1);
+    _mm256_storeu_pd(age, i0);
+    _mm256_storeu_pd(age + 4, i1);
     b = lane[0];
-    for (i = 1; i < 4; i++) b = lane[i] > b ? lane[i] : b;
+    for (i = 1; i < 8; i++) b = lane[i] > b ? lane[i] : b;
     if (b > *best) {
-        const __m256d vm = _mm256_set1_pd(b);
-        for (j = 0; !_mm256_movemask_pd(_mm256_cmp_pd(block[j], vm, _CMP_EQ_OQ)); j++)
-            continue;
-        *arg = tail_first(q, scale, lo + 8 * j, off, bb, cc, b);
+        first = (double)hi;
+        for (i = 0; i < 8; i++)
+            if (lane[i] == b && age[i] < first) first = age[i];
         *best = b;
+        *arg = (int)first;
     }
     return k;
+}
+
+__attribute__((target("avx2")))
+static int tail_avx2(const double *ADF_RESTRICT q, const double *ADF_RESTRICT w,
+                     const double *ADF_RESTRICT scale, int k, int hi, int off, double bb,
+                     double cc, double *best, int *arg, int table) {
+    return table ? tail_avx2_body(q, w, scale, k, hi, off, bb, cc, best, arg, 1)
+                 : tail_avx2_body(q, w, scale, k, hi, off, bb, cc, best, arg, 0);
 }
 #endif
 
 #if ADF_SIMD >= 3
-__attribute__((target("avx512f")))
-static int tail_avx512(const double *ADF_RESTRICT q, const double *ADF_RESTRICT scale, int k,
-                       int hi, int off, double bb, double cc, double *best, int *arg) {
+__attribute__((target("avx512f"), always_inline))
+static inline int tail_avx512_body(const double *ADF_RESTRICT q, const double *ADF_RESTRICT w,
+                                   const double *ADF_RESTRICT scale, int k, int hi, int off,
+                                   double bb, double cc, double *best, int *arg,
+                                   const int table) {
     const __m512d vb = _mm512_set1_pd(bb), vc = _mm512_set1_pd(cc);
     const __m512d sixteen = _mm512_set1_pd(16.0);
-    __m512d m = _mm512_set1_pd(-1.0);
+    __m512d m0 = _mm512_set1_pd(-1.0), m1 = m0, i0 = _mm512_setzero_pd(), i1 = i0;
     __m512d a0 = _mm512_set_pd(k + 7, k + 6, k + 5, k + 4, k + 3, k + 2, k + 1, k);
     __m512d a1 = _mm512_add_pd(a0, _mm512_set1_pd(8.0));
-    __m512d block[ADF_MAX_GLR / 16 + 1];
     double b;
-    int lo = k, nb = 0, j;
     for (; k + 16 <= hi; k += 16) {
+        const __m512d w0 = table ? _mm512_loadu_pd(w + k) : a0;
+        const __m512d w1 = table ? _mm512_loadu_pd(w + k + 8) : a1;
         const __m512d n0 = _mm512_add_pd(_mm512_add_pd(_mm512_loadu_pd(q + k + off), vb),
-                                         _mm512_mul_pd(a0, vc));
+                                         _mm512_mul_pd(w0, vc));
         const __m512d n1 = _mm512_add_pd(_mm512_add_pd(_mm512_loadu_pd(q + k + 8 + off), vb),
-                                         _mm512_mul_pd(a1, vc));
-        const __m512d l = _mm512_max_pd(
-            _mm512_mul_pd(_mm512_mul_pd(n0, n0), _mm512_loadu_pd(scale + k)),
-            _mm512_mul_pd(_mm512_mul_pd(n1, n1), _mm512_loadu_pd(scale + k + 8)));
-        block[nb++] = l;
-        m = _mm512_max_pd(l, m);
+                                         _mm512_mul_pd(w1, vc));
+        const __m512d l0 = _mm512_mul_pd(_mm512_mul_pd(n0, n0), _mm512_loadu_pd(scale + k));
+        const __m512d l1 = _mm512_mul_pd(_mm512_mul_pd(n1, n1),
+                                         _mm512_loadu_pd(scale + k + 8));
+        i0 = _mm512_mask_mov_pd(i0, _mm512_cmp_pd_mask(l0, m0, _CMP_GT_OQ), a0);
+        i1 = _mm512_mask_mov_pd(i1, _mm512_cmp_pd_mask(l1, m1, _CMP_GT_OQ), a1);
+        m0 = _mm512_max_pd(l0, m0);
+        m1 = _mm512_max_pd(l1, m1);
         a0 = _mm512_add_pd(a0, sixteen);
         a1 = _mm512_add_pd(a1, sixteen);
     }
-    b = _mm512_reduce_max_pd(m);
+    b = _mm512_reduce_max_pd(_mm512_max_pd(m0, m1));  /* exact: order does not matter */
     if (b > *best) {
         const __m512d vm = _mm512_set1_pd(b);
-        for (j = 0; !_mm512_cmp_pd_mask(block[j], vm, _CMP_EQ_OQ); j++) continue;
-        *arg = tail_first(q, scale, lo + 16 * j, off, bb, cc, b);
+        const double f0 = _mm512_mask_reduce_min_pd(_mm512_cmp_pd_mask(m0, vm, _CMP_EQ_OQ), i0);
+        const double f1 = _mm512_mask_reduce_min_pd(_mm512_cmp_pd_mask(m1, vm, _CMP_EQ_OQ), i1);
         *best = b;
+        *arg = (int)(f0 < f1 ? f0 : f1);
     }
     return k;
 }
+
+__attribute__((target("avx512f")))
+static int tail_avx512(const double *ADF_RESTRICT q, const double *ADF_RESTRICT w,
+                       const double *ADF_RESTRICT scale, int k, int hi, int off, double bb,
+                       double cc, double *best, int *arg, int table) {
+    return table ? tail_avx512_body(q, w, scale, k, hi, off, bb, cc, best, arg, 1)
+                 : tail_avx512_body(q, w, scale, k, hi, off, bb, cc, best, arg, 0);
+}
 #endif
 
-static void tail_ages(const double *q, const double *scale, int lo, int hi, int off,
-                      double bb, double cc, double *best, int *arg) {
+static void tail_ages(const double *q, const double *w, const double *scale, int lo, int hi,
+                      int off, double bb, double cc, double *best, int *arg, int table) {
     int k = lo;
+    (void)table;  /* the scalar and SSE2 versions read w[a] for either tail (a: equal bits) */
 #if ADF_SIMD >= 3
     if (hi - k >= 32 && __builtin_cpu_supports("avx512f"))
-        k = tail_avx512(q, scale, k, hi, off, bb, cc, best, arg);
+        k = tail_avx512(q, w, scale, k, hi, off, bb, cc, best, arg, table);
 #endif
 #if ADF_SIMD >= 2
     if (hi - k >= 16 && __builtin_cpu_supports("avx2"))
-        k = tail_avx2(q, scale, k, hi, off, bb, cc, best, arg);
+        k = tail_avx2(q, w, scale, k, hi, off, bb, cc, best, arg, table);
 #endif
 #if ADF_SIMD >= 1
-    if (hi - k >= 4) k = tail_sse2(q, scale, k, hi, off, bb, cc, best, arg);
+    if (hi - k >= 4) k = tail_sse2(q, w, scale, k, hi, off, bb, cc, best, arg);
 #endif
-    tail_scalar(q, scale, k, hi, off, bb, cc, best, arg);
+    tail_scalar(q, w, scale, k, hi, off, bb, cc, best, arg);
 }
 
 static void glr_ages(double *num, double *ls, const double *sig, const double *scale,
@@ -677,12 +745,14 @@ static void glr_ages(double *num, double *ls, const double *sig, const double *s
     glr_scalar(num, ls, sig, scale, k, hi, off, psi, x, best, arg);
 }
 
-/* The prefix-sum part of the affine tail at the current sample: for an onset a samples
- * ago (a >= 2), sum_{t = t0+2}^{n} psi_t (c (t - t0) + d) = H - H(t0 + 1) with H = c (T - t0
- * P) + d P, P and T the sums of psi_t and t psi_t since the origin (t counted from it), so
- * H = B + a C with B = c (T - n P) + d P and C = c P. */
+/* The prefix-sum part of the tail at the current sample n, H = B + w[a] C for the onset t0
+ * = n - a, so that sum_{t = t0+2}^{n} psi_t s_{t - t0} = H - H(at t0 + 1).  Affine (s_k = c
+ * k + d): H = c (T - t0 P) + d P with P and T the sums of psi_t and t psi_t since the origin
+ * (t counted from it): B = c (T - n P) + d P, C = c P, w[a] = a.  Geometric (s_k = s_2
+ * r^(k-2)): H = s_2 r^(a-2) F with F = sum psi_t r^(t - n) since the origin (F = F / r +
+ * psi per sample): B = 0, C = s_2 F, w[a] = r^(a-2).  (p, t: the sums of psi or of x.) */
 static void tail_bc(const adf_glr *g, double p, double t, double *bb, double *cc) {
-    *bb = g->tail_c * (t - (double)g->since * p) + g->tail_d * p;
+    *bb = g->tail == 2 ? 0.0 : g->tail_c * (t - (double)g->since * p) + g->tail_d * p;
     *cc = g->tail_c * p;
 }
 
@@ -698,8 +768,8 @@ static void glr_relocate(adf_glr *g) {
         tail_bc(g, g->sp, g->st, &bb, &cc);
         tail_bc(g, g->sx, g->stx, &bx, &cx);
         for (a = 1; a < keep; a++) {
-            g->num[g->base + a] = (g->num[g->base + a] + bb) + (double)a * cc;
-            g->ls[g->base + a] = (g->ls[g->base + a] + bx) + (double)a * cx;
+            g->num[g->base + a] = (g->num[g->base + a] + bb) + g->w[a] * cc;
+            g->ls[g->base + a] = (g->ls[g->base + a] + bx) + g->w[a] * cx;
         }
         g->since = 0;
         g->sp = 0.0; g->st = 0.0; g->sx = 0.0; g->stx = 0.0;
@@ -737,7 +807,7 @@ double adf_glr_update(adf_glr *g, double x) {
     else if (g->robust == ADF_SCORE_HUBER)
         psi = z < -g->huber_c ? -g->huber_c : (z > g->huber_c ? g->huber_c : z);
     else psi = 2.0 * z / (1.0 + z * z);
-    if (g->base == 0 || (g->tail && g->since >= ADF_GLR_REBASE)) glr_relocate(g);
+    if (g->base == 0 || (g->tail && g->since >= g->rebase)) glr_relocate(g);
     b = --g->base;
     g->count = g->count + 1 < m ? g->count + 1 : m;
     n = g->count;
@@ -755,9 +825,14 @@ double adf_glr_update(adf_glr *g, double x) {
         double i, bb, cc, bx, cx, num0 = psi * g->sig[0], ls0 = x * g->sig[0], num1 = 0.0;
         double ls1 = 0.0, est;
         g->since++;
-        i = (double)g->since;
-        g->sp += psi; g->st += i * psi;
-        g->sx += x; g->stx += i * x;
+        if (g->tail == 1) {
+            i = (double)g->since;
+            g->sp += psi; g->st += i * psi;
+            g->sx += x; g->stx += i * x;
+        } else {
+            g->sp = g->sp * g->tail_d + psi;
+            g->sx = g->sx * g->tail_d + x;
+        }
         tail_bc(g, g->sp, g->st, &bb, &cc);
         tail_bc(g, g->sx, g->stx, &bx, &cx);
         l = num0 * num0 * g->scale[0];
@@ -767,14 +842,15 @@ double adf_glr_update(adf_glr *g, double x) {
             ls1 = g->ls0 + x * g->sig[1];
             l = num1 * num1 * g->scale[1];
             if (l > best) { best = l; a = 1; }
-            g->num[b + 1] = num1 - (bb + cc);  /* H of this onset at age 1 */
-            g->ls[b + 1] = ls1 - (bx + cx);
+            g->num[b + 1] = num1 - (bb + g->w[1] * cc);  /* H of this onset at age 1 */
+            g->ls[b + 1] = ls1 - (bx + g->w[1] * cx);
         }
         g->zeros = psi == 0.0 ? g->zeros + 1 : 0;
-        tail_ages(g->num, g->scale, g->zeros > 2 ? g->zeros : 2, n, b, bb, cc, &best, &a);
+        tail_ages(g->num, g->w, g->scale, g->zeros > 2 ? g->zeros : 2, n, b, bb, cc, &best,
+                  &a, g->tail == 2);
         g->num0 = num0;
         g->ls0 = ls0;
-        est = a == 0 ? ls0 : a == 1 ? ls1 : (g->ls[b + a] + bx) + (double)a * cx;
+        est = a == 0 ? ls0 : a == 1 ? ls1 : (g->ls[b + a] + bx) + g->w[a] * cx;
         g->statistic = best;
         g->onset = a;
         g->estimate = est / g->den[a];

@@ -119,16 +119,21 @@ typedef struct {  /* airspeed_fdi.reset.SlopeEstimator */
 typedef struct {  /* airspeed_fdi.detectors.matched_glr.MatchedGLR (step/ramp/explicit) */
     int window, robust, count, onset;
     int base;                   /* num, ls: age a at [base + a] (see adf_glr_update) */
-    int tail;                   /* 1: s_k = tail_c k + tail_d from age 2 on (step, ramp): num
-                                   and ls hold each onset's part before the prefix sums
+    int tail;                   /* the signature from age 2 on: 1 affine, s_k = tail_c k +
+                                   tail_d (step, ramp); 2 geometric, s_k = tail_c r^(k-2)
+                                   (the innovation signatures), tail_d = 1 / r; num and ls
+                                   hold each onset's part before the prefix sums
                                    (adf_glr_update); 0: the running sums themselves */
+    int rebase;                 /* tail: restart the prefix sums every rebase samples */
     int since;                  /* tail: samples since the prefix sums' origin */
     int zeros;                  /* newest samples in a row with psi = 0 */
     double sigma, huber_c, statistic, estimate;
-    double tail_c, tail_d;      /* the signature's affine tail */
-    double sp, st, sx, stx;     /* tail: sums since the origin of psi, i psi, x, i x */
+    double tail_c, tail_d;      /* the signature's tail (see tail) */
+    double sp, st, sx, stx;     /* tail: prefix sums since the origin: affine, of psi, i psi,
+                                   x, i x; geometric, sp and sx of psi and x by r^(i - n) */
     double num0, ls0;           /* tail: the previous sample's age-0 num and ls */
     double sig[ADF_MAX_GLR], den[ADF_MAX_GLR], scale[ADF_MAX_GLR];  /* by age */
+    double w[ADF_MAX_GLR];      /* tail: the prefix sums' weight by age (a, or r^(a-2)) */
     double num[ADF_GLR_RING], ls[ADF_GLR_RING];  /* by onset (see tail) */
 } adf_glr;
 

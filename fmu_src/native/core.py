@@ -50,10 +50,10 @@ class Slope(C.Structure):
 
 class Glr(C.Structure):
     _fields_ = [(n, I) for n in ("window", "robust", "count", "onset", "base", "tail",
-                                 "since", "zeros")] + \
+                                 "rebase", "since", "zeros")] + \
         [(n, D) for n in ("sigma", "huber_c", "statistic", "estimate", "tail_c", "tail_d",
                           "sp", "st", "sx", "stx", "num0", "ls0")] + \
-        [(n, D * MAX_GLR) for n in ("sig", "den", "scale")] + \
+        [(n, D * MAX_GLR) for n in ("sig", "den", "scale", "w")] + \
         [(n, D * GLR_RING) for n in ("num", "ls")]
 
 
