@@ -756,24 +756,28 @@ static void tail_bc(const adf_glr *g, double p, double t, double *bb, double *cc
     *cc = g->tail_c * p;
 }
 
-/* The live onsets move to the top of num and ls (when base reaches 0); with an affine tail
- * each onset's part also takes the prefix sums in (q = (q + B) + a C: the onset's whole sum
- * now), and the sums restart from 0 at this sample (the origin), so that P and T stay
- * bounded by ADF_GLR_REBASE samples (their rounding, relative to the sums, with them). */
+/* The prefix sums restart from 0 at this sample (the new origin): each live onset's part
+ * takes them in, q = (q + B) + w[a] C (its whole sum now, the bits the loop would give), so
+ * that the sums span at most `rebase` samples and their rounding stays small beside the
+ * sums they give (affine: P and T grow with the span, T - n P as its 1.5th power on noise;
+ * geometric: F by r^-span). */
+static void glr_rebase(adf_glr *g) {
+    int m = g->window, keep = g->count < m - 1 ? g->count : m - 1, a;
+    double bb, cc, bx, cx;
+    double *q = g->num + g->base, *qx = g->ls + g->base;
+    tail_bc(g, g->sp, g->st, &bb, &cc);
+    tail_bc(g, g->sx, g->stx, &bx, &cx);
+    for (a = 1; a < keep; a++) {
+        q[a] = (q[a] + bb) + g->w[a] * cc;
+        qx[a] = (qx[a] + bx) + g->w[a] * cx;
+    }
+    g->since = 0;
+    g->sp = 0.0; g->st = 0.0; g->sx = 0.0; g->stx = 0.0;
+}
+
+/* The live onsets (ages 0..window-2) move to the top of num and ls (when base reaches 0). */
 static void glr_relocate(adf_glr *g) {
     int m = g->window, keep = g->count < m - 1 ? g->count : m - 1, top = ADF_GLR_RING - m + 1;
-    int a;
-    if (g->tail) {
-        double bb, cc, bx, cx;
-        tail_bc(g, g->sp, g->st, &bb, &cc);
-        tail_bc(g, g->sx, g->stx, &bx, &cx);
-        for (a = 1; a < keep; a++) {
-            g->num[g->base + a] = (g->num[g->base + a] + bb) + g->w[a] * cc;
-            g->ls[g->base + a] = (g->ls[g->base + a] + bx) + g->w[a] * cx;
-        }
-        g->since = 0;
-        g->sp = 0.0; g->st = 0.0; g->sx = 0.0; g->stx = 0.0;
-    }
     memmove(g->num + top, g->num + g->base, (size_t)keep * sizeof *g->num);
     memmove(g->ls + top, g->ls + g->base, (size_t)keep * sizeof *g->ls);
     g->base = top;
@@ -783,23 +787,25 @@ static void glr_relocate(adf_glr *g) {
  * num and ls hold age a at [base + a]: a new sample steps base down by one, so that every
  * onset ages in place (no data movement) and the new one (age 0) takes the free slot;
  * glr_relocate moves the live ones to the top when base reaches 0 (every ADF_GLR_RING -
- * window samples) or, with an affine tail, every ADF_GLR_REBASE samples.  Ages at or
- * beyond the sample count are neither updated nor read (the library fills them, unused).
+ * window samples).  Ages at or beyond the sample count are neither updated nor read (the
+ * library fills them, unused).
  *
- * Explicit signature (the innovation signatures): num and ls are the library's running
- * sums, num[a] += psi sig[a] and ls[a] += x sig[a] per sample (glr_ages).
+ * Signature without a known tail (tail 0): num and ls are the library's running sums,
+ * num[a] += psi sig[a] and ls[a] += x sig[a] per sample (glr_ages): 48 bytes an onset.
  *
- * Affine tail (step and ramp, s_k = c k + d for k >= 2): ages 0 and 1 are the library's sums
- * (psi s_0; the previous psi s_0 + psi s_1: the same bits); from age 2 on num(a) = q + B + a
- * C (tail_bc), where q, stored once when the onset is one sample old, is its age-1 sum
- * minus its prefix-sum part then; ls likewise with x, evaluated at the best onset only.  So
- * a sample reads q and scale per onset and writes one q: 16 bytes an onset instead of the
- * 48 of the running sums.  The sums are the library's to rounding (another order of the
- * same additions, bounded by glr_relocate's restart; tests/test_native_core.py rel 1e-11),
- * so a maximum could in principle fall on another onset where two l agree to ~1e-15; the
- * one exact tie the library makes in practice, l = 0 at the onsets inside a run of psi =
- * 0 (zero residuals), is kept exact: those ages are skipped (their l is 0, and a tie goes
- * to the younger onset, already counted at age 0). */
+ * Affine or geometric tail (step, ramp, innovation signatures; adf_glr_init): ages 0 and 1
+ * are the library's sums (psi s_0; the previous psi s_0 + psi s_1: the same bits); from age
+ * 2 on num(a) = (q + B) + w[a] C (tail_bc), where q, stored once when the onset is one
+ * sample old, is its age-1 sum minus its prefix-sum part then; ls likewise with x,
+ * evaluated at the best onset only.  A sample reads q and scale per onset (and w for a
+ * geometric tail) and writes one q: 16-24 bytes an onset, no per-onset store.  glr_rebase
+ * restarts the prefix sums every `rebase` samples.  The sums are the library's to
+ * rounding (another order of the same additions; measured within 5e-14 relative,
+ * tests/test_native_core.py allows 1e-11), so a maximum could in principle fall on another
+ * onset where two l agree to ~1e-14 (not seen in any test); the one exact tie the library
+ * makes in practice, l = 0 at the onsets inside a run of psi = 0 (zero residuals), is kept
+ * exact: those ages are skipped (their l is 0, and a tie goes to the younger onset,
+ * already counted at age 0). */
 double adf_glr_update(adf_glr *g, double x) {
     double z = x / g->sigma, psi, best, l;
     int m = g->window, b, n, a = 0;
@@ -807,7 +813,8 @@ double adf_glr_update(adf_glr *g, double x) {
     else if (g->robust == ADF_SCORE_HUBER)
         psi = z < -g->huber_c ? -g->huber_c : (z > g->huber_c ? g->huber_c : z);
     else psi = 2.0 * z / (1.0 + z * z);
-    if (g->base == 0 || (g->tail && g->since >= g->rebase)) glr_relocate(g);
+    if (g->tail && g->since >= g->rebase) glr_rebase(g);
+    if (g->base == 0) glr_relocate(g);
     b = --g->base;
     g->count = g->count + 1 < m ? g->count + 1 : m;
     n = g->count;

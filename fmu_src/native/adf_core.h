@@ -24,7 +24,7 @@
                                    8: the step/ramp GLRs by prefix sums) */
 #define ADF_MAX_GLR 2048        /* largest matched-GLR window [samples] */
 #define ADF_GLR_RING (ADF_MAX_GLR + 64)  /* room of a GLR's running sums */
-#define ADF_GLR_REBASE 512      /* largest span of a GLR's prefix sums [samples] */
+#define ADF_GLR_REBASE 64      /* largest span of a GLR's prefix sums [samples] */
 #define ADF_MAX_VD 1024         /* largest variance-drop window [tested samples] */
 #define ADF_MAX_SLOPE 1024      /* largest slope window (47) [samples] */
 #define ADF_MAX_JUMP 64         /* largest persist / reference span of the persistent jump
