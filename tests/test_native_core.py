@@ -213,6 +213,64 @@ def test_matched_glr(core: nc.NativeCore, seed: int, shape: str, robust: str,
         assert close(c.estimate, py.estimate, rel=1e-11, abs_=1e-12)
 
 
+def glr_pair(core: nc.NativeCore, shape: str, window: int, ar: tuple[float, float],
+             gain: float = 0.18) -> tuple[StepGLR | RampGLR, nc.Glr]:
+    """The library's GLR and a fresh native one (Huber, sigma 0.3): step, ramp, the
+    innovation signature of ``gain`` ("kf") or an explicit non-geometric one ("explicit")."""
+    sig = None
+    if shape == "kf":
+        sig = whiten_signature(kalman_innovation_signature(gain, window), ar)
+    elif shape == "explicit":
+        sig = whiten_signature(1.0 / (1.0 + np.arange(window, dtype=float)), ar)
+    params = MatchedGLRParams(window=window, sigma=0.3, ar=ar, robust="huber",
+                              signature=() if sig is None else tuple(sig))
+    py = RampGLR(params) if shape == "ramp" else StepGLR(params)
+    c = nc.Glr()
+    code = {"step": 0, "ramp": 1}.get(shape, 2)
+    c_sig = None if sig is None else (C.c_double * window)(*sig)
+    assert core.lib.adf_glr_init(C.byref(c), window, 0.3, arr(*ar), 1, 1.345, code,
+                                 c_sig) == 0
+    return py, c
+
+
+@pytest.mark.parametrize(("shape", "gain", "tail", "rebase"),
+                         [("step", 0.18, 1, 64), ("ramp", 0.18, 1, 64), ("kf", 0.18, 2, 20),
+                          ("kf", 0.05, 2, 64), ("kf", 1.0, 0, 0), ("kf", 0.6, 0, 0),
+                          ("explicit", 0.18, 0, 0)])
+def test_glr_tail_kinds(core: nc.NativeCore, shape: str, gain: float, tail: int,
+                        rebase: int) -> None:
+    """adf_glr_init's choice of loop: the step and ramp signatures are affine from age 2 on
+    (tail 1, prefix sums restarted every ADF_GLR_REBASE = 64 samples), the innovation
+    signatures geometric (tail 2: restarted where (1 - K)^-rebase <= 64, K = 0.18: 20
+    samples) unless 1 - K <= 0.59; any other explicit signature keeps the running sums."""
+    _, c = glr_pair(core, shape, 100, (0.5438, 0.3057), gain)
+    assert (c.tail, c.rebase) == (tail, rebase)
+
+
+@pytest.mark.parametrize("shape", ["step", "ramp", "kf", "explicit"])
+def test_matched_glr_long_trace(core: nc.NativeCore, shape: str) -> None:
+    """4 000 samples at the v2 preset's windows (100 / 300 samples) and R1's whitening: a
+    step fault held for 1 000 samples (psi clipped: the prefix sums at their largest), a
+    ramp, and a run of exact zeros longer than the window after data, where the library's l
+    is 0 at every onset (the statistic must be exactly 0 and the onset 0 there, not round-
+    off at some other onset).  Statistic and estimate rel 1e-11, onsets equal."""
+    window = 300 if shape == "ramp" else 100
+    py, c = glr_pair(core, shape, window, (0.5438, 0.3057))
+    rng = np.random.default_rng(11)
+    k = np.arange(4000)
+    xs = (rng.normal(0.0, 0.3, k.size) + np.where((k > 500) & (k < 1500), 3.0, 0.0)
+          + np.clip((k - 2000) * 0.004, 0.0, 2.0) * (k < 2600))
+    xs[2800:3200] = 0.0
+    for j, x in enumerate(xs):
+        a = py.update(float(x))
+        b = core.lib.adf_glr_update(C.byref(c), float(x))
+        assert close(a, b, rel=1e-11), j
+        assert c.onset == py.onset, j
+        assert close(c.estimate, py.estimate, rel=1e-11, abs_=1e-12), j
+        if a == 0.0:
+            assert b == 0.0, j
+
+
 def jump_trace(rng: np.random.Generator, span: int, sigma: float) -> np.ndarray:
     """Gaussian noise of std sigma with heavy-tailed spikes (one sample each, none within
     ``span`` samples of the first step: that one must pass), a slow drift and three steps

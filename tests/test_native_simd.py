@@ -1,7 +1,9 @@
-"""The native core's matched-GLR loop (adf_core.c ``glr_ages``): its scalar, SSE2 and
-run-time AVX2 and AVX-512 versions (compiled with ``-DADF_SIMD=0/1/2/3``; 3 is the shipped
-one) give the same numbers bit for bit, and the running sums stay right across their
-relocation (every ADF_GLR_RING - window samples, which the reference flights never reach).
+"""The native core's matched-GLR loops (adf_core.c ``glr_ages``, the running sums of a
+signature without a known tail, and ``tail_ages``, the prefix-sum form of the affine (step,
+ramp) and geometric (innovation signature) tails): their scalar, SSE2 and run-time AVX2 and
+AVX-512 versions (compiled with ``-DADF_SIMD=0/1/2/3``; 3 is the shipped one) give the same
+numbers bit for bit, and the sums stay right across their relocation (every ADF_GLR_RING -
+window samples, which the reference flights never reach) and the prefix sums' restarts.
 
 Tolerances: between the versions none (equal bits: each lane does the scalar sums, and a
 maximum does not depend on the order of comparison); against the library as
@@ -24,7 +26,13 @@ from native import build as nb  # noqa: E402
 from native import core as nc  # noqa: E402
 
 from airspeed_fdi.config import DiagnoserConfig  # noqa: E402
-from airspeed_fdi.detectors import MatchedGLRParams, RampGLR, StepGLR  # noqa: E402
+from airspeed_fdi.detectors import (  # noqa: E402
+    MatchedGLRParams,
+    RampGLR,
+    StepGLR,
+    kalman_innovation_signature,
+    whiten_signature,
+)
 
 #: ADF_SIMD: scalar, SSE2, SSE2 + AVX2, SSE2 + AVX2 + AVX-512F (the last two chosen by the
 #: CPU at run time: on a CPU without AVX-512F level 3 runs level 2's code)
@@ -51,13 +59,27 @@ def test_flags_are_the_fmus() -> None:
     assert not any(f.startswith("-march") or f == "-ffast-math" for f in nb.OPT_FLAGS)
 
 
+def signature(shape: int, window: int) -> np.ndarray | None:
+    """Shape 2: the whitened innovation signature of K = 0.18 (geometric tail), 3: an
+    explicit signature without a known tail (1 / (k + 1), whitened); else None."""
+    if shape == 2:
+        return whiten_signature(kalman_innovation_signature(0.18, window), AR)
+    if shape == 3:
+        return whiten_signature(1.0 / (1.0 + np.arange(window, dtype=float)), AR)
+    return None
+
+
 def glr_trace(core: nc.NativeCore, window: int, shape: int, robust: int,
               xs: np.ndarray) -> np.ndarray:
-    """(statistic, estimate, onset) after every sample of a fresh GLR."""
+    """(statistic, estimate, onset) after every sample of a fresh GLR (shape 0 step, 1
+    ramp, 2 and 3 explicit signatures, see ``signature``)."""
     g = nc.Glr()
     arr = (C.c_double * 2)(*AR)
-    assert core.lib.adf_glr_init(C.byref(g), window, 0.3, arr, robust, 1.345, shape,
-                                 None) == 0
+    sig = signature(shape, window)
+    c_sig = None if sig is None else (C.c_double * window)(*sig)
+    assert core.lib.adf_glr_init(C.byref(g), window, 0.3, arr, robust, 1.345, min(shape, 2),
+                                 c_sig) == 0
+    assert g.tail == (1 if shape < 2 else 2 if shape == 2 and window >= 4 else 0)
     out = np.empty((len(xs), 3))
     for k, x in enumerate(xs):
         out[k, 0] = core.lib.adf_glr_update(C.byref(g), float(x))
@@ -65,13 +87,13 @@ def glr_trace(core: nc.NativeCore, window: int, shape: int, robust: int,
     return out
 
 
-@settings(max_examples=12, deadline=None)
-@given(st.integers(0, 2**32 - 1), st.sampled_from((0, 1)), st.sampled_from((0, 1, 2)),
+@settings(max_examples=20, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.sampled_from((0, 1, 2, 3)), st.sampled_from((0, 1, 2)),
        st.sampled_from((3, 5, 17, 100, 301, 1999, 2048)))
 def test_glr_versions_agree_bit_for_bit(cores: dict[int, nc.NativeCore], seed: int,
                                         shape: int, robust: int, window: int) -> None:
     """Windows around the vector widths and up to ADF_MAX_GLR, relocations included
-    (2048: every 64 samples), a step at the middle and ties (repeated samples)."""
+    (2048: every 64 samples), a step at the middle and ties (a run of zeros)."""
     rng = np.random.default_rng(seed)
     n = 700
     xs = rng.normal(0.0, 0.3, n) + np.where(np.arange(n) > n // 2, 1.0, 0.0)
@@ -82,15 +104,20 @@ def test_glr_versions_agree_bit_for_bit(cores: dict[int, nc.NativeCore], seed: i
         np.testing.assert_array_equal(got, want, err_msg=f"ADF_SIMD={level}")
 
 
-@pytest.mark.parametrize(("window", "shape"), [(2048, 0), (1500, 1), (300, 1)])
+@pytest.mark.parametrize(("window", "shape"), [(2048, 0), (1500, 1), (300, 1), (2048, 2),
+                                               (300, 2)])
 def test_glr_across_relocations_against_the_library(cores: dict[int, nc.NativeCore],
                                                      window: int, shape: int) -> None:
-    """StepGLR / RampGLR over 2 600 samples: the running sums move 40, 4 and 1 times."""
+    """StepGLR / RampGLR / the innovation-signature GLR over 2 600 samples: the sums move
+    40, 4, 1, 40 and 1 times, the prefix sums restart 40 times (every 64 samples; the
+    geometric one 130 times)."""
     rng = np.random.default_rng(window)
     n = 2600
     xs = rng.normal(0.0, 0.3, n) + np.where(np.arange(n) > 2000, 0.8, 0.0)
-    params = MatchedGLRParams(window=window, sigma=0.3, ar=AR, robust="huber")
-    py = (StepGLR if shape == 0 else RampGLR)(params)
+    sig = signature(shape, window)
+    params = MatchedGLRParams(window=window, sigma=0.3, ar=AR, robust="huber",
+                              signature=() if sig is None else tuple(sig))
+    py = (RampGLR if shape == 1 else StepGLR)(params)
     got = glr_trace(cores[2], window, shape, 1, xs)
     for k, x in enumerate(xs):
         a = py.update(float(x))
