@@ -605,13 +605,14 @@ static int tail_sse2(const double *ADF_RESTRICT q, const double *ADF_RESTRICT w,
 /* AVX2 and AVX-512: each lane of the two vectors a pass keeps its largest l and the first
  * age where it rose to it (strictly: a later equal l does not move it), so the first age of
  * the maximum is the smallest age among the lanes that hold it: no second pass, no data
- * dependent loop.  Affine tails make their weights (the ages) in registers (exact doubles),
- * geometric ones read w[a] (table). */
+ * dependent loop.  mode 0: an affine tail, its weights (the ages) made in registers (exact
+ * doubles); 1: a geometric tail, w[a] read (table); 2: C = 0 (a step's tail: (q + B) + a 0
+ * is q + B, the same bits without the product). */
 __attribute__((target("avx2"), always_inline))
 static inline int tail_avx2_body(const double *ADF_RESTRICT q, const double *ADF_RESTRICT w,
                                  const double *ADF_RESTRICT scale, int k, int hi, int off,
                                  double bb, double cc, double *best, int *arg,
-                                 const int table) {
+                                 const int mode) {
     const __m256d vb = _mm256_set1_pd(bb), vc = _mm256_set1_pd(cc);
     const __m256d eight = _mm256_set1_pd(8.0);
     __m256d m0 = _mm256_set1_pd(-1.0), m1 = m0, i0 = _mm256_setzero_pd(), i1 = i0;
@@ -620,12 +621,12 @@ static inline int tail_avx2_body(const double *ADF_RESTRICT q, const double *ADF
     double lane[8], age[8], b, first;
     int i;
     for (; k + 8 <= hi; k += 8) {
-        const __m256d w0 = table ? _mm256_loadu_pd(w + k) : a0;
-        const __m256d w1 = table ? _mm256_loadu_pd(w + k + 4) : a1;
-        const __m256d n0 = _mm256_add_pd(_mm256_add_pd(_mm256_loadu_pd(q + k + off), vb),
-                                         _mm256_mul_pd(w0, vc));
-        const __m256d n1 = _mm256_add_pd(_mm256_add_pd(_mm256_loadu_pd(q + k + 4 + off), vb),
-                                         _mm256_mul_pd(w1, vc));
+        const __m256d w0 = mode == 1 ? _mm256_loadu_pd(w + k) : a0;
+        const __m256d w1 = mode == 1 ? _mm256_loadu_pd(w + k + 4) : a1;
+        const __m256d p0 = _mm256_add_pd(_mm256_loadu_pd(q + k + off), vb);
+        const __m256d p1 = _mm256_add_pd(_mm256_loadu_pd(q + k + 4 + off), vb);
+        const __m256d n0 = mode == 2 ? p0 : _mm256_add_pd(p0, _mm256_mul_pd(w0, vc));
+        const __m256d n1 = mode == 2 ? p1 : _mm256_add_pd(p1, _mm256_mul_pd(w1, vc));
         const __m256d l0 = _mm256_mul_pd(_mm256_mul_pd(n0, n0), _mm256_loadu_pd(scale + k));
         const __m256d l1 = _mm256_mul_pd(_mm256_mul_pd(n1, n1),
                                          _mm256_loadu_pd(scale + k + 4));
@@ -657,7 +658,8 @@ static int tail_avx2(const double *ADF_RESTRICT q, const double *ADF_RESTRICT w,
                      const double *ADF_RESTRICT scale, int k, int hi, int off, double bb,
                      double cc, double *best, int *arg, int table) {
     return table ? tail_avx2_body(q, w, scale, k, hi, off, bb, cc, best, arg, 1)
-                 : tail_avx2_body(q, w, scale, k, hi, off, bb, cc, best, arg, 0);
+         : cc == 0.0 ? tail_avx2_body(q, w, scale, k, hi, off, bb, cc, best, arg, 2)
+                     : tail_avx2_body(q, w, scale, k, hi, off, bb, cc, best, arg, 0);
 }
 #endif
 
@@ -666,7 +668,7 @@ __attribute__((target("avx512f"), always_inline))
 static inline int tail_avx512_body(const double *ADF_RESTRICT q, const double *ADF_RESTRICT w,
                                    const double *ADF_RESTRICT scale, int k, int hi, int off,
                                    double bb, double cc, double *best, int *arg,
-                                   const int table) {
+                                   const int mode) {
     const __m512d vb = _mm512_set1_pd(bb), vc = _mm512_set1_pd(cc);
     const __m512d sixteen = _mm512_set1_pd(16.0);
     __m512d m0 = _mm512_set1_pd(-1.0), m1 = m0, i0 = _mm512_setzero_pd(), i1 = i0;
@@ -674,12 +676,12 @@ static inline int tail_avx512_body(const double *ADF_RESTRICT q, const double *A
     __m512d a1 = _mm512_add_pd(a0, _mm512_set1_pd(8.0));
     double b;
     for (; k + 16 <= hi; k += 16) {
-        const __m512d w0 = table ? _mm512_loadu_pd(w + k) : a0;
-        const __m512d w1 = table ? _mm512_loadu_pd(w + k + 8) : a1;
-        const __m512d n0 = _mm512_add_pd(_mm512_add_pd(_mm512_loadu_pd(q + k + off), vb),
-                                         _mm512_mul_pd(w0, vc));
-        const __m512d n1 = _mm512_add_pd(_mm512_add_pd(_mm512_loadu_pd(q + k + 8 + off), vb),
-                                         _mm512_mul_pd(w1, vc));
+        const __m512d w0 = mode == 1 ? _mm512_loadu_pd(w + k) : a0;
+        const __m512d w1 = mode == 1 ? _mm512_loadu_pd(w + k + 8) : a1;
+        const __m512d p0 = _mm512_add_pd(_mm512_loadu_pd(q + k + off), vb);
+        const __m512d p1 = _mm512_add_pd(_mm512_loadu_pd(q + k + 8 + off), vb);
+        const __m512d n0 = mode == 2 ? p0 : _mm512_add_pd(p0, _mm512_mul_pd(w0, vc));
+        const __m512d n1 = mode == 2 ? p1 : _mm512_add_pd(p1, _mm512_mul_pd(w1, vc));
         const __m512d l0 = _mm512_mul_pd(_mm512_mul_pd(n0, n0), _mm512_loadu_pd(scale + k));
         const __m512d l1 = _mm512_mul_pd(_mm512_mul_pd(n1, n1),
                                          _mm512_loadu_pd(scale + k + 8));
@@ -706,7 +708,8 @@ static int tail_avx512(const double *ADF_RESTRICT q, const double *ADF_RESTRICT 
                        const double *ADF_RESTRICT scale, int k, int hi, int off, double bb,
                        double cc, double *best, int *arg, int table) {
     return table ? tail_avx512_body(q, w, scale, k, hi, off, bb, cc, best, arg, 1)
-                 : tail_avx512_body(q, w, scale, k, hi, off, bb, cc, best, arg, 0);
+         : cc == 0.0 ? tail_avx512_body(q, w, scale, k, hi, off, bb, cc, best, arg, 2)
+                     : tail_avx512_body(q, w, scale, k, hi, off, bb, cc, best, arg, 0);
 }
 #endif
 
