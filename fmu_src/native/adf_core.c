@@ -540,12 +540,13 @@ static int glr_avx512(double *ADF_RESTRICT num, double *ADF_RESTRICT ls,
 }
 #endif
 
-
-/* The onsets aged lo..hi-1 of a signature with an affine tail (adf_glr_update): num(a) =
- * (q[a + off] + B) + a C, l(a) = num^2 scale[a], the largest joining (*best, *arg) as in
- * glr_scalar.  Nothing is written: the sums come from the prefix sums in B and C.  The
- * versions (scalar, SSE2, AVX2, AVX-512F) give equal bits: each lane does the scalar
- * operations in their order (the ages are exact doubles), no fused multiply-add. */
+/* The onsets aged lo..hi-1 of a signature with an affine or geometric tail
+ * (adf_glr_update): num(a) = (q[a + off] + B) + w[a] C, l(a) = num^2 scale[a], the largest
+ * joining (*best, *arg) as in glr_scalar.  Nothing is written: the sums come from the prefix
+ * sums in B and C.  The versions (scalar, SSE2, AVX2, AVX-512F) give equal bits: each lane
+ * does the scalar operations in their order (an affine tail's w[a] = a, which the AVX
+ * versions make in registers, exact doubles), no fused multiply-add; the maximum is exact,
+ * and each version keeps its first age. */
 static int tail_scalar(const double *ADF_RESTRICT q, const double *ADF_RESTRICT w,
                        const double *ADF_RESTRICT scale, int k, int hi, int off, double bb,
                        double cc, double *best, int *arg) {
