@@ -297,6 +297,33 @@ static void whiten_signature(const double *f, int n, const double ar[2], double 
     }
 }
 
+/* An explicit signature whose tail is geometric, s_k = s_2 r^(k-2) for k >= 2 (the
+ * innovation signatures (1 - K)^k, whitened: r^(k-2) (r^2 - a1 r - a2)), to 1e-13 of s_2
+ * r^(k-2) (+ 1e-16 s_2) at every age, with 0.59 < r < 1: tail 2, w[a] = r^(a-2) (w[1] =
+ * 1/r), and the prefix sums restart every rebase samples, where r^-rebase <= 64 bounds
+ * their cancellation.  Otherwise tail 0 (the running sums). */
+static void glr_geometric(adf_glr *g) {
+    int m = g->window, k, kk = 3;
+    double s2, r;
+    g->tail = 0;
+    if (m < 4 || g->sig[2] == 0.0 || !(g->sig[3] / g->sig[2] > 0.0)) return;
+    s2 = g->sig[2];
+    for (k = 4; k < m && g->sig[k] / s2 >= 1e-3; k++) kk = k;  /* r from the longest ratio */
+    r = pow(g->sig[kk] / s2, 1.0 / (double)(kk - 2));
+    if (!(r > 0.59 && r < 1.0)) return;
+    g->rebase = (int)floor(6.0 * log(2.0) / -log(r));
+    if (g->rebase > ADF_GLR_REBASE) g->rebase = ADF_GLR_REBASE;
+    g->w[0] = 0.0;
+    g->w[1] = 1.0 / r;
+    for (k = 2; k < m; k++) {
+        g->w[k] = pow(r, (double)(k - 2));
+        if (!(fabs(g->sig[k] - s2 * g->w[k]) <= 1e-13 * fabs(s2) * (g->w[k] + 1e-3))) return;
+    }
+    g->tail = 2;
+    g->tail_c = s2;
+    g->tail_d = 1.0 / r;
+}
+
 /* MatchedGLR.__post_init__ (StepGLR: shape 0, RampGLR: shape 1, explicit signature: 2).
  * Returns 0, or -1 when the window is out of range or the signature starts with zero. */
 int adf_glr_init(adf_glr *g, int window, double sigma, const double ar[2], int robust,
@@ -324,6 +351,17 @@ int adf_glr_init(adf_glr *g, int window, double sigma, const double ar[2], int r
     info = robust == ADF_SCORE_GAUSS ? 1.0 : robust == ADF_SCORE_HUBER
            ? adf_huber_information(huber_c) : 0.5;
     for (k = 0; k < window; k++) g->scale[k] = 1.0 / (2.0 * info * g->den[k]);
+    /* the whitened step is 1, 1 - a1, then c = 1 - a1 - a2 from age 2 on (the same bits at
+     * every age); the ramp f_k = k + 1 gives s_k = (1 - a1 - a2) k + (1 + a2) from age 1 on */
+    if (shape != 2) {
+        g->tail = 1;
+        g->rebase = ADF_GLR_REBASE;
+        g->tail_c = shape == 1 ? (1.0 - ar[0]) - ar[1] : 0.0;
+        g->tail_d = shape == 1 ? 1.0 + ar[1] : g->sig[2];
+        for (k = 0; k < window; k++) g->w[k] = (double)k;
+    } else {
+        glr_geometric(g);
+    }
     return 0;
 }
 
@@ -331,6 +369,8 @@ void adf_glr_reset(adf_glr *g) {
     memset(g->num, 0, sizeof g->num);
     memset(g->ls, 0, sizeof g->ls);
     g->count = 0; g->base = 0; g->statistic = 0.0; g->estimate = 0.0; g->onset = 0;
+    g->since = 0; g->zeros = 0;
+    g->sp = 0.0; g->st = 0.0; g->sx = 0.0; g->stx = 0.0; g->num0 = 0.0; g->ls0 = 0.0;
 }
 
 /* The running sums of the onsets aged lo..hi-1 (num[a + off], ls[a + off]) take the new
@@ -500,6 +540,198 @@ static int glr_avx512(double *ADF_RESTRICT num, double *ADF_RESTRICT ls,
 }
 #endif
 
+/* The onsets aged lo..hi-1 of a signature with an affine or geometric tail
+ * (adf_glr_update): num(a) = (q[a + off] + B) + w[a] C, l(a) = num^2 scale[a], the largest
+ * joining (*best, *arg) as in glr_scalar.  Nothing is written: the sums come from the prefix
+ * sums in B and C.  The versions (scalar, SSE2, AVX2, AVX-512F) give equal bits: each lane
+ * does the scalar operations in their order (an affine tail's w[a] = a, which the AVX
+ * versions make in registers, exact doubles), no fused multiply-add; the maximum is exact,
+ * and each version keeps its first age. */
+static int tail_scalar(const double *ADF_RESTRICT q, const double *ADF_RESTRICT w,
+                       const double *ADF_RESTRICT scale, int k, int hi, int off, double bb,
+                       double cc, double *best, int *arg) {
+    double b = *best;
+    int a = *arg;
+    for (; k < hi; k++) {
+        double n = (q[k + off] + bb) + w[k] * cc, l = n * n * scale[k];
+        if (l > b || (l == b && k < a)) { b = l; a = k; }
+    }
+    *best = b;
+    *arg = a;
+    return k;
+}
+
+#if ADF_SIMD >= 1
+/* the first age in lo.. whose l has the bits of b (b is one of them) */
+static int tail_first(const double *q, const double *w, const double *scale, int j, int off,
+                      double bb, double cc, double b) {
+    for (;; j++) {
+        double n = (q[j + off] + bb) + w[j] * cc;
+        if (n * n * scale[j] == b) return j;
+    }
+}
+
+static int tail_sse2(const double *ADF_RESTRICT q, const double *ADF_RESTRICT w,
+                     const double *ADF_RESTRICT scale, int k,
+                     int hi, int off, double bb, double cc, double *best, int *arg) {
+    const __m128d vb = _mm_set1_pd(bb), vc = _mm_set1_pd(cc);
+    __m128d m = _mm_set1_pd(-1.0);
+    __m128d block[ADF_MAX_GLR / 4 + 1];
+    double lane[2], b;
+    int lo = k, nb = 0, j;
+    for (; k + 4 <= hi; k += 4) {
+        const __m128d n0 = _mm_add_pd(_mm_add_pd(_mm_loadu_pd(q + k + off), vb),
+                                      _mm_mul_pd(_mm_loadu_pd(w + k), vc));
+        const __m128d n1 = _mm_add_pd(_mm_add_pd(_mm_loadu_pd(q + k + 2 + off), vb),
+                                      _mm_mul_pd(_mm_loadu_pd(w + k + 2), vc));
+        const __m128d l = _mm_max_pd(_mm_mul_pd(_mm_mul_pd(n0, n0), _mm_loadu_pd(scale + k)),
+                                     _mm_mul_pd(_mm_mul_pd(n1, n1),
+                                                _mm_loadu_pd(scale + k + 2)));
+        block[nb++] = l;
+        m = _mm_max_pd(l, m);
+    }
+    _mm_storeu_pd(lane, m);
+    b = lane[0] > lane[1] ? lane[0] : lane[1];
+    if (b > *best) {
+        const __m128d vm = _mm_set1_pd(b);
+        for (j = 0; !_mm_movemask_pd(_mm_cmpeq_pd(block[j], vm)); j++) continue;
+        *arg = tail_first(q, w, scale, lo + 4 * j, off, bb, cc, b);
+        *best = b;
+    }
+    return k;
+}
+#endif
+
+#if ADF_SIMD >= 2
+/* AVX2 and AVX-512: each lane of the two vectors a pass keeps its largest l and the first
+ * age where it rose to it (strictly: a later equal l does not move it), so the first age of
+ * the maximum is the smallest age among the lanes that hold it: no second pass, no data
+ * dependent loop.  mode 0: an affine tail, its weights (the ages) made in registers (exact
+ * doubles); 1: a geometric tail, w[a] read (table); 2: C = 0 (a step's tail: (q + B) + a 0
+ * is q + B, the same bits without the product). */
+__attribute__((target("avx2"), always_inline))
+static inline int tail_avx2_body(const double *ADF_RESTRICT q, const double *ADF_RESTRICT w,
+                                 const double *ADF_RESTRICT scale, int k, int hi, int off,
+                                 double bb, double cc, double *best, int *arg,
+                                 const int mode) {
+    const __m256d vb = _mm256_set1_pd(bb), vc = _mm256_set1_pd(cc);
+    const __m256d eight = _mm256_set1_pd(8.0);
+    __m256d m0 = _mm256_set1_pd(-1.0), m1 = m0, i0 = _mm256_setzero_pd(), i1 = i0;
+    __m256d a0 = _mm256_set_pd(k + 3, k + 2, k + 1, k);
+    __m256d a1 = _mm256_add_pd(a0, _mm256_set1_pd(4.0));
+    double lane[8], age[8], b, first;
+    int i;
+    for (; k + 8 <= hi; k += 8) {
+        const __m256d w0 = mode == 1 ? _mm256_loadu_pd(w + k) : a0;
+        const __m256d w1 = mode == 1 ? _mm256_loadu_pd(w + k + 4) : a1;
+        const __m256d p0 = _mm256_add_pd(_mm256_loadu_pd(q + k + off), vb);
+        const __m256d p1 = _mm256_add_pd(_mm256_loadu_pd(q + k + 4 + off), vb);
+        const __m256d n0 = mode == 2 ? p0 : _mm256_add_pd(p0, _mm256_mul_pd(w0, vc));
+        const __m256d n1 = mode == 2 ? p1 : _mm256_add_pd(p1, _mm256_mul_pd(w1, vc));
+        const __m256d l0 = _mm256_mul_pd(_mm256_mul_pd(n0, n0), _mm256_loadu_pd(scale + k));
+        const __m256d l1 = _mm256_mul_pd(_mm256_mul_pd(n1, n1),
+                                         _mm256_loadu_pd(scale + k + 4));
+        i0 = _mm256_blendv_pd(i0, a0, _mm256_cmp_pd(l0, m0, _CMP_GT_OQ));
+        i1 = _mm256_blendv_pd(i1, a1, _mm256_cmp_pd(l1, m1, _CMP_GT_OQ));
+        m0 = _mm256_max_pd(l0, m0);
+        m1 = _mm256_max_pd(l1, m1);
+        a0 = _mm256_add_pd(a0, eight);
+        a1 = _mm256_add_pd(a1, eight);
+    }
+    _mm256_storeu_pd(lane, m0);
+    _mm256_storeu_pd(lane + 4, m1);
+    _mm256_storeu_pd(age, i0);
+    _mm256_storeu_pd(age + 4, i1);
+    b = lane[0];
+    for (i = 1; i < 8; i++) b = lane[i] > b ? lane[i] : b;
+    if (b > *best) {
+        first = (double)hi;
+        for (i = 0; i < 8; i++)
+            if (lane[i] == b && age[i] < first) first = age[i];
+        *best = b;
+        *arg = (int)first;
+    }
+    return k;
+}
+
+__attribute__((target("avx2")))
+static int tail_avx2(const double *ADF_RESTRICT q, const double *ADF_RESTRICT w,
+                     const double *ADF_RESTRICT scale, int k, int hi, int off, double bb,
+                     double cc, double *best, int *arg, int table) {
+    return table ? tail_avx2_body(q, w, scale, k, hi, off, bb, cc, best, arg, 1)
+         : cc == 0.0 ? tail_avx2_body(q, w, scale, k, hi, off, bb, cc, best, arg, 2)
+                     : tail_avx2_body(q, w, scale, k, hi, off, bb, cc, best, arg, 0);
+}
+#endif
+
+#if ADF_SIMD >= 3
+__attribute__((target("avx512f"), always_inline))
+static inline int tail_avx512_body(const double *ADF_RESTRICT q, const double *ADF_RESTRICT w,
+                                   const double *ADF_RESTRICT scale, int k, int hi, int off,
+                                   double bb, double cc, double *best, int *arg,
+                                   const int mode) {
+    const __m512d vb = _mm512_set1_pd(bb), vc = _mm512_set1_pd(cc);
+    const __m512d sixteen = _mm512_set1_pd(16.0);
+    __m512d m0 = _mm512_set1_pd(-1.0), m1 = m0, i0 = _mm512_setzero_pd(), i1 = i0;
+    __m512d a0 = _mm512_set_pd(k + 7, k + 6, k + 5, k + 4, k + 3, k + 2, k + 1, k);
+    __m512d a1 = _mm512_add_pd(a0, _mm512_set1_pd(8.0));
+    double b;
+    for (; k + 16 <= hi; k += 16) {
+        const __m512d w0 = mode == 1 ? _mm512_loadu_pd(w + k) : a0;
+        const __m512d w1 = mode == 1 ? _mm512_loadu_pd(w + k + 8) : a1;
+        const __m512d p0 = _mm512_add_pd(_mm512_loadu_pd(q + k + off), vb);
+        const __m512d p1 = _mm512_add_pd(_mm512_loadu_pd(q + k + 8 + off), vb);
+        const __m512d n0 = mode == 2 ? p0 : _mm512_add_pd(p0, _mm512_mul_pd(w0, vc));
+        const __m512d n1 = mode == 2 ? p1 : _mm512_add_pd(p1, _mm512_mul_pd(w1, vc));
+        const __m512d l0 = _mm512_mul_pd(_mm512_mul_pd(n0, n0), _mm512_loadu_pd(scale + k));
+        const __m512d l1 = _mm512_mul_pd(_mm512_mul_pd(n1, n1),
+                                         _mm512_loadu_pd(scale + k + 8));
+        i0 = _mm512_mask_mov_pd(i0, _mm512_cmp_pd_mask(l0, m0, _CMP_GT_OQ), a0);
+        i1 = _mm512_mask_mov_pd(i1, _mm512_cmp_pd_mask(l1, m1, _CMP_GT_OQ), a1);
+        m0 = _mm512_max_pd(l0, m0);
+        m1 = _mm512_max_pd(l1, m1);
+        a0 = _mm512_add_pd(a0, sixteen);
+        a1 = _mm512_add_pd(a1, sixteen);
+    }
+    b = _mm512_reduce_max_pd(_mm512_max_pd(m0, m1));  /* exact: order does not matter */
+    if (b > *best) {
+        const __m512d vm = _mm512_set1_pd(b);
+        const double f0 = _mm512_mask_reduce_min_pd(_mm512_cmp_pd_mask(m0, vm, _CMP_EQ_OQ), i0);
+        const double f1 = _mm512_mask_reduce_min_pd(_mm512_cmp_pd_mask(m1, vm, _CMP_EQ_OQ), i1);
+        *best = b;
+        *arg = (int)(f0 < f1 ? f0 : f1);
+    }
+    return k;
+}
+
+__attribute__((target("avx512f")))
+static int tail_avx512(const double *ADF_RESTRICT q, const double *ADF_RESTRICT w,
+                       const double *ADF_RESTRICT scale, int k, int hi, int off, double bb,
+                       double cc, double *best, int *arg, int table) {
+    return table ? tail_avx512_body(q, w, scale, k, hi, off, bb, cc, best, arg, 1)
+         : cc == 0.0 ? tail_avx512_body(q, w, scale, k, hi, off, bb, cc, best, arg, 2)
+                     : tail_avx512_body(q, w, scale, k, hi, off, bb, cc, best, arg, 0);
+}
+#endif
+
+static void tail_ages(const double *q, const double *w, const double *scale, int lo, int hi,
+                      int off, double bb, double cc, double *best, int *arg, int table) {
+    int k = lo;
+    (void)table;  /* the scalar and SSE2 versions read w[a] for either tail (a: equal bits) */
+#if ADF_SIMD >= 3
+    if (hi - k >= 32 && __builtin_cpu_supports("avx512f"))
+        k = tail_avx512(q, w, scale, k, hi, off, bb, cc, best, arg, table);
+#endif
+#if ADF_SIMD >= 2
+    if (hi - k >= 16 && __builtin_cpu_supports("avx2"))
+        k = tail_avx2(q, w, scale, k, hi, off, bb, cc, best, arg, table);
+#endif
+#if ADF_SIMD >= 1
+    if (hi - k >= 4) k = tail_sse2(q, w, scale, k, hi, off, bb, cc, best, arg);
+#endif
+    tail_scalar(q, w, scale, k, hi, off, bb, cc, best, arg);
+}
+
 static void glr_ages(double *num, double *ls, const double *sig, const double *scale,
                      int lo, int hi, int off, double psi, double x, double *best, int *arg) {
     int k = lo;
@@ -517,12 +749,67 @@ static void glr_ages(double *num, double *ls, const double *sig, const double *s
     glr_scalar(num, ls, sig, scale, k, hi, off, psi, x, best, arg);
 }
 
+/* The prefix-sum part of the tail at the current sample n, H = B + w[a] C for the onset t0
+ * = n - a, so that sum_{t = t0+2}^{n} psi_t s_{t - t0} = H - H(at t0 + 1).  Affine (s_k = c
+ * k + d): H = c (T - t0 P) + d P with P and T the sums of psi_t and t psi_t since the origin
+ * (t counted from it): B = c (T - n P) + d P, C = c P, w[a] = a.  Geometric (s_k = s_2
+ * r^(k-2)): H = s_2 r^(a-2) F with F = sum psi_t r^(t - n) since the origin (F = F / r +
+ * psi per sample): B = 0, C = s_2 F, w[a] = r^(a-2).  (p, t: the sums of psi or of x.) */
+static void tail_bc(const adf_glr *g, double p, double t, double *bb, double *cc) {
+    *bb = g->tail == 2 ? 0.0 : g->tail_c * (t - (double)g->since * p) + g->tail_d * p;
+    *cc = g->tail_c * p;
+}
+
+/* The prefix sums restart from 0 at this sample (the new origin): each live onset's part
+ * takes them in, q = (q + B) + w[a] C (its whole sum now, the bits the loop would give), so
+ * that the sums span at most `rebase` samples and their rounding stays small beside the
+ * sums they give (affine: P and T grow with the span, T - n P as its 1.5th power on noise;
+ * geometric: F by r^-span). */
+static void glr_rebase(adf_glr *g) {
+    int m = g->window, keep = g->count < m - 1 ? g->count : m - 1, a;
+    double bb, cc, bx, cx;
+    double *q = g->num + g->base, *qx = g->ls + g->base;
+    tail_bc(g, g->sp, g->st, &bb, &cc);
+    tail_bc(g, g->sx, g->stx, &bx, &cx);
+    for (a = 1; a < keep; a++) {
+        q[a] = (q[a] + bb) + g->w[a] * cc;
+        qx[a] = (qx[a] + bx) + g->w[a] * cx;
+    }
+    g->since = 0;
+    g->sp = 0.0; g->st = 0.0; g->sx = 0.0; g->stx = 0.0;
+}
+
+/* The live onsets (ages 0..window-2) move to the top of num and ls (when base reaches 0). */
+static void glr_relocate(adf_glr *g) {
+    int m = g->window, keep = g->count < m - 1 ? g->count : m - 1, top = ADF_GLR_RING - m + 1;
+    memmove(g->num + top, g->num + g->base, (size_t)keep * sizeof *g->num);
+    memmove(g->ls + top, g->ls + g->base, (size_t)keep * sizeof *g->ls);
+    g->base = top;
+}
+
 /* MatchedGLR.update: statistic = max over onsets a of (sum psi s)^2 / (2 I sum s^2).
  * num and ls hold age a at [base + a]: a new sample steps base down by one, so that every
  * onset ages in place (no data movement) and the new one (age 0) takes the free slot;
- * when base reaches 0 the live sums move once to the top (every ADF_GLR_RING - window
- * samples).  Ages at or beyond the sample count are neither updated nor read (the library
- * fills them, unused). */
+ * glr_relocate moves the live ones to the top when base reaches 0 (every ADF_GLR_RING -
+ * window samples).  Ages at or beyond the sample count are neither updated nor read (the
+ * library fills them, unused).
+ *
+ * Signature without a known tail (tail 0): num and ls are the library's running sums,
+ * num[a] += psi sig[a] and ls[a] += x sig[a] per sample (glr_ages): 48 bytes an onset.
+ *
+ * Affine or geometric tail (step, ramp, innovation signatures; adf_glr_init): ages 0 and 1
+ * are the library's sums (psi s_0; the previous psi s_0 + psi s_1: the same bits); from age
+ * 2 on num(a) = (q + B) + w[a] C (tail_bc), where q, stored once when the onset is one
+ * sample old, is its age-1 sum minus its prefix-sum part then; ls likewise with x,
+ * evaluated at the best onset only.  A sample reads q and scale per onset (and w for a
+ * geometric tail) and writes one q: 16-24 bytes an onset, no per-onset store.  glr_rebase
+ * restarts the prefix sums every `rebase` samples.  The sums are the library's to
+ * rounding (another order of the same additions; measured within 5e-14 relative,
+ * tests/test_native_core.py allows 1e-11), so a maximum could in principle fall on another
+ * onset where two l agree to ~1e-14 (not seen in any test); the one exact tie the library
+ * makes in practice, l = 0 at the onsets inside a run of psi = 0 (zero residuals), is kept
+ * exact: those ages are skipped (their l is 0, and a tie goes to the younger onset,
+ * already counted at age 0). */
 double adf_glr_update(adf_glr *g, double x) {
     double z = x / g->sigma, psi, best, l;
     int m = g->window, b, n, a = 0;
@@ -530,24 +817,56 @@ double adf_glr_update(adf_glr *g, double x) {
     else if (g->robust == ADF_SCORE_HUBER)
         psi = z < -g->huber_c ? -g->huber_c : (z > g->huber_c ? g->huber_c : z);
     else psi = 2.0 * z / (1.0 + z * z);
-    if (g->base == 0) {  /* the onsets that stay (ages 0..m-2) to the top */
-        int keep = g->count < m - 1 ? g->count : m - 1, top = ADF_GLR_RING - m + 1;
-        memmove(g->num + top, g->num, (size_t)keep * sizeof *g->num);
-        memmove(g->ls + top, g->ls, (size_t)keep * sizeof *g->ls);
-        g->base = top;
-    }
+    if (g->tail && g->since >= g->rebase) glr_rebase(g);
+    if (g->base == 0) glr_relocate(g);
     b = --g->base;
     g->count = g->count + 1 < m ? g->count + 1 : m;
     n = g->count;
-    g->num[b] = psi * g->sig[0];
-    g->ls[b] = x * g->sig[0];
-    l = g->num[b] * g->num[b] * g->scale[0];
-    best = l > -1.0 ? l : -1.0;  /* age 0 */
-    glr_ages(g->num, g->ls, g->sig, g->scale, 1, n, b, psi, x, &best, &a);
-    g->statistic = best;
-    g->onset = a;
-    g->estimate = g->ls[b + a] / g->den[a];
-    return g->statistic;
+    if (!g->tail) {
+        g->num[b] = psi * g->sig[0];
+        g->ls[b] = x * g->sig[0];
+        l = g->num[b] * g->num[b] * g->scale[0];
+        best = l > -1.0 ? l : -1.0;  /* age 0 */
+        glr_ages(g->num, g->ls, g->sig, g->scale, 1, n, b, psi, x, &best, &a);
+        g->statistic = best;
+        g->onset = a;
+        g->estimate = g->ls[b + a] / g->den[a];
+        return g->statistic;
+    } else {
+        double i, bb, cc, bx, cx, num0 = psi * g->sig[0], ls0 = x * g->sig[0], num1 = 0.0;
+        double ls1 = 0.0, est;
+        g->since++;
+        if (g->tail == 1) {
+            i = (double)g->since;
+            g->sp += psi; g->st += i * psi;
+            g->sx += x; g->stx += i * x;
+        } else {
+            g->sp = g->sp * g->tail_d + psi;
+            g->sx = g->sx * g->tail_d + x;
+        }
+        tail_bc(g, g->sp, g->st, &bb, &cc);
+        tail_bc(g, g->sx, g->stx, &bx, &cx);
+        l = num0 * num0 * g->scale[0];
+        best = l > -1.0 ? l : -1.0;  /* age 0 */
+        if (n >= 2) {
+            num1 = g->num0 + psi * g->sig[1];
+            ls1 = g->ls0 + x * g->sig[1];
+            l = num1 * num1 * g->scale[1];
+            if (l > best) { best = l; a = 1; }
+            g->num[b + 1] = num1 - (bb + g->w[1] * cc);  /* H of this onset at age 1 */
+            g->ls[b + 1] = ls1 - (bx + g->w[1] * cx);
+        }
+        g->zeros = psi == 0.0 ? g->zeros + 1 : 0;
+        tail_ages(g->num, g->w, g->scale, g->zeros > 2 ? g->zeros : 2, n, b, bb, cc, &best,
+                  &a, g->tail == 2);
+        g->num0 = num0;
+        g->ls0 = ls0;
+        est = a == 0 ? ls0 : a == 1 ? ls1 : (g->ls[b + a] + bx) + g->w[a] * cx;
+        g->statistic = best;
+        g->onset = a;
+        g->estimate = est / g->den[a];
+        return g->statistic;
+    }
 }
 
 /* ------------------------------------------------------------------ persistent jump */
