@@ -111,7 +111,9 @@ LOGIC_P = 12
 VF_FAULT_SUM = 7  # 3 values: the residuals summed since the alarm onset; then their count
 VF_FAULT_COUNT = 10
 VF_COURSE_LAST, VF_COURSE_U = 11, 12  # turn gate: last course given, unwrapped course [rad]
-VF_FLOATED = 13
+# the unwrapped course's extremes over the normal period (a GPS fault's return) [rad]
+VF_NORMAL_LO, VF_NORMAL_HI = 13, 14
+VF_FLOATED = 15
 N_V2_DETECTORS = 11  #: 8 matched GLRs (r1: 3, r2: 3, r3: 2), 2 jumps, the clog detector
 N_MATCHED = 8
 #: index in v2_detector_names of each matched GLR, of each persistent jump and of the clog
@@ -133,15 +135,15 @@ VC_SQ = 7  # then sq[W], ref_sq[W]
 # turn gate's courses, H - 2 = the ramp window, newest first; VS_COURSE_COUNT of them set)
 V2_S = 15
 # P: gust tau, sigma_ref, clip; decision: gammas (4), hold levels (4), R4 axes, confirm time,
-# isolation time, alarm rule code, min |cos|, turn gate; rays
+# isolation time, alarm rule code, min |cos|, turn gate, a GPS fault's return turn; rays
 # (4 x code, d0, d1, d2, used at the onset only); thresholds (9); clog: block, window, min
 # samples, gain^2, clip
 (VP_G_TAU, VP_G_SIGMA, VP_G_CLIP) = range(3)
 VP_GAMMA = 3  # 4 values
 VP_HOLD = 7  # 4 values
 (VP_R_AXIS, VP_RDOT_AXIS, VP_CONFIRM, VP_ISO_TIME, VP_RULE,
- VP_MIN_COS, VP_TURN_GATE) = range(11, 18)
-VP_RAYS = 18  # 4 x 5
+ VP_MIN_COS, VP_TURN_GATE, VP_GPS_TURN) = range(11, 19)
+VP_RAYS = 19  # 4 x 5
 N_RAYS = 4
 RAY_P = 5
 VP_THRESHOLDS = VP_RAYS + RAY_P * N_RAYS  # 9
@@ -362,9 +364,10 @@ def _pack_v2(v2: Any, logic: Any, fired: int, lay: np.ndarray, P: np.ndarray, F:
     P[p0 + VP_G_TAU], P[p0 + VP_G_SIGMA], P[p0 + VP_G_CLIP] = gp.tau, gp.sigma_ref, gp.clip
     P[p0 + VP_GAMMA:p0 + VP_GAMMA + 4] = logic.gammas
     P[p0 + VP_HOLD:p0 + VP_HOLD + 4] = logic.hold_levels
-    P[p0 + VP_R_AXIS:p0 + VP_TURN_GATE + 1] = (
+    P[p0 + VP_R_AXIS:p0 + VP_GPS_TURN + 1] = (
         logic.r_axis, logic.rdot_axis, logic.confirm_time, logic.isolation_time,
-        float(RULE_CODES[logic.alarm_rule]), MIN_COS, v2.design.turn_gate)
+        float(RULE_CODES[logic.alarm_rule]), MIN_COS, v2.design.turn_gate,
+        logic.gps_return_turn)
     for k, (code, ray) in enumerate(logic.rays):
         P[p0 + VP_RAYS + RAY_P * k:p0 + VP_RAYS + RAY_P * k + RAY_P] = (
             float(code), *ray, 1.0 if k in logic.onset_only else 0.0)
@@ -379,6 +382,7 @@ def _pack_v2(v2: Any, logic: Any, fired: int, lay: np.ndarray, P: np.ndarray, F:
     F[f0 + VF_NORMAL_TIME], F[f0 + VF_ALARM_TIME] = logic.normal_time, logic.alarm_time
     F[f0 + VF_FAULT_SUM:f0 + VF_FAULT_SUM + 3] = logic.fault_sum
     F[f0 + VF_FAULT_COUNT] = logic.fault_count
+    F[f0 + VF_NORMAL_LO], F[f0 + VF_NORMAL_HI] = logic.normal_course_lo, logic.normal_course_hi
     S[s0 + VS_ALARM:s0 + VS_ALARM_COUNT + 1] = (
         logic.alarm, logic.fault_code, logic.hold_ekf, logic.hold_observer,
         logic.normal_restored, fired, logic.alarm_count)
@@ -442,6 +446,8 @@ def _unpack_v2(d: Any, lay: np.ndarray, F: np.ndarray, S: np.ndarray) -> None:
     logic.normal_time, logic.alarm_time = f[f0 + VF_NORMAL_TIME], f[f0 + VF_ALARM_TIME]
     logic.fault_sum = f[f0 + VF_FAULT_SUM:f0 + VF_FAULT_SUM + 3]
     logic.fault_count = int(f[f0 + VF_FAULT_COUNT])
+    logic.normal_course_lo = float(f[f0 + VF_NORMAL_LO])
+    logic.normal_course_hi = float(f[f0 + VF_NORMAL_HI])
     alarm, fault, hold_ekf, hold_obs, restored, fired, count = \
         s[s0 + VS_ALARM:s0 + VS_ALARM_COUNT + 1]
     logic.alarm, logic.fault_code = bool(alarm), fault

@@ -73,6 +73,8 @@ from airspeed_fdi._diagnoser_state import (
     VF_G_LAST,
     VF_G_POWER,
     VF_G_STAT,
+    VF_NORMAL_HI,
+    VF_NORMAL_LO,
     VF_NORMAL_TIME,
     VP_CLOG,
     VP_CONFIRM,
@@ -80,6 +82,7 @@ from airspeed_fdi._diagnoser_state import (
     VP_G_SIGMA,
     VP_G_TAU,
     VP_GAMMA,
+    VP_GPS_TURN,
     VP_HOLD,
     VP_ISO_TIME,
     VP_MIN_COS,
@@ -106,7 +109,7 @@ from airspeed_fdi._diagnoser_state import (
     VS_RESTORED,
 )
 from airspeed_fdi.decision import CLOG
-from airspeed_fdi.faults import FAULT_PITOT, FAULT_PROPULSION, FAULT_UNDETERMINED
+from airspeed_fdi.faults import FAULT_GPS_WIND, FAULT_PITOT, FAULT_PROPULSION, FAULT_UNDETERMINED
 
 try:
     import numba
@@ -395,6 +398,8 @@ if AVAILABLE:
                 s[VS_HOLD_EKF] = 1
                 s[VS_HOLD_OBS] = 1
                 f[VF_NORMAL_TIME] = 0.0
+                f[VF_NORMAL_LO] = math.nan
+                f[VF_NORMAL_HI] = math.nan
                 f[VF_ALARM_TIME] = 0.0
                 fired = s[VS_FIRED]
                 if fired & 2 and a1 + 1 > rollback:
@@ -410,8 +415,24 @@ if AVAILABLE:
                 _isolate(f, s, p, s0, s1, s2, False)
             h0 = g1 < p[VP_GAMMA] and g2 < p[VP_GAMMA + 1] and g3 < p[VP_GAMMA + 2] \
                 and gc < p[VP_GAMMA + 3]
-            f[VF_NORMAL_TIME] = f[VF_NORMAL_TIME] + dt if (r4 <= 1.0 and h0) else 0.0
-            if f[VF_NORMAL_TIME] >= p[VP_CONFIRM]:
+            turned = False
+            if r4 <= 1.0 and h0:
+                f[VF_NORMAL_TIME] += dt
+                # RayDecisionLogic._turned: the course's extremes over the normal period
+                course = f[VF_COURSE_U] if s[VS_COURSE_HAS] else math.nan
+                if math.isnan(f[VF_NORMAL_LO]):
+                    f[VF_NORMAL_LO] = course
+                    f[VF_NORMAL_HI] = course
+                elif not math.isnan(course):
+                    f[VF_NORMAL_LO] = min(f[VF_NORMAL_LO], course)
+                    f[VF_NORMAL_HI] = max(f[VF_NORMAL_HI], course)
+                turned = s[VS_FAULT] != FAULT_GPS_WIND or \
+                    f[VF_NORMAL_HI] - f[VF_NORMAL_LO] >= p[VP_GPS_TURN]
+            else:
+                f[VF_NORMAL_TIME] = 0.0
+                f[VF_NORMAL_LO] = math.nan
+                f[VF_NORMAL_HI] = math.nan
+            if f[VF_NORMAL_TIME] >= p[VP_CONFIRM] and turned:
                 s[VS_ALARM] = 0
                 s[VS_FAULT] = 0
                 f[VF_CONF] = 0.0
@@ -420,6 +441,8 @@ if AVAILABLE:
                 s[VS_RESTORED] = 1
                 s[VS_FIRED] = 0
                 f[VF_NORMAL_TIME] = 0.0
+                f[VF_NORMAL_LO] = math.nan
+                f[VF_NORMAL_HI] = math.nan
         return r4, rollback
 
     @njit

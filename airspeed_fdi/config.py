@@ -9,6 +9,7 @@ the names here are the FMU's parameter names too.  Defaults reproduce the paper'
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -205,6 +206,11 @@ class DiagnoserConfig:
     threshold_r3_gps_jump: float = param(
         1000.0, "1", "R3 channel: persistent-jump threshold of the GPS ground speed (nats, "
         "scale r3_sigma)", 0.0, strict_lo=True)
+    v2_gps_return_turn_rad: float = param(
+        math.pi, "rad", "v2: a fault isolated as GPS returns to normal only once the GPS "
+        "course has turned this far while the residuals stayed normal (a stale held wind "
+        "can cancel a GPS velocity error on one course, not over half a turn); 0 = off",
+        0.0)
 
     def __post_init__(self) -> None:
         # one check for every field from its metadata (type, finite, bounds, choices),

@@ -410,18 +410,30 @@ class RayDecisionLogic(DecisionLogic):
       from before the earliest onset of the fired residual channels' detectors (the wind it
       had before it absorbed part of a slow fault: the frozen reference of issue 13);
     * return to normal: R4 (48) <= 1 and all four channels below their thresholds together
-      for ``confirm_time`` s.
+      for ``confirm_time`` s; for a fault isolated as GPS also while the GPS course turned
+      by ``gps_return_turn`` rad.  R1 and R3 see a GPS velocity error only through the wind
+      estimate, which is held (stale) during the alarm: a wind error e adds about
+      |e| cos(course - wind direction) to the along-track residuals and can cancel the
+      error on one course for as long as the aircraft holds it (measured: a held-out
+      moderate flight restored 545 s after its alarm, on a downwind leg, with the 5 m/s bias
+      still on).  Over a turn spanning delta the projection moves by at least
+      |e| (1 - cos(delta / 2)): by |e| over half a turn (pi, the default), so a cancelling
+      wind error leaves the normal region before the return is confirmed.  R2 (pitot
+      against thrust) carries no GPS information, so nothing else can confirm a GPS return.
 
     Args:
         gammas: (gamma_1, gamma_2, gamma_3, gamma_clog).
         rays: :func:`signature_rays`.
+        gps_return_turn: course change [rad] the normal period of a GPS fault must span
+            (0 = none).
         the others as :class:`DecisionLogic`.
     """
 
     def __init__(self, gammas: tuple[float, float, float, float], hold_fraction: float,
                  alarm_rule: str, r_axis: float, rdot_axis: float, confirm_time: float,
                  rays: tuple[tuple[int, tuple[float, float, float]], ...],
-                 isolation_time: float = 0.0, onset_only: tuple[int, ...] = ()) -> None:
+                 isolation_time: float = 0.0, onset_only: tuple[int, ...] = (),
+                 gps_return_turn: float = 0.0) -> None:
         if len(gammas) != CLOG:
             raise ValueError(f"gammas: expected 4 thresholds (R1, R2, R3, clog), got "
                              f"{len(gammas)}")
@@ -433,12 +445,28 @@ class RayDecisionLogic(DecisionLogic):
                          confirm_time, "direction", isolation_time)
         self.gammas = tuple(float(g) for g in gammas)
         self.hold_levels = tuple(hold_fraction * g for g in self.gammas)
+        self.gps_return_turn = float(gps_return_turn)
 
     def reset(self) -> None:
         super().reset()
         self.confidence = 0.0
         self.fault_sum = [0.0, 0.0, 0.0]  # sum of the residuals since the alarm onset [m/s]
         self.fault_count = 0
+        # the unwrapped GPS course's extremes over the current normal period [rad]
+        self.normal_course_lo = math.nan
+        self.normal_course_hi = math.nan
+
+    def _turned(self, course: float) -> bool:
+        """Track the course over the normal period; True once a GPS fault's return may be
+        confirmed (its span reached ``gps_return_turn``; any other fault at once)."""
+        if math.isnan(self.normal_course_lo):
+            self.normal_course_lo = self.normal_course_hi = course
+        elif not math.isnan(course):
+            self.normal_course_lo = min(self.normal_course_lo, course)
+            self.normal_course_hi = max(self.normal_course_hi, course)
+        if self.fault_code != FAULT_GPS_WIND:
+            return True
+        return self.normal_course_hi - self.normal_course_lo >= self.gps_return_turn
 
     def _fire(self, g: tuple[float, ...]) -> None:
         for i, (gi, gamma) in enumerate(zip(g, self.gammas, strict=True), 1):
@@ -463,10 +491,12 @@ class RayDecisionLogic(DecisionLogic):
     def update(self, g: tuple[float, ...], r1: float, r1_dot: float, r2: float,  # type: ignore[override]
                r2_dot: float, dt: float,
                residuals: tuple[float, float, float] = (0.0, 0.0, 0.0),
-               onsets: tuple[int, int, int] = (0, 0, 0)) -> Decision:
+               onsets: tuple[int, int, int] = (0, 0, 0),
+               course: float = math.nan) -> Decision:
         """Advance one sample: ``g`` = (g1, g2, g3, g_clog) (normalised: 1 = threshold),
         residual levels and slopes [m/s, m/s^2], ``residuals`` this sample's R1..R3 [m/s],
-        ``onsets`` the onset (samples ago) of each residual channel's strongest detector."""
+        ``onsets`` the onset (samples ago) of each residual channel's strongest detector,
+        ``course`` the unwrapped GPS course [rad] (NaN: none yet)."""
         r4 = self.r4(r1, r1_dot, r2, r2_dot)
         levels = self.hold_levels
         rollback = 0
@@ -489,6 +519,7 @@ class RayDecisionLogic(DecisionLogic):
                     if i in self.fired and onsets[i - 1] + 1 > rollback:
                         rollback = onsets[i - 1] + 1
                 self.normal_time = 0.0
+                self.normal_course_lo = self.normal_course_hi = math.nan
                 self.alarm_time = 0.0
         else:
             self.alarm_time += dt
@@ -498,8 +529,14 @@ class RayDecisionLogic(DecisionLogic):
             # Section IX with every channel, the clog channel included
             h0 = g[0] < self.gammas[0] and g[1] < self.gammas[1] and \
                 g[2] < self.gammas[2] and g[3] < self.gammas[3]
-            self.normal_time = self.normal_time + dt if (r4 <= 1.0 and h0) else 0.0
-            if self.normal_time >= self.confirm_time:
+            if r4 <= 1.0 and h0:
+                self.normal_time += dt
+                turned = self._turned(course)
+            else:
+                self.normal_time = 0.0
+                self.normal_course_lo = self.normal_course_hi = math.nan
+                turned = False
+            if self.normal_time >= self.confirm_time and turned:
                 self.alarm = False
                 self.fault_code = FAULT_NONE
                 self.confidence = 0.0
@@ -507,5 +544,6 @@ class RayDecisionLogic(DecisionLogic):
                 self.normal_restored = True
                 self.fired.clear()
                 self.normal_time = 0.0
+                self.normal_course_lo = self.normal_course_hi = math.nan
         return Decision(self.alarm, self.fault_code, self.hold_ekf, self.hold_observer,
                         self.normal_restored, r4, self.confidence, rollback)

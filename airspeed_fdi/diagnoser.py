@@ -183,7 +183,8 @@ class Diagnoser:
                 hold_fraction=c.hold_fraction, alarm_rule=c.alarm_rule,
                 r_axis=c.r4_r_axis, rdot_axis=c.r4_rdot_axis,
                 confirm_time=c.reset_confirm_time, rays=self._v2.design.rays,
-                isolation_time=c.isolation_time, onset_only=(ABSORBED_RAY,))
+                isolation_time=c.isolation_time, onset_only=(ABSORBED_RAY,),
+                gps_return_turn=c.v2_gps_return_turn_rad)
         else:
             self._logic = DecisionLogic(
                 gammas=tuple(ch.threshold for ch in self._channels),
@@ -495,7 +496,7 @@ class Diagnoser:
         g_clog = v2.clog_statistic()
         d = logic.update((g[0], g[1], g[2], g_clog), levels[0], slopes[0], levels[1],
                          slopes[1], dt, (r[0], r[1], r[2]),
-                         (onsets[0], onsets[1], onsets[2]))
+                         (onsets[0], onsets[1], onsets[2]), v2.course)
         if d.rollback:  # the wind EKF back to its state before the fault's onset
             ekf.v_w, ekf.psi_w, ekf.a = v2.recall(d.rollback)
         d1, d2, d3, d_clog = channel_decisions((g[0], g[1], g[2], g_clog), logic.gammas)

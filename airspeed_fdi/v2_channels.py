@@ -278,6 +278,11 @@ class V2Channels:
     def feed_gust(self, v_pitot: float) -> None:
         self.gust.update(v_pitot)
 
+    @property
+    def course(self) -> float:
+        """The unwrapped GPS course of the last sample fed to R1/R3 [rad] (NaN: none yet)."""
+        return math.nan if self.course_last is None else self.course_unwrapped
+
     def feed_course(self, psi_gps: float) -> None:
         """The GPS course [rad] of a sample fed to R1/R3, unwrapped (each change taken
         into (-pi, pi]), into the newest-first history of the turn gate."""

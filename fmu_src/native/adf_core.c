@@ -1097,6 +1097,7 @@ void adf_config_default(adf_config *c) {
     c->min_cos = 0.9;
     c->v2_jump_persist_s = 0.3; c->v2_jump_reference_s = 0.3; c->thr_jump = 40.0;
     c->thr_gps_jump = 1000.0;
+    c->v2_gps_return_turn_rad = 3.141592653589793;
 }
 
 #define CHECK(cond, name, value, what)                                                    \
@@ -1170,6 +1171,8 @@ int adf_config_check(const adf_config *c, char *msg, size_t len) {
     CHECK(c->v2_ramp_window_s > 0.0, "v2_ramp_window_s", c->v2_ramp_window_s, "> 0");
     CHECK(c->v2_huber_c > 0.0, "v2_huber_c", c->v2_huber_c, "> 0");
     CHECK(c->v2_turn_gate_rad > 0.0, "v2_turn_gate_rad", c->v2_turn_gate_rad, "> 0");
+    CHECK(c->v2_gps_return_turn_rad >= 0.0, "v2_gps_return_turn_rad",
+          c->v2_gps_return_turn_rad, ">= 0");
     CHECK(c->v2_gust_tau_s > 0.0, "v2_gust_tau_s", c->v2_gust_tau_s, "> 0");
     CHECK(c->v2_gust_clip >= 1.0, "v2_gust_clip", c->v2_gust_clip, ">= 1");
     CHECK(c->v2_gust_p_ref > 0.0, "v2_gust_p_ref", c->v2_gust_p_ref, "> 0");
@@ -1237,6 +1240,7 @@ void adf_reset(adf_state *s) {
     s->alarm = s->fault_code = s->hold_ekf = s->hold_observer = 0;
     s->normal_restored = s->alarm_count = 0;
     s->normal_time = s->alarm_time = s->confidence = 0.0;
+    s->normal_course_lo = s->normal_course_hi = NAN;
     s->fired = 0;
     s->hist_head = 0; s->hist_count = 0;
     s->course_has = 0;
@@ -1634,6 +1638,7 @@ int adf_step(adf_state *s, const adf_inputs *in, double dt, adf_outputs *out, ch
                         rollback = s->onset[i] + 1;
                 if (rollback) recall(s, rollback);
                 s->normal_time = 0.0;
+                s->normal_course_lo = s->normal_course_hi = NAN;
                 s->alarm_time = 0.0;
             }
         } else {
@@ -1641,8 +1646,26 @@ int adf_step(adf_state *s, const adf_inputs *in, double dt, adf_outputs *out, ch
                      gg[3] < gammas[3];
             s->alarm_time += dt;
             if (s->alarm_time <= c->isolation_time) { fire(s, gg, gammas); isolate_vector(s, x, 0); }
-            s->normal_time = (r4 <= 1.0 && h0) ? s->normal_time + dt : 0.0;
-            if (s->normal_time >= c->reset_confirm_time) {
+            int turned = 0;
+            if (r4 <= 1.0 && h0) {
+                /* RayDecisionLogic._turned: a fault isolated as GPS returns only once its
+                 * normal period spans v2_gps_return_turn_rad of course (a stale held wind
+                 * cancels a GPS velocity error on one course, not over half a turn) */
+                double course = s->course_has ? s->course_u : NAN;
+                s->normal_time += dt;
+                if (isnan(s->normal_course_lo)) {
+                    s->normal_course_lo = s->normal_course_hi = course;
+                } else if (!isnan(course)) {
+                    if (course < s->normal_course_lo) s->normal_course_lo = course;
+                    if (course > s->normal_course_hi) s->normal_course_hi = course;
+                }
+                turned = s->fault_code != ADF_FAULT_GPS_WIND ||
+                         s->normal_course_hi - s->normal_course_lo >= c->v2_gps_return_turn_rad;
+            } else {
+                s->normal_time = 0.0;
+                s->normal_course_lo = s->normal_course_hi = NAN;
+            }
+            if (s->normal_time >= c->reset_confirm_time && turned) {
                 s->alarm = 0;
                 s->fault_code = ADF_FAULT_NONE;
                 s->confidence = 0.0;
@@ -1650,6 +1673,7 @@ int adf_step(adf_state *s, const adf_inputs *in, double dt, adf_outputs *out, ch
                 s->normal_restored = 1;
                 s->fired = 0;
                 s->normal_time = 0.0;
+                s->normal_course_lo = s->normal_course_hi = NAN;
             }
         }
     }
@@ -1707,6 +1731,7 @@ static const field_entry FIELDS[] = {
     FN("threshold_r1_step_kf", thr_step_kf[0]), FN("threshold_r2_step_kf", thr_step_kf[1]),
     F(clog_ratio), F(clog_block_s), F(clog_min_window_s), F(clog_max_window_s),
     FN("threshold_clog_variance_drop", thr_clog), F(gamma_clog), F(v2_sample_time),
+    F(v2_gps_return_turn_rad),
     {"alarm_rule", offsetof(adf_config, alarm_rule), 1},
     F(v2_jump_persist_s), F(v2_jump_reference_s), FN("threshold_r2_jump", thr_jump),
     FN("threshold_r3_gps_jump", thr_gps_jump),

@@ -18,10 +18,11 @@
 
 #include <stddef.h>
 
-#define ADF_VERSION 8           /* bump when adf_state changes layout (3: turn gate, 4: GLR
+#define ADF_VERSION 9           /* bump when adf_state changes layout (3: turn gate, 4: GLR
                                    sums by base, 5: the turn gate's course ring, 6: its
                                    sliding extremes, 7: the persistent jumps on R2, R3,
-                                   8: the step/ramp GLRs by prefix sums) */
+                                   8: the step/ramp GLRs by prefix sums, 9: the course
+                                   span of a GPS fault's normal period) */
 #define ADF_MAX_GLR 2048        /* largest matched-GLR window [samples] */
 #define ADF_GLR_RING (ADF_MAX_GLR + 64)  /* room of a GLR's running sums */
 #define ADF_GLR_REBASE 64      /* largest span of a GLR's prefix sums [samples] */
@@ -87,6 +88,7 @@ typedef struct {
     double v2_jump_persist_s, v2_jump_reference_s;  /* p, n [s] */
     double thr_jump;            /* threshold_r2_jump [nats] */
     double thr_gps_jump;        /* threshold_r3_gps_jump [nats] */
+    double v2_gps_return_turn_rad;  /* a GPS fault's normal period must span this turn */
 } adf_config;
 
 /* ------------------------------------------------------------------ components */
@@ -198,6 +200,8 @@ typedef struct {
     int alarm, fault_code, hold_ekf, hold_observer, normal_restored, alarm_count;
     int fired;                   /* channels fired in the suspicion episode: bits 1..4 */
     double normal_time, alarm_time, confidence;
+    /* the unwrapped course's extremes over the normal period [rad] (NaN: none yet) */
+    double normal_course_lo, normal_course_hi;
     double size[3];
     double fault_sum[3], fault_count;  /* residuals summed since the alarm onset (isolation) */
     int onset[3];                /* onset (samples ago) of each channel's strongest detector */
