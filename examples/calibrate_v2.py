@@ -9,7 +9,9 @@ calibration seeds SEEDS (1000-1999 are calibration seeds; evaluations use others
 HOURS_PER_FLIGHT each, everything after the settling time:
 
 1. residuals R1..R3 of the diagnoser with no alarm and no hold (gamma_i = 1e300), pooled over
-   both levels (one operating point for the mixture):
+   both levels (one operating point for the mixture), by
+   :func:`airspeed_fdi.identify.v2noise.fit_v2_noise` (what ``airspeed-fdi fit`` does for a
+   v2 base):
    - AR(2) whitening of each residual (least squares, :func:`airspeed_fdi.whitening.fit_ar`),
    - sigma_i = 1.4826 MAD of the whitened residual,
    - gust reference v2_gust_p_ref = sqrt(median(d^2) / median(chi2_1)) of the pitot's first
@@ -27,19 +29,17 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-import math
 import pickle
 import time
 from pathlib import Path
 
 import numpy as np
-from scipy import stats
 
 from airspeed_fdi import DiagnoserConfig, detector_statistics, v2_detector_names
 from airspeed_fdi.diagnoser import Diagnoser
+from airspeed_fdi.identify.v2noise import fit_v2_noise
 from airspeed_fdi.plant import load_scenario, simulate_flight
 from airspeed_fdi.v2_channels import threshold_field
-from airspeed_fdi.whitening import ARWhitener, fit_ar
 
 ROOT = Path(__file__).resolve().parents[1]
 DT = 0.1
@@ -50,7 +50,6 @@ HOURS_PER_FLIGHT = 1.0
 #: tail beyond 10 h, until the tail-fit calibration replaces them)
 MARGIN = 1.25
 NO_ALARM = {"gamma1": 1e300, "gamma2": 1e300, "gamma3": 1e300, "gamma_clog": 1e300}
-BLOCK = 10  #: samples in the 1-s means of the clog ratio
 
 
 def fly(level: str, seed: int, duration: float) -> dict[str, np.ndarray]:
@@ -74,32 +73,14 @@ def calibrate(base: DiagnoserConfig, flights: list[dict[str, np.ndarray]]
               ) -> tuple[DiagnoserConfig, dict[str, float]]:
     """The calibrated v2 configuration and the largest calibration value per detector."""
     settle = base.settle_time
-    residuals: dict[int, list[np.ndarray]] = {1: [], 2: [], 3: []}
-    diffs, spread = [], {"v_pitot": [], "v_gps": []}
-    for tel in flights:
+    segments = []
+    for tel in flights:  # step 1: the residuals with no alarm and no hold
         out = Diagnoser(base.replace(detection="paper", **{
             k: v for k, v in NO_ALARM.items() if k != "gamma_clog"})).run(tel, DT)
         m = out["time"] > settle
-        for i in (1, 2, 3):
-            residuals[i].append(out[f"r{i}"][m])
-        diffs.append(np.diff(tel["v_pitot"][m]))
-        for name in spread:
-            v = tel[name][m]
-            v = v[: v.size // BLOCK * BLOCK].reshape(-1, BLOCK).mean(axis=1)
-            spread[name].append(np.diff(v))
-    values: dict[str, float] = {}
-    for i in (1, 2, 3):
-        r = np.concatenate(residuals[i])
-        a1, a2 = (float(a) for a in fit_ar(r, 2))
-        w = ARWhitener((a1, a2))
-        e = np.array([w.update(x) for x in r])
-        values[f"r{i}_ar1"], values[f"r{i}_ar2"] = round(a1, 4), round(a2, 4)
-        values[f"r{i}_sigma"] = round(float(1.4826 * np.median(np.abs(e - np.median(e)))), 4)
-    d = np.concatenate(diffs)
-    values["v2_gust_p_ref"] = round(float(math.sqrt(np.median(d * d)
-                                                    / stats.chi2.median(1))), 4)
-    ratio = [float(np.median(np.abs(np.concatenate(spread[n])))) for n in spread]
-    values["clog_ratio"] = round(ratio[0] / ratio[1], 4)
+        segments.append({**{f"r{i}": out[f"r{i}"][m] for i in (1, 2, 3)},
+                         "v_pitot": tel["v_pitot"][m], "v_gps": tel["v_gps"][m]})
+    values = fit_v2_noise(segments, DT, base.clog_block_s).values
     cfg = base.replace(detection="v2", **values)
     peak = dict.fromkeys(v2_detector_names(cfg), 0.0)
     for tel in flights:
