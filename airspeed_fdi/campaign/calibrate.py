@@ -87,11 +87,11 @@ def analyse_tail(results: list[dict[str, Any]], spec: CalibrateSpec) -> dict[str
     of the calibration's turbulence levels (the pooled blocks: equal hours per level give
     equal weights); the fit check and each level's own figures are reported beside it.
     """
-    from airspeed_fdi.campaign.tailfit import block_probability, fit_tail
-
     names, flights = tail_samples(results)
-    rate = spec.false_alarm_per_hour / len(names)
-    p = block_probability(rate, BLOCK_S)
+    rate, p, fits = detector_tails(
+        names, [f["maxima"] for f in flights], spec.false_alarm_per_hour, BLOCK_S,
+        model=spec.tail_model, quantile=spec.tail_quantile, bootstrap=spec.bootstrap,
+        confidence=spec.threshold_confidence)
     levels = sorted({f["turbulence"] for f in flights})
     out: dict[str, Any] = {
         "design": "tail", "false_alarm_per_hour": spec.false_alarm_per_hour,
@@ -105,8 +105,7 @@ def analyse_tail(results: list[dict[str, Any]], spec: CalibrateSpec) -> dict[str
         "statistics": {}, "names": names}
     for i, name in enumerate(names):
         per_flight = [f["maxima"][i] for f in flights]
-        fit = fit_tail(per_flight, p, spec.tail_model, spec.tail_quantile, spec.bootstrap,
-                       seed=i, name=name, confidence=spec.threshold_confidence)
+        fit = fits[i]
         d = fit.to_dict()
         by_level = {}
         for lv in levels:
@@ -125,6 +124,28 @@ def analyse_tail(results: list[dict[str, Any]], spec: CalibrateSpec) -> dict[str
         out["hold"] = hold_design(names, flights, [out["statistics"][n]["threshold"]
                                                    for n in names], spec.hold_blocks)
     return out
+
+
+def detector_tails(names: list[str], maxima: list[np.ndarray], false_alarm_per_hour: float,
+                   block_s: float, *, model: str = "auto", quantile: float = 0.9,
+                   bootstrap: int = 200, confidence: float | None = None
+                   ) -> tuple[float, float, list[Any]]:
+    """(rate per detector [1/h], per-block probability, one :class:`~.tailfit.TailFit` per
+    detector): the tail design of :func:`analyse_tail` on block maxima alone.
+
+    ``maxima``: per flight, a (detectors, blocks) array of ``block_s`` block maxima of the
+    ``names`` statistics.  Each of the n detectors gets ``false_alarm_per_hour / n``, the
+    per-block probability :func:`~.tailfit.block_probability` of it, and
+    :func:`~.tailfit.fit_tail` of its maxima pooled over the flights (bootstrap seed = its
+    index).  Used by the campaign and by ``airspeed-fdi calibrate --logs``.
+    """
+    from airspeed_fdi.campaign.tailfit import block_probability, fit_tail
+
+    rate = false_alarm_per_hour / len(names)
+    p = block_probability(rate, block_s)
+    fits = [fit_tail([m[i] for m in maxima], p, model, quantile, bootstrap, seed=i,
+                     name=name, confidence=confidence) for i, name in enumerate(names)]
+    return rate, p, fits
 
 
 def hold_design(names: list[str], flights: list[dict[str, Any]], thresholds: list[float],

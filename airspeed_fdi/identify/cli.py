@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import warnings
 from pathlib import Path
 from typing import Any
@@ -28,10 +29,32 @@ def add_log_options(p: argparse.ArgumentParser, calibrate: bool = False) -> None
         p.add_argument("--block", type=positive, default=BLOCK_S, metavar="S",
                        help=f"--logs: block length of the maxima [s] (default {BLOCK_S:g}; "
                        "shorter only for flights of a few minutes)")
+        p.add_argument("--confidence", type=confidence, metavar="P", default=argparse.SUPPRESS,
+                       help="--logs with a v2 configuration: each threshold is this quantile "
+                       "of its bootstrap over flights (default 0.95, as the shipped Banshee "
+                       "file), 'none' for the point estimate of its tail fit")
     p.add_argument("--start", type=finite, metavar="S",
                    help="use each log from this time [s] (unless it names LOG@START:STOP)")
     p.add_argument("--stop", type=finite, metavar="S", help="use each log up to this time [s]")
     add_table_options(p)
+
+
+def confidence(text: str) -> float | None:
+    """argparse type of ``--confidence``: a probability in (0, 1), or 'none'."""
+    if text.strip().lower() == "none":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not 0.0 < value < 1.0:
+        raise argparse.ArgumentTypeError(f"expected a probability in (0, 1) or 'none', got "
+                                         f"{text!r}")
+    return value
+
+
+#: ``calibrate`` options of the paper's Weibull design, refused with a v2 configuration
+PAPER_ONLY = (("condition", "--condition"), ("alarm_rule", "--alarm-rule"))
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -152,6 +175,7 @@ def run_calibrate_logs(args: argparse.Namespace) -> int:
     if args.false_alarm_rate is None:
         raise _user_error("--logs: needs --false-alarm-rate R (false alarms per flight hour)")
     config = _load_config(args.config, "--config")
+    extra = _design_options(args, config)
     tels, names, notes = read_flights(args, args.logs, config, keep_fallback=True)
     for line in notes:
         print(f"log: {line}")
@@ -160,7 +184,7 @@ def run_calibrate_logs(args: argparse.Namespace) -> int:
             warnings.simplefilter("ignore")
             cfg, report = calibrate_config_report(config, tels, args.false_alarm_rate,
                                                   dt=1.0 / args.rate, block_s=args.block,
-                                                  names=names)
+                                                  names=names, **extra)
     except ValueError as exc:
         raise _user_error(str(exc)) from None
     print(report.text())
@@ -168,3 +192,24 @@ def run_calibrate_logs(args: argparse.Namespace) -> int:
     for kind, path in paths.items():
         print(f"wrote {kind}: {path}")
     return 0
+
+
+def _design_options(args: argparse.Namespace, config: Any) -> dict[str, Any]:
+    """The design's own options (v2: ``--confidence``); UserError for an option of the
+    other design."""
+    given = hasattr(args, "confidence")  # default SUPPRESS: absent unless given
+    if config.detection == "v2":
+        for key, flag in PAPER_ONLY:
+            if getattr(args, key, None) is not None:
+                raise _user_error(f"{flag}: applies to the paper's scheme (detection = "
+                                  f"'paper'); {args.config} is a diagnoser v2 configuration, "
+                                  "calibrated per detector by the tail design")
+        if getattr(args, "design", None) not in (None, "tail"):
+            raise _user_error(f"--design {args.design}: {args.config} is a diagnoser v2 "
+                              "configuration, always calibrated by the tail design")
+        return {"threshold_confidence": args.confidence} if given else {}
+    if given:
+        raise _user_error(f"--confidence: applies to a diagnoser v2 configuration "
+                          f"(detection = 'v2'); {args.config} has detection = "
+                          f"{config.detection!r}, whose gamma_i the Weibull law (44) designs")
+    return {}

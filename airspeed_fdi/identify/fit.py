@@ -15,7 +15,10 @@ configuration and said so (a :class:`FitWarning` and a line in the :class:`FitRe
 4. with the diagnoser run over the flights with the alarm off: the pitot noise variance
    ekf_r = the variance of the EKF innovation R1 (17) (the paper's R = 0.25 m^2/s^2 is what
    R1 shows in moderate turbulence), and the AR prewhitening coefficients of every residual
-   (the ``r<i>_ar<j>`` fields, Fig. 8) by least squares (:func:`airspeed_fdi.whitening.fit_ar`).
+   (the ``r<i>_ar<j>`` fields, Fig. 8) by least squares (:func:`airspeed_fdi.whitening.fit_ar`);
+5. for a diagnoser v2 base (``detection = "v2"``), on the same pass: the H0 scales
+   ``r<i>_sigma``, the gust reference ``v2_gust_p_ref`` and the clog ratio ``clog_ratio``
+   (:func:`airspeed_fdi.identify.v2noise.fit_v2_noise`).
 
 Thresholds are not touched: :func:`airspeed_fdi.identify.calibrate_config` sets them.
 """
@@ -72,6 +75,8 @@ class FitReport:
     nprop_maps: dict[str, dict[str, Any]]  #: flight -> throttle map (flights without rpm)
     warnings: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    #: v2 base: field -> {"value", "samples", "hours", "from"} of the v2 noise fit
+    v2_noise: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         b = self.balance
@@ -83,7 +88,8 @@ class FitReport:
                     "n_samples": b.n_samples, "j_range": b.j_range,
                     "inflation": b.inflation},
                 "ekf_r": self.ekf_r, "ar": self.ar, "residual_std": self.residual_std,
-                "nprop_maps": self.nprop_maps, "warnings": self.warnings, "notes": self.notes,
+                "nprop_maps": self.nprop_maps, "v2_noise": self.v2_noise,
+                "warnings": self.warnings, "notes": self.notes,
                 "config": self.config.to_dict()}
 
     def text(self) -> str:
@@ -110,6 +116,12 @@ class FitReport:
                          f"std {self.residual_std.get(r, float('nan')):.3g} m/s, lag-1 "
                          f"correlation after whitening "
                          f"{self.residual_std.get(f'{r}_whitened_lag1', float('nan')):.2f}")
+        if self.v2_noise:
+            lines.append("diagnoser v2 noise (fit_v2_noise):")
+            for k, b in self.v2_noise.items():
+                unit = "" if k == "clog_ratio" else " m/s"
+                lines.append(f"  {k} = {b['value']:.4g}{unit} ({b['from']}; {b['samples']} "
+                             f"samples, {b['hours']:.2f} h)")
         for name, m in self.nprop_maps.items():
             lines.append(f"n_prop of {name} from throttle: {m['model']}")
         lines += [f"note: {n}" for n in self.notes]
@@ -253,7 +265,10 @@ def fit_config_report(telemetries: Sequence[Mapping[str, Any]],
             notes.append(f"observer_gain raised from {cfg.observer_gain:g} to the stability "
                          f"bound (64) x 1.2 = {1.2 * bound:.3g} 1/s")
             cfg = cfg.replace(observer_gain=float(1.2 * bound))
-    cfg, ekf_r, ar, rstd = _fit_noise(cfg, flights, known_cfg, warn, notes, fit_ar)
+    cfg, ekf_r, ar, rstd, passes = _fit_noise(cfg, flights, known_cfg, warn, notes, fit_ar)
+    v2_noise: dict[str, dict[str, Any]] = {}
+    if cfg.detection == "v2" and passes is not None:
+        cfg, v2_noise = _fit_v2(cfg, flights, *passes, known_cfg, warn)
     for w in warn:
         warnings.warn(FitWarning(w), stacklevel=3)
     report = FitReport(cfg, [{"name": f.name, "duration_s": f.duration_s,
@@ -261,15 +276,46 @@ def fit_config_report(telemetries: Sequence[Mapping[str, Any]],
                               "n_prop": "throttle map" if f.nprop_map else "logged"}
                              for f in flights],
                        {k: known[k] for k in known}, balance, ekf_r, ar, rstd, maps, warn,
-                       notes)
+                       notes, v2_noise)
     return cfg, report
+
+
+def _fit_v2(cfg: DiagnoserConfig, flights: list[Flight], outs: list[dict[str, np.ndarray]],
+            masks: list[np.ndarray], known_cfg: dict[str, Any], warn: list[str]
+            ) -> tuple[DiagnoserConfig, dict[str, dict[str, Any]]]:
+    """The v2 noise parameters on the settled samples of the noise pass (with a GPS fix:
+    the clog ratio compares the pitot with the GPS ground speed)."""
+    from airspeed_fdi.identify.v2noise import contiguous_runs, fit_v2_noise
+
+    segments = []
+    for f, o, m in zip(flights, outs, masks, strict=True):
+        tel = f.telemetry
+        ok = m & np.isfinite(tel["v_pitot"]) & np.isfinite(tel["v_gps"])
+        if "gps_valid" in tel:
+            ok &= np.asarray(tel["gps_valid"], float) > 0.5
+        for r in ("r1", "r2", "r3"):
+            ok &= np.isfinite(np.asarray(o[r], float))
+        for run in contiguous_runs(ok):
+            segments.append({**{r: np.asarray(o[r], float)[run] for r in ("r1", "r2", "r3")},
+                             "v_pitot": tel["v_pitot"][run], "v_gps": tel["v_gps"][run]})
+    ar = {r: [getattr(cfg, f"{r}_ar1"), getattr(cfg, f"{r}_ar2")] for r in ("r1", "r2", "r3")}
+    try:
+        fit = fit_v2_noise(segments, flights[0].dt, cfg.clog_block_s, ar)
+    except ValueError as exc:
+        warn.append(f"{exc}: the v2 noise parameters (r<i>_sigma, v2_gust_p_ref, "
+                    "clog_ratio) kept from the base configuration")
+        return cfg, {}
+    report = {k: {"value": v, **fit.basis[k]} for k, v in fit.values.items()
+              if k not in known_cfg}
+    return cfg.replace(**{k: b["value"] for k, b in report.items()}), report
 
 
 def _fit_noise(cfg: DiagnoserConfig, flights: list[Flight], known_cfg: dict[str, Any],
                warn: list[str], notes: list[str], fit_ar: Any
                ) -> tuple[DiagnoserConfig, float | None, dict[str, list[float]],
-                          dict[str, float]]:
-    """ekf_r and the prewhitening coefficients from diagnoser passes (alarm off)."""
+                          dict[str, float], tuple[list, list] | None]:
+    """ekf_r and the prewhitening coefficients from diagnoser passes (alarm off); also the
+    last pass's (outputs, settled masks), None when too few samples settled."""
     shortest = min(f.duration_s for f in flights)
     settle = cfg.settle_time
     if shortest < cfg.settle_time + 60.0:
@@ -283,7 +329,7 @@ def _fit_noise(cfg: DiagnoserConfig, flights: list[Flight], known_cfg: dict[str,
         if sum(int(m.sum()) for m in masks) < MIN_SETTLED:
             warn.append(f"fewer than {MIN_SETTLED} settled fault-free samples: ekf_r and the "
                         "prewhitening coefficients kept from the base configuration")
-            return cfg, None, {}, {}
+            return cfg, None, {}, {}, None
         if "ekf_r" in known_cfg or not hasattr(cfg, "ekf_r") or "r1" not in outs[0]:
             break  # known, or a design without the EKF's R1
         r1 = np.concatenate([o["r1"][m] for o, m in zip(outs, masks, strict=True)])
@@ -321,7 +367,7 @@ def _fit_noise(cfg: DiagnoserConfig, flights: list[Flight], known_cfg: dict[str,
         rstd[f"{r}_whitened_lag1"] = float(np.dot(e[1:], e[:-1]) / np.dot(e, e))
         changes.update({k: v for k, v in zip(fields, ar[r], strict=True)
                         if k not in known_cfg})
-    return cfg.replace(**changes), ekf_r, ar, rstd
+    return cfg.replace(**changes), ekf_r, ar, rstd, (outs, masks)
 
 
 def fit_config(telemetries: Sequence[Mapping[str, Any]], base: DiagnoserConfig | None = None,

@@ -40,8 +40,11 @@ def field_bounds(config: Any, name: str) -> tuple[float, float]:
 
 
 def free_running(config: Any) -> Any:
-    """``config`` with every threshold at NEVER: the statistics of a detector never stopped."""
-    return config.replace(**{g: NEVER for g in gamma_fields(config)})
+    """``config`` with every threshold at NEVER: the statistics of a detector never stopped
+    (v2: the clog channel's ``gamma_clog`` too, so that no alarm rolls back or holds an
+    estimator)."""
+    extra = {"gamma_clog": NEVER} if hasattr(config, "gamma_clog") else {}
+    return config.replace(**{g: NEVER for g in gamma_fields(config)}, **extra)
 
 
 def run_free(config: Any, flights: Sequence[Any]) -> list[dict[str, np.ndarray]]:
