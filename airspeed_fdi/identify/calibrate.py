@@ -222,7 +222,7 @@ def _calibrate_tail(config: DiagnoserConfig, flights: list[Any], rate: float, bl
     changes, rows, design, blocks, hours = calibrate_v2(config, flights, rate, block_s,
                                                         threshold_confidence, warn)
     for w in warn:
-        warnings.warn(CalibrationWarning(w), stacklevel=4)
+        warnings.warn(CalibrationWarning(w), stacklevel=3)
     new = config.replace(**changes)
     report = CalibrationReport(
         new, rate, float(sum(hours)), ZERO_EVENT_FACTOR / rate, block_s,

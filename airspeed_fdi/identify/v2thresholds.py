@@ -19,7 +19,8 @@ flights (:func:`airspeed_fdi.campaign.calibrate.analyse_tail`), on the user's ow
    bound on the level;
 4. ``hold_fraction`` is the 99 % quantile of the channels' block maxima over their
    thresholds (a hold starts in at most 1 % of fault-free minutes), at least 0.5
-   (:func:`airspeed_fdi.campaign.calibrate.hold_design`).
+   (:func:`airspeed_fdi.campaign.calibrate.hold_design`) and at most 1 (the field's bound;
+   reached only at rates whose thresholds lie inside the fault-free blocks).
 """
 
 from __future__ import annotations
@@ -97,6 +98,10 @@ def calibrate_v2(config: Any, flights: Sequence[Any], rate: float, block_s: floa
                          "or shorter blocks (block_s)")
     per_flight = [maxima[k] for k in used]
     n_blocks = sum(m.shape[1] for m in per_flight)
+    # GPD needs MIN_EXCESSES blocks above the 90 % quantile; below that the Gumbel law of
+    # all blocks ("auto" would pick it too, but needs two blocks above the quantile to score
+    # its fit)
+    model = "auto" if n_blocks >= MIN_GPD_BLOCKS else "gumbel"
     confidence = threshold_confidence
     if confidence is not None and len(used) < 2:
         warn.append(f"threshold_confidence {confidence:g}: needs a bootstrap over >= 2 "
@@ -104,17 +109,25 @@ def calibrate_v2(config: Any, flights: Sequence[Any], rate: float, block_s: floa
                     "tail fit")
         confidence = None
     try:
-        rate_d, p, fits = detector_tails(names, per_flight, rate, block_s,
-                                         quantile=TAIL_QUANTILE, bootstrap=BOOTSTRAP,
-                                         confidence=confidence)
-    except ValueError as exc:
-        if confidence is None or "threshold confidence" not in str(exc):
+        try:
+            rate_d, p, fits = detector_tails(names, per_flight, rate, block_s, model=model,
+                                             quantile=TAIL_QUANTILE, bootstrap=BOOTSTRAP,
+                                             confidence=confidence)
+        except ValueError as exc:
+            if confidence is None or "threshold confidence" not in str(exc):
+                raise
+            warn.append(f"threshold_confidence {confidence:g}: {exc}; each threshold is the "
+                        "point estimate of its tail fit")
+            confidence = None
+            rate_d, p, fits = detector_tails(names, per_flight, rate, block_s, model=model,
+                                             quantile=TAIL_QUANTILE, bootstrap=BOOTSTRAP)
+    except ValueError as exc:  # "<detector>: ..." -> the threshold field first
+        name, _, why = str(exc).partition(": ")
+        if name not in names:
             raise
-        warn.append(f"threshold_confidence {confidence:g}: {exc}; each threshold is the "
-                    "point estimate of its tail fit")
-        confidence = None
-        rate_d, p, fits = detector_tails(names, per_flight, rate, block_s,
-                                         quantile=TAIL_QUANTILE, bootstrap=BOOTSTRAP)
+        raise ValueError(f"{threshold_field(*name.split('.'))} ({name}): {why} in "
+                         f"{n_blocks} {block_s:g}-s blocks of {len(used)} flight(s); give "
+                         "longer fault-free flights") from None
     if n_blocks < MIN_BLOCKS:
         warn.append(f"only {n_blocks} {block_s:g}-s block maxima per detector: the tail fit "
                     "rests on too few blocks, the thresholds are a guess (see their "
@@ -150,7 +163,13 @@ def calibrate_v2(config: Any, flights: Sequence[Any], rate: float, block_s: floa
             "blocks_above": int(sum(int(np.sum(b >= th)) for b in blocks))})
     hold = hold_design(names, [{"maxima": m} for m in per_flight],
                        [changes[r["field"]] for r in rows], HOLD_BLOCKS)
-    changes["hold_fraction"] = round(hold["hold_fraction"], 4)
+    level = round(hold["hold_fraction"], 4)
+    if level > 1.0:  # a rate so high that the thresholds lie inside the fault-free blocks
+        warn.append(f"hold_fraction: the {100 * (1 - HOLD_BLOCKS):.0f} % quantile of the "
+                    f"channels' block maxima over their thresholds is {level:g}, above the "
+                    "thresholds: capped at 1 (no hold below the thresholds)")
+        level = 1.0
+    changes["hold_fraction"] = level
     design = {"detectors_n": len(names), "per_detector_per_hour": rate_d, "p_block": p,
               "threshold_confidence": confidence, "hold": hold}
     return changes, rows, design, blocks_by_name, hours
