@@ -1,7 +1,8 @@
 """The identification checked on the simulator: a known airframe, fitted vs true parameters.
 
 Fault-free flights of an aircraft model (``models/<name>.toml``, e.g. the Kestrel trainer)
-are fitted (:func:`fit_config`) and calibrated (:func:`calibrate_config`); the same is done
+are fitted (:func:`fit_config`) and calibrated (:func:`calibrate_config`) from a base design
+(the paper's scheme or diagnoser v2: each gets what it needs); the same is done
 with the model's *true* parameters given as known (so only the noise model is fitted).  Both
 configurations then diagnose held-out flights (other seeds), fault free and with pitot steps
 added to the logged airspeed ((45), the paper's Section VIII-C method): false alarms,
@@ -125,14 +126,32 @@ def force_slopes(config: DiagnoserConfig, n: float, u: float, rho: float) -> tup
     return float(dfdu), float(dfdn)
 
 
+def thresholds(config: DiagnoserConfig) -> dict[str, float]:
+    """The thresholds a calibration set, by name: ``gamma1..3`` (detection "paper"), or
+    each v2 detector's threshold [nats] keyed ``"<channel>.<detector>"`` and
+    ``hold_fraction`` (detection "v2")."""
+    from airspeed_fdi.v2_channels import threshold_field, v2_detector_names
+
+    if config.detection == "v2":
+        out = {n: float(getattr(config, threshold_field(*n.split("."))))
+               for n in v2_detector_names(config)}
+        return {**out, "hold_fraction": float(config.hold_fraction)}
+    return {g: float(getattr(config, g)) for g in ("gamma1", "gamma2", "gamma3")}
+
+
 def compare(scenario_path: str | Path, train_seeds: Sequence[int],
             test_seeds: Sequence[int], duration_s: float, rate_per_hour: float,
             steps_m_s: Sequence[float], onsets_s: Sequence[float], settle_time: float,
             base: DiagnoserConfig | None = None,
-            others: dict[str, dict[str, float]] | None = None) -> dict[str, Any]:
+            others: dict[str, dict[str, float]] | None = None,
+            flights: tuple[list[dict[str, np.ndarray]], list[dict[str, np.ndarray]]]
+            | None = None) -> dict[str, Any]:
     """Fit + calibrate on ``train_seeds``, evaluate on ``test_seeds``: fitted vs true.
 
-    ``others``: more cases, name -> known values (e.g. another aircraft's parameters).
+    ``base``: the design whose other fields are kept (the paper's scheme or diagnoser v2:
+    fit and calibration set what that design needs); ``others``: more cases, name -> known
+    values (e.g. another aircraft's parameters); ``flights``: the (training, held-out)
+    telemetries already flown with those seeds and duration (else flown here).
     """
     import warnings
 
@@ -140,8 +159,10 @@ def compare(scenario_path: str | Path, train_seeds: Sequence[int],
     from airspeed_fdi.plant.scenario import load_scenario
 
     truth = true_parameters(load_scenario(scenario_path))
-    train = fly(scenario_path, train_seeds, duration_s)
-    test = fly(scenario_path, test_seeds, duration_s)
+    if flights is None:
+        flights = (fly(scenario_path, train_seeds, duration_s),
+                   fly(scenario_path, test_seeds, duration_s))
+    train, test = flights
     sheet = {k: truth[k] for k in ("mass", "wing_area", "prop_diameter")}
     out: dict[str, Any] = {"truth": truth}
     with warnings.catch_warnings():

@@ -161,6 +161,13 @@ def calibrate_v2(config: Any, flights: Sequence[Any], rate: float, block_s: floa
             "b_w": math.nan, "k_w": math.nan,
             "point": float(fit.point),
             "blocks_above": int(sum(int(np.sum(b >= th)) for b in blocks))})
+    crossed = [r for r in rows if r["crossings"]]
+    if crossed and rate_d * block_s / 3600.0 < 0.01:
+        warn.append("calibration flights crossed " + ", ".join(
+            f"{r['field']} ({r['crossings']} flight(s))" for r in crossed)
+            + ": the tail fit of the block maxima under-estimates these statistics' tails "
+            "(the whole settled flight counts here, the blocks only whole blocks); expect "
+            "more false alarms than designed: give more fault-free flights")
     hold = hold_design(names, [{"maxima": m} for m in per_flight],
                        [changes[r["field"]] for r in rows], HOLD_BLOCKS)
     level = round(hold["hold_fraction"], 4)
