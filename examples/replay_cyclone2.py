@@ -53,12 +53,16 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--log", type=Path, default=TRACE, help="the Cyclone2 telemetry CSV")
     ap.add_argument("--out", type=Path, default=ROOT / "out/cyclone2")
+    ap.add_argument("--base", type=Path, default=None,
+                    help="the design fitted (default: the library's, the paper's scheme); "
+                    "models/diagnoser_banshee.toml: the shipped diagnoser v2")
     ap.add_argument("--figures", type=Path, default=None,
                     help="also draw three cases (72 dpi) into this folder, e.g. docs/logs")
     args = ap.parse_args(argv)
     out = args.out
     aircraft, cal = out / "cyclone2.toml", out / "calibration"
-    run(["fit", f"{args.log}@{FIT_WINDOW}", "--out", str(aircraft), "--known", *KNOWN])
+    base = [] if args.base is None else ["--base", str(args.base)]
+    run(["fit", f"{args.log}@{FIT_WINDOW}", "--out", str(aircraft), *base, "--known", *KNOWN])
     run(["calibrate", "--logs", f"{args.log}@:{STOP_S:g}", "--config", str(aircraft),
          "--false-alarm-rate", str(RATE), "--block", "10", "--out", str(cal)])
     rows = ["| case | alarm after onset [s] | isolated as | alarms before onset |",

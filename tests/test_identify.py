@@ -408,20 +408,29 @@ def test_v2_calibration_crossings_match_the_design(fitted_v2, v2_calibration_fli
                                            threshold_confidence=None)
     assert rep.design == "tail" and rep.tail["p_block"] == pytest.approx(0.1)
     assert [t.field for t in rep.thresholds] == V2_THRESHOLDS
-    blocks = sum(t.blocks for t in rep.thresholds)
-    above = sum(t.blocks_above for t in rep.thresholds)
-    assert blocks == 11 * 2 * 37  # (400 - 30) s -> 37 blocks of 10 s per flight
-    assert 0.06 < above / blocks < 0.14  # binomial sd 0.011 around 0.1
-    for t in rep.thresholds:
+    fitted = [t for t in rep.thresholds if not t.model.endswith("+floor")]
+    assert len(fitted) >= 9
+    blocks = sum(t.blocks for t in fitted)
+    above = sum(t.blocks_above for t in fitted)
+    assert blocks == len(fitted) * 2 * 37  # (400 - 30) s -> 37 blocks of 10 s per flight
+    assert 0.06 < above / blocks < 0.14  # binomial sd 0.012 around 0.1
+    for t in fitted:
         assert getattr(cfg, t.field) == t.gamma == t.point > 0
         assert 0 <= t.blocks_above <= 0.25 * t.blocks
+    # a level its own blocks refute (the clog statistic's Gumbel misfit: crossed by far
+    # more than 10 % of them) is raised to 1.25 x the largest statistic, and said so
+    for t in rep.thresholds:
+        if t not in fitted:
+            assert t.gamma >= 1.25 * t.max_stat  # the largest whole block (floor: any)
+            assert t.gamma > t.point and t.blocks_above == 0
+            assert any(f"{t.field} (fitted" in w and "refuted" in w for w in rep.warnings)
     stats = [detector_statistics(calibration_config(base), tel, 0.1)
              for tel in v2_calibration_flights]
     t_ = v2_calibration_flights[0]["time"]
     maxima = [statistic_block_maxima(st, t_ >= 30.0, None, 100)[0] for st in stats]
     for i, t in enumerate(rep.thresholds):
-        fit = fit_tail([m[i] for m in maxima], 0.1, "auto", 0.9, 200, seed=i)
-        assert t.gamma == pytest.approx(fit.threshold, rel=1e-12), t.field
+        fit = fit_tail([m[i] for m in maxima], 0.1, "gumbel", 0.9, 200, seed=i)
+        assert t.point == pytest.approx(fit.threshold, rel=1e-12), t.field
     assert cfg.hold_fraction == 1.0  # thresholds inside the data: no hold below them
     assert any("hold_fraction: the 99 % quantile" in w for w in rep.warnings)
     untouched = dict.fromkeys(V2_THRESHOLDS + ["hold_fraction"], 1.0)

@@ -12,12 +12,17 @@ flights (:func:`airspeed_fdi.campaign.calibrate.analyse_tail`), on the user's ow
 3. the stated rate is split over the n detectors (``false_alarms_per_hour / n`` each) and
    each detector's threshold ``threshold_<channel>_<detector>`` is the level its block
    maxima, pooled over the flights, exceed with that per-block probability: a GPD above
-   their 90 % quantile or a Gumbel law of all of them, whichever fits better
+   their 90 % quantile or a Gumbel law of all of them, whichever fits better (the Gumbel
+   law alone below 100 blocks)
    (:func:`airspeed_fdi.campaign.calibrate.detector_tails`, :mod:`~airspeed_fdi.campaign.
    tailfit`); with ``threshold_confidence`` (0.95, as the shipped Banshee file) the
    threshold is that quantile of the bootstrap over whole flights, an upper confidence
    bound on the level;
-4. ``hold_fraction`` is the 99 % quantile of the channels' block maxima over their
+4. a fitted level that the calibration flights themselves refute (crossed by more of their
+   blocks, the last partial one included, than its p allows: binomial probability below
+   5 %; a heavier tail than few blocks show, e.g. the turns of a circuit) is raised to
+   1.25 x the largest settled statistic, and said so;
+5. ``hold_fraction`` is the 99 % quantile of the channels' block maxima over their
    thresholds (a hold starts in at most 1 % of fault-free minutes), at least 0.5
    (:func:`airspeed_fdi.campaign.calibrate.hold_design`) and at most 1 (the field's bound;
    reached only at rates whose thresholds lie inside the fault-free blocks).
@@ -38,6 +43,12 @@ MIN_BLOCKS = 10  #: fewer: the tail is a guess
 THRESHOLD_CONFIDENCE = 0.95  #: the bootstrap quantile taken as threshold (models/campaigns/v2.toml)
 HOLD_BLOCKS = 0.01  #: share of fault-free minutes in which a hold may start
 TAIL_QUANTILE = 0.9
+#: a fitted level is refuted when its crossings on the calibration blocks have a binomial
+#: probability below this under the design's per-block p
+REFUTED_P = 0.05
+#: a refuted level is raised to this times the largest settled statistic (the margin of
+#: examples/calibrate_v2.py's provisional thresholds)
+FLOOR_MARGIN = 1.25
 BOOTSTRAP = 200
 
 
@@ -141,6 +152,8 @@ def calibrate_v2(config: Any, flights: Sequence[Any], rate: float, block_s: floa
     rows: list[dict[str, Any]] = []
     blocks_by_name: dict[str, list[np.ndarray]] = {}
     settled_used = [settled[k] for k in used]
+    block = [int(round(block_s / flights[k].dt)) for k in used]
+    floored = []
     for i, (name, fit) in enumerate(zip(names, fits, strict=True)):
         field = threshold_field(*name.split("."))
         if not hasattr(config, field):
@@ -149,6 +162,16 @@ def calibrate_v2(config: Any, flights: Sequence[Any], rate: float, block_s: floa
         if not (math.isfinite(th) and th > 0.0):
             raise ValueError(f"{field}: the tail fit of {name} gave {th!r}; the block maxima "
                              "do not vary enough (give longer fault-free flights)")
+        # every block of the settled samples, the last (partial) one too
+        every = np.concatenate([np.maximum.reduceat(x[i], np.arange(0, x.shape[1], b))
+                                for x, b in zip(settled_used, block, strict=True)
+                                if x.shape[1]])
+        largest = float(every.max())
+        hits = int(np.sum(every >= th))
+        if hits and refuted(hits, every.size, p):
+            floored.append(f"{field} (fitted {th:.3g}, {hits} of {every.size} blocks at or "
+                           f"above it -> {FLOOR_MARGIN:g} x {largest:.3g})")
+            th = max(th, FLOOR_MARGIN * largest)
         changes[field] = th
         blocks = [m[i] for m in per_flight]
         blocks_by_name[name] = blocks
@@ -157,17 +180,16 @@ def calibrate_v2(config: Any, flights: Sequence[Any], rate: float, block_s: floa
             "gamma_lo": float(fit.ci95[0]), "gamma_hi": float(fit.ci95[1]),
             "flights": len(used), "blocks": int(fit.n_blocks),
             "crossings": sum(int(np.any(x[i] >= th)) for x in settled_used),
-            "max_stat": float(fit.empirical_max), "model": fit.model,
-            "b_w": math.nan, "k_w": math.nan,
-            "point": float(fit.point),
+            "max_stat": float(fit.empirical_max),
+            "model": fit.model if th == fit.threshold else f"{fit.model}+floor",
+            "b_w": math.nan, "k_w": math.nan, "point": float(fit.point),
             "blocks_above": int(sum(int(np.sum(b >= th)) for b in blocks))})
-    crossed = [r for r in rows if r["crossings"]]
-    if crossed and rate_d * block_s / 3600.0 < 0.01:
-        warn.append("calibration flights crossed " + ", ".join(
-            f"{r['field']} ({r['crossings']} flight(s))" for r in crossed)
-            + ": the tail fit of the block maxima under-estimates these statistics' tails "
-            "(the whole settled flight counts here, the blocks only whole blocks); expect "
-            "more false alarms than designed: give more fault-free flights")
+    if floored:
+        warn.append("the tail fit is refuted by the calibration flights for "
+                    + "; ".join(floored) + f" (a fitted level crossed more often than its "
+                    f"p = {p:.2g} per block allows, binomial P < {REFUTED_P:g}): raised to "
+                    f"{FLOOR_MARGIN:g} x the largest settled statistic; the tail is heavier "
+                    "than the blocks show: give more fault-free flights")
     hold = hold_design(names, [{"maxima": m} for m in per_flight],
                        [changes[r["field"]] for r in rows], HOLD_BLOCKS)
     level = round(hold["hold_fraction"], 4)
@@ -181,3 +203,10 @@ def calibrate_v2(config: Any, flights: Sequence[Any], rate: float, block_s: floa
               "threshold_confidence": confidence, "hold": hold}
     return changes, rows, design, blocks_by_name, hours
 
+
+def refuted(hits: int, blocks: int, p: float) -> bool:
+    """True when ``hits`` or more of ``blocks`` blocks at or above a level exceeded with
+    per-block probability ``p`` have a binomial probability below :data:`REFUTED_P`."""
+    from scipy.stats import binom
+
+    return bool(binom.sf(hits - 1, blocks, p) < REFUTED_P)
