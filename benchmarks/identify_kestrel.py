@@ -88,6 +88,8 @@ def main() -> None:
         print(f"| {name} | " + " | ".join(f"{th[k]:.3g}" for k in names) + " |")
     th = thresholds(base)
     print("| base file (Banshee) | " + " | ".join(f"{th[k]:.3g}" for k in names) + " |")
+    runs = r["fitted"]["detection"]["steps"][steps[0]]["runs"]
+    print(f"\n{runs} runs per step size (flights x onsets that the flight outlasts by 30 s)")
     head = " | ".join(f"{a:+g} m/s P_D / median delay" for a in steps)
     print(f"\n| config | FA on held-out (h) | {head} |")
     print("|---" * (2 + len(steps)) + "|")

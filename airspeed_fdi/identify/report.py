@@ -112,8 +112,10 @@ def write_calibration(report: Any, out: Path, source: Any = None) -> dict[str, P
                 "flights | largest block | flights / blocks crossing |",
                 "|---|---|---|---|---|---|---|---|"]
         for t in report.thresholds:
+            box = (f"{t.gamma_lo:.3g} .. {t.gamma_hi:.3g}" if math.isfinite(t.gamma_lo)
+                   else "- (one flight)")
             rows.append(f"| {t.field} | {t.gamma:.4g} | {t.model}, {t.point:.4g} | "
-                        f"{t.gamma_lo:.3g} .. {t.gamma_hi:.3g} | {t.blocks} | {t.flights} | "
+                        f"{box} | {t.blocks} | {t.flights} | "
                         f"{t.max_stat:.3g} | {t.crossings} / {t.blocks_above} |")
         rows.append(f"| hold_fraction | {report.config.hold_fraction:.4g} | | | | | | |")
     else:

@@ -62,9 +62,11 @@ def detection(config: DiagnoserConfig, flights: Sequence[dict[str, np.ndarray]],
               horizon_s: float = 30.0) -> dict[str, Any]:
     """False alarms on the held-out flights and detection of pitot steps added to them.
 
-    Each (flight, step, onset) is a run of the flight with the step from the onset; a step is
-    detected when an alarm is raised within ``horizon_s`` after it.  Returns false alarms,
-    fault-free hours, per-step P_D and delays [s], and the share isolated as pitot.
+    Each (flight, step, onset) is a run of the flight with the step from the onset (if the
+    flight lasts until ``horizon_s`` after it: a simulated flight can end early in a loss of
+    control); a step is detected when an alarm is raised within ``horizon_s`` after it.
+    Returns false alarms, fault-free hours, per-step runs, P_D and delays [s], and the share
+    isolated as pitot.
     """
     from airspeed_fdi.diagnoser import Diagnoser
     from airspeed_fdi.logs.replay import summarize
@@ -82,6 +84,8 @@ def detection(config: DiagnoserConfig, flights: Sequence[dict[str, np.ndarray]],
         for tel in flights:
             t = tel["time"]
             for onset in onsets_s:
+                if t[-1] < onset + horizon_s:  # the flight ended (lost) before: no run
+                    continue
                 faulty = dict(tel)
                 faulty["v_pitot"] = tel["v_pitot"] + np.where(t >= onset, a, 0.0)  # (45)
                 keep = t < onset + horizon_s
@@ -93,7 +97,7 @@ def detection(config: DiagnoserConfig, flights: Sequence[dict[str, np.ndarray]],
                 if new.size:
                     delays.append(float(tk[new[0]] - onset))
                     pitot += int(out["fault_code"][new[0]] == 1)
-        per_step[float(a)] = {"p_d": len(delays) / runs, "runs": runs,
+        per_step[float(a)] = {"p_d": len(delays) / max(runs, 1), "runs": runs,
                               "median_delay_s": float(np.median(delays)) if delays else None,
                               "delays_s": delays, "pitot_share": pitot / max(len(delays), 1)}
     return {"false_alarms": fa, "hours": hours, "steps": per_step}
