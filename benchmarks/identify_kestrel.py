@@ -4,8 +4,8 @@
     .venv/bin/python benchmarks/identify_kestrel.py --base models/presets/paper_banshee.toml
 
 The long version of tests/test_identify_sim.py (airspeed_fdi.identify.simcheck): fault-free
-flights of models/kestrel.toml are fitted (data sheet: mass, wing area, propeller diameter and
-pitch) and calibrated for ``--rate`` false alarms per hour, from ``--base``: the shipped design
+flights of models/kestrel.toml are fitted (data sheet: mass, wing area, propeller diameter)
+and calibrated for ``--rate`` false alarms per hour, from ``--base``: the shipped design
 models/diagnoser_banshee.toml (diagnoser v2: fit sets its noise model, calibrate its 11
 detector thresholds and hold level) or the paper's scheme calibrated for the Banshee
 models/presets/paper_banshee.toml (gamma_1..3).  Three configurations are then run on
