@@ -61,8 +61,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "fit", help="fit a diagnoser configuration for your aircraft from fault-free logs",
         description="Identify the aircraft's thrust map, drag, throttle map, pitot noise and "
-                    "residual prewhitening from fault-free flight logs (any format replay "
-                    "reads) and write its [diagnoser] TOML plus a fit report.",
+                    "residual prewhitening (and, for a diagnoser v2 base, the detectors' "
+                    "scales, gust reference and clog ratio) from fault-free flight logs (any "
+                    "format replay reads) and write its [diagnoser] TOML plus a fit report.",
         epilog="logs: LOG or LOG@START:STOP (seconds). Then: airspeed-fdi calibrate --logs "
                "... --config OUT --false-alarm-rate R --out DIR (docs/your-aircraft.md)")
     p.add_argument("logs", nargs="+", metavar="LOG", help="fault-free flight log(s)")
@@ -75,7 +76,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="data-sheet values: any DiagnoserConfig field (mass=2.9 "
                    "wing_area=0.55 prop_diameter=0.28 ...) or prop_pitch=METRES")
     p.add_argument("--base", type=Path, metavar="TOML",
-                   help="configuration whose other fields are kept (default: library's)")
+                   help="configuration whose other fields are kept and whose design is "
+                   "fitted: models/diagnoser_banshee.toml (the shipped diagnoser v2) or "
+                   "models/presets/paper_banshee.toml (default: the library's, the paper's "
+                   "scheme)")
     add_log_options(p)
     p.add_argument("--no-plot", action="store_true", help="do not draw the fit figure")
     p.set_defaults(func=run_fit)
