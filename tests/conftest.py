@@ -82,3 +82,19 @@ def passthrough_fmu(fmu_dir: Path) -> Path:
 @pytest.fixture(scope="session")
 def system_ssp(fmu_dir: Path) -> Path:
     return fmu_dir / "AirspeedFDI.ssp"
+
+
+def gps_fault_episode() -> dict:
+    """A light fault-free flight (20 min, seed 4242) whose GPS ground speed reads 5 m/s high
+    from 300 to 500 s: a GPS velocity fault that comes and goes (the return-to-normal tests
+    of the library and of the C core)."""
+    import numpy as np
+
+    from airspeed_fdi.plant import load_scenario, simulate_flight
+
+    sc = load_scenario(ROOT / "models" / "scenarios" / "fault_free_light.toml")
+    tel = dict(simulate_flight(sc.with_overrides({"flight.seed": 4242,
+                                                  "flight.duration_s": 1200.0})).telemetry)
+    t = tel["time"]
+    tel["v_gps"] = tel["v_gps"] + np.where((t >= 300.0) & (t < 500.0), 5.0, 0.0)
+    return tel

@@ -170,6 +170,18 @@ def test_jump_threshold_retuned_mid_flight(core: nc.NativeCore, flight: str, fie
     assert not np.array_equal(want[g], untuned[g][k:])
 
 
+@pytest.mark.parametrize("turn", [3.141592653589793, 0.0])
+def test_gps_fault_return_waits_for_half_a_turn_as_the_library(core: nc.NativeCore,
+                                                                turn: float) -> None:
+    """v2_gps_return_turn_rad: the shipped thresholds, a GPS bias that comes and goes."""
+    from conftest import gps_fault_episode
+
+    config = DiagnoserConfig.from_toml(ROOT / "models" / "diagnoser_banshee.toml").replace(
+        v2_gps_return_turn_rad=turn)
+    want = compare(core, config, gps_fault_episode(), f"gps return {turn}")
+    assert want["normal_restored"].any() and want["alarm"].any()
+
+
 @pytest.mark.parametrize("field, value", [
     ("v2_jump_persist_s", 6.5), ("v2_jump_persist_s", 0.04), ("v2_jump_reference_s", 6.46),
     ("v2_jump_reference_s", 0.0), ("threshold_r2_jump", -1.0),
