@@ -15,9 +15,13 @@ Every detector follows one contract, so that a residual channel can hold any of 
 Modules: :mod:`.step_glr` (additive step, unknown size and onset, through AR whitening),
 :mod:`.ramp_glr` (additive ramp), :mod:`.persistent_jump` (a step's onset that
 neither a gust nor a noise spike makes), :mod:`.variance_drop` (a clogging pitot stops seeing the
-gusts), :mod:`.gust_intensity` (on-line gust intensity, a floating-threshold factor).
+gusts), :mod:`.gust_intensity` (on-line gust intensity, a floating-threshold factor),
+:mod:`.adaptation_drift` (an estimator's adapted parameter against its frozen past: the slow
+faults the estimators absorb; fed a parameter, not a residual, so it is not in
+:data:`DETECTORS`, the residual channels' registry).
 """
 
+from airspeed_fdi.detectors.adaptation_drift import AdaptationDrift, AdaptationDriftParams
 from airspeed_fdi.detectors.gust_intensity import GustIntensity, GustIntensityParams
 from airspeed_fdi.detectors.matched_glr import (
     MatchedGLR,
@@ -35,7 +39,8 @@ DETECTORS = {cls.name: cls for cls in (StepGLR, RampGLR, VarianceDrop, GustInten
                                        PersistentJump)}
 
 __all__ = [
-    "DETECTORS", "GustIntensity", "GustIntensityParams", "MatchedGLR", "MatchedGLRParams",
+    "AdaptationDrift", "AdaptationDriftParams", "DETECTORS", "GustIntensity",
+    "GustIntensityParams", "MatchedGLR", "MatchedGLRParams",
     "PersistentJump", "PersistentJumpParams", "RampGLR", "StepGLR", "VarianceDrop",
     "VarianceDropParams", "kalman_innovation_signature", "ramp_signature", "step_signature",
     "whiten_signature",
