@@ -265,6 +265,8 @@ def pack(d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     if v2 is not None:
         if order != 2:
             raise Incompatible("v2 needs AR(2) whitening")
+        if v2.drift is not None:
+            raise Incompatible("v2: the kernel has no adaptation drift (v2_drift_horizon_s)")
         lay = v2_layout(lay, tuple(det.params.window for det, _ in _matched(v2)),
                         v2.clog.params.window, v2.history.shape[0],
                         tuple(j.window.size for j in _jumps(v2)))

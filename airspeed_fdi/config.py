@@ -205,6 +205,23 @@ class DiagnoserConfig:
     threshold_r3_gps_jump: float = param(
         1000.0, "1", "R3 channel: persistent-jump threshold of the GPS ground speed (nats, "
         "scale r3_sigma)", 0.0, strict_lo=True)
+    # --- v2 drift of the thrust observer's adaptation (airspeed_fdi.detectors.
+    # adaptation_drift, docs/v2-design.md section 9), last so that the earlier fields keep
+    # their FMU value references; off by default (v2_drift_horizon_s = 0)
+    v2_drift_horizon_s: float = param(
+        0.0, "s", "adaptation drift r2.theta_drift: time between the end of the frozen "
+        "reference span of the observer's Theta_uu and now (0 = no drift detector)", 0.0)
+    v2_drift_reference_s: float = param(
+        60.0, "s", "adaptation drift: length of the frozen reference span of Theta_uu", 0.0,
+        strict_lo=True)
+    v2_drift_average_s: float = param(
+        10.0, "s", "adaptation drift: newest span of Theta_uu averaged as its current value",
+        0.0, strict_lo=True)
+    v2_drift_sigma: float = param(
+        1e-3, "1", "adaptation drift: H0 standard deviation of the difference of the two "
+        "Theta_uu means (fault-free flights)", 0.0, strict_lo=True)
+    threshold_r2_theta_drift: float = param(
+        40.0, "1", "R2 channel: adaptation-drift threshold (nats)", 0.0, strict_lo=True)
 
     def __post_init__(self) -> None:
         # one check for every field from its metadata (type, finite, bounds, choices),

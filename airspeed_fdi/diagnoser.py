@@ -47,6 +47,7 @@ from airspeed_fdi.thrust_observer import ThrustObserver
 from airspeed_fdi.v2_channels import V2_DETECTORS, V2Channels, v2_design, v2_detector_names
 from airspeed_fdi.whitening import ARWhitener
 from airspeed_fdi.wind_ekf import WindEKF
+from airspeed_fdi.wind_ekf import measurement as wind_measurement
 
 HALF_PI = 0.5 * math.pi
 #: pressure altitudes outside this range [m] are not credible for a small UAV
@@ -482,6 +483,8 @@ class Diagnoser:
             slopes.append(slope.update(self._time, x) if live else 0.0)
             r.append(x)
             levels.append(slope.level)
+        if feed:  # the optional adaptation drift follows the observer's Theta_uu
+            v2.feed_adaptation(self._observer.theta_uu)
         if feed and gps_valid:  # the clog channel compares the pitot with the GPS
             v2.feed_clog(v_pitot, v_gps)
         elif feed:
@@ -498,6 +501,11 @@ class Diagnoser:
                          (onsets[0], onsets[1], onsets[2]))
         if d.rollback:  # the wind EKF back to its state before the fault's onset
             ekf.v_w, ekf.psi_w, ekf.a = v2.recall(d.rollback)
+            theta_ref = v2.drift_reference()  # the optional adaptation drift fired: the
+            if theta_ref is not None:  # observer's Theta_uu back to its reference, u_hat to
+                self._observer.theta_uu = theta_ref  # the rolled-back EKF's airspeed (9)
+                if gps_valid:
+                    self._observer.u_hat = wind_measurement(ekf.x, v_gps, psi_gps)
         d1, d2, d3, d_clog = channel_decisions((g[0], g[1], g[2], g_clog), logic.gammas)
         obs = self._observer
         self._last = _record(

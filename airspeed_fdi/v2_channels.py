@@ -20,7 +20,13 @@ docs/v2-design.md section 4.  Per sample, for ``detection = "v2"``:
   ``factor`` = max(1, P / P_ref) >= 1; every statistic is divided by it;
 * **clog channel**: :class:`~airspeed_fdi.detectors.VarianceDrop` of the pitot's block means
   against the GPS ground speed's over the same window (two-sample F form), blocks of
-  ``clog_block_s``, windows ``clog_min_window_s``..``clog_max_window_s``.
+  ``clog_block_s``, windows ``clog_min_window_s``..``clog_max_window_s``;
+* **adaptation drift** (optional, ``v2_drift_horizon_s`` > 0; docs/v2-design.md section 9):
+  :class:`~airspeed_fdi.detectors.AdaptationDrift` of the thrust observer's Theta_uu, which
+  stores the slow faults (pitot ramps, thrust losses) that R1..R3 lose to the estimators, in
+  R2's channel as ``r2.theta_drift`` (its name and threshold after the clog's).  Objects
+  only: the compiled kernel refuses such a state (``_diagnoser_state.Incompatible``) and the
+  diagnoser runs its objects.
 
 A channel's statistic g is the largest of ``stat_d / (factor * threshold_d)`` over its
 detectors (1 = the calibrated threshold), and its fault size that detector's size estimate:
@@ -41,6 +47,8 @@ import numpy as np
 
 from airspeed_fdi.decision import signature_rays
 from airspeed_fdi.detectors import (
+    AdaptationDrift,
+    AdaptationDriftParams,
     GustIntensity,
     GustIntensityParams,
     MatchedGLRParams,
@@ -85,6 +93,9 @@ _KINDS = {"step_huber": STEP, "ramp_huber": RAMP, "step_kf": STEP, "jump": STEP,
 #: of g, moves the true ground speed by ~1 m/s in 0.3 s at most; the EKF would absorb the
 #: error in R1/R3 within ~2.5 s)
 INPUTS = {"jump": "raw", "gps_jump": "gps_speed"}
+#: the optional adaptation drift (``v2_drift_horizon_s`` > 0): (channel, detector); fed the
+#: thrust observer's Theta_uu, its statistic and threshold come after the clog's
+DRIFT = ("r2", "theta_drift")
 
 
 def threshold_field(channel: str, detector: str) -> str:
@@ -92,10 +103,21 @@ def threshold_field(channel: str, detector: str) -> str:
     return f"threshold_{channel}_{detector}"
 
 
+def drift_enabled(config: Any) -> bool:
+    """True when the configuration runs the adaptation drift (``v2_drift_horizon_s`` > 0)."""
+    return config is not None and getattr(config, "v2_drift_horizon_s", 0.0) > 0.0
+
+
 def v2_detector_names(config: Any = None) -> tuple[str, ...]:
     """The v2 detectors as ``"<channel>.<detector>"``, in the order of
-    :func:`airspeed_fdi.detector_statistics` (the same for every v2 configuration)."""
-    return tuple(f"{ch}.{det}" for ch, dets in V2_DETECTORS.items() for det in dets)
+    :func:`airspeed_fdi.detector_statistics`: the same for every v2 configuration, and
+    ``"r2.theta_drift"`` after them when ``config`` runs the adaptation drift."""
+    names = tuple(f"{ch}.{det}" for ch, dets in V2_DETECTORS.items() for det in dets)
+    return names + (f"{DRIFT[0]}.{DRIFT[1]}",) if drift_enabled(config) else names
+
+
+#: index of the clog detector in v2_detector_names (its threshold's place)
+CLOG_INDEX = len(v2_detector_names()) - 1
 
 
 def estimator_gains(config: Any) -> tuple[float, float]:
@@ -155,6 +177,16 @@ def check_v2_config(config: Any) -> None:
     if config.extra_detectors:
         raise ValueError(f"{where}.extra_detectors: detectors beside the paper's GLRTs are "
                          f"not used with detection = 'v2'; leave it empty")
+    if drift_enabled(config):
+        for name in ("v2_drift_horizon_s", "v2_drift_reference_s", "v2_drift_average_s"):
+            if _samples(config, name) < 1:
+                raise ValueError(f"{where}.{name}: must be at least one sample of "
+                                 f"v2_sample_time = {config.v2_sample_time:g} s, got "
+                                 f"{getattr(config, name)!r}")
+        if _samples(config, "v2_drift_average_s") > _samples(config, "v2_drift_horizon_s"):
+            raise ValueError(f"{where}.v2_drift_average_s: must be <= v2_drift_horizon_s "
+                             f"({config.v2_drift_horizon_s:g} s), got "
+                             f"{config.v2_drift_average_s!r}")
 
 
 @dataclass(frozen=True)
@@ -174,6 +206,7 @@ class V2Design:
     rays: tuple[tuple[int, tuple[float, float, float]], ...]
     turn_gate: float  #: course span [rad] above which the TURN_GATED detectors are ignored
     jump: tuple[int, int] = (3, 3)  #: persistent jump: (persist, reference) [samples]
+    drift: AdaptationDriftParams | None = None  #: the adaptation drift, None = off
 
 
 def v2_design(config: Any) -> V2Design:
@@ -194,11 +227,17 @@ def v2_design(config: Any) -> V2Design:
         block=_samples(config, "clog_block_s"), reference="external",
         reference_gain=config.clog_ratio, reference_clip=config.v2_gust_clip,
         difference=True)
+    drift = None
+    if drift_enabled(config):
+        drift = AdaptationDriftParams(average=_samples(config, "v2_drift_average_s"),
+                                      horizon=_samples(config, "v2_drift_horizon_s"),
+                                      reference=_samples(config, "v2_drift_reference_s"),
+                                      sigma=config.v2_drift_sigma)
     return V2Design(_samples(config, "v2_step_window_s"), _samples(config, "v2_ramp_window_s"),
                     (k1, k2), whitening, sigmas, thresholds, gust, clog,
                     signature_rays(k1, k2), float(config.v2_turn_gate_rad),
                     (_samples(config, "v2_jump_persist_s"),
-                     _samples(config, "v2_jump_reference_s")))
+                     _samples(config, "v2_jump_reference_s")), drift)
 
 
 def _detector(config: Any, design: V2Design, j: int, name: str
@@ -253,9 +292,14 @@ class V2Channels:
         self.thresholds = design.thresholds
         self.gust = GustIntensity(design.gust)
         self.clog = VarianceDrop(design.clog)
+        #: the adaptation drift of the thrust observer's Theta_uu (R2's channel), or None
+        self.drift = None if design.drift is None else AdaptationDrift(design.drift)
         # the wind EKF's recent states (v_w, psi_w, a), newest first, for the roll-back at
-        # the alarm onset: long enough to reach before the oldest candidate onset
-        self.history = np.zeros((design.ramp_window + 2, 3))
+        # the alarm onset: long enough to reach before the oldest candidate onset (with the
+        # adaptation drift: its horizon, the onset it reports)
+        reach = design.ramp_window if design.drift is None else max(design.ramp_window,
+                                                                      design.drift.horizon)
+        self.history = np.zeros((reach + 2, 3))
         self.history_count = 0
 
     def remember(self, v_w: float, psi_w: float, a: float) -> None:
@@ -322,6 +366,25 @@ class V2Channels:
                 if source == "gps_speed":
                     det.reset()
 
+    def feed_adaptation(self, theta_uu: float) -> None:
+        """The thrust observer's Theta_uu after this sample (fed with the residuals, after
+        settling) to the adaptation drift, if the configuration runs it."""
+        if self.drift is not None:
+            self.drift.update(theta_uu)
+
+    def drift_reference(self) -> float | None:
+        """At an alarm onset: the adaptation drift's frozen reference, the mean Theta_uu of
+        the span that ended ``v2_drift_horizon_s`` ago, when the drift is over its threshold
+        (it took part in the alarm), else None.  The diagnoser puts the observer's Theta_uu
+        back to it before holding the observer: what the adaptation absorbed of the fault
+        then shows in R2 and R3 (a pitot fault along (1, 1, 0), a thrust fault along
+        (0, -1, -1)) instead of staying in the held parameter."""
+        det = self.drift
+        if det is None or det.count < det.window.size \
+                or det.statistic / self.factor < self.thresholds[CLOG_INDEX + 1]:
+            return None
+        return float(det.window[det.params.horizon:].mean())
+
     def feed_clog(self, v_pitot: float, v_gps: float) -> None:
         self.clog.set_reference(v_gps)
         self.clog.update(v_pitot)
@@ -334,6 +397,8 @@ class V2Channels:
                for dets, ws in zip(self.detectors, self.gate_windows, strict=True)
                for det, w in zip(dets, ws, strict=True)]
         out.append(self.clog.statistic / f)
+        if self.drift is not None:
+            out.append(self.drift.statistic / f)
         return out
 
     def channel(self, j: int, offset: int) -> tuple[float, float, int]:
@@ -352,8 +417,12 @@ class V2Channels:
                 g = v
                 size = det.estimate * (det.onset + 1) if kind == RAMP else det.estimate
                 onset = det.onset
+        if j == 1 and self.drift is not None:  # R2's channel: the adaptation drift
+            v = self.drift.statistic / f / self.thresholds[CLOG_INDEX + 1]
+            if v > g:  # no size in m/s (its estimate is a change of Theta_uu)
+                g, size, onset = v, 0.0, self.drift.onset
         return g, size, onset
 
     def clog_statistic(self) -> float:
         """g_clog: the clog statistic over factor and threshold."""
-        return self.clog.statistic / self.factor / self.thresholds[-1]
+        return self.clog.statistic / self.factor / self.thresholds[CLOG_INDEX]

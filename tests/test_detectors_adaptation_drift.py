@@ -1,16 +1,25 @@
-"""AdaptationDrift (airspeed_fdi.detectors.adaptation_drift): closed forms, H0, signature."""
+"""AdaptationDrift (airspeed_fdi.detectors.adaptation_drift): closed forms, H0, signature;
+its optional wiring into diagnoser v2 (``v2_drift_*``, docs/v2-design.md section 9)."""
 
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import pickle
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 from scipy import stats
 
+from airspeed_fdi import Diagnoser, DiagnoserConfig
+from airspeed_fdi.campaign.backend import make_flight
+from airspeed_fdi.campaign.tasks import FlightTask
 from airspeed_fdi.detectors import AdaptationDrift, AdaptationDriftParams
+from airspeed_fdi.faults import FAULT_PROPULSION
+from airspeed_fdi.v2_channels import V2Channels, v2_detector_names
 
 
 def _run(det: AdaptationDrift, xs) -> np.ndarray:
@@ -104,3 +113,82 @@ def test_reset_forgets_the_history():
     assert det.statistic == pytest.approx(12.5)
     det.reset()
     assert det.update(5.0) == 0.0 and det.count == 1
+
+
+# ---------------------------------------------------------------- wiring (v2_drift_*)
+PRESET = Path(__file__).resolve().parents[1] / "models" / "presets" / "v2_banshee.toml"
+#: the provisional calibration of docs/v2-design.md section 9 (examples/v2_slow_study.py)
+DRIFT = {"v2_drift_horizon_s": 60.0, "v2_drift_reference_s": 60.0,
+         "v2_drift_average_s": 10.0, "v2_drift_sigma": 0.874e-3,
+         "threshold_r2_theta_drift": 24.4}
+
+
+def _preset(**changes: Any) -> DiagnoserConfig:
+    return DiagnoserConfig.from_toml(PRESET).replace(**changes)
+
+
+def test_default_keeps_the_v2_detectors_and_fields_are_last():
+    cfg = _preset()
+    assert cfg.v2_drift_horizon_s == 0.0
+    assert v2_detector_names(cfg) == v2_detector_names()
+    assert len(v2_detector_names(cfg)) == 11
+    assert V2Channels(cfg).drift is None
+    names = [f.name for f in dataclasses.fields(DiagnoserConfig)]
+    assert names[-5:] == list(DRIFT)  # appended: the FMU value references do not move
+
+
+def test_drift_on_adds_its_name_statistic_and_threshold_after_the_clog():
+    cfg = _preset(**DRIFT)
+    names = v2_detector_names(cfg)
+    assert names[:-1] == v2_detector_names() and names[-1] == "r2.theta_drift"
+    ch = V2Channels(cfg)
+    assert ch.thresholds[-1] == 24.4 and ch.thresholds[-2] == cfg.threshold_clog_variance_drop
+    assert ch.drift.params == AdaptationDriftParams(average=100, horizon=600, reference=600,
+                                                    sigma=0.874e-3)
+    off = V2Channels(_preset())
+    rng = np.random.default_rng(3)
+    for v, g in zip(50.0 + rng.normal(0, 1, 400), 45.0 + rng.normal(0, 1, 400), strict=True):
+        for c in (ch, off):
+            c.feed_gust(v)
+            c.feed_clog(v, g)
+        ch.feed_adaptation(-0.022)
+    assert len(ch.statistics()) == 12 and len(off.statistics()) == 11
+    assert ch.clog_statistic() == off.clog_statistic()  # the clog keeps its own threshold
+    assert ch.drift_reference() is None  # no drift: nothing to put back
+
+
+@pytest.mark.parametrize(("kw", "match"), [
+    ({"v2_drift_average_s": 90.0}, "DiagnoserConfig.v2_drift_average_s: must be <= "
+                                   "v2_drift_horizon_s"),
+    ({"v2_drift_horizon_s": 0.04}, "DiagnoserConfig.v2_drift_horizon_s: must be at least "
+                                   "one sample"),
+    ({"v2_drift_sigma": 0.0}, "v2_drift_sigma"),
+])
+def test_bad_drift_settings_name_the_field(kw, match):
+    with pytest.raises(ValueError, match=match):
+        _preset(**{**DRIFT, **kw})
+
+
+@pytest.fixture(scope="module")
+def thrust_loss_flight():
+    """A closed-loop 30 % thrust loss reached in 60 s from 300 s (light, a design seed)."""
+    task = FlightTask(kind="thrust_loss", seed=7572, duration_s=450.0, turbulence="light",
+                      magnitude=0.3, rate=0.005, onset_s=300.0, settle_s=150.0)
+    return make_flight(task)
+
+
+def test_drift_runs_on_the_objects_and_finds_and_isolates_a_thrust_loss(thrust_loss_flight):
+    tel = thrust_loss_flight.telemetry
+    on = Diagnoser(_preset(**DRIFT))
+    out, stats = on.run_with_statistics(tel, 0.1)
+    assert on._kernel_blocked  # the compiled kernel has no drift: the objects ran
+    ref = Diagnoser(_preset(), engine="reference").run(tel, 0.1)
+    alarm = np.asarray(out["alarm"], bool)
+    assert not np.asarray(ref["alarm"]).any()  # today's v2 misses it (issue 13)
+    k = int(np.argmax(alarm))
+    assert alarm[k] and 300.0 < out["time"][k] < 420.0  # within 60 s of its completion
+    hold = int(np.argmax(np.asarray(out["adaptation_hold"], bool)))
+    for name in ("r1", "r2", "r3", "g1", "g3", "theta_uu", "wind_speed"):  # g2 has the drift
+        assert np.array_equal(np.asarray(out[name])[:hold], np.asarray(ref[name])[:hold])
+    assert stats["r2.theta_drift"][k] >= 24.4 * out["turbulence_factor"][k] * (1 - 1e-12)
+    assert out["fault_code"][k + 100] == FAULT_PROPULSION  # after isolation_time (10 s)
