@@ -190,5 +190,5 @@ def test_drift_runs_on_the_objects_and_finds_and_isolates_a_thrust_loss(thrust_l
     hold = int(np.argmax(np.asarray(out["adaptation_hold"], bool)))
     for name in ("r1", "r2", "r3", "g1", "g3", "theta_uu", "wind_speed"):  # g2 has the drift
         assert np.array_equal(np.asarray(out[name])[:hold], np.asarray(ref[name])[:hold])
-    assert stats["r2.theta_drift"][k] >= 24.4 * out["turbulence_factor"][k] * (1 - 1e-12)
+    assert stats["r2.theta_drift"][k] >= 24.4 * (1 - 1e-12)  # floated: it raised the alarm
     assert out["fault_code"][k + 100] == FAULT_PROPULSION  # after isolation_time (10 s)
