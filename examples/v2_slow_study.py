@@ -1,6 +1,6 @@
 """The design-flight measurements behind the slow faults (docs/v2-design.md section 9).
 
-    .venv/bin/python examples/v2_slow_study.py              # 12 design hours per level, ~1 min
+    .venv/bin/python examples/v2_slow_study.py              # 12 design hours per level, ~40 s
     .venv/bin/python examples/v2_slow_study.py --hours 4 --faults 4 --cal 2   # quicker
 
 Flights as the campaign flies them (models/campaigns/v2.toml): closed loop, onsets at 300 s
@@ -29,9 +29,9 @@ turbulence level:
    before the deadline) on each fault family, and the provisional calibration of section 9
    (sigma and threshold from calibration seeds, ``--cal`` flights per condition);
 5. with ``--wired``: the same design flights through the diagnoser with the drift wired in
-   (``v2_drift_horizon_s`` = 60 s, the provisional sigma and threshold; objects path, ~1.5
-   min more): fault-free alarms, detections before the deadline, delays and the fault code
-   ``isolation_time`` after the alarm.
+   (``v2_drift_horizon_s`` = 60 s, the provisional sigma and threshold; objects path, ~5
+   min more on 2 busy cores): fault-free alarms, detections before the deadline, delays and
+   the fault code ``isolation_time`` after the alarm.
 """
 
 from __future__ import annotations
