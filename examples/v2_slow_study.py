@@ -15,7 +15,8 @@ turbulence level:
 1. **signatures**: medians over the fault flights of 10-s means at lags after the onset:
    the fault (truth), R1..R3, what each estimator absorbed (the GPS-derived airspeed's and
    the thrust observer's error against the true airspeed), the change of the EKF wind
-   vector, of the observer's Theta_uu and of the shaft speed against the 60 s before onset;
+   vector, of the observer's Theta_uu and of the shaft speed against the 60 s before onset
+   (part 2 adds the EKF's pitot scale, ``scale`` = a - 1 in 1e-3);
 2. **window means**: the 60-s mean ending at the deadline of R1..R3 (raw and AR(2)-whitened)
    and of the estimators' states (minus their 60 s before), fault-free (every 10 s of every
    fault-free hour) against the fault flights: the ratio of the fault's median shift to the
@@ -46,10 +47,11 @@ import numpy as np
 from scipy.signal import lfilter
 
 from airspeed_fdi import Diagnoser, DiagnoserConfig
-from airspeed_fdi.campaign.backend import make_flight
+from airspeed_fdi.campaign.backend import make_flight, plant_scenario
 from airspeed_fdi.campaign.evaluate import onset_fraction
 from airspeed_fdi.campaign.tasks import FlightTask
 from airspeed_fdi.detectors import AdaptationDrift, AdaptationDriftParams
+from airspeed_fdi.plant import simulate_flight
 from airspeed_fdi.v2_channels import estimator_gains
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -64,8 +66,8 @@ SEED0 = {"h0": 7500, "ramp4": 7524, "ramp6": 7548, "thrust": 7572}
 AVERAGE_S, REFERENCE_S, HORIZON_S = 10.0, 60.0, 60.0
 WINDOW = 600  # samples: the 60-s window means of part 2
 LAGS = (5, 11, 20, 30, 45, 60, 77, 90, 120)  # s after the onset (part 1)
-SIGNALS = ("r1", "r2", "r3", "w1", "w2", "w3", "theta", "n", "wind_n", "wind_e")
-STATES = ("theta", "n", "wind_n", "wind_e")  # taken against their 60 s before the onset
+SIGNALS = ("r1", "r2", "r3", "w1", "w2", "w3", "theta", "n", "wind_n", "wind_e", "scale")
+STATES = ("theta", "n", "wind_n", "wind_e", "scale")  # taken against their 60 s before the onset
 
 
 def task(kind: str, seed: int, level: str, wind: float | None = None) -> FlightTask:
@@ -101,10 +103,13 @@ def drift_statistic(theta: np.ndarray, factor: np.ndarray) -> tuple[np.ndarray, 
 
 def one(args: tuple[str, int, str, float | None]) -> tuple[str, str, dict[str, Any]]:
     kind, seed, level, wind = args
-    flight = make_flight(task(kind, seed, level, wind))
+    # the plant's flight itself: its truth (true airspeed, the fault) shows what the
+    # estimators absorbed
+    flight = simulate_flight(plant_scenario(task(kind, seed, level, wind)))
+    tel = {k: np.asarray(v) for k, v in flight.telemetry.items()}
+    truth = flight.truth
     cfg = DiagnoserConfig.from_toml(PRESET)
-    out = Diagnoser(cfg).run(flight.telemetry, DT)
-    tel = flight.telemetry
+    out = Diagnoser(cfg).run(tel, DT)
     s: dict[str, np.ndarray] = {k: np.asarray(out[k], float) for k in ("r1", "r2", "r3")}
     for j, ch in enumerate(("r1", "r2", "r3")):
         a1, a2 = getattr(cfg, f"{ch}_ar1"), getattr(cfg, f"{ch}_ar2")
@@ -113,6 +118,7 @@ def one(args: tuple[str, int, str, float | None]) -> tuple[str, str, dict[str, A
     s["n"] = np.asarray(tel["n_prop"], float)
     ws, wd = np.asarray(out["wind_speed"], float), np.asarray(out["wind_dir"], float)
     s["wind_n"], s["wind_e"] = ws * np.cos(wd), ws * np.sin(wd)
+    s["scale"] = (np.asarray(out["pitot_scale"], float) - 1.0) * 1e3  # x 1e-3
     factor = np.asarray(out["turbulence_factor"], float)
     d, drift = drift_statistic(s["theta"], factor)
     n = s["r1"].size
@@ -136,7 +142,7 @@ def one(args: tuple[str, int, str, float | None]) -> tuple[str, str, dict[str, A
                        - (mean(name, t0 - 600, t0) if name in STATES else 0.0)
                        for name in SIGNALS}
         return kind, level, res
-    k0 = int(round(flight.onset_s / DT))
+    k0 = int(np.argmax(np.asarray(truth["fault_active"], bool)))  # the onset's sample
     deadline = {"ramp4": 714, "ramp6": 771, "thrust": 1200}[kind]
     complete = k0 + {"ramp4": 114, "ramp6": 171, "thrust": 600}[kind]
     res["r1_10"] = float(r1_10[complete // 100:].max()) if complete // 100 < r1_10.size \
@@ -154,6 +160,10 @@ def one(args: tuple[str, int, str, float | None]) -> tuple[str, str, dict[str, A
                          for name in SIGNALS}
     # part 1: 10-s means at the lags, states against their 60 s before the onset
     rows = {}
+    v_true = np.asarray(truth["v_air_true"], float)
+    absorbed = {"fault": np.asarray(truth["fault_value"], float),
+                "ekf": np.asarray(out["v_gps2air"], float) - v_true,
+                "obs": np.asarray(out["v_thrust"], float) - v_true}
     for lag in LAGS:
         a, b = k0 + 10 * lag - 50, k0 + 10 * lag + 50
         if b > n:
@@ -162,6 +172,7 @@ def one(args: tuple[str, int, str, float | None]) -> tuple[str, str, dict[str, A
                                                    if name in STATES else 0.0)
              for name in ("r1", "r2", "r3", "theta", "n", "wind_n", "wind_e")}
         m["wind"] = math.hypot(m.pop("wind_n"), m.pop("wind_e"))
+        m.update({k: float(np.mean(v[a:b])) for k, v in absorbed.items()})
         rows[lag] = m
     res["lags"] = rows
     return kind, level, res
@@ -262,13 +273,15 @@ def report(acc: dict[tuple[str, str], list[dict[str, Any]]], args: Any
             rows = [r["lags"] for r in acc[(kind, level)]]
             print(f"  1. {kind}: medians of 10-s means after the onset (theta x 1e-3, "
                   "states minus their 60 s before the onset)")
-            print("     lag s      r1      r2      r3   theta       n    wind")
+            print("     lag s   fault     ekf     obs      r1      r2      r3   theta       n"
+                  "    wind   (ekf, obs: GPS-derived and thrust-observer airspeed - truth)")
             for lag in LAGS:
                 vals = [r[lag] for r in rows if lag in r]
                 if vals:
                     print(f"     {lag:5d} " + " ".join(
                         f"{np.median([v[k] for v in vals]):7.2f}"
-                        for k in ("r1", "r2", "r3", "theta", "n", "wind")))
+                        for k in ("fault", "ekf", "obs", "r1", "r2", "r3", "theta", "n",
+                                  "wind")))
         print("  2. 60-s mean ending at the deadline: fault-free max |.| (sd) | fault median "
               "(min |.|) | median / fault-free max")
         for kind in KINDS:
