@@ -18,7 +18,7 @@ from airspeed_fdi import Diagnoser, DiagnoserConfig
 from airspeed_fdi.campaign.backend import make_flight
 from airspeed_fdi.campaign.tasks import FlightTask
 from airspeed_fdi.detectors import AdaptationDrift, AdaptationDriftParams
-from airspeed_fdi.faults import FAULT_PROPULSION
+from airspeed_fdi.faults import FAULT_PITOT, FAULT_PROPULSION
 from airspeed_fdi.v2_channels import V2Channels, v2_detector_names
 
 
@@ -192,3 +192,22 @@ def test_drift_runs_on_the_objects_and_finds_and_isolates_a_thrust_loss(thrust_l
         assert np.array_equal(np.asarray(out[name])[:hold], np.asarray(ref[name])[:hold])
     assert stats["r2.theta_drift"][k] >= 24.4 * (1 - 1e-12)  # floated: it raised the alarm
     assert out["fault_code"][k + 100] == FAULT_PROPULSION  # after isolation_time (10 s)
+
+
+def test_at_a_drift_alarm_the_observer_goes_back_and_a_ramp_is_isolated_as_pitot():
+    """A closed-loop 4 m/s pitot ramp (0.35 m/s^2 from 300 s, light): the wind EKF and the
+    observer absorb it; at the drift's alarm Theta_uu is put back to the drift's reference
+    mean (the samples 120-60 s before) and u_hat to the rolled-back EKF's airspeed, so the
+    mean residual vector lies on the pitot ray."""
+    task = FlightTask(kind="ramp", seed=7524, duration_s=372.0, turbulence="light",
+                      magnitude=4.0, rate=0.35, onset_s=300.0, settle_s=150.0)
+    tel = make_flight(task).telemetry
+    out = Diagnoser(_preset(**DRIFT)).run(tel, 0.1)
+    assert not np.asarray(Diagnoser(_preset()).run(tel, 0.1)["alarm"]).any()
+    alarm = np.asarray(out["alarm"], bool)
+    k = int(np.argmax(alarm))
+    assert alarm[k] and 300.0 < out["time"][k] < 371.4  # within 60 s of reaching 4 m/s
+    theta = np.asarray(out["theta_uu"])
+    assert theta[k] == pytest.approx(theta[k - 1199:k - 599].mean(), rel=1e-12)
+    assert theta[k] < theta[k - 1] - 5e-3  # the absorbed part (~+1e-2) is taken back
+    assert out["fault_code"][k + 100] == FAULT_PITOT  # after isolation_time (10 s)
