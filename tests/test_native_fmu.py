@@ -33,7 +33,10 @@ DT = 0.1
 V2 = {"gamma1": 1.0, "gamma2": 1.0, "gamma3": 1.0}
 REL, ABS = 1e-12, 1e-12  # FMU against the core: the same C code, the same arithmetic
 #: the parameters that select a Python-only variant: accepted, no effect in C
-PYTHON_ONLY = {"detection", "extra_detectors", "glrt_window", "isolation", "null_scale"}
+PYTHON_ONLY = {"detection", "extra_detectors", "glrt_window", "isolation", "null_scale",
+               # the optional adaptation drift (docs/v2-design.md section 9): not in C yet
+               "v2_drift_horizon_s", "v2_drift_reference_s", "v2_drift_average_s",
+               "v2_drift_sigma", "threshold_r2_theta_drift"}
 
 
 @pytest.fixture(scope="module")
