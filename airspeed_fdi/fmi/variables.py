@@ -130,7 +130,7 @@ TUNABLE_PARAMETERS = ("gamma1", "gamma2", "gamma3", "hold_fraction", "gamma_clog
                       "threshold_r2_ramp_huber", "threshold_r2_step_kf",
                       "threshold_r3_step_huber", "threshold_r3_ramp_huber",
                       "threshold_clog_variance_drop", "threshold_r2_jump",
-                      "threshold_r3_gps_jump")
+                      "threshold_r3_gps_jump", "threshold_r2_theta_drift")
 
 
 def config_parameters(config: DiagnoserConfig | None = None) -> tuple[FmuVariable, ...]:
