@@ -33,7 +33,10 @@ DT = 0.1
 V2 = {"gamma1": 1.0, "gamma2": 1.0, "gamma3": 1.0}
 REL, ABS = 1e-12, 1e-12  # FMU against the core: the same C code, the same arithmetic
 #: the parameters that select a Python-only variant: accepted, no effect in C
-PYTHON_ONLY = {"detection", "extra_detectors", "glrt_window", "isolation", "null_scale"}
+PYTHON_ONLY = {"detection", "extra_detectors", "glrt_window", "isolation", "null_scale",
+               # the optional adaptation drift (docs/v2-design.md section 9): not in C yet
+               "v2_drift_horizon_s", "v2_drift_reference_s", "v2_drift_average_s",
+               "v2_drift_sigma", "threshold_r2_theta_drift"}
 
 
 @pytest.fixture(scope="module")
@@ -227,6 +230,17 @@ def test_config_sets_the_start_values(tmp_path: Path) -> None:
         with pytest.raises(FMICallException):
             FmuDriver.__init__(drv, fmu)
         assert any("detection: the native FMU implements 'v2' only" in m for m in drv.log)
+        drv.slave.freeInstance()
+    drift = tmp_path / "drift.toml"  # the Python-only adaptation drift switched on: refused
+    drift.write_text(CONFIG.read_text().replace('\ndetection = "v2"\n',
+                                                '\ndetection = "v2"\nv2_drift_horizon_s = 60.0\n'))
+    for kind in (paper_kind,):
+        fmu = nb.build_native(kind, tmp_path / "drift", drift)
+        drv = FmuDriver.__new__(FmuDriver)
+        with pytest.raises(FMICallException):
+            FmuDriver.__init__(drv, fmu)
+        assert any("v2_drift_horizon_s: the adaptation drift (r2.theta_drift) is not in the "
+                   "native FMU" in m for m in drv.log), drv.log
         drv.slave.freeInstance()
 
 

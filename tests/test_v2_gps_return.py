@@ -91,7 +91,9 @@ def test_without_a_course_a_gps_fault_stays_latched():
 def test_the_turn_field_is_checked_and_appended_last():
     import dataclasses
 
-    assert dataclasses.fields(DiagnoserConfig)[-1].name == "v2_gps_return_turn_rad"
+    names = [f.name for f in dataclasses.fields(DiagnoserConfig)]
+    # appended after the jumps' fields: the earlier fields keep their FMU value references
+    assert names.index("v2_gps_return_turn_rad") == names.index("threshold_r3_gps_jump") + 1
     assert SHIPPED.v2_gps_return_turn_rad == pytest.approx(math.pi)
     with pytest.raises(ValueError, match="v2_gps_return_turn_rad"):
         DiagnoserConfig(v2_gps_return_turn_rad=-0.1)
