@@ -7,7 +7,7 @@ Flights as the campaign flies them (models/campaigns/v2.toml): closed loop, onse
 plus the seed's phase of the circuit (``onset_spread_s`` 60 s), pitot ramps at 0.35 m/s^2 to
 4 and 6 m/s then held, a 30 % thrust loss reached in 60 s; each flight ends at its goal's
 deadline (ramps 60 s after reaching their size, the thrust loss 60 s after it is complete).
-The v2 preset (models/presets/v2_banshee.toml, unchanged) diagnoses them.  Design seeds only:
+The v2 preset (models/diagnoser_banshee.toml, unchanged) diagnoses them.  Design seeds only:
 fault-free 7500-7523, ramps 4 m/s 7524-7547, 6 m/s 7548-7571, thrust loss 7572-7595 (12 per
 level; calibration flights use seeds 0-371, evaluation flights from 1 000 000).  Printed per
 turbulence level:
@@ -55,7 +55,7 @@ from airspeed_fdi.plant import simulate_flight
 from airspeed_fdi.v2_channels import estimator_gains
 
 ROOT = Path(__file__).resolve().parents[1]
-PRESET = ROOT / "models" / "presets" / "v2_banshee.toml"
+PRESET = ROOT / "models" / "diagnoser_banshee.toml"
 DT = 0.1
 SETTLE = 1500  # samples (150 s)
 LEVELS = ("light", "moderate")

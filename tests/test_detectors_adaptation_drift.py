@@ -116,7 +116,7 @@ def test_reset_forgets_the_history():
 
 
 # ---------------------------------------------------------------- wiring (v2_drift_*)
-PRESET = Path(__file__).resolve().parents[1] / "models" / "presets" / "v2_banshee.toml"
+PRESET = Path(__file__).resolve().parents[1] / "models" / "diagnoser_banshee.toml"
 #: the provisional calibration of docs/v2-design.md section 9 (examples/v2_slow_study.py)
 DRIFT = {"v2_drift_horizon_s": 60.0, "v2_drift_reference_s": 60.0,
          "v2_drift_average_s": 10.0, "v2_drift_sigma": 0.874e-3,

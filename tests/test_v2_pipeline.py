@@ -125,9 +125,15 @@ def test_turn_gate_closes_in_turns_and_the_engines_agree(light_flight):
 
 @pytest.fixture(scope="module")
 def runs(light_flight) -> dict[str, dict[str, np.ndarray]]:
-    """Each family's faulty flight through both engines (checked to agree)."""
-    return {family: _assert_engines_agree(_inject(light_flight, family, FAMILIES[family][0]),
-                                          SHIPPED) for family in FAMILIES}
+    """Each family's faulty flight through both engines (checked to agree).  The GPS family
+    without the half-turn rule of its return (v2_gps_return_turn_rad, tested on its own in
+    tests/test_v2_gps_return.py): at these sensitive thresholds the channels sit above 1 a
+    third of the time after the fault, and no normal stretch of this 420-s flight spans half
+    a turn, so the alarm would stay on."""
+    return {family: _assert_engines_agree(
+        _inject(light_flight, family, FAMILIES[family][0]),
+        SHIPPED.replace(v2_gps_return_turn_rad=0.0) if family == "gps_velocity_bias"
+        else SHIPPED) for family in FAMILIES}
 
 
 @pytest.mark.parametrize("family", list(FAMILIES))
