@@ -54,6 +54,22 @@ def test_summary_of_a_constructed_result():
     assert "false alarms before onset: 1" in text
 
 
+def test_summary_without_an_injected_fault_does_not_call_its_alarms_false():
+    """A log that may hold a fault of its own: its alarms are listed, not called false
+    alarms "before onset" (there is no onset); v2 says its g_i are normalised."""
+    t = np.arange(100) * 0.5
+    alarm = t >= 20.0
+    out = _outputs(100, alarm=alarm, fault_code=alarm.astype(int))
+    text = summary_text(summarize(t, out, CONFIG))
+    assert "before onset" not in text
+    assert "alarms (no fault injected: false alarms if the log is fault free): 1" in text
+    assert "peak statistics of the log" in text
+    v2 = summary_text(summarize(t, out, CONFIG.replace(detection="v2", gamma1=1.0,
+                                                       gamma2=1.0, gamma3=1.0)))
+    assert "detection v2: g1/2/3 are each channel's statistic over its threshold" in v2
+    assert "thresholds gamma1/2/3" not in v2
+
+
 def test_an_alarm_latched_before_the_onset_is_not_a_detection():
     t = np.arange(50.0)
     alarm = t >= 10.0

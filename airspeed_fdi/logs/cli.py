@@ -22,7 +22,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("log", type=Path, help="the flight log")
     p.add_argument("--inject", metavar="SPEC", help="pitot fault to add (see below)")
     p.add_argument("--config", type=Path, metavar="TOML",
-                   help="diagnoser configuration ([diagnoser] table)")
+                   help="diagnoser configuration ([diagnoser] table; default the library's, the "
+                        "paper's scheme and thresholds: calibrate for your aircraft, "
+                        "docs/your-aircraft.md)")
     p.add_argument("--out", type=Path, default=Path("out/replay"), metavar="DIR",
                    help="output directory (default out/replay)")
     p.add_argument("--via-fmu", action="store_true",

@@ -72,6 +72,7 @@ def summarize(time: np.ndarray, outputs: dict[str, np.ndarray], config: Any,
                     "fault": fault_name(code[i])}
                    for i in edges],
         "normal_restored_s": [float(t[i]) for i in rising_edges(outputs["normal_restored"])],
+        "detection": getattr(config, "detection", "paper"),
         "false_alarms_before_onset": int(np.count_nonzero(t[edges] < onset)),
         "fault": None,
     }
@@ -108,8 +109,12 @@ def summary_text(s: dict[str, Any]) -> str:
     lines = [f"{s['samples']} samples ({s['duration_s']:.1f} s), inputs usable "
              f"{100 * s['input_ok_fraction']:.1f} %"]
     th = s["thresholds"]
-    lines.append(f"thresholds gamma1/2/3 = {th['gamma1']:.4g} / {th['gamma2']:.4g} / "
-                 f"{th['gamma3']:.4g}")
+    if s.get("detection") == "v2":  # g_i = the channel's floated statistic over its threshold
+        lines.append("detection v2: g1/2/3 are each channel's statistic over its threshold "
+                     "(alarm at 1; the detectors' thresholds are in the configuration)")
+    else:
+        lines.append(f"thresholds gamma1/2/3 = {th['gamma1']:.4g} / {th['gamma2']:.4g} / "
+                     f"{th['gamma3']:.4g}")
     if s["alarms"]:
         for a in s["alarms"]:
             lines.append(f"alarm at t = {a['time_s']:.1f} s, fault code {a['fault_code']} "
@@ -129,10 +134,15 @@ def summary_text(s: dict[str, Any]) -> str:
         cross = ", ".join(f"{g} {'-' if d is None else f'{d:.1f} s'}"
                           for g, d in f["first_crossing_delay_s"].items())
         lines.append(f"first threshold crossing after onset: {cross}")
-    lines.append(f"false alarms before onset: {s['false_alarms_before_onset']}")
+    # without an injected fault there is no onset: the log's alarms are false only if the
+    # log is fault free, which the replay cannot know
+    n = s["false_alarms_before_onset"]
+    lines.append(f"false alarms before onset: {n}" if f is not None else
+                 f"alarms (no fault injected: false alarms if the log is fault free): {n}")
     peak = ", ".join(f"{g} {v:.3g}" for g, v in s["peak_before_onset"].items() if v is not None)
     if peak:
-        lines.append(f"peak statistics before onset: {peak}")
+        lines.append(f"peak statistics {'before onset' if f is not None else 'of the log'}: "
+                     f"{peak}")
     return "\n".join(lines)
 
 

@@ -32,7 +32,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                "in its environment; the command is never given telemetry text.")
     p.add_argument("connection", help="pymavlink connection string or serial device")
     p.add_argument("--config", type=Path, metavar="TOML",
-                   help="diagnoser configuration ([diagnoser] table, e.g. from fit/calibrate)")
+                   help="diagnoser configuration ([diagnoser] table, e.g. from fit/calibrate; "
+                        "default the library's, the paper's scheme and thresholds)")
     p.add_argument("--log", type=Path, metavar="CSV",
                    help="write the diagnosis as CSV (replay's columns + link_ok, stale, "
                         "wall_time) and <CSV stem>_summary.json")
