@@ -36,20 +36,23 @@ from typing import Any
 
 import numpy as np
 
+from airspeed_fdi.campaign.spec import CalibrateSpec
 from airspeed_fdi.v2_channels import threshold_field
 
 MIN_GPD_BLOCKS = 100  #: fewer block maxima: no GPD above the 90 % quantile (Gumbel only)
 MIN_BLOCKS = 10  #: fewer: the tail is a guess
 THRESHOLD_CONFIDENCE = 0.95  #: the bootstrap quantile taken as threshold (models/campaigns/v2.toml)
-HOLD_BLOCKS = 0.01  #: share of fault-free minutes in which a hold may start
-TAIL_QUANTILE = 0.9
+#: the campaign's tail design (airspeed_fdi.campaign.spec.CalibrateSpec): the share of
+#: fault-free minutes in which a hold may start, the GPD's quantile, the bootstrap resamples
+HOLD_BLOCKS = CalibrateSpec.hold_blocks
+TAIL_QUANTILE = CalibrateSpec.tail_quantile
 #: a fitted level is refuted when its crossings on the calibration blocks have a binomial
 #: probability below this under the design's per-block p
 REFUTED_P = 0.05
 #: a refuted level is raised to this times the largest settled statistic (the margin of
 #: examples/calibrate_v2.py's provisional thresholds)
 FLOOR_MARGIN = 1.25
-BOOTSTRAP = 200
+BOOTSTRAP = CalibrateSpec.bootstrap
 
 
 def v2_block_maxima(config: Any, flights: Sequence[Any], block_s: float
