@@ -50,13 +50,18 @@ def test_fit_keeps_the_data_sheet_and_fits_the_rest(run):
     assert "takes 300 fault-free hours" in (run / "calibration" / "calibration.md").read_text()
 
 
-def test_fault_free_quiet_and_steps_found_as_pitot(run):
-    rows = _results(run)
+def _assert_quiet_and_steps_found_as_pitot(rows) -> None:
+    """The replays' table: the fault-free flight raises no alarm, every +-5 / +-8 m/s step
+    is found within 3 s as pitot, with no alarm before its onset."""
     assert rows["fault free"][0] == "0 alarm(s)"
     for case in ("step +5 m/s at 35 s", "step -5 m/s at 35 s", "step +8 m/s at 35 s",
                  "step -8 m/s at 35 s", "step +5 m/s at 65 s"):
         delay, isolated, before = rows[case]
         assert float(delay) < 3.0 and isolated == "pitot" and before == "0", case
+
+
+def test_fault_free_quiet_and_steps_found_as_pitot(run):
+    _assert_quiet_and_steps_found_as_pitot(_results(run))
 
 
 def test_v2_base_gets_the_cyclone2_noise_and_thresholds(run_v2):
@@ -76,12 +81,7 @@ def test_v2_base_gets_the_cyclone2_noise_and_thresholds(run_v2):
     assert len(th) == 12 and all(th[k] != th_cfg[k] for k in th if k != "hold_fraction")
     md = (run_v2 / "calibration" / "calibration.md").read_text()
     assert "v2 thresholds for 0.01 false alarms/h" in md and "only 7 10-s block maxima" in md
-    rows = _results(run_v2)
-    assert rows["fault free"][0] == "0 alarm(s)"
-    for case in ("step +5 m/s at 35 s", "step -5 m/s at 35 s", "step +8 m/s at 35 s",
-                 "step -8 m/s at 35 s", "step +5 m/s at 65 s"):
-        delay, isolated, before = rows[case]
-        assert float(delay) < 3.0 and isolated == "pitot" and before == "0", case
+    _assert_quiet_and_steps_found_as_pitot(_results(run_v2))
 
 
 @pytest.mark.slow
