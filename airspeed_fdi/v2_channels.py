@@ -116,8 +116,10 @@ def v2_detector_names(config: Any = None) -> tuple[str, ...]:
     return names + (f"{DRIFT[0]}.{DRIFT[1]}",) if drift_enabled(config) else names
 
 
-#: index of the clog detector in v2_detector_names (its threshold's place)
+#: index of the clog detector in v2_detector_names (its threshold's place), and of the
+#: optional adaptation drift after it
 CLOG_INDEX = len(v2_detector_names()) - 1
+DRIFT_INDEX = CLOG_INDEX + 1
 
 
 def estimator_gains(config: Any) -> tuple[float, float]:
@@ -386,7 +388,7 @@ class V2Channels:
         (0, -1, -1)) instead of staying in the held parameter."""
         det = self.drift
         if det is None or det.count < det.window.size \
-                or det.statistic / self.factor < self.thresholds[CLOG_INDEX + 1]:
+                or det.statistic / self.factor < self.thresholds[DRIFT_INDEX]:
             return None
         return float(det.window[det.params.horizon:].mean())
 
@@ -423,7 +425,7 @@ class V2Channels:
                 size = det.estimate * (det.onset + 1) if kind == RAMP else det.estimate
                 onset = det.onset
         if j == 1 and self.drift is not None:  # R2's channel: the adaptation drift
-            v = self.drift.statistic / f / self.thresholds[CLOG_INDEX + 1]
+            v = self.drift.statistic / f / self.thresholds[DRIFT_INDEX]
             if v > g:  # no size in m/s (its estimate is a change of Theta_uu)
                 g, size, onset = v, 0.0, self.drift.onset
         return g, size, onset
