@@ -7,6 +7,7 @@
 
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #define ADF_MAGIC 0x41444631u  /* "ADF1" */
@@ -921,6 +922,76 @@ double adf_jump_update(adf_jump *j, double x) {
     return j->statistic;
 }
 
+/* ------------------------------------------------------------------ adaptation drift */
+/* numpy's pairwise summation (np.add.reduce of a contiguous float64 array: 8 partial sums
+ * per block of at most 128, blocks halved at multiples of 8), so that the means below have
+ * the bits of the library's ndarray.mean */
+double adf_pairwise_sum(const double *a, long n) {
+    long i;
+    if (n < 8) {
+        double res = 0.0;
+        for (i = 0; i < n; i++) res += a[i];
+        return res;
+    }
+    if (n <= 128) {
+        double r[8], res;
+        for (i = 0; i < 8; i++) r[i] = a[i];
+        for (i = 8; i < n - (n % 8); i += 8) {
+            r[0] += a[i]; r[1] += a[i + 1]; r[2] += a[i + 2]; r[3] += a[i + 3];
+            r[4] += a[i + 4]; r[5] += a[i + 5]; r[6] += a[i + 6]; r[7] += a[i + 7];
+        }
+        res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+        for (; i < n; i++) res += a[i];
+        return res;
+    }
+    {
+        long n2 = n / 2;
+        n2 -= n2 % 8;
+        return adf_pairwise_sum(a, n2) + adf_pairwise_sum(a + n2, n - n2);
+    }
+}
+
+/* AdaptationDrift: the mean of the `average` newest samples of an adapted parameter against
+ * the mean of a frozen `reference` span that ended `horizon` samples ago,
+ *   d = mean(x[k-average+1 .. k]) - mean(x[k-horizon-reference+1 .. k-horizon]),
+ *   statistic = (d / sigma)^2 / 2 [nats], estimate d, onset horizon,
+ * 0 until horizon + reference samples have been seen. */
+int adf_drift_init(adf_drift *d, int average, int horizon, int reference, double sigma) {
+    if (average < 1 || average > horizon || reference < 1 ||
+        horizon > ADF_MAX_DRIFT - reference || !(sigma > 0.0))
+        return -1;
+    memset(d, 0, sizeof *d);
+    d->average = average; d->horizon = horizon; d->reference = reference; d->sigma = sigma;
+    return 0;
+}
+
+void adf_drift_reset(adf_drift *d) {
+    memset(d->window, 0, sizeof d->window);
+    d->count = 0; d->head = 0; d->onset = 0; d->statistic = 0.0; d->estimate = 0.0;
+}
+
+/* AdaptationDrift.update: one sample x -> statistic [nats]; a non-finite x is not fed (the
+ * library refuses it) */
+double adf_drift_update(adf_drift *d, double x) {
+    const int n = d->horizon + d->reference;
+    double current, z;
+    if (!isfinite(x)) return d->statistic;
+    d->head = d->head == 0 ? n - 1 : d->head - 1;
+    d->window[d->head] = d->window[d->head + n] = x;
+    if (d->count < n) d->count++;
+    if (d->count < n) return d->statistic;  /* 0: the reference span is not complete yet */
+    current = adf_pairwise_sum(d->window + d->head, d->average) / d->average;
+    d->estimate = current - adf_drift_reference(d);
+    z = d->estimate / d->sigma;
+    d->statistic = 0.5 * z * z;
+    d->onset = d->horizon;
+    return d->statistic;
+}
+
+double adf_drift_reference(const adf_drift *d) {
+    return adf_pairwise_sum(d->window + d->head + d->horizon, d->reference) / d->reference;
+}
+
 /* ------------------------------------------------------------------ gust intensity */
 void adf_gust_init(adf_gust *g, double tau, double sigma_ref, double clip, int difference) {
     memset(g, 0, sizeof *g);
@@ -1098,6 +1169,20 @@ void adf_config_default(adf_config *c) {
     c->v2_jump_persist_s = 0.3; c->v2_jump_reference_s = 0.3; c->thr_jump = 40.0;
     c->thr_gps_jump = 1000.0;
     c->v2_gps_return_turn_rad = 3.141592653589793;
+    c->v2_drift_horizon_s = 0.0; c->v2_drift_reference_s = 60.0;
+    c->v2_drift_average_s = 10.0; c->v2_drift_sigma = 1e-3; c->thr_drift = 40.0;
+}
+
+/* a double as Python's repr writes it (the shortest text that reads back the same, with
+ * ".0" when it would look like an integer), for messages that quote the library's */
+static const char *py_repr(double x, char *buf, size_t len) {
+    int prec;
+    for (prec = 1; prec <= 17; prec++) {
+        snprintf(buf, len, "%.*g", prec, x);
+        if (strtod(buf, NULL) == x) break;
+    }
+    if (isfinite(x) && !strpbrk(buf, ".e")) strncat(buf, ".0", len - strlen(buf) - 1);
+    return buf;
 }
 
 #define CHECK(cond, name, value, what)                                                    \
@@ -1201,6 +1286,46 @@ int adf_config_check(const adf_config *c, char *msg, size_t len) {
             return ADF_BAD_CONFIG;
         }
     }
+    CHECK(c->v2_drift_horizon_s >= 0.0, "v2_drift_horizon_s", c->v2_drift_horizon_s, ">= 0");
+    CHECK(c->v2_drift_reference_s > 0.0, "v2_drift_reference_s", c->v2_drift_reference_s,
+          "> 0");
+    CHECK(c->v2_drift_average_s > 0.0, "v2_drift_average_s", c->v2_drift_average_s, "> 0");
+    CHECK(c->v2_drift_sigma > 0.0, "v2_drift_sigma", c->v2_drift_sigma, "> 0");
+    CHECK(c->thr_drift > 0.0, "threshold_r2_theta_drift", c->thr_drift, "> 0");
+    if (c->v2_drift_horizon_s > 0.0) {  /* v2_channels.check_v2_config, drift on */
+        static const char *names[3] = {"v2_drift_horizon_s", "v2_drift_reference_s",
+                                       "v2_drift_average_s"};
+        const double spans[3] = {c->v2_drift_horizon_s, c->v2_drift_reference_s,
+                                 c->v2_drift_average_s};
+        double n[3];
+        char text[32];
+        for (i = 0; i < 3; i++) {
+            n[i] = nearbyint(spans[i] / c->v2_sample_time);
+            if (!(n[i] >= 1.0)) {
+                if (msg && len)
+                    snprintf(msg, len, "DiagnoserConfig.%s: must be at least one sample of "
+                             "v2_sample_time = %g s, got %s", names[i], c->v2_sample_time,
+                             py_repr(spans[i], text, sizeof text));
+                return ADF_BAD_CONFIG;
+            }
+        }
+        if (n[2] > n[0]) {
+            if (msg && len)
+                snprintf(msg, len, "DiagnoserConfig.v2_drift_average_s: must be <= "
+                         "v2_drift_horizon_s (%g s), got %s", c->v2_drift_horizon_s,
+                         py_repr(c->v2_drift_average_s, text, sizeof text));
+            return ADF_BAD_CONFIG;
+        }
+        if (n[0] + n[1] > ADF_MAX_DRIFT) {  /* the state's ring: the native core's limit */
+            if (msg && len)
+                snprintf(msg, len, "DiagnoserConfig.v2_drift_horizon_s / "
+                         "v2_drift_reference_s: %.0f + %.0f samples of v2_sample_time = "
+                         "%g s; the native core holds at most %d samples of Theta_uu "
+                         "(horizon + reference)", n[0], n[1], c->v2_sample_time,
+                         ADF_MAX_DRIFT);
+            return ADF_BAD_CONFIG;
+        }
+    }
     if (c->alarm_rule < ADF_RULE_PAPER || c->alarm_rule > ADF_RULE_ANY)
         return fail(msg, len, "DiagnoserConfig.%s: must be paper, two_of_three or any "
                     "(code %g)", "alarm_rule", (double)c->alarm_rule);
@@ -1279,6 +1404,7 @@ int adf_retune(adf_state *s, const adf_config *cfg, char *msg, size_t len) {
     s->cfg.thr_clog = cfg->thr_clog;
     s->cfg.thr_jump = cfg->thr_jump;
     s->cfg.thr_gps_jump = cfg->thr_gps_jump;
+    s->cfg.thr_drift = cfg->thr_drift;
     return ADF_OK;
 }
 
@@ -1367,7 +1493,22 @@ static int build_detectors(adf_state *s, double dt, char *msg, size_t len) {
             1.0 / s->gain_k[1] - 1.0 / s->gain_k[0]);
     set_ray(s, 2, ADF_FAULT_GPS_WIND, -1.0, 0.0, 1.0);
     set_ray(s, 3, ADF_FAULT_PROPULSION, 0.0, -1.0, -1.0);
-    s->hist_len = m_ramp + 2;  /* reaches before the oldest candidate onset */
+    s->drift_on = c->v2_drift_horizon_s > 0.0;
+    if (s->drift_on &&
+        adf_drift_init(&s->drift, samples(c->v2_drift_average_s, dt),
+                       samples(c->v2_drift_horizon_s, dt), samples(c->v2_drift_reference_s, dt),
+                       c->v2_drift_sigma) != 0) {
+        if (msg) snprintf(msg, len, "v2_drift_horizon_s / v2_drift_reference_s / "
+                          "v2_drift_average_s: %d, %d and %d samples at dt = %g s; the "
+                          "native core takes 1 <= average <= horizon, horizon + reference "
+                          "<= %d", samples(c->v2_drift_horizon_s, dt),
+                          samples(c->v2_drift_reference_s, dt),
+                          samples(c->v2_drift_average_s, dt), dt, ADF_MAX_DRIFT);
+        return ADF_BAD_CONFIG;
+    }
+    /* the EKF history reaches before the oldest candidate onset: the ramp's, or the
+     * drift's horizon (V2Channels.history) */
+    s->hist_len = (s->drift_on && s->drift.horizon > m_ramp ? s->drift.horizon : m_ramp) + 2;
     s->dt0 = dt;
     s->built = 1;
     return ADF_OK;
@@ -1434,6 +1575,13 @@ static void remember(adf_state *s) {  /* V2Channels.remember: the EKF state, new
     s->hist[s->hist_head][1] = s->ekf.psi_w;
     s->hist[s->hist_head][2] = s->ekf.a;
     if (s->hist_count < s->hist_len) s->hist_count++;
+}
+
+/* wind_ekf.measurement: the pitot airspeed (9) the EKF's state predicts [m/s] */
+static double wind_measurement(const adf_ekf *e, double v_gps, double psi_gps) {
+    double d = e->psi_w - psi_gps;
+    double r2 = e->v_w * e->v_w + v_gps * v_gps - 2.0 * v_gps * e->v_w * cos(d);  /* (5) */
+    return e->a * (r2 > V_REL_FLOOR * V_REL_FLOOR ? sqrt(r2) : V_REL_FLOOR);
 }
 
 static void recall(adf_state *s, int back) {  /* V2Channels.recall into the EKF */
@@ -1572,6 +1720,8 @@ int adf_step(adf_state *s, const adf_inputs *in, double dt, adf_outputs *out, ch
         sl[i] = live ? adf_slope_update(&s->slope[i], s->time, x[i]) : 0.0;
         lv[i] = s->slope[i].level;
     }
+    if (feed && s->drift_on)  /* the adaptation drift follows the observer's Theta_uu */
+        adf_drift_update(&s->drift, s->obs.theta_uu);
     if (feed && gps) adf_vdrop_update(&s->clog, in->v_pitot, in->v_gps);  /* clog (4.3) */
     else if (feed) adf_jump_reset(&s->gps_jump);  /* V2Channels.gps_lost: no fix, forget */
     for (i = 0; i < 3; i++) {  /* V2Channels.channel: largest stat / factor / threshold */
@@ -1597,6 +1747,11 @@ int adf_step(adf_state *s, const adf_inputs *in, double dt, adf_outputs *out, ch
             const adf_jump *jp = i == 1 ? &s->jump : &s->gps_jump;
             v = jp->statistic / factor / (i == 1 ? c->thr_jump : c->thr_gps_jump);
             if (v > gi) { gi = v; size = jp->estimate; onset = jp->onset; }
+        }
+        if (i == 1 && s->drift_on) {  /* R2's channel: the adaptation drift, no size in m/s
+                                         (its estimate is a change of Theta_uu) */
+            v = s->drift.statistic / factor / c->thr_drift;
+            if (v > gi) { gi = v; size = 0.0; onset = s->drift.onset; }
         }
         g[i] = gi;
         s->size[i] = size;
@@ -1636,7 +1791,18 @@ int adf_step(adf_state *s, const adf_inputs *in, double dt, adf_outputs *out, ch
                 for (i = 0; i < 3; i++)
                     if ((s->fired & (1 << (i + 1))) && s->onset[i] + 1 > rollback)
                         rollback = s->onset[i] + 1;
-                if (rollback) recall(s, rollback);
+                if (rollback) {
+                    recall(s, rollback);
+                    /* V2Channels.drift_reference: the drift took part in the alarm, so the
+                     * observer's Theta_uu goes back to its frozen reference and u_hat to
+                     * the rolled-back EKF's airspeed (9) */
+                    if (s->drift_on && s->drift.count == s->drift.horizon + s->drift.reference
+                        && !(s->drift.statistic / factor < c->thr_drift)) {
+                        s->obs.theta_uu = adf_drift_reference(&s->drift);
+                        if (gps) s->obs.u_hat = wind_measurement(&s->ekf, in->v_gps,
+                                                                 in->psi_gps);
+                    }
+                }
                 s->normal_time = 0.0;
                 s->normal_course_lo = s->normal_course_hi = NAN;
                 s->alarm_time = 0.0;
@@ -1735,6 +1901,8 @@ static const field_entry FIELDS[] = {
     {"alarm_rule", offsetof(adf_config, alarm_rule), 1},
     F(v2_jump_persist_s), F(v2_jump_reference_s), FN("threshold_r2_jump", thr_jump),
     FN("threshold_r3_gps_jump", thr_gps_jump),
+    F(v2_drift_horizon_s), F(v2_drift_reference_s), F(v2_drift_average_s), F(v2_drift_sigma),
+    FN("threshold_r2_theta_drift", thr_drift),
 };
 #undef F
 #undef FN
@@ -1763,6 +1931,24 @@ int adf_config_get(const adf_config *cfg, const char *name, double *value) {
         }
     }
     return -1;
+}
+
+int adf_detector_statistics(const adf_state *s, double *out, int n) {
+    const double f = adf_gust_factor(&s->gust), gate = s->cfg.v2_turn_gate_rad;
+    const int step_closed = s->span_step > gate, ramp_closed = s->span_ramp > gate;
+    double v[12];
+    int i, k = 0;
+    for (i = 0; i < 3; i++) {  /* V2_DETECTORS: r1, r2, r3 (TURN_GATED: R1's, R3's GLRs) */
+        v[k++] = i != 1 && step_closed ? 0.0 : s->step[i].statistic / f;
+        v[k++] = i != 1 && ramp_closed ? 0.0 : s->ramp[i].statistic / f;
+        if (i < 2) v[k++] = s->step_kf[i].statistic / f;
+        if (i == 1) v[k++] = s->jump.statistic / f;
+        if (i == 2) v[k++] = s->gps_jump.statistic / f;
+    }
+    v[k++] = s->clog.statistic / f;
+    if (s->drift_on) v[k++] = s->drift.statistic / f;
+    for (i = 0; i < k && i < n; i++) out[i] = v[i];
+    return k;
 }
 
 const char *adf_config_field(int i) { return i >= 0 && (size_t)i < NFIELDS ? FIELDS[i].name : NULL; }

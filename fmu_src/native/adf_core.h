@@ -18,11 +18,12 @@
 
 #include <stddef.h>
 
-#define ADF_VERSION 9           /* bump when adf_state changes layout (3: turn gate, 4: GLR
+#define ADF_VERSION 10          /* bump when adf_state changes layout (3: turn gate, 4: GLR
                                    sums by base, 5: the turn gate's course ring, 6: its
                                    sliding extremes, 7: the persistent jumps on R2, R3,
                                    8: the step/ramp GLRs by prefix sums, 9: the course
-                                   span of a GPS fault's normal period) */
+                                   span of a GPS fault's normal period, 10: the adaptation
+                                   drift r2.theta_drift and its EKF history's reach) */
 #define ADF_MAX_GLR 2048        /* largest matched-GLR window [samples] */
 #define ADF_GLR_RING (ADF_MAX_GLR + 64)  /* room of a GLR's running sums */
 #define ADF_GLR_REBASE 64      /* largest span of a GLR's prefix sums [samples] */
@@ -30,6 +31,8 @@
 #define ADF_MAX_SLOPE 1024      /* largest slope window (47) [samples] */
 #define ADF_MAX_JUMP 64         /* largest persist / reference span of the persistent jump
                                    [samples] (v2_channels.MAX_JUMP_SAMPLES) */
+#define ADF_MAX_DRIFT 4096      /* largest horizon + reference of the adaptation drift
+                                   [samples] (409.6 s at 0.1 s) */
 #define ADF_MSG 256
 
 /* a sliding-window extreme (the max, or the min) of the newest `window` samples: the
@@ -89,6 +92,12 @@ typedef struct {
     double thr_jump;            /* threshold_r2_jump [nats] */
     double thr_gps_jump;        /* threshold_r3_gps_jump [nats] */
     double v2_gps_return_turn_rad;  /* a GPS fault's normal period must span this turn */
+    /* the optional adaptation drift r2.theta_drift of the observer's Theta_uu
+     * (airspeed_fdi.detectors.adaptation_drift; docs/v2-design.md section 9) */
+    double v2_drift_horizon_s;  /* [s] 0 = off */
+    double v2_drift_reference_s, v2_drift_average_s;  /* [s] */
+    double v2_drift_sigma;      /* H0 standard deviation of the difference d [1] */
+    double thr_drift;           /* threshold_r2_theta_drift [nats] */
 } adf_config;
 
 /* ------------------------------------------------------------------ components */
@@ -145,6 +154,15 @@ typedef struct {  /* airspeed_fdi.detectors.persistent_jump.PersistentJump */
     double window[2 * ADF_MAX_JUMP];       /* the newest p + n samples, oldest first */
 } adf_jump;
 
+typedef struct {  /* airspeed_fdi.detectors.adaptation_drift.AdaptationDrift */
+    int average, horizon, reference, count, onset;  /* [samples]; count <= horizon + ref. */
+    int head;                   /* the newest sample's index in window */
+    double sigma, statistic, estimate;
+    /* the newest n = horizon + reference samples, newest first from window[head], each
+     * stored twice (at i and i + n), so that any span of them is contiguous */
+    double window[2 * ADF_MAX_DRIFT];
+} adf_drift;
+
 typedef struct {  /* airspeed_fdi.detectors.gust_intensity.GustIntensity */
     double tau, sigma_ref, clip, power, last, statistic, estimate;
     int difference, has_last;
@@ -195,6 +213,8 @@ typedef struct {
     adf_jump gps_jump;           /* R3's: on the GPS ground speed ("gps_speed") */
     adf_gust gust;
     adf_vdrop clog;
+    adf_drift drift;             /* r2.theta_drift, used when drift_on */
+    int drift_on;                /* v2_drift_horizon_s > 0 */
     adf_gates gates;
     /* decision (airspeed_fdi.decision.DecisionLogic, v2 combination) */
     int alarm, fault_code, hold_ekf, hold_observer, normal_restored, alarm_count;
@@ -207,8 +227,8 @@ typedef struct {
     int onset[3];                /* onset (samples ago) of each channel's strongest detector */
     /* the wind EKF's recent states (v_w, psi_w, a), ring, newest at hist_head: the
      * roll-back at the alarm onset (V2Channels.remember / recall) */
-    int hist_len, hist_head, hist_count;
-    double hist[ADF_MAX_GLR + 2][3];
+    int hist_len, hist_head, hist_count;  /* hist_len: max(ramp window, drift horizon) + 2 */
+    double hist[ADF_MAX_DRIFT + 2][3];
     /* the turn gate (V2Channels.feed_course): the unwrapped GPS course of the samples fed to
      * R1/R3 and its sliding extremes over the step [0] and ramp [1] window */
     double course_last, course_u;
@@ -269,6 +289,21 @@ void adf_glr_reset(adf_glr *g);
 int adf_jump_init(adf_jump *j, int persist, int reference, double sigma);
 void adf_jump_reset(adf_jump *j);
 double adf_jump_update(adf_jump *j, double x);
+/* returns 0, or -1 unless 1 <= average <= horizon, reference >= 1, horizon + reference <=
+ * ADF_MAX_DRIFT and sigma > 0 */
+int adf_drift_init(adf_drift *d, int average, int horizon, int reference, double sigma);
+void adf_drift_reset(adf_drift *d);
+double adf_drift_update(adf_drift *d, double x);
+/* the mean of the reference span (the samples horizon .. horizon + reference - 1 ago) */
+double adf_drift_reference(const adf_drift *d);
+/* the sum of n doubles in numpy's order (pairwise, as np.add.reduce of a contiguous
+ * float64 array): the same bits as the library's means */
+double adf_pairwise_sum(const double *a, long n);
+/* every v2 detector's statistic over the turbulence factor [nats], in the order of
+ * airspeed_fdi.v2_detector_names (V2Channels.statistics: 0 for a detector under the closed
+ * turn gate), r2.theta_drift last when the drift is on; writes at most n, returns how many
+ * there are (11, or 12 with the drift) */
+int adf_detector_statistics(const adf_state *s, double *out, int n);
 void adf_gust_init(adf_gust *g, double tau, double sigma_ref, double clip, int difference);
 double adf_gust_update(adf_gust *g, double x);
 double adf_gust_factor(const adf_gust *g);

@@ -169,12 +169,6 @@ static int build_config(adf_fmu *f, adf_config *cfg, char *msg, size_t len) {
             }
             continue;  /* the other String parameters select Python-only variants */
         }
-        if (strcmp(v->name, "v2_drift_horizon_s") == 0 && f->s.val[i] != 0.0) {
-            snprintf(msg, len, "DiagnoserConfig.v2_drift_horizon_s: the adaptation drift "
-                     "(r2.theta_drift) is not in the native FMU yet (0 = off only; the "
-                     "pythonfmu AirspeedDiagnoser.fmu has it), got %g", f->s.val[i]);
-            return ADF_BAD_CONFIG;
-        }
         adf_config_set(cfg, v->name, f->s.val[i]);  /* -1: a Python-only parameter */
     }
     return adf_config_check(cfg, msg, len);

@@ -18,7 +18,7 @@ HERE = Path(__file__).resolve().parent
 CORE_SOURCES = (HERE / "adf_core.c",)
 CORE_HEADERS = (HERE / "adf_core.h",)
 OPT_FLAGS = ("-O2", "-ffp-contract=off")  #: as build.OPT_FLAGS (the shipped FMUs)
-MAX_GLR, MAX_VD, MAX_SLOPE, MAX_JUMP = 2048, 1024, 1024, 64
+MAX_GLR, MAX_VD, MAX_SLOPE, MAX_JUMP, MAX_DRIFT = 2048, 1024, 1024, 64, 4096
 GLR_RING = MAX_GLR + 64  #: adf_core.h ADF_GLR_RING
 D = C.c_double
 I = C.c_int  # noqa: E741 - the C type
@@ -61,6 +61,13 @@ class Jump(C.Structure):
     _fields_ = [(n, I) for n in ("persist", "reference", "count", "onset")] + \
         [(n, D) for n in ("sigma", "statistic", "estimate")] + \
         [("window", D * (2 * MAX_JUMP))]
+
+
+class Drift(C.Structure):
+    _fields_ = [(n, I) for n in ("average", "horizon", "reference", "count", "onset",
+                                 "head")] + \
+        [(n, D) for n in ("sigma", "statistic", "estimate")] + \
+        [("window", D * (2 * MAX_DRIFT))]
 
 
 class Gust(C.Structure):
@@ -120,7 +127,9 @@ def compile_core(dest: Path, compiler: str | None = None, defines: dict[str, int
 
 
 #: entry points newer than some revisions a benchmark compares with (bound when present)
-LATER = frozenset({"adf_jump_init", "adf_jump_reset", "adf_jump_update"})
+LATER = frozenset({"adf_jump_init", "adf_jump_reset", "adf_jump_update", "adf_drift_init",
+                   "adf_drift_reset", "adf_drift_update", "adf_drift_reference",
+                   "adf_pairwise_sum", "adf_detector_statistics"})
 
 
 class NativeCore:
@@ -145,6 +154,12 @@ class NativeCore:
             "adf_jump_init": (I, [P(Jump), I, I, D]),
             "adf_jump_reset": (None, [P(Jump)]),
             "adf_jump_update": (D, [P(Jump), D]),
+            "adf_drift_init": (I, [P(Drift), I, I, I, D]),
+            "adf_drift_reset": (None, [P(Drift)]),
+            "adf_drift_update": (D, [P(Drift), D]),
+            "adf_drift_reference": (D, [P(Drift)]),
+            "adf_pairwise_sum": (D, [P(D), C.c_long]),
+            "adf_detector_statistics": (I, [C.c_void_p, P(D), I]),
             "adf_gust_init": (None, [P(Gust), D, D, D, I]),
             "adf_gust_update": (D, [P(Gust), D]),
             "adf_gust_factor": (D, [P(Gust)]),
@@ -226,6 +241,13 @@ class NativeDiagnoser:
                     (int(getattr(o, n)) if n == "fault_code" else bool(getattr(o, n))))
                 for n, t in OUTPUT_FIELDS}
 
+    def statistics(self) -> list[float]:
+        """Every v2 detector's statistic over the turbulence factor now [nats], in the
+        order of airspeed_fdi.v2_detector_names (adf_detector_statistics; with the
+        adaptation drift on, r2.theta_drift last)."""
+        out = (D * 12)()
+        n = self.core.lib.adf_detector_statistics(self._state, out, 12)
+        return list(out[:n])
 
     def run(self, telemetry: dict[str, Any], dt: float) -> dict[str, Any]:
         """A whole trace in one C call (adf_run_trace): every output as an array, the
