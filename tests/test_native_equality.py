@@ -23,6 +23,7 @@ from airspeed_fdi import Diagnoser  # noqa: E402
 from airspeed_fdi.check import read_csv  # noqa: E402
 from airspeed_fdi.config import DiagnoserConfig  # noqa: E402
 from airspeed_fdi.signals import INPUT_NAMES, OUTPUT_NAMES  # noqa: E402
+from airspeed_fdi.v2_channels import v2_detector_names  # noqa: E402
 
 #: the v2 preset at its sensitive thresholds, so that every faulty reference flight alarms
 CONFIG = DiagnoserConfig.from_toml(ROOT / "models" / "diagnoser_banshee.toml").replace(
@@ -242,3 +243,195 @@ def test_random_traces(core: nc.NativeCore, seed: int, rule: str) -> None:
     tel["v_pitot"][bad] = np.nan
     config = CONFIG.replace(settle_time=20.0, alarm_rule=rule)
     compare(core, config, tel, f"seed {seed}")
+
+
+# ---------------------------------------------------------------- the adaptation drift
+#: the drift's provisional calibration of docs/v2-design.md 9.3 (as the library's tests)
+DRIFT = {"v2_drift_horizon_s": 60.0, "v2_drift_reference_s": 60.0,
+         "v2_drift_average_s": 10.0, "v2_drift_sigma": 0.874e-3,
+         "threshold_r2_theta_drift": 24.4}
+DRIFT_PRESET = PRESET.replace(**DRIFT)
+#: the drift's window (horizon + reference) in samples: statistic 0 until it is full
+DRIFT_SPAN = 1200
+
+
+def drift_flight(name: str) -> dict[str, np.ndarray]:
+    """The drift's flights: the fault-free reference flight (300 s: its window fills at
+    150 s + 120 s), and the closed-loop slow faults of tests/test_detectors_adaptation_drift
+    (light turbulence, design seeds): a 30 % thrust loss reached in 60 s from 300 s, a 4 m/s
+    pitot ramp at 0.35 m/s^2 from 300 s ("ramp_no_fix": without a GPS fix at the drift's
+    alarm, so u_hat keeps its value there)."""
+    if name == "fault_free":
+        return read_flight("fault_free")
+    from airspeed_fdi.campaign.backend import make_flight
+    from airspeed_fdi.campaign.tasks import FlightTask
+
+    if name == "thrust_loss":
+        task = FlightTask(kind="thrust_loss", seed=7572, duration_s=450.0, turbulence="light",
+                          magnitude=0.3, rate=0.005, onset_s=300.0, settle_s=150.0)
+    else:
+        task = FlightTask(kind="ramp", seed=7524, duration_s=372.0, turbulence="light",
+                          magnitude=4.0, rate=0.35, onset_s=300.0, settle_s=150.0)
+    tel = {k: np.asarray(v) for k, v in make_flight(task).telemetry.items()
+           if k in INPUT_NAMES}
+    tel.setdefault("gps_valid", np.ones(len(tel["v_pitot"]), bool))
+    if name == "ramp_no_fix":
+        tel["gps_valid"] = tel["gps_valid"].copy()
+        tel["gps_valid"][RAMP_ALARM] = False
+    return tel
+
+
+#: the sample at which the drift raises the ramp's alarm (checked in the test below)
+RAMP_ALARM = 3299
+
+
+@pytest.fixture(scope="module")
+def drift_runs(core: nc.NativeCore) -> dict[str, tuple[dict, dict, dict, list]]:
+    """Per flight, computed once: (telemetry, the objects' record, their statistics, the
+    core's records and statistics per sample)."""
+    runs = {}
+    for name in ("fault_free", "thrust_loss", "ramp", "ramp_no_fix"):
+        tel = drift_flight(name)
+        want, stats = Diagnoser(DRIFT_PRESET, engine="reference").run_with_statistics(tel, DT)
+        native = nc.NativeDiagnoser(core, nc.core_values(core, DRIFT_PRESET))
+        rows, table = [], []
+        for i in range(len(tel["v_pitot"])):
+            rows.append(native.step(*(float(tel[k][i]) for k in INPUT_NAMES[:-1]),
+                                    bool(tel["gps_valid"][i]), DT))
+            table.append(native.statistics())
+        runs[name] = (tel, want, stats, rows, np.array(table))
+    return runs
+
+
+@pytest.mark.parametrize("flight", ["fault_free", "thrust_loss", "ramp", "ramp_no_fix"])
+def test_drift_flights_equal_the_objects(core: nc.NativeCore, drift_runs: dict,
+                                         flight: str) -> None:
+    """The preset with the drift on: every output of the core (step by step and the whole
+    trace in one call) equal to the objects' within the tolerances, discrete outputs
+    exactly; every detector's statistic as run_with_statistics gives it (the drift's to the
+    bit: the core sums Theta_uu in numpy's order)."""
+    tel, want, stats, rows, table = drift_runs[flight]
+    trace = nc.NativeDiagnoser(core, nc.core_values(core, DRIFT_PRESET)).run(tel, DT)
+    for name in OUTPUT_NAMES:
+        got = np.array([r[name] for r in rows])
+        for what, values in (("step", got), ("trace", trace[name])):
+            if want[name].dtype.kind == "f":
+                np.testing.assert_allclose(values, want[name], rtol=REL, atol=ABS,
+                                           err_msg=f"{flight} ({what}): {name}")
+            else:
+                np.testing.assert_array_equal(values.astype(want[name].dtype), want[name],
+                                              err_msg=f"{flight} ({what}): {name}")
+    assert list(stats) == list(v2_detector_names(DRIFT_PRESET))
+    assert len(stats) == 12 and list(stats)[-1] == "r2.theta_drift"
+    fed = ~np.isnan(stats["r2.theta_drift"])
+    for k, name in enumerate(stats):
+        np.testing.assert_allclose(table[fed, k], stats[name][fed], rtol=REL, atol=ABS,
+                                   err_msg=f"{flight}: {name}")
+    np.testing.assert_array_equal(table[fed, -1], stats["r2.theta_drift"][fed])
+    drift = stats["r2.theta_drift"][fed]
+    assert np.all(drift[:DRIFT_SPAN - 1] == 0.0) and np.all(drift[DRIFT_SPAN - 1:] > 0.0)
+
+
+def test_drift_fault_free_stays_quiet(drift_runs: dict) -> None:
+    _, want, stats, _, _ = drift_runs["fault_free"]
+    drift = stats["r2.theta_drift"]
+    assert np.count_nonzero(drift > 0.0) >= 200  # the window filled 30 s before the end
+    assert not want["alarm"].any() and np.nanmax(drift) < DRIFT["threshold_r2_theta_drift"]
+
+
+@pytest.mark.parametrize("flight", ["thrust_loss", "ramp", "ramp_no_fix"])
+def test_drift_alarms_and_resets_the_observer_as_the_objects(drift_runs: dict,
+                                                              flight: str) -> None:
+    """The slow faults: the drift leads R2 at the alarm (g2 is its statistic), Theta_uu is
+    put back to its reference mean (the samples 120-60 s before), u_hat to the rolled-back
+    EKF's airspeed with a GPS fix (kept without one), and the fault isolated (thrust loss:
+    propulsion, ramp: pitot); the core's record is the objects' (test above)."""
+    tel, want, stats, rows, _ = drift_runs[flight]
+    k = int(np.argmax(want["alarm"]))
+    assert want["alarm"][k] and not want["alarm"][:k].any()
+    if flight != "thrust_loss":
+        assert k == RAMP_ALARM
+    drift = stats["r2.theta_drift"][k] / DRIFT["threshold_r2_theta_drift"]
+    assert drift >= 1.0 and want["g2"][k] == drift
+    theta = want["theta_uu"]
+    assert theta[k] == pytest.approx(theta[k - 1199:k - 599].mean(), rel=1e-12)
+    assert abs(theta[k] - theta[k - 1]) > 2e-3  # the absorbed part taken back
+    assert rows[k]["theta_uu"] == pytest.approx(theta[k - 1199:k - 599].mean(), rel=1e-12)
+    jump = abs(want["u_hat"][k] - want["u_hat"][k - 1])
+    if flight == "ramp_no_fix":
+        assert not tel["gps_valid"][k]
+        assert jump < 0.1, "without a fix u_hat keeps the observer's own step"
+    else:
+        assert jump > 0.5, "u_hat must be reset to the rolled-back EKF's airspeed"
+    assert want["fault_code"][k + 100] == (3 if flight == "thrust_loss" else 1)
+
+
+def test_drift_threshold_retuned_mid_flight(core: nc.NativeCore, drift_runs: dict) -> None:
+    """threshold_r2_theta_drift is tunable: off (1e9) until 300 s, then lowered to the
+    calibration, in the library (set_thresholds) and in the core (adf_retune): the same
+    record, the ramp's drift alarm included."""
+    tel = drift_runs["ramp"][0]
+    k = 3000
+    head = {name: col[:k] for name, col in tel.items()}
+    tail = {name: col[k:] for name, col in tel.items()}
+    off = DRIFT_PRESET.replace(threshold_r2_theta_drift=1e9)
+    py = Diagnoser(off, engine="reference")
+    py.run(head, DT)
+    py.set_thresholds(DRIFT_PRESET)
+    want = py.run(tail, DT)
+    native = nc.NativeDiagnoser(core, nc.core_values(core, off))
+    native.run(head, DT)
+    with pytest.raises(ValueError, match="DiagnoserConfig.threshold_r2_theta_drift: must "
+                                         "be > 0"):
+        native.retune({"threshold_r2_theta_drift": 0.0})
+    native.retune({"threshold_r2_theta_drift": DRIFT["threshold_r2_theta_drift"]})
+    got = native.run(tail, DT)
+    for name in OUTPUT_NAMES:
+        if want[name].dtype.kind == "f":
+            np.testing.assert_allclose(got[name], want[name], rtol=REL, atol=ABS,
+                                       err_msg=name)
+        else:
+            np.testing.assert_array_equal(got[name], want[name], err_msg=name)
+    assert want["alarm"][RAMP_ALARM - k] and not want["alarm"][:RAMP_ALARM - k].any()
+
+
+def test_drift_off_keeps_eleven_statistics(core: nc.NativeCore) -> None:
+    """v2_drift_horizon_s = 0: no drift, the v2 detectors' 11 statistics."""
+    native = nc.NativeDiagnoser(core, nc.core_values(core, PRESET))
+    native.step(25.0, 22.0, 0.1, 0.0, 70.0, 0.05, 300.0, True, DT)
+    assert len(native.statistics()) == 11
+    native = nc.NativeDiagnoser(core, nc.core_values(core, DRIFT_PRESET))
+    assert len(native.statistics()) == 12
+
+
+@pytest.mark.parametrize("field, value", [
+    ("v2_drift_average_s", 90.0), ("v2_drift_horizon_s", 0.04),
+    ("v2_drift_reference_s", 0.04), ("v2_drift_average_s", 0.04),
+    ("v2_drift_reference_s", 0.0), ("v2_drift_sigma", 0.0), ("v2_drift_horizon_s", -1.0),
+    ("threshold_r2_theta_drift", -1.0)])
+def test_drift_fields_refused_as_by_the_library(core: nc.NativeCore, field: str,
+                                                value: float) -> None:
+    """The drift's spans (under one sample, an average longer than the horizon) word for
+    word as the library; non-positive values by the bounds, "> 0" / ">= 0"."""
+    with pytest.raises(ValueError) as want:
+        Diagnoser(DRIFT_PRESET.replace(**{field: value}))
+    values = {**nc.core_values(core, DRIFT_PRESET), field: value}
+    with pytest.raises(ValueError, match=f"^DiagnoserConfig.{field}: must be ") as got:
+        nc.NativeDiagnoser(core, values)
+    if "sample" in str(want.value) or "<=" in str(want.value):
+        assert str(got.value) == str(want.value)
+    else:
+        assert str(want.value).startswith(str(got.value).split(", got")[0])
+
+
+def test_drift_span_beyond_the_state_refused(core: nc.NativeCore) -> None:
+    """The core's ring holds 4096 samples of Theta_uu (horizon + reference): a longer span,
+    which the library runs, is refused naming both fields; 4096 samples are taken."""
+    big = {"v2_drift_horizon_s": 300.0, "v2_drift_reference_s": 109.7}
+    Diagnoser(DRIFT_PRESET.replace(**big))
+    values = {**nc.core_values(core, DRIFT_PRESET), **big}
+    with pytest.raises(ValueError, match=r"^DiagnoserConfig.v2_drift_horizon_s / "
+                                         r"v2_drift_reference_s: 3000 \+ 1097 samples .* "
+                                         r"at most 4096 samples"):
+        nc.NativeDiagnoser(core, values)
+    nc.NativeDiagnoser(core, {**values, "v2_drift_reference_s": 109.6})

@@ -1173,15 +1173,25 @@ void adf_config_default(adf_config *c) {
     c->v2_drift_average_s = 10.0; c->v2_drift_sigma = 1e-3; c->thr_drift = 40.0;
 }
 
-/* a double as Python's repr writes it (the shortest text that reads back the same, with
- * ".0" when it would look like an integer), for messages that quote the library's */
+/* a double as Python's repr writes it (the fewest digits that read back the same; fixed
+ * notation, with ".0" for an integer, for exponents -4..15), for messages that quote the
+ * library's */
 static const char *py_repr(double x, char *buf, size_t len) {
-    int prec;
-    for (prec = 1; prec <= 17; prec++) {
-        snprintf(buf, len, "%.*g", prec, x);
+    int prec, exp10;
+    if (!isfinite(x) || x == 0.0) {
+        snprintf(buf, len, "%s", x == 0.0 ? (signbit(x) ? "-0.0" : "0.0")
+                                          : isnan(x) ? "nan" : x > 0.0 ? "inf" : "-inf");
+        return buf;
+    }
+    for (prec = 1; prec < 17; prec++) {
+        snprintf(buf, len, "%.*e", prec - 1, x);
         if (strtod(buf, NULL) == x) break;
     }
-    if (isfinite(x) && !strpbrk(buf, ".e")) strncat(buf, ".0", len - strlen(buf) - 1);
+    snprintf(buf, len, "%.*e", prec - 1, x);
+    exp10 = atoi(strchr(buf, 'e') + 1);
+    if (exp10 < -4 || exp10 >= 16) return buf;  /* as %.*e: 1e-05, 1.5e+16 */
+    snprintf(buf, len, "%.*f", prec - 1 - exp10 > 0 ? prec - 1 - exp10 : 0, x);
+    if (!strchr(buf, '.')) strncat(buf, ".0", len - strlen(buf) - 1);
     return buf;
 }
 
