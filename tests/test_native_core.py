@@ -24,6 +24,8 @@ from native import core as nc  # noqa: E402
 
 from airspeed_fdi.atmosphere import isa_density  # noqa: E402
 from airspeed_fdi.detectors import (  # noqa: E402
+    AdaptationDrift,
+    AdaptationDriftParams,
     GustIntensity,
     GustIntensityParams,
     MatchedGLRParams,
@@ -340,6 +342,70 @@ def test_persistent_jump_closed_form(core: nc.NativeCore) -> None:
     for bad in ((0, 3, 1.0), (3, 0, 1.0), (nc.MAX_JUMP + 1, 3, 1.0), (3, nc.MAX_JUMP + 1, 1.0),
                 (3, 3, 0.0)):
         assert core.lib.adf_jump_init(C.byref(c), *bad) == -1, bad
+
+
+@given(st.integers(0, 2**32 - 1), st.integers(0, 1300))
+def test_pairwise_sum_has_numpys_bits(core: nc.NativeCore, seed: int, n: int) -> None:
+    """adf_pairwise_sum: np.add.reduce's order (the block edges 8 and 128 and the halving
+    included), so the drift's means equal ndarray.mean to the bit."""
+    x = np.random.default_rng(seed).normal(-0.03, 0.01, n)
+    got = core.lib.adf_pairwise_sum(x.ctypes.data_as(C.POINTER(C.c_double)), n)
+    assert got == float(np.add.reduce(x))
+    if n:
+        assert got / n == float(x.mean())
+
+
+@settings(max_examples=30)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 40), st.integers(0, 200),
+       st.integers(1, 300), st.floats(1e-5, 1e-2))
+def test_adaptation_drift(core: nc.NativeCore, seed: int, average: int, extra: int,
+                          reference: int, sigma: float) -> None:
+    """AdaptationDrift: statistic, estimate, onset and count at every sample, exactly (the
+    same means in the same order), the reference span's mean as drift_reference takes it;
+    a random walk with a ramp; reset forgets every sample."""
+    rng = np.random.default_rng(seed)
+    horizon = average + extra
+    params = AdaptationDriftParams(average=average, horizon=horizon, reference=reference,
+                                   sigma=sigma)
+    py = AdaptationDrift(params)
+    c = nc.Drift()
+    assert core.lib.adf_drift_init(C.byref(c), average, horizon, reference, sigma) == 0
+    n = 2 * (horizon + reference) + 50
+    k = np.arange(n)
+    xs = -0.022 + np.cumsum(rng.normal(0.0, 2e-4, n)) + np.clip(k - n // 2, 0, None) * 1e-5
+    for _ in range(2):  # fresh, then after reset
+        for x in xs:
+            a = py.update(float(x))
+            b = core.lib.adf_drift_update(C.byref(c), float(x))
+            assert a == b and c.estimate == py.estimate
+            assert (c.onset, c.count) == (py.onset, py.count)
+            if py.count == py.window.size:
+                assert core.lib.adf_drift_reference(C.byref(c)) == \
+                    float(py.window[horizon:].mean())
+        assert py.statistic > 0.0
+        py.reset()
+        core.lib.adf_drift_reset(C.byref(c))
+        assert (c.count, c.onset, c.statistic, c.estimate) == (0, 0, 0.0, 0.0)
+
+
+def test_adaptation_drift_closed_form_and_limits(core: nc.NativeCore) -> None:
+    """The library's hand-computed case; a non-finite sample is not fed (the library
+    refuses it); spans the library refuses, or beyond the core's ring of ADF_MAX_DRIFT =
+    4096 samples, are refused by adf_drift_init."""
+    c = nc.Drift()
+    assert core.lib.adf_drift_init(C.byref(c), 2, 3, 2, 0.5) == 0
+    for x in (1.0, 2.0, 3.0, 4.0):
+        assert core.lib.adf_drift_update(C.byref(c), x) == 0.0
+    assert core.lib.adf_drift_update(C.byref(c), 6.0) == 0.5 * (3.5 / 0.5) ** 2
+    assert (c.estimate, c.onset) == (3.5, 3)
+    core.lib.adf_drift_update(C.byref(c), math.nan)
+    assert c.count == 5 and c.estimate == 3.5
+    with pytest.raises(ValueError, match="AdaptationDrift: sample must be a finite"):
+        AdaptationDrift().update(math.nan)
+    assert core.lib.adf_drift_init(C.byref(c), 1, nc.MAX_DRIFT - 1, 1, 1e-3) == 0
+    for bad in ((0, 3, 2, 1.0), (4, 3, 2, 1.0), (1, 3, 0, 1.0), (1, 3, 2, 0.0),
+                (1, nc.MAX_DRIFT, 1, 1e-3)):
+        assert core.lib.adf_drift_init(C.byref(c), *bad) == -1, bad
 
 
 def test_huber_information(core: nc.NativeCore) -> None:
