@@ -33,10 +33,11 @@ DT = 0.1
 V2 = {"gamma1": 1.0, "gamma2": 1.0, "gamma3": 1.0}
 REL, ABS = 1e-12, 1e-12  # FMU against the core: the same C code, the same arithmetic
 #: the parameters that select a Python-only variant: accepted, no effect in C
-PYTHON_ONLY = {"detection", "extra_detectors", "glrt_window", "isolation", "null_scale",
-               # the optional adaptation drift (docs/v2-design.md section 9): not in C yet
-               "v2_drift_horizon_s", "v2_drift_reference_s", "v2_drift_average_s",
-               "v2_drift_sigma", "threshold_r2_theta_drift"}
+PYTHON_ONLY = {"detection", "extra_detectors", "glrt_window", "isolation", "null_scale"}
+#: the adaptation drift's provisional calibration (docs/v2-design.md 9.3)
+DRIFT = {"v2_drift_horizon_s": 60.0, "v2_drift_reference_s": 60.0,
+         "v2_drift_average_s": 10.0, "v2_drift_sigma": 0.874e-3,
+         "threshold_r2_theta_drift": 24.4}
 
 
 @pytest.fixture(scope="module")
@@ -231,17 +232,43 @@ def test_config_sets_the_start_values(tmp_path: Path) -> None:
             FmuDriver.__init__(drv, fmu)
         assert any("detection: the native FMU implements 'v2' only" in m for m in drv.log)
         drv.slave.freeInstance()
-    drift = tmp_path / "drift.toml"  # the Python-only adaptation drift switched on: refused
-    drift.write_text(CONFIG.read_text().replace('\ndetection = "v2"\n',
-                                                '\ndetection = "v2"\nv2_drift_horizon_s = 60.0\n'))
-    for kind in (paper_kind,):
-        fmu = nb.build_native(kind, tmp_path / "drift", drift)
-        drv = FmuDriver.__new__(FmuDriver)
-        with pytest.raises(FMICallException):
-            FmuDriver.__init__(drv, fmu)
-        assert any("v2_drift_horizon_s: the adaptation drift (r2.theta_drift) is not in the "
-                   "native FMU" in m for m in drv.log), drv.log
-        drv.slave.freeInstance()
+
+
+def test_built_with_the_drift_on_equals_the_library(tmp_path: Path) -> None:
+    """build_fmu.py --config with the adaptation drift on (r2.theta_drift, docs/v2-design.md
+    section 9): the native FMU starts with it and, in fmpy, gives the library's record on a
+    closed-loop 4 m/s pitot ramp that only the drift detects (its alarm, the observer's
+    reset, the pitot isolation), within the equality tests' tolerances."""
+    from fmpy import read_model_description
+
+    from airspeed_fdi import Diagnoser
+    from airspeed_fdi.campaign.backend import make_flight
+    from airspeed_fdi.campaign.tasks import FlightTask
+
+    toml = tmp_path / "drift.toml"
+    lines = "".join(f"{k} = {v!r}\n" for k, v in DRIFT.items())
+    toml.write_text(CONFIG.read_text().replace('\ndetection = "v2"\n',
+                                               '\ndetection = "v2"\n' + lines))
+    config = DiagnoserConfig.from_toml(toml)
+    assert config.v2_drift_horizon_s == 60.0
+    fmu = nb.build_native(sorted(nb.KINDS)[1], tmp_path / "drift", toml)
+    start = {v.name: v.start for v in read_model_description(str(fmu)).modelVariables}
+    assert float(start["v2_drift_horizon_s"]) == 60.0
+    task = FlightTask(kind="ramp", seed=7524, duration_s=372.0, turbulence="light",
+                      magnitude=4.0, rate=0.35, onset_s=300.0, settle_s=150.0)
+    tel = make_flight(task).telemetry
+    want = Diagnoser(config, engine="reference").run(tel, DT)
+    got = run_fmu(fmu, tel, DT)
+    for name, values in got.items():
+        if want[name].dtype.kind == "f":
+            np.testing.assert_allclose(values, want[name], rtol=1e-9, atol=1e-9,
+                                       err_msg=name)
+        else:
+            np.testing.assert_array_equal(values.astype(want[name].dtype), want[name],
+                                          err_msg=name)
+    k = int(np.argmax(want["alarm"]))
+    assert want["alarm"][k] and want["fault_code"][k + 100] == 1
+    assert not Diagnoser(config.replace(v2_drift_horizon_s=0.0)).run(tel, DT)["alarm"].any()
 
 
 def test_fmu_state_get_set_serialize(fmus: dict[str, Path],
@@ -269,6 +296,41 @@ def test_fmu_state_get_set_serialize(fmus: dict[str, Path],
                 again.append(drv.record())
             assert again == first, kind
         drv.close()
+
+
+def test_fmu_state_with_the_drift(fmus: dict[str, Path],
+                                  step_trace: dict[str, np.ndarray]) -> None:
+    """The drift's ring of Theta_uu is FMU state: rewinding to a saved (or serialized) state
+    after the window filled reproduces the record (short spans and a small sigma, so that
+    the drift is R2's strongest detector: g2 is its statistic)."""
+    params = {**V2, "settle_time": 10.0, "v2_drift_horizon_s": 3.0,
+              "v2_drift_reference_s": 3.0, "v2_drift_average_s": 1.0,
+              "v2_drift_sigma": 1e-6, "threshold_r2_theta_drift": 1e6}
+    rows = [tuple(float(step_trace[k][i]) for k in REAL_INPUTS) for i in range(400)]
+    for kind, path in fmus.items():
+        drv = FmuDriver(path, params)
+        for r in rows[:250]:  # fed from 100, the window of 60 full from 160
+            drv.step(r, True, DT)
+        state = drv.get_state()
+        blob = drv.serialize(state)
+        t0 = drv.time
+        first = []
+        for r in rows[250:]:
+            drv.step(r, True, DT)
+            first.append(drv.record())
+        for restore in (state, drv.deserialize(blob)):
+            drv.set_state(restore)
+            drv.time = t0
+            again = []
+            for r in rows[250:]:
+                drv.step(r, True, DT)
+                again.append(drv.record())
+            assert again == first, kind
+        drv.close()
+        off = run_fmu(path, {k: step_trace[k][:400] for k in REAL_INPUTS}, DT,
+                      {**params, "v2_drift_horizon_s": 0.0})
+        g2 = np.array([r["g2"] for r in first])
+        assert not np.array_equal(g2, off["g2"][250:]), "the drift must lead g2"
 
 
 def test_rebuilt_from_its_own_sources(fmus: dict[str, Path], tmp_path: Path,
