@@ -11,7 +11,8 @@
  * library function or class it mirrors and the paper's equations.  The paper's Cauchy GLRT
  * (39)-(42) is NOT implemented here: the native core runs the v2 detectors (matched Huber
  * step/ramp GLRs, innovation-signature step GLR, persistent jumps of R2 and of the GPS
- * ground speed, gust-intensity floating threshold, variance-drop clog channel).
+ * ground speed, gust-intensity floating threshold, variance-drop clog channel, and the
+ * optional adaptation drift of the thrust observer's Theta_uu, r2.theta_drift).
  */
 #ifndef ADF_CORE_H
 #define ADF_CORE_H
