@@ -218,10 +218,9 @@ def test_reference_flights_at_the_preset_with_the_turn_gate(core: nc.NativeCore,
     compare(core, PRESET, {k: np.asarray(data[k]) for k in INPUT_NAMES}, flight)
 
 
-@settings(max_examples=15)
-@given(st.integers(0, 2**32 - 1), st.sampled_from(("any", "two_of_three", "paper")))
-def test_random_traces(core: nc.NativeCore, seed: int, rule: str) -> None:
-    """Noisy flights with a random fault, GPS gaps and bad samples, settling at 20 s."""
+def random_flight(seed: int) -> dict[str, np.ndarray]:
+    """A noisy 90 s flight with a random fault (pitot step or ramp, GPS step from 30-70 s),
+    GPS gaps (3 %) and five non-finite pitot samples."""
     rng = np.random.default_rng(seed)
     n = 900
     t = np.arange(n) * DT
@@ -241,8 +240,29 @@ def test_random_traces(core: nc.NativeCore, seed: int, rule: str) -> None:
         tel["v_gps"][onset:] += rng.uniform(2.0, 8.0)
     bad = rng.integers(0, n, 5)
     tel["v_pitot"][bad] = np.nan
+    return tel
+
+
+@settings(max_examples=15)
+@given(st.integers(0, 2**32 - 1), st.sampled_from(("any", "two_of_three", "paper")))
+def test_random_traces(core: nc.NativeCore, seed: int, rule: str) -> None:
+    """Noisy flights with a random fault, GPS gaps and bad samples, settling at 20 s."""
     config = CONFIG.replace(settle_time=20.0, alarm_rule=rule)
-    compare(core, config, tel, f"seed {seed}")
+    compare(core, config, random_flight(seed), f"seed {seed}")
+
+
+@settings(max_examples=10)
+@given(st.integers(0, 2**32 - 1), st.sampled_from((2e-6, 2e-5, 2e-4, 2e-3)))
+def test_random_traces_with_the_drift(core: nc.NativeCore, seed: int, sigma: float) -> None:
+    """The random flights with a short adaptation drift (3 + 5 s, average 1 s: its window
+    full at 28 s) whose sigma ranges from raising the alarm as the window fills, with the
+    resets of Theta_uu and u_hat (2e-6 .. 2e-4 on most seeds), to never leading R2 (2e-3):
+    against the objects through GPS gaps and bad samples."""
+    config = CONFIG.replace(settle_time=20.0, v2_drift_horizon_s=3.0,
+                            v2_drift_reference_s=5.0, v2_drift_average_s=1.0,
+                            v2_drift_sigma=sigma, threshold_r2_theta_drift=20.0)
+    compare(core, config, random_flight(seed), f"seed {seed}, drift sigma {sigma}",
+            engine="reference")
 
 
 # ---------------------------------------------------------------- the adaptation drift
