@@ -389,6 +389,8 @@ def main() -> None:
     p.add_argument("--split-repeats", type=int, default=3)
     p.add_argument("--profiler-hours", type=float, default=10.0,
                    help="flight hours of each profiler on/off run (0: skip)")
+    p.add_argument("--startup-hours", type=float, default=0.0,
+                   help="flight hours of each start-up breakdown run (0: skip)")
     p.add_argument("--skip-run", action="store_true", help="only the report benchmark")
     args = p.parse_args()
     if args.engine_flights > 0:
@@ -442,10 +444,141 @@ def main() -> None:
               f"efficiency by CPU accounting {span([100 * e for e in effs['cpu']], '.0f')} %, "
               f"by wall clock {span([100 * e for e in effs['wall']], '.0f')} % with start-up, "
               f"{span([100 * e for e in effs['steady']], '.0f')} % steady (goal 80 %)")
+    if run_sections and args.startup_hours > 0:
+        bench_startup(args.startup_hours, args.repeats)
     if run_sections and args.profiler_hours > 0:
         bench_profiler(args.profiler_hours, args.repeats)
     if args.report_hours > 0:
         bench_report(args.report_hours, args.repeats)
+
+
+IMPORT_PROBE = """
+import sys, time
+t = [time.perf_counter()]
+def mark(label):
+    now = time.perf_counter(); print(f"{label}={now - t[0]:.4f}"); t[0] = now
+import distributed; mark("import distributed")
+from airspeed_fdi.campaign import engine, runner; mark("import campaign engine, runner")
+import airspeed_fdi.plant, airspeed_fdi.plant.flight; mark("import plant (scipy, control)")
+import airspeed_fdi.diagnoser; mark("import diagnoser")
+from airspeed_fdi.campaign.backend import make_flight
+from airspeed_fdi.campaign.baselines import run_baselines
+sys.path.insert(0, sys.argv[1])
+from bench_campaign import campaign_tasks
+task = campaign_tasks(1.0)[1][0]
+mark("task list")
+for rep in ("first", "second"):
+    flight = make_flight(task); mark(f"{rep} plant flight")
+    runner.diagnose(task, flight); mark(f"{rep} diagnosers")
+    run_baselines(flight.telemetry, 0.1); mark(f"{rep} baselines")
+"""
+
+
+def import_split() -> dict[str, float]:
+    """What a fresh worker process pays before its first flight flies at the steady cost:
+    imports and the numba cache loads of each kernel group (first call - second call) [s]."""
+    out = subprocess.run([sys.executable, "-c", IMPORT_PROBE, str(ROOT / "benchmarks")],
+                         capture_output=True, text=True, check=True,
+                         env=dict(os.environ, PYTHONPATH=str(ROOT))).stdout
+    d = {k: float(v) for k, v in (ln.split("=") for ln in out.splitlines() if "=" in ln)}
+    split = {k: d[k] for k in d if k.startswith("import")}
+    for part in ("plant flight", "diagnosers", "baselines"):
+        split[f"numba caches + first call: {part}"] = d[f"first {part}"] - d[f"second {part}"]
+    return split
+
+
+def startup_breakdown(run: Any, tasks: list[FlightTask]) -> list[tuple[str, float]]:
+    """Where a campaign's wall time beyond its steady flying went (from the driver's phase
+    stamps ``run.phases`` and the workers' batch log) [s]."""
+    ph, log = run.phases, run.batch_log
+    hours = {t.task_id: t.hours for t in tasks}
+    workers = sorted({b.worker for b in log})
+    first = {w: min((b for b in log if b.worker == w), key=lambda b: b.start) for w in workers}
+    last = {w: max((b for b in log if b.worker == w), key=lambda b: b.stop) for w in workers}
+    firsts = {first[w].first_id for w in workers}
+    rest = [k for k in run.flight_cpu_s if k not in firsts]
+    per_fh = sum(run.flight_cpu_s[k] for k in rest) / sum(hours[k] for k in rest)
+    excess = [run.flight_cpu_s[first[w].first_id] - per_fh * hours[first[w].first_id]
+              for w in workers]
+    rows = [("driver: read the store, plan", ph["loaded"] - ph["start"]),
+            ("driver: cluster and client up", ph["cluster"] - ph["loaded"]),
+            ("driver: submit the batches", ph["submitted"] - ph["cluster"])]
+    for i, w in enumerate(workers):
+        rows.append((f"worker {i + 1}: process started (after the call's start)",
+                     first[w].process_start - ph["start"]))
+        rows.append((f"worker {i + 1}: its first batch started", first[w].start - ph["start"]))
+        rows.append((f"worker {i + 1}: first flight's CPU beyond the steady cost",
+                     excess[i]))
+    stops = sorted(b.stop for b in last.values())
+    rows.append(("tail: one worker idle while the other finishes", stops[-1] - stops[0]))
+    rows.append(("driver: last batch done -> stored", ph["results"] - stops[-1]))
+    rows.append(("driver: close the cluster", ph["closed"] - ph["results"]))
+    rows.append(("driver: after close", ph["end"] - ph["closed"]))
+    (t0, h0), (t1, h1) = run.timeline[0], run.timeline[-1]
+    steady = (h1 - h0) / (t1 - t0)
+    rows.append(("total wall", run.wall_s))
+    rows.append(("wall beyond the steady rate (start-up)",
+                 run.wall_s - run.hours_computed / steady))
+    return rows
+
+
+def same_results(a: dict[str, dict[str, Any]], b: dict[str, dict[str, Any]]) -> str:
+    """``"bit for bit"`` if two runs' summaries are equal (timings aside), else the first
+    difference."""
+    if a.keys() != b.keys():
+        return f"different flights ({len(a.keys() ^ b.keys())} not in both)"
+    for task_id, ra in a.items():
+        rb = b[task_id]
+        if ra.keys() != rb.keys():
+            return f"{task_id}: different names"
+        for k, v in ra.items():
+            if "wall_s" in k:
+                continue
+            x, y = np.asarray(v), np.asarray(rb[k])
+            if x.shape != y.shape or x.tobytes() != y.tobytes():
+                return f"{task_id} {k} differs"
+    return "bit for bit"
+
+
+def bench_startup(hours: float, repeats: int) -> None:
+    """The start-up breakdown of ``hours`` on 2 workers, the local workers forked (this
+    engine) and spawned (Dask's default, the engine before), ``repeats`` alternating pairs."""
+    from airspeed_fdi.campaign import engine
+
+    _, tasks = campaign_tasks(hours)
+    fh = sum(t.hours for t in tasks)
+    print(f"\n== start-up breakdown, {fh:.1f} fh ({len(tasks)} flights) on 2 workers [s]")
+    for k, v in import_split().items():
+        print(f"   fresh process: {k:>48}: {v:.3f}")
+    mine = engine.LOCAL_START_METHOD
+    methods = {"fork": mine, "spawn": None}
+    rows: dict[str, list[list[tuple[str, float]]]] = {m: [] for m in methods}
+    rates: dict[str, list[tuple[float, float]]] = {m: [] for m in methods}
+    results: dict[str, dict[str, Any]] = {}
+    try:
+        for rep in range(repeats):
+            for label in (list(methods) if rep % 2 == 0 else list(methods)[::-1]):
+                engine.LOCAL_START_METHOD = methods[label]
+                whole, steady, run = fly(tasks, 2)
+                rates[label].append((whole, steady))
+                rows[label].append(startup_breakdown(run, tasks))
+                results.setdefault(label, run.results)
+                print(f"   {label:>5} run {rep + 1}: {whole:.1f} fh/min with start-up, "
+                      f"{steady:.1f} steady, {run.batches} batches; {load()}")
+    finally:
+        engine.LOCAL_START_METHOD = mine
+    names = [k for k, _ in rows["fork"][0]]
+    print(f"   {'':>58}  {'fork (this engine)':>26}  {'spawn (before)':>26}")
+    for i, name in enumerate(names):
+        cells = []
+        for label in methods:
+            vals = [r[i][1] for r in rows[label] if i < len(r) and r[i][0] == name]
+            cells.append(span(vals, ".3f") if vals else "-")
+        print(f"   {name:>58}: {cells[0]:>26}  {cells[1]:>26}")
+    for label in methods:
+        print(f"   {label}: fh/min with start-up {span([w for w, _ in rates[label]], '.1f')}, "
+              f"steady {span([s for _, s in rates[label]], '.1f')}")
+    print(f"   results fork vs spawn: {same_results(results['fork'], results['spawn'])}")
 
 
 def bench_profiler(hours: float, repeats: int) -> None:

@@ -49,6 +49,11 @@ MAX_BATCH_HOURS = 5.0  #: flight hours per batch at most (a kill loses little)
 #: Dask settings of the local cluster's workers (``--scheduler`` workers: set it there, e.g.
 #: ``DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False dask worker ...``)
 LOCAL_WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
+#: how the local cluster's nannies start their worker processes: ``fork`` on Linux (a copy
+#: of this process, its imports included: the cluster is up in ~0.2 s instead of ~2 s and
+#: shuts down in ~0.05 s instead of ~1 s, see docs/campaigns.md "Start-up"), else Dask's
+#: default (``spawn``: a fresh interpreter that imports everything again)
+LOCAL_START_METHOD: str | None = "fork" if sys.platform == "linux" else None
 
 
 @dataclass
@@ -69,6 +74,10 @@ class CampaignRun:
     batch_log: list[BatchTiming] = field(default_factory=list)
     #: id -> CPU time of the flight's own thread [s] (flights run by this call)
     flight_cpu_s: dict[str, float] = field(default_factory=dict)
+    #: wall clock (``time.time()``) when each phase of the call ended [s]: ``start``,
+    #: ``loaded`` (stored results read), ``cluster`` (Dask client ready), ``submitted``,
+    #: ``results`` (the last batch stored), ``closed`` (cluster shut down), ``end``
+    phases: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -88,6 +97,9 @@ class BatchTiming:
     process_cpu_s: float
     wait_s: float
     flights: int
+    #: wall clock when the worker process was started [s] (NaN if unknown)
+    process_start: float = math.nan
+    first_id: str = ""  #: task id of the batch's first flight
 
     @property
     def wall_s(self) -> float:
@@ -101,6 +113,26 @@ def _run_queue_wait_s() -> float:
             return int(fh.read().split()[1]) * 1e-9
     except (OSError, ValueError, IndexError):
         return math.nan
+
+
+_PROCESS_START: list[float] = []
+
+
+def _process_start() -> float:
+    """Wall clock when this process was started [s] (Linux ``/proc``; NaN elsewhere), looked
+    up once: its age (``/proc/uptime`` less the start tick of ``/proc/self/stat``) before
+    ``time.time()``, so it is on the same clock as the batches' stamps."""
+    if not _PROCESS_START:
+        try:
+            with open("/proc/self/stat") as fh:  # field 22 (after the ")" of the name: 20)
+                ticks = int(fh.read().rsplit(")", 1)[1].split()[19])
+            with open("/proc/uptime") as fh:
+                uptime = float(fh.read().split()[0])
+            age = uptime - ticks / os.sysconf("SC_CLK_TCK")
+            _PROCESS_START.append(time.time() - age)
+        except (OSError, ValueError, IndexError):
+            _PROCESS_START.append(math.nan)
+    return _PROCESS_START[0]
 
 
 def _user_error(message: str) -> Exception:
@@ -166,7 +198,9 @@ def run_batch(fn: TaskFn, tasks: list[FlightTask]) -> dict[str, Any]:
     timing = BatchTiming(worker=f"{socket.gethostname()}:{os.getpid()}", start=start,
                          stop=time.time(), cpu_s=time.thread_time() - cpu0,
                          process_cpu_s=time.process_time() - proc0,
-                         wait_s=_run_queue_wait_s() - wait0, flights=len(tasks))
+                         wait_s=_run_queue_wait_s() - wait0, flights=len(tasks),
+                         process_start=_process_start(),
+                         first_id=tasks[0].task_id if tasks else "")
     return {"packed": packed, "failed": failed, "timing": timing,
             "flight_cpu_s": flight_cpu}
 
@@ -197,7 +231,10 @@ def connect(workers: int, scheduler: str | None, timeout_s: float = 10.0):
     # the scheduler always serves HTTP (None does not stop it): loopback, any free port.
     # The workers' statistical profiler is off (LOCAL_WORKER_CONFIG): it samples the flying
     # thread's stack every 10 ms and cost about 15 % on top of the flights' own CPU time
-    with dask.config.set(LOCAL_WORKER_CONFIG):
+    settings = dict(LOCAL_WORKER_CONFIG)
+    if LOCAL_START_METHOD is not None:
+        settings["distributed.worker.multiprocessing-method"] = LOCAL_START_METHOD
+    with dask.config.set(settings):
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                host="127.0.0.1", dashboard_address="127.0.0.1:0",
                                silence_logs=logging.ERROR)
@@ -231,7 +268,9 @@ def run_campaign(tasks: Iterable[FlightTask], outdir: str | Path, fn: TaskFn,
     all_tasks = list(unique.values())
     run = CampaignRun()
     start = time.perf_counter()
+    run.phases["start"] = time.time()
     stored, run.corrupt = store.load_results(outdir, log)
+    run.phases["loaded"] = time.time()
     pending = []
     for task in all_tasks:
         if task.task_id in stored:
@@ -267,28 +306,33 @@ def run_campaign(tasks: Iterable[FlightTask], outdir: str | Path, fn: TaskFn,
         if pending:
             if scheduler or workers > 0:
                 _run_dask(pending, fn, workers, scheduler, finish, connect_timeout_s,
-                          batch_hours)
+                          batch_hours, run.phases)
             else:
                 for batch in plan_batches(pending, 1, batch_hours):
                     finish(batch, run_batch(fn, batch))
+                run.phases["results"] = time.time()
     finally:
         bar.close()
         run.wall_s = time.perf_counter() - start
+        run.phases["end"] = time.time()
     return run
 
 
 def _run_dask(pending: list[FlightTask], fn: TaskFn, workers: int, scheduler: str | None,
               finish: Callable[[list[FlightTask], Mapping[str, Any]], None],
-              timeout_s: float, batch_hours: float | None) -> None:
+              timeout_s: float, batch_hours: float | None,
+              phases: dict[str, float]) -> None:
     from distributed import as_completed
 
     client = connect(workers, scheduler, timeout_s)
+    phases["cluster"] = time.time()
     try:
         n_workers = len(client.scheduler_info().get("workers", {})) or max(1, workers)
         futures = {}
         for batch in plan_batches(pending, n_workers, batch_hours):
             key = f"flights-{store.batch_id(t.task_id for t in batch)}"
             futures[client.submit(run_batch, fn, batch, key=key, pure=False)] = batch
+        phases["submitted"] = time.time()
         for fut in as_completed(futures):
             batch = futures[fut]
             try:
@@ -299,8 +343,10 @@ def _run_dask(pending: list[FlightTask], fn: TaskFn, workers: int, scheduler: st
                 out = {"packed": None, "failed": [(t.task_id, line, tb) for t in batch]}
             finish(batch, out)
             fut.release()
+        phases["results"] = time.time()
     finally:
         cluster = getattr(client, "cluster", None)
         client.close()
         if cluster is not None:
             cluster.close()
+        phases["closed"] = time.time()
