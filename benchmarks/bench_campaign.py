@@ -516,6 +516,10 @@ def startup_breakdown(run: Any, tasks: list[FlightTask]) -> list[tuple[str, floa
     rows.append(("driver: after close", ph["end"] - ph["closed"]))
     (t0, h0), (t1, h1) = run.timeline[0], run.timeline[-1]
     steady = (h1 - h0) / (t1 - t0)
+    rows.append(("driver: CPU of the calling process (scheduler, nannies, store)",
+                 run.client_cpu_s))
+    rows.append(("workers: process CPU beyond the flights' threads",
+                 sum(b.process_cpu_s for b in log) - sum(run.flight_cpu_s.values())))
     rows.append(("total wall", run.wall_s))
     rows.append(("wall beyond the steady rate (start-up)",
                  run.wall_s - run.hours_computed / steady))

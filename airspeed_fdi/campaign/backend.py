@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -52,10 +54,27 @@ def _overrides(task: FlightTask) -> dict[str, Any]:
     return o
 
 
+def _file_stamps(path: Path) -> tuple[tuple[str, int, int], ...]:
+    """(name, size, mtime) of a scenario file and of the model files beside its directory
+    (the aircraft it names): a changed file gives a new key, so a new load."""
+    files = [path, *sorted(path.parent.parent.glob("*.toml"))]
+    return tuple((str(f), st.st_size, st.st_mtime_ns) for f in files
+                 for st in (f.stat(),))
+
+
+@lru_cache(maxsize=32)
+def _loaded(path: str, stamps: tuple[tuple[str, int, int], ...]):
+    """A scenario file loaded once per process and file version (the scenario is frozen:
+    each task gets its own copy from ``with_overrides``); ``stamps`` is the cache key."""
+    from airspeed_fdi.plant.scenario import load_scenario
+
+    return load_scenario(path)
+
+
 def plant_scenario(task: FlightTask):
     """The plant :class:`Scenario` of a task (raises ValueError on an unknown key)."""
     try:
-        from airspeed_fdi.plant.scenario import SCENARIOS_DIR, load_scenario
+        from airspeed_fdi.plant.scenario import SCENARIOS_DIR
     except ImportError as exc:
         raise ValueError(f"backend 'plant': the aircraft simulator is not available ({exc}); "
                          "use --backend synthetic") from exc
@@ -67,7 +86,7 @@ def plant_scenario(task: FlightTask):
             raise ValueError(f"backend 'plant': no scenario file {path} (nor {base})")
         path = base
         overrides = {"fault.type": PLANT_FAULT_TYPE[task.kind], **overrides}
-    return load_scenario(path).with_overrides(overrides)
+    return _loaded(str(path), _file_stamps(path)).with_overrides(overrides)
 
 
 def _synthetic(task: FlightTask) -> FlightData:

@@ -78,6 +78,9 @@ class CampaignRun:
     #: ``loaded`` (stored results read), ``cluster`` (Dask client ready), ``submitted``,
     #: ``results`` (the last batch stored), ``closed`` (cluster shut down), ``end``
     phases: dict[str, float] = field(default_factory=dict)
+    #: CPU time of the calling process during the call [s] (with a local cluster: its
+    #: scheduler and nannies too, and storing the batches)
+    client_cpu_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -269,6 +272,7 @@ def run_campaign(tasks: Iterable[FlightTask], outdir: str | Path, fn: TaskFn,
     run = CampaignRun()
     start = time.perf_counter()
     run.phases["start"] = time.time()
+    cpu0 = time.process_time()
     stored, run.corrupt = store.load_results(outdir, log)
     run.phases["loaded"] = time.time()
     pending = []
@@ -315,6 +319,7 @@ def run_campaign(tasks: Iterable[FlightTask], outdir: str | Path, fn: TaskFn,
         bar.close()
         run.wall_s = time.perf_counter() - start
         run.phases["end"] = time.time()
+        run.client_cpu_s = time.process_time() - cpu0
     return run
 
 

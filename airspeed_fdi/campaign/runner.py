@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import json
 import time
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -222,9 +223,17 @@ def _statistics(cfg: Any, tel: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return detector_statistics(cfg, tel, DT)
 
 
+@lru_cache(maxsize=64)
+def scheme_config(name: str, cfg_json: str) -> Any:
+    """The :class:`~airspeed_fdi.config.DiagnoserConfig` of a task's scheme, parsed and
+    validated once per process (a campaign repeats the same few schemes; it is frozen)."""
+    from airspeed_fdi.config import DiagnoserConfig
+
+    return DiagnoserConfig.from_dict(json.loads(cfg_json), source=f"scheme {name}")
+
+
 def diagnose(task: FlightTask, flight: FlightData) -> dict[str, Any]:
     """Run every scheme of the task on the flight's telemetry; returns the summaries."""
-    from airspeed_fdi.config import DiagnoserConfig
     from airspeed_fdi.diagnoser import Diagnoser
 
     tel = flight.telemetry
@@ -234,7 +243,7 @@ def diagnose(task: FlightTask, flight: FlightData) -> dict[str, Any]:
     patch = near_patch(t, flight)
     res: dict[str, Any] = {}
     for name, cfg_json in task.schemes:
-        cfg = DiagnoserConfig.from_dict(json.loads(cfg_json), source=f"scheme {name}")
+        cfg = scheme_config(name, cfg_json)
         if task.keep_stats and is_v2(cfg):  # calibration: the floated statistics only
             start = time.perf_counter()
             stats = _statistics(cfg, tel)
