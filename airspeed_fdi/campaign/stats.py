@@ -83,8 +83,17 @@ def episode_peaks(x: np.ndarray, mask: np.ndarray | None = None,
         return np.zeros(0), np.zeros(0, dtype=bool)
     edges = np.diff(above.astype(np.int8), prepend=0, append=0)
     starts = np.flatnonzero(edges == 1)
-    stops = np.flatnonzero(edges == -1)
-    peaks = np.array([a + int(np.argmax(x[a:b])) for a, b in zip(starts, stops, strict=True)])
+    lengths = np.flatnonzero(edges == -1) - starts
+    # the episodes' samples back to back: each episode's maximum, then its first sample
+    # holding it (= argmax within the episode; no NaN is above the level)
+    idx = np.flatnonzero(above)
+    vals = x[idx]
+    episode = np.repeat(np.arange(starts.size), lengths)
+    maxima = np.maximum.reduceat(vals, np.cumsum(lengths) - lengths)
+    at_max = np.flatnonzero(vals == maxima[episode])
+    first = np.ones(at_max.size, dtype=bool)
+    first[1:] = episode[at_max[1:]] != episode[at_max[:-1]]
+    peaks = idx[at_max[first]]
     flags = (np.zeros(peaks.size, dtype=bool) if flag is None
              else np.asarray(flag, dtype=bool)[peaks])
     return x[peaks], flags
