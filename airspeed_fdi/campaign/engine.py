@@ -118,24 +118,25 @@ def _run_queue_wait_s() -> float:
         return math.nan
 
 
-_PROCESS_START: list[float] = []
+_PROCESS_START: dict[int, float] = {}  #: pid -> start (a forked worker has its own pid)
 
 
 def _process_start() -> float:
     """Wall clock when this process was started [s] (Linux ``/proc``; NaN elsewhere), looked
-    up once: its age (``/proc/uptime`` less the start tick of ``/proc/self/stat``) before
-    ``time.time()``, so it is on the same clock as the batches' stamps."""
-    if not _PROCESS_START:
+    up once per process: its age (``/proc/uptime`` less the start tick of
+    ``/proc/self/stat``) before ``time.time()``, on the same clock as the batches' stamps."""
+    pid = os.getpid()
+    if pid not in _PROCESS_START:
         try:
             with open("/proc/self/stat") as fh:  # field 22 (after the ")" of the name: 20)
                 ticks = int(fh.read().rsplit(")", 1)[1].split()[19])
             with open("/proc/uptime") as fh:
                 uptime = float(fh.read().split()[0])
             age = uptime - ticks / os.sysconf("SC_CLK_TCK")
-            _PROCESS_START.append(time.time() - age)
+            _PROCESS_START[pid] = time.time() - age
         except (OSError, ValueError, IndexError):
-            _PROCESS_START.append(math.nan)
-    return _PROCESS_START[0]
+            _PROCESS_START[pid] = math.nan
+    return _PROCESS_START[pid]
 
 
 def _user_error(message: str) -> Exception:
