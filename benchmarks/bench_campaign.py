@@ -545,8 +545,9 @@ def same_results(a: dict[str, dict[str, Any]], b: dict[str, dict[str, Any]]) -> 
 
 
 def bench_startup(hours: float, repeats: int) -> None:
-    """The start-up breakdown of ``hours`` on 2 workers, the local workers forked (this
-    engine) and spawned (Dask's default, the engine before), ``repeats`` alternating pairs."""
+    """The start-up breakdown of ``hours`` on 2 workers, ``repeats`` alternating pairs: this
+    engine's local cluster (workers forked, housekeeping slowed: ``engine.LOCAL_*``) and the
+    one before (spawned workers, Dask's housekeeping; the profiler off in both)."""
     from airspeed_fdi.campaign import engine
 
     _, tasks = campaign_tasks(hours)
@@ -554,35 +555,43 @@ def bench_startup(hours: float, repeats: int) -> None:
     print(f"\n== start-up breakdown, {fh:.1f} fh ({len(tasks)} flights) on 2 workers [s]")
     for k, v in import_split().items():
         print(f"   fresh process: {k:>48}: {v:.3f}")
-    mine = engine.LOCAL_START_METHOD
-    methods = {"fork": mine, "spawn": None}
-    rows: dict[str, list[list[tuple[str, float]]]] = {m: [] for m in methods}
-    rates: dict[str, list[tuple[float, float]]] = {m: [] for m in methods}
+    mine = (engine.LOCAL_START_METHOD, engine.LOCAL_WORKER_CONFIG)
+    variants = {"this engine": mine,
+                "before": (None, {"distributed.worker.profile.enabled": False})}
+    rows: dict[str, list[list[tuple[str, float]]]] = {m: [] for m in variants}
+    rates: dict[str, list[tuple[float, float]]] = {m: [] for m in variants}
     results: dict[str, dict[str, Any]] = {}
     try:
         for rep in range(repeats):
-            for label in (list(methods) if rep % 2 == 0 else list(methods)[::-1]):
-                engine.LOCAL_START_METHOD = methods[label]
+            for label in (list(variants) if rep % 2 == 0 else list(variants)[::-1]):
+                engine.LOCAL_START_METHOD, engine.LOCAL_WORKER_CONFIG = variants[label]
                 whole, steady, run = fly(tasks, 2)
+                acc = accounting(run, 2)
                 rates[label].append((whole, steady))
-                rows[label].append(startup_breakdown(run, tasks))
+                rows[label].append(startup_breakdown(run, tasks)
+                                   + [("CPU s/fh in the flights", acc["cpu"]),
+                                      ("CPU s/fh in the worker processes",
+                                       acc["process_cpu"]),
+                                      ("CPU s/fh of the calling process",
+                                       run.client_cpu_s / run.hours_computed)])
                 results.setdefault(label, run.results)
-                print(f"   {label:>5} run {rep + 1}: {whole:.1f} fh/min with start-up, "
+                print(f"   {label:>11} run {rep + 1}: {whole:.1f} fh/min with start-up, "
                       f"{steady:.1f} steady, {run.batches} batches; {load()}")
     finally:
-        engine.LOCAL_START_METHOD = mine
-    names = [k for k, _ in rows["fork"][0]]
-    print(f"   {'':>58}  {'fork (this engine)':>26}  {'spawn (before)':>26}")
+        engine.LOCAL_START_METHOD, engine.LOCAL_WORKER_CONFIG = mine
+    names = [k for k, _ in rows["this engine"][0]]
+    print(f"   {'':>64}  {'this engine':>26}  {'before':>26}")
     for i, name in enumerate(names):
         cells = []
-        for label in methods:
+        for label in variants:
             vals = [r[i][1] for r in rows[label] if i < len(r) and r[i][0] == name]
             cells.append(span(vals, ".3f") if vals else "-")
-        print(f"   {name:>58}: {cells[0]:>26}  {cells[1]:>26}")
-    for label in methods:
+        print(f"   {name:>64}: {cells[0]:>26}  {cells[1]:>26}")
+    for label in variants:
         print(f"   {label}: fh/min with start-up {span([w for w, _ in rates[label]], '.1f')}, "
               f"steady {span([s for _, s in rates[label]], '.1f')}")
-    print(f"   results fork vs spawn: {same_results(results['fork'], results['spawn'])}")
+    print(f"   results, this engine vs before: "
+          f"{same_results(results['this engine'], results['before'])}")
 
 
 def bench_profiler(hours: float, repeats: int) -> None:

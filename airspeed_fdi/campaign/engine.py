@@ -46,9 +46,18 @@ TaskFn = Callable[[FlightTask], Mapping[str, Any]]
 
 MIN_BATCH_HOURS = 1.0  #: flight hours per batch at least (~0.5-5 s of work), but one flight
 MAX_BATCH_HOURS = 5.0  #: flight hours per batch at most (a kill loses little)
-#: Dask settings of the local cluster's workers (``--scheduler`` workers: set it there, e.g.
-#: ``DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False dask worker ...``)
-LOCAL_WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
+#: Dask settings of the local cluster (scheduler, nannies, workers; for ``--scheduler``
+#: clusters set them there, e.g. ``DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False dask
+#: worker ...``): no statistical profiler (it sampled the flying thread every 10 ms, ~15 %
+#: on top of the flights), and the periodic housekeeping of an idle cluster slowed from
+#: 0.04 to 0.01 CPU-s per second in the calling process and from 0.02 to 0.004 in each
+#: worker (event-loop tick 20 ms -> 0.5 s, system monitor 0.5 -> 2 s, memory monitor 0.1 ->
+#: 1 s; no work stealing: the batches wait in the scheduler's queue until a worker is free)
+LOCAL_WORKER_CONFIG = {"distributed.worker.profile.enabled": False,
+                       "distributed.admin.tick.interval": "500ms",
+                       "distributed.admin.system-monitor.interval": "2s",
+                       "distributed.worker.memory.monitor-interval": "1s",
+                       "distributed.scheduler.work-stealing": False}
 #: how the local cluster's nannies start their worker processes: ``fork`` on Linux (a copy
 #: of this process, its imports included: the cluster is up in ~0.2 s instead of ~2 s and
 #: shuts down in ~0.05 s instead of ~1 s, see docs/campaigns.md "Start-up"), else Dask's
