@@ -85,6 +85,8 @@ from airspeed_fdi._diagnoser_state import (
     L_SS,
     L_SW,
     L_V2,
+    L_V2C,
+    L_V2D,
     L_V2F,
     L_V2H,
     L_V2P,
@@ -682,8 +684,8 @@ if AVAILABLE:
         ``ds``: the paper logic's S segment (its holds gate the estimators); the v2 logic
         keeps it in step."""
         f0, s0, p0, w = L[L_V2F], L[L_V2S], L[L_V2P], L[L_V2W]
-        hn = L[L_V2H]
-        vf = F[f0:f0 + VF_CLOG + VC_SQ + 2 * w + 3 * hn + hn - 2]
+        hn, cn = L[L_V2H], L[L_V2C]
+        vf = F[f0:f0 + VF_CLOG + VC_SQ + 2 * w + 3 * hn + cn]
         vs = S[s0:s0 + V2_S]
         vp = P[p0:p0 + V2_P]
         _v2_kernel.gust_update(vf, vs, vp, v_pitot)
@@ -692,7 +694,7 @@ if AVAILABLE:
         fw, sw, pw = L[L_FW], L[L_SW], L[L_PW]
         feed = F[T_TIME] > P[PT_SETTLE]
         if feed and gps_valid:  # the turn gate follows the samples R1 and R3 are fed
-            _v2_kernel.feed_course(vf, vs, w, hn, psi_gps)
+            _v2_kernel.feed_course(vf, vs, w, hn, cn, psi_gps)
         if feed:
             if gps_valid:
                 e = whiten(F[fw:fw + order], S[sw:sw + WH_S], P[pw:pw + order], r1)
@@ -704,6 +706,9 @@ if AVAILABLE:
                 e = whiten(F[fw + 2 * order:fw + 3 * order], S[sw + 2 * WH_S:sw + 3 * WH_S],
                            P[pw + 2 * order:pw + 3 * order], r3)
                 _v2_kernel.feed_residual(F, S, P, L, 2, e, r3, v_gps)
+            # the optional adaptation drift follows the observer's Theta_uu
+            if L[L_V2D + 3] > 0 and not _v2_kernel.drift_update(F, S, P, L, of[O_THETA_UU]):
+                return BAIL
         ok, r1_dot, r2_dot, l1, l2, _ = slopes_update(F, S, L, r1, r2, r3, gps_valid)
         if not ok:
             return BAIL
@@ -721,7 +726,13 @@ if AVAILABLE:
         r4, rollback = _v2_kernel.decide_v2(vf, vs, vp, g1, g2, g3, gc, l1, r1_dot, l2, r2_dot,
                                             dt, r1, r2, r3, a1, a2, a3)
         if rollback > 0:  # the wind EKF back to its state before the fault's onset
-            ef[E_VW], ef[E_PSIW], ef[E_A] = _v2_kernel.recall(vf, vs, w, rollback)
+            ef[E_VW], ef[E_PSIW], ef[E_A] = _v2_kernel.recall(vf, vs, w, hn, rollback)
+            fired, theta_ref = _v2_kernel.drift_reference(F, S, P, L, vf, vp)
+            if fired:  # the adaptation drift took part: Theta_uu back to its reference,
+                of[O_THETA_UU] = theta_ref  # u_hat to the rolled-back EKF's airspeed (9)
+                if gps_valid:
+                    of[O_U_HAT] = _v2_kernel.wind_airspeed(ef[E_VW], ef[E_PSIW], ef[E_A],
+                                                           v_gps, psi_gps)
         # the estimators' holds are read from the paper logic's segment: keep it in step
         ds[DS_HOLD_EKF] = vs[VS_HOLD_EKF]
         ds[DS_HOLD_OBS] = vs[VS_HOLD_OBS]

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from airspeed_fdi.decision import CLOG, MIN_COS, DecisionLogic, RayDecisionLogic
+from airspeed_fdi.detectors.adaptation_drift import AdaptationDrift
 from airspeed_fdi.detectors.persistent_jump import PersistentJump
 from airspeed_fdi.glrt import CauchyGLRT
 from airspeed_fdi.reset import SlopeEstimator
@@ -105,8 +106,8 @@ LOGIC_P = 12
 # (detection = "v2", airspeed_fdi.v2_channels; offsets within the v2 segment of F, S, P)
 # F: gust power, last pitot sample, gust statistic and estimate; decision: confidence,
 # normal time, alarm time, the fault vector's sum (3) and count; the floated statistics
-# (one per detector, v2_detector_names order); the clog detector's scalars, then its two
-# windows of W floats
+# (one per detector, v2_detector_names order, and the optional adaptation drift's slot); the
+# clog detector's scalars, then its two windows of W floats
 (VF_G_POWER, VF_G_LAST, VF_G_STAT, VF_G_EST, VF_CONF, VF_NORMAL_TIME, VF_ALARM_TIME) = range(7)
 VF_FAULT_SUM = 7  # 3 values: the residuals summed since the alarm onset; then their count
 VF_FAULT_COUNT = 10
@@ -123,7 +124,11 @@ N_JUMPS = 2
 JUMP_NAMES = (6, 9)
 JUMP_CHANNELS = (1, 2)
 CLOG_NAME = 10
-VF_CLOG = VF_FLOATED + N_V2_DETECTORS
+#: the optional adaptation drift (v2_channels.DRIFT, v2_drift_horizon_s > 0): its name's
+#: index after the clog's, and the floated/threshold slots with it (the slot stays 0 off)
+DRIFT_NAME = N_V2_DETECTORS
+N_V2_SLOTS = N_V2_DETECTORS + 1
+VF_CLOG = VF_FLOATED + N_V2_SLOTS
 (VC_LAST, VC_ACC, VC_REF_ACC, VC_REF_LAST, VC_REF_POWER, VC_STAT, VC_EST) = range(7)
 VC_SQ = 7  # then sq[W], ref_sq[W]
 # S: gust has-last; decision: alarm, fault, hold_ekf, hold_obs, restored, fired bits, count;
@@ -132,15 +137,16 @@ VC_SQ = 7  # then sq[W], ref_sq[W]
  VS_ALARM_COUNT, VS_C_COUNT, VS_C_HAS_LAST, VS_C_N_ACC, VS_C_ONSET, VS_H_COUNT,
  VS_COURSE_HAS, VS_COURSE_COUNT, VS_H_HEAD, VS_COURSE_HEAD) = range(17)
 # VS_H_COUNT: EKF states kept in the history (after the clog windows in F: a ring of H slots
-# of 3 floats, the newest at slot VS_H_HEAD, age k at slot (VS_H_HEAD + k) mod H), then the
-# turn gate's courses (a ring of H - 2 = the ramp window, the newest at VS_COURSE_HEAD, age k
-# at (VS_COURSE_HEAD + k) mod (H - 2); VS_COURSE_COUNT of them set).  A new sample steps the
-# head back by one slot and overwrites the oldest: nothing is shifted.
+# of 3 floats, the newest at slot VS_H_HEAD, age k at slot (VS_H_HEAD + k) mod H; H = the
+# ramp window + 2, or the adaptation drift's horizon + 2 when longer), then the turn gate's
+# courses (a ring of C = the ramp window, the newest at VS_COURSE_HEAD, age k at
+# (VS_COURSE_HEAD + k) mod C; VS_COURSE_COUNT of them set).  A new sample steps the head back
+# by one slot and overwrites the oldest: nothing is shifted.
 V2_S = 17
 # P: gust tau, sigma_ref, clip; decision: gammas (4), hold levels (4), R4 axes, confirm time,
 # isolation time, alarm rule code, min |cos|, turn gate, a GPS fault's return turn; rays
-# (4 x code, d0, d1, d2, used at the onset only); thresholds (9); clog: block, window, min
-# samples, gain^2, clip
+# (4 x code, d0, d1, d2, used at the onset only); thresholds (N_V2_SLOTS, v2_detector_names
+# order, the drift's last); clog: block, window, min samples, gain^2, clip
 (VP_G_TAU, VP_G_SIGMA, VP_G_CLIP) = range(3)
 VP_GAMMA = 3  # 4 values
 VP_HOLD = 7  # 4 values
@@ -150,7 +156,7 @@ VP_RAYS = 19  # 4 x 5
 N_RAYS = 4
 RAY_P = 5
 VP_THRESHOLDS = VP_RAYS + RAY_P * N_RAYS  # 9
-VP_CLOG = VP_THRESHOLDS + N_V2_DETECTORS
+VP_CLOG = VP_THRESHOLDS + N_V2_SLOTS
 (VCP_BLOCK, VCP_WINDOW, VCP_MIN, VCP_GAIN2, VCP_CLIP) = range(5)
 V2_P = VP_CLOG + 5
 # a matched GLR: F statistic, estimate, then the sums num and ls in buffers of 2 M floats each;
@@ -176,6 +182,16 @@ JS_COUNT, JS_ONSET = 0, 1
 JUMP_S = 2
 JP_PERSIST, JP_REFERENCE, JP_SIGMA = 0, 1, 2
 JUMP_P = 3
+# the adaptation drift (AdaptationDrift of Theta_uu, optional): F statistic, estimate, then
+# its window of R = horizon + reference samples as a mirrored ring of 2 R floats: slots i and
+# i + R hold the same sample, the newest at slot head (0 <= head < R), age k at head + k, so
+# any span of ages is one contiguous run (a new sample steps head back and is written twice);
+# S count, head, onset; P average, horizon, reference [samples], sigma
+XF_STAT, XF_EST, XF_RING = 0, 1, 2
+XS_COUNT, XS_HEAD, XS_ONSET = 0, 1, 2
+DRIFT_S = 3
+XP_AVERAGE, XP_HORIZON, XP_REFERENCE, XP_SIGMA = 0, 1, 2, 3
+DRIFT_P = 4
 #: alarm-rule codes of the decision segments
 RULE_CODES = {"paper": 0, "two_of_three": 1, "any": 2}
 
@@ -185,11 +201,13 @@ RULE_CODES = {"paper": 0, "two_of_three": 1, "any": 2}
  L_SE, L_SO, L_SW, L_SG, L_SS, L_SD,  # S offsets
  L_PE, L_PO, L_PW, L_PD,  # P offsets: EKF, observer, whiteners, logic
  L_NF, L_NS, L_NP,
- # v2: flag, segment offsets, clog window W, EKF history length H
- L_V2, L_V2F, L_V2S, L_V2P, L_V2W, L_V2H) = range(31)
-L_V2M = 31  #: per matched GLR: F, S, P offsets and window M (4 entries each)
+ # v2: flag, segment offsets, clog window W, EKF history length H, course ring length C
+ L_V2, L_V2F, L_V2S, L_V2P, L_V2W, L_V2H, L_V2C) = range(32)
+L_V2M = 32  #: per matched GLR: F, S, P offsets and window M (4 entries each)
 L_V2J = L_V2M + 4 * N_MATCHED  #: per persistent jump: F, S, P offsets and window Q
-N_LAYOUT = L_V2J + 4 * N_JUMPS
+#: the adaptation drift: F, S, P offsets and window R = horizon + reference (0: no drift)
+L_V2D = L_V2J + 4 * N_JUMPS
+N_LAYOUT = L_V2D + 4
 
 
 class Incompatible(Exception):
@@ -224,15 +242,19 @@ def layout(window: int, slope_window: int, order: int,
 
 
 def v2_layout(lay: np.ndarray, windows: tuple[int, ...], clog_window: int,
-              history: int, jump_windows: tuple[int, ...]) -> np.ndarray:
+              history: int, jump_windows: tuple[int, ...], courses: int | None = None,
+              drift_window: int = 0) -> np.ndarray:
     """``lay`` extended by the v2 segments: the matched GLRs' windows M (v2_detector_names
-    order), the clog detector's window W, the EKF history's length H and the persistent
-    jumps' windows Q (persist + reference samples, JUMP_NAMES order)."""
+    order), the clog detector's window W, the EKF history's length H, the persistent
+    jumps' windows Q (persist + reference samples, JUMP_NAMES order), the turn gate's
+    course ring C (default H - 2, the ramp window) and the adaptation drift's window R
+    (horizon + reference samples; 0 = no drift)."""
     lay = lay.copy()
+    courses = history - 2 if courses is None else courses
     f, s, p = int(lay[L_NF]), int(lay[L_NS]), int(lay[L_NP])
-    lay[L_V2], lay[L_V2W], lay[L_V2H] = 1, clog_window, history
+    lay[L_V2], lay[L_V2W], lay[L_V2H], lay[L_V2C] = 1, clog_window, history, courses
     lay[L_V2F], lay[L_V2S], lay[L_V2P] = f, s, p
-    f += VF_CLOG + VC_SQ + 2 * clog_window + 3 * history + (history - 2)
+    f += VF_CLOG + VC_SQ + 2 * clog_window + 3 * history + courses
     s += V2_S
     p += V2_P
     for k, m in enumerate(windows):
@@ -246,6 +268,11 @@ def v2_layout(lay: np.ndarray, windows: tuple[int, ...], clog_window: int,
         f += JF_WIN + q
         s += JUMP_S
         p += JUMP_P
+    if drift_window > 0:
+        lay[L_V2D:L_V2D + 4] = (f, s, p, drift_window)
+        f += XF_RING + 2 * drift_window
+        s += DRIFT_S
+        p += DRIFT_P
     lay[L_NF], lay[L_NS], lay[L_NP] = f, s, p
     return lay
 
@@ -280,11 +307,12 @@ def pack(d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     if v2 is not None:
         if order != 2:
             raise Incompatible("v2 needs AR(2) whitening")
-        if v2.drift is not None:
-            raise Incompatible("v2: the kernel has no adaptation drift (v2_drift_horizon_s)")
+        if v2.drift is not None and type(v2.drift) is not AdaptationDrift:
+            raise Incompatible("v2: the adaptation drift is not the kernel's kind")
         lay = v2_layout(lay, tuple(det.params.window for det, _ in _matched(v2)),
                         v2.clog.params.window, v2.history.shape[0],
-                        tuple(j.window.size for j in _jumps(v2)))
+                        tuple(j.window.size for j in _jumps(v2)), v2.courses.size,
+                        0 if v2.drift is None else v2.drift.window.size)
     P = np.zeros(lay[L_NP])
     F = np.zeros(lay[L_NF])
     S = np.zeros(lay[L_NS], dtype=np.int64)
@@ -386,7 +414,7 @@ def _pack_v2(v2: Any, logic: Any, fired: int, lay: np.ndarray, P: np.ndarray, F:
     for k, (code, ray) in enumerate(logic.rays):
         P[p0 + VP_RAYS + RAY_P * k:p0 + VP_RAYS + RAY_P * k + RAY_P] = (
             float(code), *ray, 1.0 if k in logic.onset_only else 0.0)
-    P[p0 + VP_THRESHOLDS:p0 + VP_THRESHOLDS + N_V2_DETECTORS] = v2.thresholds
+    P[p0 + VP_THRESHOLDS:p0 + VP_THRESHOLDS + len(v2.thresholds)] = v2.thresholds
     P[p0 + VP_CLOG:p0 + VP_CLOG + 5] = (cp.block, cp.window, cp.min_samples,
                                         cp.reference_gain ** 2, cp.reference_clip)
     F[f0 + VF_G_POWER] = gust.power
@@ -401,7 +429,8 @@ def _pack_v2(v2: Any, logic: Any, fired: int, lay: np.ndarray, P: np.ndarray, F:
     S[s0 + VS_ALARM:s0 + VS_ALARM_COUNT + 1] = (
         logic.alarm, logic.fault_code, logic.hold_ekf, logic.hold_observer,
         logic.normal_restored, fired, logic.alarm_count)
-    F[f0 + VF_FLOATED:f0 + VF_FLOATED + N_V2_DETECTORS] = v2.statistics()
+    floated = v2.statistics()
+    F[f0 + VF_FLOATED:f0 + VF_FLOATED + len(floated)] = floated
     c = f0 + VF_CLOG
     F[c + VC_LAST] = 0.0 if clog._last is None else clog._last
     F[c + VC_REF_LAST] = 0.0 if clog._ref_last is None else clog._ref_last
@@ -413,8 +442,6 @@ def _pack_v2(v2: Any, logic: Any, fired: int, lay: np.ndarray, P: np.ndarray, F:
     h = v2.history  # newest first: the rings with their heads at slot 0
     F[c + VC_SQ + 2 * w:c + VC_SQ + 2 * w + h.size] = h.ravel()
     S[s0 + VS_H_COUNT], S[s0 + VS_H_HEAD] = v2.history_count, 0
-    if v2.courses.size != h.shape[0] - 2:
-        raise Incompatible("v2: course history not of the ramp window")
     k0 = c + VC_SQ + 2 * w + h.size
     F[k0:k0 + v2.courses.size] = v2.courses
     S[s0 + VS_COURSE_HEAD] = 0
@@ -447,6 +474,21 @@ def _pack_v2(v2: Any, logic: Any, fired: int, lay: np.ndarray, P: np.ndarray, F:
         F[fm + MF_NUM + m:fm + MF_NUM + 2 * m] = det._num  # ages 0..M-1 at base M
         F[fm + MF_NUM + 3 * m:fm + MF_NUM + 4 * m] = det._ls
         S[sm + MS_COUNT], S[sm + MS_ONSET], S[sm + MS_BASE] = det._count, det.onset, m
+    if v2.drift is not None:
+        _pack_drift(v2.drift, lay, P, F, S)
+
+
+def _pack_drift(drift: AdaptationDrift, lay: np.ndarray, P: np.ndarray, F: np.ndarray,
+                S: np.ndarray) -> None:
+    """The adaptation drift into its segments: the window (newest first) twice, head 0."""
+    fx, sx, px, r = (int(v) for v in lay[L_V2D:L_V2D + 4])
+    dp = drift.params
+    P[px + XP_AVERAGE], P[px + XP_HORIZON], P[px + XP_REFERENCE], P[px + XP_SIGMA] = \
+        dp.average, dp.horizon, dp.reference, dp.sigma
+    F[fx + XF_STAT], F[fx + XF_EST] = drift.statistic, drift.estimate
+    F[fx + XF_RING:fx + XF_RING + r] = drift.window
+    F[fx + XF_RING + r:fx + XF_RING + 2 * r] = drift.window
+    S[sx + XS_COUNT], S[sx + XS_HEAD], S[sx + XS_ONSET] = drift.count, 0, drift.onset
 
 
 def _unpack_v2(d: Any, lay: np.ndarray, F: np.ndarray, S: np.ndarray) -> None:
@@ -503,6 +545,13 @@ def _unpack_v2(d: Any, lay: np.ndarray, F: np.ndarray, S: np.ndarray) -> None:
         jump.statistic, jump.estimate = f[fj + JF_STAT], f[fj + JF_EST]
         jump.window[:] = F[fj + JF_WIN:fj + JF_WIN + q]
         jump.count, jump.onset = s[sj + JS_COUNT], s[sj + JS_ONSET]
+    if v2.drift is not None:
+        fx, sx, _, r = (int(v) for v in lay[L_V2D:L_V2D + 4])
+        drift = v2.drift
+        drift.statistic, drift.estimate = f[fx + XF_STAT], f[fx + XF_EST]
+        head = fx + XF_RING + s[sx + XS_HEAD]  # ages 0..R-1 from the head (mirrored ring)
+        drift.window[:] = F[head:head + r]
+        drift.count, drift.onset = s[sx + XS_COUNT], s[sx + XS_ONSET]
 
 
 # ------------------------------------------------------------------ arrays -> objects

@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 
 from airspeed_fdi._diagnoser_state import (
+    DRIFT_NAME,
     JF_EST,
     JF_STAT,
     JF_WIN,
@@ -33,6 +34,8 @@ from airspeed_fdi._diagnoser_state import (
     JS_ONSET,
     JUMP_CHANNELS,
     JUMP_NAMES,
+    L_V2C,
+    L_V2D,
     L_V2J,
     L_V2M,
     MATCHED_NAMES,
@@ -111,9 +114,20 @@ from airspeed_fdi._diagnoser_state import (
     VS_HOLD_EKF,
     VS_HOLD_OBS,
     VS_RESTORED,
+    XF_EST,
+    XF_RING,
+    XF_STAT,
+    XP_AVERAGE,
+    XP_HORIZON,
+    XP_REFERENCE,
+    XP_SIGMA,
+    XS_COUNT,
+    XS_HEAD,
+    XS_ONSET,
 )
 from airspeed_fdi.decision import CLOG
 from airspeed_fdi.faults import FAULT_GPS_WIND, FAULT_PITOT, FAULT_PROPULSION, FAULT_UNDETERMINED
+from airspeed_fdi.wind_ekf import _V_REL_FLOOR2, V_REL_FLOOR_M_S
 
 try:
     import numba
@@ -127,6 +141,9 @@ CHANNEL_COUNT = (3, 3, 2)
 CLOG_BIT = 1 << CLOG
 #: the matched GLRs under the turn gate (v2_channels.TURN_GATED), v2_detector_names order
 GATED = (True, True, False, False, False, False, True, True)
+#: numpy's pairwise summation (``np.add.reduce`` of a contiguous float64 array): a block of
+#: at most this many samples is summed in 8 interleaved partial sums, a longer one halved
+PAIRWISE_BLOCK = 128
 
 if AVAILABLE:
     from airspeed_fdi import _numba_cache
@@ -532,6 +549,102 @@ if AVAILABLE:
         s[JS_COUNT] = 0
         s[JS_ONSET] = 0
 
+    # -------------------------------------------------------------- adaptation drift
+    @njit
+    def _pairwise_block(a, i0, n):  # noqa: ANN001, ANN202
+        """numpy's pairwise_sum of ``a[i0:i0 + n]`` for n <= PAIRWISE_BLOCK: below 8 a
+        sequential sum from 0, else 8 partial sums over the multiple of 8, combined as
+        ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7)), then the rest in order."""
+        if n < 8:
+            res = 0.0
+            for i in range(n):
+                res += a[i0 + i]
+            return res
+        r0, r1, r2, r3 = a[i0], a[i0 + 1], a[i0 + 2], a[i0 + 3]
+        r4, r5, r6, r7 = a[i0 + 4], a[i0 + 5], a[i0 + 6], a[i0 + 7]
+        i = 8
+        end = n - n % 8
+        while i < end:
+            j = i0 + i
+            r0 += a[j]
+            r1 += a[j + 1]
+            r2 += a[j + 2]
+            r3 += a[j + 3]
+            r4 += a[j + 4]
+            r5 += a[j + 5]
+            r6 += a[j + 6]
+            r7 += a[j + 7]
+            i += 8
+        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+        while i < n:
+            res += a[i0 + i]
+            i += 1
+        return res
+
+    @njit
+    def pairwise_sum(a, i0, n):  # noqa: ANN001, ANN202
+        """``np.add.reduce(a[i0:i0 + n])`` bit for bit: numpy's pairwise summation, halving
+        at a multiple of 8 down to blocks of at most PAIRWISE_BLOCK (the same additions in
+        the same tree; tested against numpy)."""
+        if n <= PAIRWISE_BLOCK:
+            return _pairwise_block(a, i0, n)
+        half = n // 2
+        half -= half % 8
+        return pairwise_sum(a, i0, half) + pairwise_sum(a, i0 + half, n - half)
+
+    @njit
+    def drift_update(F, S, P, L, x):  # noqa: ANN001, ANN202
+        """:meth:`AdaptationDrift.update` of Theta_uu ``x`` -> False where the reference
+        raises (a non-finite sample; nothing written).  The window is the mirrored ring of
+        the drift segment; its means are numpy's (pairwise sum over the count)."""
+        if not math.isfinite(x):
+            return False
+        b = L_V2D
+        fx, sx, px, r = L[b], L[b + 1], L[b + 2], L[b + 3]
+        head = S[sx + XS_HEAD] - 1 if S[sx + XS_HEAD] > 0 else r - 1
+        S[sx + XS_HEAD] = head
+        ring = fx + XF_RING
+        F[ring + head] = x
+        F[ring + head + r] = x
+        count = S[sx + XS_COUNT] + 1
+        S[sx + XS_COUNT] = count if count < r else r
+        if count < r:
+            return True  # the reference span is not complete yet: the statistic stays 0
+        average = int(P[px + XP_AVERAGE])
+        horizon = int(P[px + XP_HORIZON])
+        reference = int(P[px + XP_REFERENCE])
+        d = pairwise_sum(F, ring + head, average) / average \
+            - pairwise_sum(F, ring + head + horizon, reference) / reference
+        z = d / P[px + XP_SIGMA]
+        F[fx + XF_STAT] = 0.5 * z * z
+        F[fx + XF_EST] = d
+        S[sx + XS_ONSET] = horizon
+        return True
+
+    @njit
+    def drift_reference(F, S, P, L, f, p):  # noqa: ANN001, ANN202
+        """:meth:`V2Channels.drift_reference` -> (fired, reference mean of Theta_uu): fired
+        when the drift's window is full and its statistic over the factor is not below its
+        threshold."""
+        b = L_V2D
+        fx, sx, px, r = L[b], L[b + 1], L[b + 2], L[b + 3]
+        if r == 0 or S[sx + XS_COUNT] < r \
+                or F[fx + XF_STAT] / gust_factor(f, p) < p[VP_THRESHOLDS + DRIFT_NAME]:
+            return False, 0.0
+        horizon = int(P[px + XP_HORIZON])
+        reference = int(P[px + XP_REFERENCE])
+        ring = fx + XF_RING + S[sx + XS_HEAD]
+        return True, pairwise_sum(F, ring + horizon, reference) / reference
+
+    @njit
+    def wind_airspeed(v_w, psi_w, a, v_gps, psi_gps):  # noqa: ANN001, ANN202
+        """:func:`airspeed_fdi.wind_ekf.measurement` (9): the pitot airspeed the EKF state
+        predicts [m/s] (the same operations as :func:`ekf_update`'s h)."""
+        c = math.cos(psi_w - psi_gps)
+        r2 = v_w * v_w + v_gps * v_gps - 2.0 * v_gps * v_w * c  # (5)
+        root = math.sqrt(r2) if r2 > _V_REL_FLOOR2 else V_REL_FLOOR_M_S
+        return a * root
+
     # -------------------------------------------------------------- the channels
     @njit
     def feed_residual(F, S, P, L, j, e, r, v_gps):  # noqa: ANN001, ANN202
@@ -558,9 +671,10 @@ if AVAILABLE:
         jump_reset(F[fj:fj + JF_WIN + q], S[sj:sj + 2], q)
 
     @njit
-    def feed_course(f, s, w, hn, psi):  # noqa: ANN001, ANN202
+    def feed_course(f, s, w, hn, cn, psi):  # noqa: ANN001, ANN202
         """:meth:`V2Channels.feed_course`: the unwrapped course into the turn gate's
-        history (a ring of H - 2 after the EKF history, the newest at VS_COURSE_HEAD)."""
+        history (a ring of ``cn`` after the EKF history of ``hn``, the newest at
+        VS_COURSE_HEAD)."""
         if s[VS_COURSE_HAS] == 0:
             u = psi
         else:
@@ -573,7 +687,7 @@ if AVAILABLE:
         f[VF_COURSE_LAST] = psi
         f[VF_COURSE_U] = u
         s[VS_COURSE_HAS] = 1
-        n = hn - 2
+        n = cn
         c0 = VF_CLOG + VC_SQ + 2 * w + 3 * hn
         head = s[VS_COURSE_HEAD] - 1 if s[VS_COURSE_HEAD] > 0 else n - 1
         s[VS_COURSE_HEAD] = head
@@ -626,7 +740,7 @@ if AVAILABLE:
         n = n_step if n_step > n_ramp else n_ramp
         if n == 0:
             return 0
-        ring = hn - 2
+        ring = L[L_V2C]
         head = s[VS_COURSE_HEAD]
         first = n_step if n_step < n_ramp else n_ramp
         lo, hi = _extremes(f, c0, ring, head, 0, first, f[c0 + head], f[c0 + head])
@@ -675,6 +789,13 @@ if AVAILABLE:
                     g = v
                     onset = S[sj + JS_ONSET]
                     size = F[fj + JF_EST]
+        if j == 1 and L[L_V2D + 3] > 0:  # R2's channel: the adaptation drift, after its jump
+            fx, sx = L[L_V2D], L[L_V2D + 1]
+            v = F[fx + XF_STAT] / factor / p[VP_THRESHOLDS + DRIFT_NAME]
+            if v > g:  # no size in m/s (its estimate is a change of Theta_uu)
+                g = v
+                size = 0.0
+                onset = S[sx + XS_ONSET]
         return g, size, onset
 
     @njit
@@ -692,11 +813,11 @@ if AVAILABLE:
         s[VS_H_COUNT] = n if n < hn else hn
 
     @njit
-    def recall(f, s, w, back):  # noqa: ANN001, ANN202
-        """:meth:`V2Channels.recall` -> (v_w, psi_w, a) ``back`` samples ago (capped)."""
+    def recall(f, s, w, hn, back):  # noqa: ANN001, ANN202
+        """:meth:`V2Channels.recall` -> (v_w, psi_w, a) ``back`` samples ago (capped; the
+        history a ring of ``hn``)."""
         k = back if back < s[VS_H_COUNT] - 1 else s[VS_H_COUNT] - 1
         h0 = VF_CLOG + VC_SQ + 2 * w
-        hn = (f.size - h0 + 2) // 4  # the segment ends with the rings: 3 H + (H - 2) floats
         slot = s[VS_H_HEAD] + k
         if slot >= hn:
             slot -= hn
@@ -713,3 +834,5 @@ if AVAILABLE:
         for i in range(N_JUMPS):
             f[VF_FLOATED + JUMP_NAMES[i]] = F[L[L_V2J + 4 * i] + JF_STAT] / factor
         f[VF_FLOATED + N_V2_DETECTORS - 1] = f[VF_CLOG + VC_STAT] / factor
+        if L[L_V2D + 3] > 0:  # the adaptation drift's slot, after the clog's
+            f[VF_FLOATED + DRIFT_NAME] = F[L[L_V2D] + XF_STAT] / factor
