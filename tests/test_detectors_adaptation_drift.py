@@ -177,11 +177,11 @@ def thrust_loss_flight():
     return make_flight(task)
 
 
-def test_drift_runs_on_the_objects_and_finds_and_isolates_a_thrust_loss(thrust_loss_flight):
+def test_drift_finds_and_isolates_a_thrust_loss(thrust_loss_flight):
     tel = thrust_loss_flight.telemetry
     on = Diagnoser(_preset(**DRIFT))
     out, stats = on.run_with_statistics(tel, 0.1)
-    assert on._kernel_blocked  # the compiled kernel has no drift: the objects ran
+    assert not on._kernel_blocked  # the kernel runs the drift (tests/test_v2_kernel_drift.py)
     ref = Diagnoser(_preset(), engine="reference").run(tel, 0.1)
     alarm = np.asarray(out["alarm"], bool)
     assert not np.asarray(ref["alarm"]).any()  # today's v2 misses it (issue 13)
