@@ -186,12 +186,27 @@ JUMP_P = 3
 # its window of R = horizon + reference samples as a mirrored ring of 2 R floats: slots i and
 # i + R hold the same sample, the newest at slot head (0 <= head < R), age k at head + k, so
 # any span of ages is one contiguous run (a new sample steps head back and is written twice);
-# S count, head, onset; P average, horizon, reference [samples], sigma
+# S count, head, onset; P average, horizon, reference [samples], sigma, the pairwise depths
+# of the average and reference spans (pairwise_depth)
 XF_STAT, XF_EST, XF_RING = 0, 1, 2
 XS_COUNT, XS_HEAD, XS_ONSET = 0, 1, 2
 DRIFT_S = 3
-XP_AVERAGE, XP_HORIZON, XP_REFERENCE, XP_SIGMA = 0, 1, 2, 3
-DRIFT_P = 4
+XP_AVERAGE, XP_HORIZON, XP_REFERENCE, XP_SIGMA, XP_AVERAGE_DEPTH, XP_REFERENCE_DEPTH = range(6)
+DRIFT_P = 6
+#: numpy's pairwise summation (``np.add.reduce`` of a contiguous float64 array), which the
+#: kernel's drift means repeat: a block of at most PAIRWISE_BLOCK samples is summed in 8
+#: interleaved partial sums, a longer one halved (at a multiple of 8); the kernel has
+#: PAIRWISE_LEVELS halvings (every span up to 30,728 samples)
+PAIRWISE_BLOCK = 128
+PAIRWISE_LEVELS = 8
+
+
+def pairwise_depth(n: int) -> int:
+    """Halvings numpy's pairwise summation makes on ``n`` samples (0 for a block)."""
+    if n <= PAIRWISE_BLOCK:
+        return 0
+    half = n // 2 - (n // 2) % 8
+    return 1 + max(pairwise_depth(half), pairwise_depth(n - half))
 #: alarm-rule codes of the decision segments
 RULE_CODES = {"paper": 0, "two_of_three": 1, "any": 2}
 
@@ -307,8 +322,12 @@ def pack(d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     if v2 is not None:
         if order != 2:
             raise Incompatible("v2 needs AR(2) whitening")
-        if v2.drift is not None and type(v2.drift) is not AdaptationDrift:
-            raise Incompatible("v2: the adaptation drift is not the kernel's kind")
+        if v2.drift is not None and (
+                type(v2.drift) is not AdaptationDrift
+                or max(pairwise_depth(v2.drift.params.average),
+                       pairwise_depth(v2.drift.params.reference)) > PAIRWISE_LEVELS):
+            raise Incompatible("v2: the adaptation drift is not the kernel's kind (or its "
+                               "spans are longer than the kernel's pairwise sums)")
         lay = v2_layout(lay, tuple(det.params.window for det, _ in _matched(v2)),
                         v2.clog.params.window, v2.history.shape[0],
                         tuple(j.window.size for j in _jumps(v2)), v2.courses.size,
@@ -485,6 +504,8 @@ def _pack_drift(drift: AdaptationDrift, lay: np.ndarray, P: np.ndarray, F: np.nd
     dp = drift.params
     P[px + XP_AVERAGE], P[px + XP_HORIZON], P[px + XP_REFERENCE], P[px + XP_SIGMA] = \
         dp.average, dp.horizon, dp.reference, dp.sigma
+    P[px + XP_AVERAGE_DEPTH] = pairwise_depth(dp.average)
+    P[px + XP_REFERENCE_DEPTH] = pairwise_depth(dp.reference)
     F[fx + XF_STAT], F[fx + XF_EST] = drift.statistic, drift.estimate
     F[fx + XF_RING:fx + XF_RING + r] = drift.window
     F[fx + XF_RING + r:fx + XF_RING + 2 * r] = drift.window

@@ -54,6 +54,7 @@ from airspeed_fdi._diagnoser_state import (
     N_MATCHED,
     N_RAYS,
     N_V2_DETECTORS,
+    PAIRWISE_BLOCK,
     RAY_P,
     VC_ACC,
     VC_EST,
@@ -118,8 +119,10 @@ from airspeed_fdi._diagnoser_state import (
     XF_RING,
     XF_STAT,
     XP_AVERAGE,
+    XP_AVERAGE_DEPTH,
     XP_HORIZON,
     XP_REFERENCE,
+    XP_REFERENCE_DEPTH,
     XP_SIGMA,
     XS_COUNT,
     XS_HEAD,
@@ -141,9 +144,6 @@ CHANNEL_COUNT = (3, 3, 2)
 CLOG_BIT = 1 << CLOG
 #: the matched GLRs under the turn gate (v2_channels.TURN_GATED), v2_detector_names order
 GATED = (True, True, False, False, False, False, True, True)
-#: numpy's pairwise summation (``np.add.reduce`` of a contiguous float64 array): a block of
-#: at most this many samples is summed in 8 interleaved partial sums, a longer one halved
-PAIRWISE_BLOCK = 128
 
 if AVAILABLE:
     from airspeed_fdi import _numba_cache
@@ -550,47 +550,118 @@ if AVAILABLE:
         s[JS_ONSET] = 0
 
     # -------------------------------------------------------------- adaptation drift
-    @njit
+    @njit_inline
     def _pairwise_block(a, i0, n):  # noqa: ANN001, ANN202
         """numpy's pairwise_sum of ``a[i0:i0 + n]`` for n <= PAIRWISE_BLOCK: below 8 a
         sequential sum from 0, else 8 partial sums over the multiple of 8, combined as
         ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7)), then the rest in order."""
+        b = a[i0:i0 + n]
         if n < 8:
             res = 0.0
             for i in range(n):
-                res += a[i0 + i]
+                res += b[i]
             return res
-        r0, r1, r2, r3 = a[i0], a[i0 + 1], a[i0 + 2], a[i0 + 3]
-        r4, r5, r6, r7 = a[i0 + 4], a[i0 + 5], a[i0 + 6], a[i0 + 7]
-        i = 8
-        end = n - n % 8
-        while i < end:
-            j = i0 + i
-            r0 += a[j]
-            r1 += a[j + 1]
-            r2 += a[j + 2]
-            r3 += a[j + 3]
-            r4 += a[j + 4]
-            r5 += a[j + 5]
-            r6 += a[j + 6]
-            r7 += a[j + 7]
-            i += 8
+        r0, r1, r2, r3 = b[0], b[1], b[2], b[3]
+        r4, r5, r6, r7 = b[4], b[5], b[6], b[7]
+        m = n // 8
+        for q in range(1, m):  # eight independent chains (two SIMD lanes of four)
+            j = 8 * q
+            r0 += b[j]
+            r1 += b[j + 1]
+            r2 += b[j + 2]
+            r3 += b[j + 3]
+            r4 += b[j + 4]
+            r5 += b[j + 5]
+            r6 += b[j + 6]
+            r7 += b[j + 7]
         res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-        while i < n:
-            res += a[i0 + i]
-            i += 1
+        for i in range(8 * m, n):
+            res += b[i]
         return res
 
-    @njit
-    def pairwise_sum(a, i0, n):  # noqa: ANN001, ANN202
-        """``np.add.reduce(a[i0:i0 + n])`` bit for bit: numpy's pairwise summation, halving
-        at a multiple of 8 down to blocks of at most PAIRWISE_BLOCK (the same additions in
-        the same tree; tested against numpy)."""
+    # the halving levels of numpy's recursion: level k sums a span of at most k halvings
+    # (its halves have at most k - 1) by calling the level below; no recursion (numba's
+    # cache does not link a recursive function into another module's caller).  Levels 1-3
+    # are inlined (spans up to 912 samples, the 60-s spans at 10 Hz: no call at all).
+    @njit_inline
+    def _pairwise1(a, i0, n):  # noqa: ANN001, ANN202
         if n <= PAIRWISE_BLOCK:
             return _pairwise_block(a, i0, n)
-        half = n // 2
-        half -= half % 8
-        return pairwise_sum(a, i0, half) + pairwise_sum(a, i0 + half, n - half)
+        h = n // 2 - (n // 2) % 8
+        return _pairwise_block(a, i0, h) + _pairwise_block(a, i0 + h, n - h)
+
+    @njit_inline
+    def _pairwise2(a, i0, n):  # noqa: ANN001, ANN202
+        if n <= PAIRWISE_BLOCK:
+            return _pairwise_block(a, i0, n)
+        h = n // 2 - (n // 2) % 8
+        return _pairwise1(a, i0, h) + _pairwise1(a, i0 + h, n - h)
+
+    @njit_inline
+    def _pairwise3(a, i0, n):  # noqa: ANN001, ANN202
+        if n <= PAIRWISE_BLOCK:
+            return _pairwise_block(a, i0, n)
+        h = n // 2 - (n // 2) % 8
+        return _pairwise2(a, i0, h) + _pairwise2(a, i0 + h, n - h)
+
+    @njit
+    def _pairwise4(a, i0, n):  # noqa: ANN001, ANN202
+        if n <= PAIRWISE_BLOCK:
+            return _pairwise_block(a, i0, n)
+        h = n // 2 - (n // 2) % 8
+        return _pairwise3(a, i0, h) + _pairwise3(a, i0 + h, n - h)
+
+    @njit
+    def _pairwise5(a, i0, n):  # noqa: ANN001, ANN202
+        if n <= PAIRWISE_BLOCK:
+            return _pairwise_block(a, i0, n)
+        h = n // 2 - (n // 2) % 8
+        return _pairwise4(a, i0, h) + _pairwise4(a, i0 + h, n - h)
+
+    @njit
+    def _pairwise6(a, i0, n):  # noqa: ANN001, ANN202
+        if n <= PAIRWISE_BLOCK:
+            return _pairwise_block(a, i0, n)
+        h = n // 2 - (n // 2) % 8
+        return _pairwise5(a, i0, h) + _pairwise5(a, i0 + h, n - h)
+
+    @njit
+    def _pairwise7(a, i0, n):  # noqa: ANN001, ANN202
+        if n <= PAIRWISE_BLOCK:
+            return _pairwise_block(a, i0, n)
+        h = n // 2 - (n // 2) % 8
+        return _pairwise6(a, i0, h) + _pairwise6(a, i0 + h, n - h)
+
+    @njit
+    def _pairwise8(a, i0, n):  # noqa: ANN001, ANN202
+        if n <= PAIRWISE_BLOCK:
+            return _pairwise_block(a, i0, n)
+        h = n // 2 - (n // 2) % 8
+        return _pairwise7(a, i0, h) + _pairwise7(a, i0 + h, n - h)
+
+    @njit
+    def pairwise_sum(a, i0, n, depth):  # noqa: ANN001, ANN202
+        """``np.add.reduce(a[i0:i0 + n])`` bit for bit: numpy's pairwise summation (halves
+        at a multiple of 8 down to blocks of at most PAIRWISE_BLOCK; the same additions in
+        the same tree; tested against numpy).  ``depth``: the span's halvings,
+        :func:`airspeed_fdi._diagnoser_state.pairwise_depth` (at most PAIRWISE_LEVELS)."""
+        if depth == 0:
+            return _pairwise_block(a, i0, n)
+        if depth == 1:
+            return _pairwise1(a, i0, n)
+        if depth == 2:
+            return _pairwise2(a, i0, n)
+        if depth == 3:
+            return _pairwise3(a, i0, n)
+        if depth == 4:
+            return _pairwise4(a, i0, n)
+        if depth == 5:
+            return _pairwise5(a, i0, n)
+        if depth == 6:
+            return _pairwise6(a, i0, n)
+        if depth == 7:
+            return _pairwise7(a, i0, n)
+        return _pairwise8(a, i0, n)
 
     @njit
     def drift_update(F, S, P, L, x):  # noqa: ANN001, ANN202
@@ -613,8 +684,9 @@ if AVAILABLE:
         average = int(P[px + XP_AVERAGE])
         horizon = int(P[px + XP_HORIZON])
         reference = int(P[px + XP_REFERENCE])
-        d = pairwise_sum(F, ring + head, average) / average \
-            - pairwise_sum(F, ring + head + horizon, reference) / reference
+        d = pairwise_sum(F, ring + head, average, int(P[px + XP_AVERAGE_DEPTH])) / average \
+            - pairwise_sum(F, ring + head + horizon, reference,
+                           int(P[px + XP_REFERENCE_DEPTH])) / reference
         z = d / P[px + XP_SIGMA]
         F[fx + XF_STAT] = 0.5 * z * z
         F[fx + XF_EST] = d
@@ -634,7 +706,8 @@ if AVAILABLE:
         horizon = int(P[px + XP_HORIZON])
         reference = int(P[px + XP_REFERENCE])
         ring = fx + XF_RING + S[sx + XS_HEAD]
-        return True, pairwise_sum(F, ring + horizon, reference) / reference
+        return True, pairwise_sum(F, ring + horizon, reference,
+                                  int(P[px + XP_REFERENCE_DEPTH])) / reference
 
     @njit
     def wind_airspeed(v_w, psi_w, a, v_gps, psi_gps):  # noqa: ANN001, ANN202

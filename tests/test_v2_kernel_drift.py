@@ -155,11 +155,21 @@ def test_chunks_streaming_steps_and_a_state_after_the_ring_wrapped_continue(flig
                               equal_nan=True), name
 
 
-@pytest.mark.parametrize("n", [0, 1, 7, 8, 9, 100, 127, 128, 129, 135, 600, 601, 1000, 1200])
+@pytest.mark.parametrize("n", [0, 1, 7, 8, 9, 100, 127, 128, 129, 135, 240, 241, 600, 601,
+                               912, 913, 1000, 1200, 6000, 30728])
 def test_window_sums_are_numpys_pairwise_sums(n):
     from airspeed_fdi import _v2_kernel
     a = -0.022 + np.random.default_rng(n).normal(0.0, 1e-3, n + 13) * 50.0
-    assert _v2_kernel.pairwise_sum(a, 5, n) == np.add.reduce(a[5:5 + n])
+    depth = _diagnoser_state.pairwise_depth(n)
+    assert depth <= _diagnoser_state.PAIRWISE_LEVELS
+    assert _v2_kernel.pairwise_sum(a, 5, n, depth) == np.add.reduce(a[5:5 + n])
+
+
+def test_spans_beyond_the_pairwise_levels_run_on_the_objects():
+    long = CONFIG.replace(v2_drift_horizon_s=4000.0, v2_drift_reference_s=4000.0)
+    assert _diagnoser_state.pairwise_depth(40000) > _diagnoser_state.PAIRWISE_LEVELS
+    with pytest.raises(_diagnoser_state.Incompatible, match="adaptation drift"):
+        _diagnoser_state.pack(Diagnoser(long))
 
 
 def test_drift_off_layout_has_no_drift_segment():
