@@ -7,7 +7,10 @@ The same mathematics, in the same floating-point order, as the reference objects
 signatures), :class:`~airspeed_fdi.detectors.PersistentJump` (R2's raw residual, the GPS ground
 speed),
 :class:`~airspeed_fdi.detectors.VarianceDrop` (external reference, blocks,
-differences, reference clip), :meth:`~airspeed_fdi.v2_channels.V2Channels.channel` and
+differences, reference clip), the optional :class:`~airspeed_fdi.detectors.AdaptationDrift` of
+Theta_uu (its window means as numpy's pairwise sums, bit for bit; at an alarm it fired, the
+observer's Theta_uu and u_hat reset as :meth:`Diagnoser._step_v2` does),
+:meth:`~airspeed_fdi.v2_channels.V2Channels.channel` and
 :class:`~airspeed_fdi.decision.RayDecisionLogic`, composed as in
 :meth:`airspeed_fdi.diagnoser.Diagnoser._step_v2`.  The state is the v2 segments of
 :mod:`airspeed_fdi._diagnoser_state`.  Elementwise numpy operations of the reference are

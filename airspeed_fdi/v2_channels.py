@@ -24,9 +24,8 @@ docs/v2-design.md section 4.  Per sample, for ``detection = "v2"``:
 * **adaptation drift** (optional, ``v2_drift_horizon_s`` > 0; docs/v2-design.md section 9):
   :class:`~airspeed_fdi.detectors.AdaptationDrift` of the thrust observer's Theta_uu, which
   stores the slow faults (pitot ramps, thrust losses) that R1..R3 lose to the estimators, in
-  R2's channel as ``r2.theta_drift`` (its name and threshold after the clog's).  Objects
-  only: the compiled kernel refuses such a state (``_diagnoser_state.Incompatible``) and the
-  diagnoser runs its objects.
+  R2's channel as ``r2.theta_drift`` (its name and threshold after the clog's).  The
+  compiled kernel runs it too (airspeed_fdi/_v2_kernel.py); the C core does not yet.
 
 A channel's statistic g is the largest of ``stat_d / (factor * threshold_d)`` over its
 detectors (1 = the calibrated threshold), and its fault size that detector's size estimate:

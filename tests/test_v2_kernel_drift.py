@@ -45,10 +45,15 @@ def _flight(kind: str, **kw: float) -> dict[str, np.ndarray]:
 def flights() -> dict[str, dict[str, np.ndarray]]:
     """(a) fault free 450 s (the ring fills at 270 s, wraps ~1.5 times), (b) a closed-loop
     30 % thrust loss reached in 60 s from 300 s, (c) a 4 m/s pitot ramp at 0.35 m/s^2 from
-    300 s (the flights of tests/test_detectors_adaptation_drift.py)."""
+    300 s (the flights of tests/test_detectors_adaptation_drift.py), (d) that ramp without
+    GPS over its alarm (the reset leaves u_hat)."""
+    ramp = _flight("ramp", seed=7524, duration_s=372.0, magnitude=4.0, rate=0.35)
+    gps_out = dict(ramp)  # (d) the ramp with no GPS fix over its alarm (326-334 s)
+    t = np.asarray(ramp["time"])
+    gps_out["gps_valid"] = np.asarray(ramp["gps_valid"], bool) & ~((t > 326.0) & (t < 334.0))
     return {"h0": _flight("h0", seed=7001),
             "thrust_loss": _flight("thrust_loss", magnitude=0.3, rate=0.005),
-            "ramp": _flight("ramp", seed=7524, duration_s=372.0, magnitude=4.0, rate=0.35)}
+            "ramp": ramp, "ramp_gps_out": gps_out}
 
 
 def _assert_same(got: dict, want: dict) -> None:
@@ -69,7 +74,7 @@ def reference(flights) -> dict[str, tuple[dict, dict]]:
             for name, tel in flights.items()}
 
 
-@pytest.mark.parametrize("name", ["h0", "thrust_loss", "ramp"])
+@pytest.mark.parametrize("name", ["h0", "thrust_loss", "ramp", "ramp_gps_out"])
 def test_kernel_equals_the_objects_with_the_drift_on(flights, reference, name):
     fast = Diagnoser(CONFIG, engine="compiled")
     out, stats = fast.run_with_statistics(flights[name], DT)
@@ -86,6 +91,8 @@ def test_kernel_equals_the_objects_with_the_drift_on(flights, reference, name):
     else:  # the drift raised the alarm (today's v2 misses these: issue 13)
         k = int(np.argmax(np.asarray(out["alarm"], bool)))
         assert out["alarm"][k] and drift[k] >= 24.4 * (1 - 1e-12)
+        assert out["theta_uu"][k] != out["theta_uu"][k - 1]  # Theta_uu was put back
+        assert bool(flights[name]["gps_valid"][k]) == (name != "ramp_gps_out")
 
 
 def test_drift_alarm_resets_theta_uu_and_u_hat_as_the_objects(flights, reference):
