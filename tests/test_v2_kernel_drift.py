@@ -123,8 +123,9 @@ def _part(tel: dict, lo: int, hi: int) -> dict:
 
 
 def test_chunks_streaming_steps_and_a_state_after_the_ring_wrapped_continue(flights):
-    """One call == chunks cut inside the ring, with a stretch of streaming steps (objects)
-    between them, and a diagnoser pickled at 3,100 samples (the ring wrapped, head mid-ring)
+    """One call == chunks cut inside the ring, with a stretch of streaming steps between
+    them (the kernel's step_record, the state once through the objects and back in the
+    middle), and a diagnoser pickled at 3,050 samples (the ring wrapped, its head mid-ring)
     continuing the rest; the drift's state packs from the objects and unpacks exactly."""
     tel = flights["ramp"]
     n = len(tel["v_pitot"])
@@ -134,7 +135,9 @@ def test_chunks_streaming_steps_and_a_state_after_the_ring_wrapped_continue(flig
     rows = [{k: float(v[i]) if k != "gps_valid" else bool(v[i])
              for k, v in _part(tel, 1777, 1900).items() if k in INPUT_NAMES}
             for i in range(123)]
-    steps = [d.step(**row, dt=DT) for row in rows]  # streaming: the objects
+    steps = [d.step(**row, dt=DT) for row in rows[:61]]  # streaming: the kernel
+    assert d.observer is not None and d._arrays is None  # the objects read: unpacked
+    steps += [d.step(**row, dt=DT) for row in rows[61:]]  # packed again at head 0
     parts.append({k: np.array([s[k] for s in steps]) for k in steps[0]})
     parts.append(d.run(_part(tel, 1900, 3050), DT))
     assert d._arrays is not None  # the kernel's state, its drift ring wrapped
@@ -190,3 +193,43 @@ def test_drift_off_layout_has_no_drift_segment():
     on = _diagnoser_state.pack(Diagnoser(CONFIG))[1]
     assert on[_diagnoser_state.L_V2H] == 600 + 2 and on[_diagnoser_state.L_V2C] == ramp
     assert on[_diagnoser_state.L_V2D + 3] == RING
+
+
+def test_fmu_slave_state_get_set_after_the_ring_wrapped_replays_identically(flights):
+    """The diagnoser FMU's slave (fmu_src/, no FMI) with the drift on: its FMU state taken
+    after the ring wrapped, restored, replays the same records, which are the library's."""
+    import sys
+    root = Path(__file__).resolve().parents[1]
+    sys.path.insert(0, str(root / "fmu_src"))
+    try:
+        import airspeed_diagnoser_slave
+    finally:
+        sys.path.remove(str(root / "fmu_src"))
+    tel = flights["ramp"]
+    want = Diagnoser(CONFIG).run(tel, DT)
+    slave = airspeed_diagnoser_slave.AirspeedDiagnoser(instance_name="drift")
+    for name in CONFIG.__dataclass_fields__:
+        setattr(slave, name, getattr(CONFIG, name))
+    slave.exit_initialization_mode()
+    assert slave.failure is None and slave.diagnoser.config == CONFIG
+
+    def run(lo: int, hi: int) -> list[tuple]:
+        rows = []
+        for k in range(lo, hi):
+            for name in INPUT_NAMES:
+                setattr(slave, name, tel[name][k])
+            assert slave.do_step(k * DT, DT)
+            rows.append(tuple(getattr(slave, name) for name in OUTPUT_NAMES))
+        return rows
+
+    n0, n1 = 2900, 3400  # the ring wrapped at 2,700 samples; the drift alarm comes in the span
+    head = run(0, n0)
+    state = slave._get_fmu_state()
+    first = run(n0, n1)
+    slave._set_fmu_state(state)
+    assert run(n0, n1) == first
+    assert slave.diagnoser._arrays is not None  # the kernel stepped it
+    for j, name in enumerate(OUTPUT_NAMES):
+        assert [r[j] for r in head + first] == np.asarray(want[name])[:n1].tolist(), name
+    alarm = OUTPUT_NAMES.index("alarm")
+    assert not first[0][alarm] and first[-1][alarm]  # the replayed span crossed the alarm
