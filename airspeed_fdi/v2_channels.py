@@ -25,7 +25,7 @@ docs/v2-design.md section 4.  Per sample, for ``detection = "v2"``:
   :class:`~airspeed_fdi.detectors.AdaptationDrift` of the thrust observer's Theta_uu, which
   stores the slow faults (pitot ramps, thrust losses) that R1..R3 lose to the estimators, in
   R2's channel as ``r2.theta_drift`` (its name and threshold after the clog's).  The
-  compiled kernel runs it too (airspeed_fdi/_v2_kernel.py); the C core does not yet.
+  compiled kernel (airspeed_fdi/_v2_kernel.py) and the C core (fmu_src/native) run it too.
 
 A channel's statistic g is the largest of ``stat_d / (factor * threshold_d)`` over its
 detectors (1 = the calibrated threshold), and its fault size that detector's size estimate:
