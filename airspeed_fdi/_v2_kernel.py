@@ -7,7 +7,10 @@ The same mathematics, in the same floating-point order, as the reference objects
 signatures), :class:`~airspeed_fdi.detectors.PersistentJump` (R2's raw residual, the GPS ground
 speed),
 :class:`~airspeed_fdi.detectors.VarianceDrop` (external reference, blocks,
-differences, reference clip), :meth:`~airspeed_fdi.v2_channels.V2Channels.channel` and
+differences, reference clip), the optional :class:`~airspeed_fdi.detectors.AdaptationDrift` of
+Theta_uu (its window means as numpy's pairwise sums, bit for bit; at an alarm it fired, the
+observer's Theta_uu and u_hat reset as :meth:`Diagnoser._step_v2` does),
+:meth:`~airspeed_fdi.v2_channels.V2Channels.channel` and
 :class:`~airspeed_fdi.decision.RayDecisionLogic`, composed as in
 :meth:`airspeed_fdi.diagnoser.Diagnoser._step_v2`.  The state is the v2 segments of
 :mod:`airspeed_fdi._diagnoser_state`.  Elementwise numpy operations of the reference are
@@ -23,6 +26,7 @@ from __future__ import annotations
 import math
 
 from airspeed_fdi._diagnoser_state import (
+    DRIFT_NAME,
     JF_EST,
     JF_STAT,
     JF_WIN,
@@ -33,6 +37,8 @@ from airspeed_fdi._diagnoser_state import (
     JS_ONSET,
     JUMP_CHANNELS,
     JUMP_NAMES,
+    L_V2C,
+    L_V2D,
     L_V2J,
     L_V2M,
     MATCHED_NAMES,
@@ -51,6 +57,7 @@ from airspeed_fdi._diagnoser_state import (
     N_MATCHED,
     N_RAYS,
     N_V2_DETECTORS,
+    PAIRWISE_BLOCK,
     RAY_P,
     VC_ACC,
     VC_EST,
@@ -111,9 +118,22 @@ from airspeed_fdi._diagnoser_state import (
     VS_HOLD_EKF,
     VS_HOLD_OBS,
     VS_RESTORED,
+    XF_EST,
+    XF_RING,
+    XF_STAT,
+    XP_AVERAGE,
+    XP_AVERAGE_DEPTH,
+    XP_HORIZON,
+    XP_REFERENCE,
+    XP_REFERENCE_DEPTH,
+    XP_SIGMA,
+    XS_COUNT,
+    XS_HEAD,
+    XS_ONSET,
 )
 from airspeed_fdi.decision import CLOG
 from airspeed_fdi.faults import FAULT_GPS_WIND, FAULT_PITOT, FAULT_PROPULSION, FAULT_UNDETERMINED
+from airspeed_fdi.wind_ekf import _V_REL_FLOOR2, V_REL_FLOOR_M_S
 
 try:
     import numba
@@ -532,6 +552,175 @@ if AVAILABLE:
         s[JS_COUNT] = 0
         s[JS_ONSET] = 0
 
+    # -------------------------------------------------------------- adaptation drift
+    @njit_inline
+    def _pairwise_block(a, i0, n):  # noqa: ANN001, ANN202
+        """numpy's pairwise_sum of ``a[i0:i0 + n]`` for n <= PAIRWISE_BLOCK: below 8 a
+        sequential sum from 0, else 8 partial sums over the multiple of 8, combined as
+        ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7)), then the rest in order."""
+        b = a[i0:i0 + n]
+        if n < 8:
+            res = 0.0
+            for i in range(n):
+                res += b[i]
+            return res
+        r0, r1, r2, r3 = b[0], b[1], b[2], b[3]
+        r4, r5, r6, r7 = b[4], b[5], b[6], b[7]
+        m = n // 8
+        for q in range(1, m):  # eight independent chains (two SIMD lanes of four)
+            j = 8 * q
+            r0 += b[j]
+            r1 += b[j + 1]
+            r2 += b[j + 2]
+            r3 += b[j + 3]
+            r4 += b[j + 4]
+            r5 += b[j + 5]
+            r6 += b[j + 6]
+            r7 += b[j + 7]
+        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+        for i in range(8 * m, n):
+            res += b[i]
+        return res
+
+    # the halving levels of numpy's recursion: level k sums a span of at most k halvings
+    # (its halves have at most k - 1) by calling the level below; no recursion (numba's
+    # cache does not link a recursive function into another module's caller).  Levels 1-3
+    # are inlined (spans up to 912 samples, the 60-s spans at 10 Hz: no call at all).
+    @njit_inline
+    def _pairwise1(a, i0, n):  # noqa: ANN001, ANN202
+        if n <= PAIRWISE_BLOCK:
+            return _pairwise_block(a, i0, n)
+        h = n // 2 - (n // 2) % 8
+        return _pairwise_block(a, i0, h) + _pairwise_block(a, i0 + h, n - h)
+
+    @njit_inline
+    def _pairwise2(a, i0, n):  # noqa: ANN001, ANN202
+        if n <= PAIRWISE_BLOCK:
+            return _pairwise_block(a, i0, n)
+        h = n // 2 - (n // 2) % 8
+        return _pairwise1(a, i0, h) + _pairwise1(a, i0 + h, n - h)
+
+    @njit_inline
+    def _pairwise3(a, i0, n):  # noqa: ANN001, ANN202
+        if n <= PAIRWISE_BLOCK:
+            return _pairwise_block(a, i0, n)
+        h = n // 2 - (n // 2) % 8
+        return _pairwise2(a, i0, h) + _pairwise2(a, i0 + h, n - h)
+
+    @njit
+    def _pairwise4(a, i0, n):  # noqa: ANN001, ANN202
+        if n <= PAIRWISE_BLOCK:
+            return _pairwise_block(a, i0, n)
+        h = n // 2 - (n // 2) % 8
+        return _pairwise3(a, i0, h) + _pairwise3(a, i0 + h, n - h)
+
+    @njit
+    def _pairwise5(a, i0, n):  # noqa: ANN001, ANN202
+        if n <= PAIRWISE_BLOCK:
+            return _pairwise_block(a, i0, n)
+        h = n // 2 - (n // 2) % 8
+        return _pairwise4(a, i0, h) + _pairwise4(a, i0 + h, n - h)
+
+    @njit
+    def _pairwise6(a, i0, n):  # noqa: ANN001, ANN202
+        if n <= PAIRWISE_BLOCK:
+            return _pairwise_block(a, i0, n)
+        h = n // 2 - (n // 2) % 8
+        return _pairwise5(a, i0, h) + _pairwise5(a, i0 + h, n - h)
+
+    @njit
+    def _pairwise7(a, i0, n):  # noqa: ANN001, ANN202
+        if n <= PAIRWISE_BLOCK:
+            return _pairwise_block(a, i0, n)
+        h = n // 2 - (n // 2) % 8
+        return _pairwise6(a, i0, h) + _pairwise6(a, i0 + h, n - h)
+
+    @njit
+    def _pairwise8(a, i0, n):  # noqa: ANN001, ANN202
+        if n <= PAIRWISE_BLOCK:
+            return _pairwise_block(a, i0, n)
+        h = n // 2 - (n // 2) % 8
+        return _pairwise7(a, i0, h) + _pairwise7(a, i0 + h, n - h)
+
+    @njit
+    def pairwise_sum(a, i0, n, depth):  # noqa: ANN001, ANN202
+        """``np.add.reduce(a[i0:i0 + n])`` bit for bit: numpy's pairwise summation (halves
+        at a multiple of 8 down to blocks of at most PAIRWISE_BLOCK; the same additions in
+        the same tree; tested against numpy).  ``depth``: the span's halvings,
+        :func:`airspeed_fdi._diagnoser_state.pairwise_depth` (at most PAIRWISE_LEVELS)."""
+        if depth == 0:
+            return _pairwise_block(a, i0, n)
+        if depth == 1:
+            return _pairwise1(a, i0, n)
+        if depth == 2:
+            return _pairwise2(a, i0, n)
+        if depth == 3:
+            return _pairwise3(a, i0, n)
+        if depth == 4:
+            return _pairwise4(a, i0, n)
+        if depth == 5:
+            return _pairwise5(a, i0, n)
+        if depth == 6:
+            return _pairwise6(a, i0, n)
+        if depth == 7:
+            return _pairwise7(a, i0, n)
+        return _pairwise8(a, i0, n)
+
+    @njit
+    def drift_update(F, S, P, L, x):  # noqa: ANN001, ANN202
+        """:meth:`AdaptationDrift.update` of Theta_uu ``x`` -> False where the reference
+        raises (a non-finite sample; nothing written).  The window is the mirrored ring of
+        the drift segment; its means are numpy's (pairwise sum over the count)."""
+        if not math.isfinite(x):
+            return False
+        b = L_V2D
+        fx, sx, px, r = L[b], L[b + 1], L[b + 2], L[b + 3]
+        head = S[sx + XS_HEAD] - 1 if S[sx + XS_HEAD] > 0 else r - 1
+        S[sx + XS_HEAD] = head
+        ring = fx + XF_RING
+        F[ring + head] = x
+        F[ring + head + r] = x
+        count = S[sx + XS_COUNT] + 1
+        S[sx + XS_COUNT] = count if count < r else r
+        if count < r:
+            return True  # the reference span is not complete yet: the statistic stays 0
+        average = int(P[px + XP_AVERAGE])
+        horizon = int(P[px + XP_HORIZON])
+        reference = int(P[px + XP_REFERENCE])
+        d = pairwise_sum(F, ring + head, average, int(P[px + XP_AVERAGE_DEPTH])) / average \
+            - pairwise_sum(F, ring + head + horizon, reference,
+                           int(P[px + XP_REFERENCE_DEPTH])) / reference
+        z = d / P[px + XP_SIGMA]
+        F[fx + XF_STAT] = 0.5 * z * z
+        F[fx + XF_EST] = d
+        S[sx + XS_ONSET] = horizon
+        return True
+
+    @njit
+    def drift_reference(F, S, P, L, f, p):  # noqa: ANN001, ANN202
+        """:meth:`V2Channels.drift_reference` -> (fired, reference mean of Theta_uu): fired
+        when the drift's window is full and its statistic over the factor is not below its
+        threshold."""
+        b = L_V2D
+        fx, sx, px, r = L[b], L[b + 1], L[b + 2], L[b + 3]
+        if r == 0 or S[sx + XS_COUNT] < r \
+                or F[fx + XF_STAT] / gust_factor(f, p) < p[VP_THRESHOLDS + DRIFT_NAME]:
+            return False, 0.0
+        horizon = int(P[px + XP_HORIZON])
+        reference = int(P[px + XP_REFERENCE])
+        ring = fx + XF_RING + S[sx + XS_HEAD]
+        return True, pairwise_sum(F, ring + horizon, reference,
+                                  int(P[px + XP_REFERENCE_DEPTH])) / reference
+
+    @njit
+    def wind_airspeed(v_w, psi_w, a, v_gps, psi_gps):  # noqa: ANN001, ANN202
+        """:func:`airspeed_fdi.wind_ekf.measurement` (9): the pitot airspeed the EKF state
+        predicts [m/s] (the same operations as :func:`ekf_update`'s h)."""
+        c = math.cos(psi_w - psi_gps)
+        r2 = v_w * v_w + v_gps * v_gps - 2.0 * v_gps * v_w * c  # (5)
+        root = math.sqrt(r2) if r2 > _V_REL_FLOOR2 else V_REL_FLOOR_M_S
+        return a * root
+
     # -------------------------------------------------------------- the channels
     @njit
     def feed_residual(F, S, P, L, j, e, r, v_gps):  # noqa: ANN001, ANN202
@@ -558,9 +747,10 @@ if AVAILABLE:
         jump_reset(F[fj:fj + JF_WIN + q], S[sj:sj + 2], q)
 
     @njit
-    def feed_course(f, s, w, hn, psi):  # noqa: ANN001, ANN202
+    def feed_course(f, s, w, hn, cn, psi):  # noqa: ANN001, ANN202
         """:meth:`V2Channels.feed_course`: the unwrapped course into the turn gate's
-        history (a ring of H - 2 after the EKF history, the newest at VS_COURSE_HEAD)."""
+        history (a ring of ``cn`` after the EKF history of ``hn``, the newest at
+        VS_COURSE_HEAD)."""
         if s[VS_COURSE_HAS] == 0:
             u = psi
         else:
@@ -573,7 +763,7 @@ if AVAILABLE:
         f[VF_COURSE_LAST] = psi
         f[VF_COURSE_U] = u
         s[VS_COURSE_HAS] = 1
-        n = hn - 2
+        n = cn
         c0 = VF_CLOG + VC_SQ + 2 * w + 3 * hn
         head = s[VS_COURSE_HEAD] - 1 if s[VS_COURSE_HEAD] > 0 else n - 1
         s[VS_COURSE_HEAD] = head
@@ -626,7 +816,7 @@ if AVAILABLE:
         n = n_step if n_step > n_ramp else n_ramp
         if n == 0:
             return 0
-        ring = hn - 2
+        ring = L[L_V2C]
         head = s[VS_COURSE_HEAD]
         first = n_step if n_step < n_ramp else n_ramp
         lo, hi = _extremes(f, c0, ring, head, 0, first, f[c0 + head], f[c0 + head])
@@ -675,6 +865,13 @@ if AVAILABLE:
                     g = v
                     onset = S[sj + JS_ONSET]
                     size = F[fj + JF_EST]
+        if j == 1 and L[L_V2D + 3] > 0:  # R2's channel: the adaptation drift, after its jump
+            fx, sx = L[L_V2D], L[L_V2D + 1]
+            v = F[fx + XF_STAT] / factor / p[VP_THRESHOLDS + DRIFT_NAME]
+            if v > g:  # no size in m/s (its estimate is a change of Theta_uu)
+                g = v
+                size = 0.0
+                onset = S[sx + XS_ONSET]
         return g, size, onset
 
     @njit
@@ -692,11 +889,11 @@ if AVAILABLE:
         s[VS_H_COUNT] = n if n < hn else hn
 
     @njit
-    def recall(f, s, w, back):  # noqa: ANN001, ANN202
-        """:meth:`V2Channels.recall` -> (v_w, psi_w, a) ``back`` samples ago (capped)."""
+    def recall(f, s, w, hn, back):  # noqa: ANN001, ANN202
+        """:meth:`V2Channels.recall` -> (v_w, psi_w, a) ``back`` samples ago (capped; the
+        history a ring of ``hn``)."""
         k = back if back < s[VS_H_COUNT] - 1 else s[VS_H_COUNT] - 1
         h0 = VF_CLOG + VC_SQ + 2 * w
-        hn = (f.size - h0 + 2) // 4  # the segment ends with the rings: 3 H + (H - 2) floats
         slot = s[VS_H_HEAD] + k
         if slot >= hn:
             slot -= hn
@@ -713,3 +910,5 @@ if AVAILABLE:
         for i in range(N_JUMPS):
             f[VF_FLOATED + JUMP_NAMES[i]] = F[L[L_V2J + 4 * i] + JF_STAT] / factor
         f[VF_FLOATED + N_V2_DETECTORS - 1] = f[VF_CLOG + VC_STAT] / factor
+        if L[L_V2D + 3] > 0:  # the adaptation drift's slot, after the clog's
+            f[VF_FLOATED + DRIFT_NAME] = F[L[L_V2D] + XF_STAT] / factor
