@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/bench_campaign.py [--hours 200] [--eff-hours 100]
         [--baseline-hours 50] [--report-hours 1000] [--repeats 3] [--engine-flights 2000]
         [--eff-repeats 2] [--split-hours 5] [--profiler-hours 10] [--skip-run]
-        [--split-baseline GIT_REF [--split-repeats 3]]
+        [--split-baseline GIT_REF [--split-repeats 3]] [--startup-hours 30]
 
 (a part given 0 hours, or 0 flights, is skipped).
 
@@ -36,6 +36,16 @@ worker processes), the run-queue wait per flight hour, the steal and the load av
 3b. *Dask's profiler*: ``--profiler-hours`` of the mix on 2 workers, alternating the
    engine's workers (statistical profiler off) with Dask's default (on, the old path):
    the CPU time the worker processes spend beside the flights, per flight hour.
+3c. *Start-up*: ``--startup-hours`` of the mix on 2 workers, ``--repeats`` alternating
+   pairs of this engine's local cluster (workers forked from this process, the idle
+   housekeeping slowed: ``engine.LOCAL_START_METHOD``, ``engine.LOCAL_WORKER_CONFIG``) and
+   the one before (spawned workers, Dask's housekeeping): where the wall time beyond the
+   steady flying goes (cluster start, each worker's start and first batch, the first
+   flight's CPU beyond the steady cost, the tail, storing, the shut-down) from the phase
+   stamps (``CampaignRun.phases``) and the batch log, the CPU of the calling process, and
+   a fresh process's imports and numba cache loads; the two variants' summaries compared
+   bit for bit.  The throughput run (2.) also prints its breakdown.  Both run before any
+   flight is flown in this process: forked workers would inherit its imports and caches.
 4. *Report*: a synthetic store of ``--report-hours`` flight hours (the evaluation mix; each
    flight's summary drawn like a real one of its kind: the same names, shapes and sizes) is
    written in batches; then load + ``analyse_evaluation`` + ``evaluation_report`` (figures
@@ -393,13 +403,10 @@ def main() -> None:
                    help="flight hours of each start-up breakdown run (0: skip)")
     p.add_argument("--skip-run", action="store_true", help="only the report benchmark")
     args = p.parse_args()
-    if args.engine_flights > 0:
-        bench_engine(args.engine_flights)
     run_sections = not args.skip_run
-    if run_sections and args.split_hours > 0:
-        split(args.split_hours)
-        if args.split_baseline:
-            split_pairs(args.split_baseline, args.split_hours, args.split_repeats)
+    # first: the local workers are forked from this process (engine.LOCAL_START_METHOD),
+    # so a flight flown here before (the split, the engine's canned summary) would hand
+    # them its imports and numba caches: the start-up would not be a campaign's
     if run_sections and args.hours > 0:
         _, tasks = campaign_tasks(args.hours)
         fh = sum(t.hours for t in tasks)
@@ -410,7 +417,19 @@ def main() -> None:
               f"({run.wall_s:.1f} s), {steady:.1f} fh/min steady; goal 300; workers busy "
               f"{busy(run, 2):.0%}; {load()}\n   {cpu_line(acc)}; {run.machine}\n"
               f"   two idle cores at this CPU cost and utilisation: "
-              f"{120.0 * acc['utilisation'] / acc['process_cpu']:.0f} fh/min")
+              f"{120.0 * acc['utilisation'] / acc['process_cpu']:.0f} fh/min; "
+              f"CPU of the calling process {run.client_cpu_s / run.hours_computed:.3f} s/fh")
+        print("   start-up breakdown [s]: " + "; ".join(
+            f"{k} {v:.3f}" for k, v in startup_breakdown(run, tasks)
+            if not k.startswith("worker ") or "first flight" in k))
+    if run_sections and args.startup_hours > 0:  # before any flight here, too
+        bench_startup(args.startup_hours, args.repeats)
+    if args.engine_flights > 0:
+        bench_engine(args.engine_flights)
+    if run_sections and args.split_hours > 0:
+        split(args.split_hours)
+        if args.split_baseline:
+            split_pairs(args.split_baseline, args.split_hours, args.split_repeats)
     if run_sections and args.baseline_hours > 0:
         _, base = campaign_tasks(args.baseline_hours)
         bh = sum(t.hours for t in base)
@@ -444,8 +463,6 @@ def main() -> None:
               f"efficiency by CPU accounting {span([100 * e for e in effs['cpu']], '.0f')} %, "
               f"by wall clock {span([100 * e for e in effs['wall']], '.0f')} % with start-up, "
               f"{span([100 * e for e in effs['steady']], '.0f')} % steady (goal 80 %)")
-    if run_sections and args.startup_hours > 0:
-        bench_startup(args.startup_hours, args.repeats)
     if run_sections and args.profiler_hours > 0:
         bench_profiler(args.profiler_hours, args.repeats)
     if args.report_hours > 0:
