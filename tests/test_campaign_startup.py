@@ -209,3 +209,30 @@ def test_a_forked_local_worker_killed_mid_run_loses_nothing(tmp_path):
     _assert_same(run.results, serial.results)
     stored, _ = store.load_results(tmp_path / "out")
     _assert_same(stored, serial.results)
+
+
+def _housekeeping() -> tuple:
+    import dask
+    import distributed  # noqa: F401 - its settings' defaults
+
+    return tuple(dask.config.get(k) for k in sorted(engine.LOCAL_WORKER_CONFIG))
+
+
+@pytest.mark.skipif(not LINUX, reason="the local workers are forked on Linux only")
+def test_local_workers_are_forked_with_the_slowed_housekeeping():
+    """The workers run with LOCAL_WORKER_CONFIG and were started by fork; the calling
+    process's own settings are left as they were."""
+    import dask
+
+    before = _housekeeping()
+    client = engine.connect(2, None)
+    try:
+        want = tuple(engine.LOCAL_WORKER_CONFIG[k] for k in sorted(engine.LOCAL_WORKER_CONFIG))
+        assert set(client.run(_housekeeping).values()) == {want}
+        methods = client.run(dask.config.get, "distributed.worker.multiprocessing-method")
+        assert set(methods.values()) == {"fork"}
+    finally:
+        cluster = client.cluster
+        client.close()
+        cluster.close()
+    assert _housekeeping() == before
