@@ -69,15 +69,16 @@ def test_batches_shrink_towards_the_end_and_follow_the_workers():
     for workers in (1, 2, 8):
         sizes = [len(b) for b in plan_batches(hourly, workers)]
         assert sum(sizes) == 200 and sizes == sorted(sizes, reverse=True)
-        assert sizes[0] == MAX_BATCH_HOURS and sizes[-1] == MIN_BATCH_HOURS
+        assert sizes[0] == MAX_BATCH_HOURS and sizes[-1] == 1  # at least one flight
         # once fewer than 2 x workers x MAX hours remain, each batch is half a worker's share
         left = 200 - np.cumsum(sizes)
         for size, before in zip(sizes[1:], left[:-1], strict=True):
-            assert size == min(MAX_BATCH_HOURS, max(MIN_BATCH_HOURS,
-                                                    int(before / (2 * workers))))
+            assert size == max(1, int(min(MAX_BATCH_HOURS, max(MIN_BATCH_HOURS,
+                                                               before / (2 * workers)))))
     assert len(plan_batches(hourly, 8)) > len(plan_batches(hourly, 1))
-    short = _tasks(100)  # 120 s flights: 1 fh per batch at least
-    assert [len(b) for b in plan_batches(short, 2)] == [30, 30, 30, 10]
+    short = _tasks(100)  # 120 s flights: MIN_BATCH_HOURS (0.25 fh) per batch at least
+    assert MIN_BATCH_HOURS == 0.25
+    assert [len(b) for b in plan_batches(short, 2)] == [25, 18, 14, 10, 8, 7, 7, 7, 4]
     assert [len(b) for b in plan_batches(hourly[:1], 8)] == [1]  # at least one flight
     assert [len(b) for b in plan_batches(short, 2, batch_hours=0.1)] == [3] * 33 + [1]
     with pytest.raises(ValueError, match="batch_hours must be a positive"):

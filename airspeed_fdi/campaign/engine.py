@@ -44,7 +44,10 @@ from airspeed_fdi.campaign.tasks import FlightTask
 
 TaskFn = Callable[[FlightTask], Mapping[str, Any]]
 
-MIN_BATCH_HOURS = 1.0  #: flight hours per batch at least (~0.5-5 s of work), but one flight
+#: flight hours per batch at least, but one flight: the floor of the last batches (0.25 fh,
+#: ~0.1 s of work: the workers finish within that of each other; Dask's per-task cost is
+#: ~5-10 ms)
+MIN_BATCH_HOURS = 0.25
 MAX_BATCH_HOURS = 5.0  #: flight hours per batch at most (a kill loses little)
 #: Dask settings of the local cluster (scheduler, nannies, workers; for ``--scheduler``
 #: clusters set them there, e.g. ``DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False dask
