@@ -39,7 +39,8 @@ worker processes), the run-queue wait per flight hour, the steal and the load av
 3c. *Start-up*: ``--startup-hours`` of the mix on 2 workers, ``--repeats`` alternating
    pairs of this engine's local cluster (workers forked from this process, the idle
    housekeeping slowed: ``engine.LOCAL_START_METHOD``, ``engine.LOCAL_WORKER_CONFIG``) and
-   the one before (spawned workers, Dask's housekeeping): where the wall time beyond the
+   the one before (spawned workers, Dask's housekeeping, 1-fh last batches): where the
+   wall time beyond the
    steady flying goes (cluster start, each worker's start and first batch, the first
    flight's CPU beyond the steady cost, the tail, storing, the shut-down) from the phase
    stamps (``CampaignRun.phases``) and the batch log, the CPU of the calling process, and
@@ -563,8 +564,9 @@ def same_results(a: dict[str, dict[str, Any]], b: dict[str, dict[str, Any]]) -> 
 
 def bench_startup(hours: float, repeats: int) -> None:
     """The start-up breakdown of ``hours`` on 2 workers, ``repeats`` alternating pairs: this
-    engine's local cluster (workers forked, housekeeping slowed: ``engine.LOCAL_*``) and the
-    one before (spawned workers, Dask's housekeeping; the profiler off in both)."""
+    engine (workers forked, housekeeping slowed: ``engine.LOCAL_*``; last batches down to
+    ``engine.MIN_BATCH_HOURS``) and the one before (spawned workers, Dask's housekeeping,
+    batches of 1 fh at least; the profiler off in both)."""
     from airspeed_fdi.campaign import engine
 
     _, tasks = campaign_tasks(hours)
@@ -572,16 +574,17 @@ def bench_startup(hours: float, repeats: int) -> None:
     print(f"\n== start-up breakdown, {fh:.1f} fh ({len(tasks)} flights) on 2 workers [s]")
     for k, v in import_split().items():
         print(f"   fresh process: {k:>48}: {v:.3f}")
-    mine = (engine.LOCAL_START_METHOD, engine.LOCAL_WORKER_CONFIG)
+    mine = (engine.LOCAL_START_METHOD, engine.LOCAL_WORKER_CONFIG, engine.MIN_BATCH_HOURS)
     variants = {"this engine": mine,
-                "before": (None, {"distributed.worker.profile.enabled": False})}
+                "before": (None, {"distributed.worker.profile.enabled": False}, 1.0)}
     rows: dict[str, list[list[tuple[str, float]]]] = {m: [] for m in variants}
     rates: dict[str, list[tuple[float, float]]] = {m: [] for m in variants}
     results: dict[str, dict[str, Any]] = {}
     try:
         for rep in range(repeats):
             for label in (list(variants) if rep % 2 == 0 else list(variants)[::-1]):
-                engine.LOCAL_START_METHOD, engine.LOCAL_WORKER_CONFIG = variants[label]
+                (engine.LOCAL_START_METHOD, engine.LOCAL_WORKER_CONFIG,
+                 engine.MIN_BATCH_HOURS) = variants[label]
                 whole, steady, run = fly(tasks, 2)
                 acc = accounting(run, 2)
                 rates[label].append((whole, steady))
@@ -595,7 +598,7 @@ def bench_startup(hours: float, repeats: int) -> None:
                 print(f"   {label:>11} run {rep + 1}: {whole:.1f} fh/min with start-up, "
                       f"{steady:.1f} steady, {run.batches} batches; {load()}")
     finally:
-        engine.LOCAL_START_METHOD, engine.LOCAL_WORKER_CONFIG = mine
+        engine.LOCAL_START_METHOD, engine.LOCAL_WORKER_CONFIG, engine.MIN_BATCH_HOURS = mine
     names = [k for k, _ in rows["this engine"][0]]
     print(f"   {'':>64}  {'this engine':>26}  {'before':>26}")
     for i, name in enumerate(names):
