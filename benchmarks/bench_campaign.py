@@ -40,13 +40,13 @@ worker processes), the run-queue wait per flight hour, the steal and the load av
    pairs of this engine's local cluster (workers forked from this process, the idle
    housekeeping slowed: ``engine.LOCAL_START_METHOD``, ``engine.LOCAL_WORKER_CONFIG``) and
    the one before (spawned workers, Dask's housekeeping, 1-fh last batches): where the
-   wall time beyond the
-   steady flying goes (cluster start, each worker's start and first batch, the first
-   flight's CPU beyond the steady cost, the tail, storing, the shut-down) from the phase
-   stamps (``CampaignRun.phases``) and the batch log, the CPU of the calling process, and
-   a fresh process's imports and numba cache loads; the two variants' summaries compared
-   bit for bit.  The throughput run (2.) also prints its breakdown.  Both run before any
-   flight is flown in this process: forked workers would inherit its imports and caches.
+   wall time beyond the steady flying goes (cluster start, each worker's start and first
+   batch, the first flight's CPU beyond the steady cost, the tail, storing, the shut-down)
+   from the phase stamps (``CampaignRun.phases``) and the batch log, the CPU of the
+   calling process, and a fresh process's imports and numba cache loads; the two
+   variants' summaries compared bit for bit.  The throughput run (2.) also prints its
+   breakdown.  Both run before any flight is flown in this process: forked workers would
+   inherit its imports and caches.
 4. *Report*: a synthetic store of ``--report-hours`` flight hours (the evaluation mix; each
    flight's summary drawn like a real one of its kind: the same names, shapes and sizes) is
    written in batches; then load + ``analyse_evaluation`` + ``evaluation_report`` (figures
