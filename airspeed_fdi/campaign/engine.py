@@ -1,7 +1,8 @@
 """Run a campaign's flights on Dask in batches, one columnar result file per batch, resumable.
 
 * ``workers=0``: run in this process, one batch after the other (tests, debugging).
-* ``workers=N``: a local cluster of N single-threaded worker processes.
+* ``workers=N``: a local cluster of N single-threaded worker processes (forked from this
+  process on Linux: :data:`LOCAL_START_METHOD`).
 * ``scheduler="tcp://HOST:PORT"``: an existing Dask cluster (any number of machines).
 
 Flights go to the workers in *batches* (:func:`plan_batches`): one Dask task flies a list of
@@ -62,9 +63,10 @@ LOCAL_WORKER_CONFIG = {"distributed.worker.profile.enabled": False,
                        "distributed.worker.memory.monitor-interval": "1s",
                        "distributed.scheduler.work-stealing": False}
 #: how the local cluster's nannies start their worker processes: ``fork`` on Linux (a copy
-#: of this process, its imports included: the cluster is up in ~0.2 s instead of ~2 s and
-#: shuts down in ~0.05 s instead of ~1 s, see docs/campaigns.md "Start-up"), else Dask's
-#: default (``spawn``: a fresh interpreter that imports everything again)
+#: of this process, its imports included: the cluster is up in 0.1-0.6 s instead of 1.6-3.2 s
+#: and shuts down in 0.06-0.12 s instead of 0.7-1.8 s on a loaded 2-core machine, see
+#: docs/campaigns.md "Start-up"), else Dask's default (``spawn``: a fresh interpreter that
+#: imports everything again; also what a nanny uses to restart a killed worker)
 LOCAL_START_METHOD: str | None = "fork" if sys.platform == "linux" else None
 
 
@@ -245,8 +247,8 @@ def connect(workers: int, scheduler: str | None, timeout_s: float = 10.0):
     import dask
 
     # the scheduler always serves HTTP (None does not stop it): loopback, any free port.
-    # The workers' statistical profiler is off (LOCAL_WORKER_CONFIG): it samples the flying
-    # thread's stack every 10 ms and cost about 15 % on top of the flights' own CPU time
+    # LOCAL_WORKER_CONFIG: no statistical profiler, slower idle housekeeping; the workers
+    # forked (LOCAL_START_METHOD) while these settings hold, so they hold there too
     settings = dict(LOCAL_WORKER_CONFIG)
     if LOCAL_START_METHOD is not None:
         settings["distributed.worker.multiprocessing-method"] = LOCAL_START_METHOD
