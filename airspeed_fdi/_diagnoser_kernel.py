@@ -213,9 +213,12 @@ if AVAILABLE:
 
     _numba_cache.install()  # cache by the content of all the kernels' sources
     njit = numba.njit(cache=True, nogil=True)
+    #: inlined into the caller at numba's IR level: no call, and the segment views it takes
+    #: need no reference counting across a call boundary (issue 9: ~14 ns a view)
+    njit_inline = numba.njit(cache=True, nogil=True, inline="always")
 
     # -------------------------------------------------------------- small helpers
-    @njit
+    @njit_inline
     def round_ns(x):  # noqa: ANN001, ANN202
         """CPython's ``round(x, 9)`` -> (value, ok): the double nearest to N / 1e9, N the
         exact x 1e9 rounded to the nearest integer.  ok False near a tie or beyond 4e6 s."""
@@ -249,7 +252,7 @@ if AVAILABLE:
             w += TAU
         return w + TAU if w <= -PI else w
 
-    @njit
+    @njit_inline
     def inputs_ok(v_pitot, v_gps, psi_gps, theta, n_prop, alpha, h_p, v_max,  # noqa: ANN001, ANN202
                   n_max):
         """:func:`airspeed_fdi.diagnoser.inputs_ok`: finite and physically possible."""
@@ -261,7 +264,7 @@ if AVAILABLE:
                 and abs(theta) <= HALF_PI and abs(alpha) <= HALF_PI
                 and H_P_MIN <= h_p <= H_P_MAX)
 
-    @njit
+    @njit_inline
     def isa_density(h):  # noqa: ANN001, ANN202
         """:func:`airspeed_fdi.atmosphere.isa_density` (ISA, rho = p / (R T)), h checked."""
         if h <= H_TROPOPAUSE_M:
@@ -271,7 +274,7 @@ if AVAILABLE:
                 / (R_AIR_J_KG_K * T11_K))
 
     # -------------------------------------------------------------- components
-    @njit
+    @njit_inline
     def ekf_update(f, s, p, v_pitot, v_gps, psi_gps, hold, gps_valid, gate):  # noqa: ANN001, ANN202
         """:meth:`WindEKF.update` (5)-(17) on the EKF segment -> (R1, ok); ok False where the
         reference raises (non-finite innovation), with the segment partly written."""
@@ -423,23 +426,29 @@ if AVAILABLE:
         s[OS_SUBSTEPS] = ns
         return 1
 
-    @njit
-    def whiten(past, s, coeffs, r):  # noqa: ANN001, ANN202
-        """:meth:`ARWhitener.update` (Fig. 8): e_k = r_k - sum_i a_i r_{k-i}."""
-        order = coeffs.size
+    @njit_inline
+    def whiten_at(F, S, P, fo, so, po, order, r):  # noqa: ANN001, ANN202
+        """:meth:`ARWhitener.update` (Fig. 8) on the whitener segments at ``F[fo:]`` (the
+        past samples), ``S[so:]`` and ``P[po:]`` (a_1..a_order): e_k = r_k - sum_i a_i
+        r_{k-i}."""
         e = r
-        if s[WS_COUNT] >= order:
+        if S[so + WS_COUNT] >= order:
             for i in range(order):
-                e -= coeffs[i] * past[i]
+                e -= P[po + i] * F[fo + i]
         else:
-            s[WS_COUNT] += 1
+            S[so + WS_COUNT] += 1
         for i in range(order - 1, 0, -1):
-            past[i] = past[i - 1]
+            F[fo + i] = F[fo + i - 1]
         if order > 0:
-            past[0] = r
+            F[fo] = r
         return e
 
-    @njit
+    @njit_inline
+    def whiten(past, s, coeffs, r):  # noqa: ANN001, ANN202
+        """:func:`whiten_at` on segments given as views (``past``, ``s``, ``coeffs``)."""
+        return whiten_at(past, s, coeffs, 0, 0, 0, coeffs.size, r)
+
+    @njit_inline
     def glrt_update(f, s, window, refit, r, z, a):  # noqa: ANN001, ANN202
         """:meth:`CauchyGLRT.update` (39)-(42) on the GLRT segment -> (L_G, ok); ok False
         where the reference would raise or fall back to scipy (then bail).  ``z``, ``a``:
@@ -476,94 +485,105 @@ if AVAILABLE:
         f[G_STAT] = stat
         return stat, True
 
-    @njit
-    def _slope_recompute(f, s, window, n):  # noqa: ANN001, ANN202
-        """:meth:`SlopeEstimator._recompute`: sums re-anchored at the oldest time."""
-        tb = f[SL_BUF:SL_BUF + window]
-        rb = f[SL_BUF + window:SL_BUF + 2 * window]
-        oldest = s[SS_HEAD] if n == window else 0
-        t_ref = tb[oldest]
+    @njit_inline
+    def _slope_recompute(F, fo, window, n, oldest):  # noqa: ANN001, ANN202
+        """:meth:`SlopeEstimator._recompute` on the slope segment at ``F[fo:]``: the sums
+        re-anchored at the time in slot ``oldest`` -> (t_ref, st, stt, sr, s_tr)."""
+        tb = fo + SL_BUF
+        rb = tb + window
+        t_ref = F[tb + oldest]
         st = 0.0
         stt = 0.0
         sr = 0.0
         s_tr = 0.0
         for i in range(n):
-            tau = tb[i] - t_ref
+            tau = F[tb + i] - t_ref
             st += tau
             stt += tau * tau
-            sr += rb[i]
-            s_tr += tau * rb[i]
-        f[SL_TREF] = t_ref
-        f[SL_ST], f[SL_STT], f[SL_SR], f[SL_STR] = st, stt, sr, s_tr
-        s[SS_SINCE] = 0
+            sr += F[rb + i]
+            s_tr += tau * F[rb + i]
+        return t_ref, st, stt, sr, s_tr
 
-    @njit
-    def slope_update(f, s, window, t, r):  # noqa: ANN001, ANN202
-        """:meth:`SlopeEstimator.update`: least-squares slope (47) -> (slope, ok)."""
+    @njit_inline
+    def slope_update_at(F, S, fo, so, window, t, r):  # noqa: ANN001, ANN202
+        """:meth:`SlopeEstimator.update` on the slope segments at ``F[fo:]``, ``S[so:]``:
+        least-squares slope (47) -> (slope, ok).  Offsets instead of segment views, and the
+        running sums in locals, loaded and stored once (issue 9: no view per call)."""
         if not (math.isfinite(t) and math.isfinite(r)):
             return 0.0, False
-        tb = f[SL_BUF:SL_BUF + window]
-        rb = f[SL_BUF + window:SL_BUF + 2 * window]
-        head = s[SS_HEAD]
-        n = s[SS_N]
-        if n and t < tb[head - 1 if head > 0 else window - 1]:
+        tb = fo + SL_BUF
+        rb = tb + window
+        head = S[so + SS_HEAD]
+        n = S[so + SS_N]
+        if n and t < F[tb + (head - 1 if head > 0 else window - 1)]:
             return 0.0, False
+        t_ref = F[fo + SL_TREF]
+        st, stt = F[fo + SL_ST], F[fo + SL_STT]
+        sr, s_tr = F[fo + SL_SR], F[fo + SL_STR]
         if n == window:  # drop the oldest sample from the sums
-            tau_old = tb[head] - f[SL_TREF]
-            r_old = rb[head]
-            f[SL_ST] -= tau_old
-            f[SL_STT] -= tau_old * tau_old
-            f[SL_SR] -= r_old
-            f[SL_STR] -= tau_old * r_old
+            tau_old = F[tb + head] - t_ref
+            r_old = F[rb + head]
+            st -= tau_old
+            stt -= tau_old * tau_old
+            sr -= r_old
+            s_tr -= tau_old * r_old
         else:
             n += 1
-            s[SS_N] = n
-        tb[head] = t
-        rb[head] = r
-        s[SS_HEAD] = head + 1 if head + 1 < window else 0  # (head + 1) % window
-        s[SS_SINCE] += 1
-        if n == 1 or s[SS_SINCE] >= window:
-            _slope_recompute(f, s, window, n)
+            S[so + SS_N] = n
+        F[tb + head] = t
+        F[rb + head] = r
+        head = head + 1 if head + 1 < window else 0  # (head + 1) % window
+        S[so + SS_HEAD] = head
+        since = S[so + SS_SINCE] + 1
+        if n == 1 or since >= window:
+            t_ref, st, stt, sr, s_tr = _slope_recompute(F, fo, window, n,
+                                                        head if n == window else 0)
+            since = 0
         else:
-            tau = t - f[SL_TREF]
-            f[SL_ST] += tau
-            f[SL_STT] += tau * tau
-            f[SL_SR] += r
-            f[SL_STR] += tau * r
-        st, stt = f[SL_ST], f[SL_STT]
+            tau = t - t_ref
+            st += tau
+            stt += tau * tau
+            sr += r
+            s_tr += tau * r
+        S[so + SS_SINCE] = since
         den = n * stt - st * st  # (47) denominator, times shifted by t_ref
         if n < 2 or not den > 1e-12 * n * stt:
             slope = 0.0
         else:
-            slope = (n * f[SL_STR] - st * f[SL_SR]) / den  # (47)
-        f[SL_SLOPE] = slope
+            slope = (n * s_tr - st * sr) / den  # (47)
+        F[fo + SL_TREF] = t_ref
+        F[fo + SL_ST], F[fo + SL_STT], F[fo + SL_SR], F[fo + SL_STR] = st, stt, sr, s_tr
+        F[fo + SL_SLOPE] = slope
         # the fitted line at the newest time: mean(r) + slope (tau_now - mean(tau))
-        f[SL_LEVEL] = (f[SL_SR] + slope * (n * (t - f[SL_TREF]) - st)) / n
+        F[fo + SL_LEVEL] = (sr + slope * (n * (t - t_ref) - st)) / n
         return slope, True
 
-    @njit
+    @njit_inline
+    def slope_update(f, s, window, t, r):  # noqa: ANN001, ANN202
+        """:meth:`SlopeEstimator.update` on a slope segment given as views -> (slope, ok)."""
+        return slope_update_at(f, s, 0, 0, window, t, r)
+
+    @njit_inline
     def slopes_update(F, S, L, r1, r2, r3, gps_valid):  # noqa: ANN001, ANN202
         """(47) least-squares slopes and levels of R1..R3 over the slope window, on their
         segments (R1 and R3 only with a GPS fix) -> (ok, r1_dot, r2_dot, l1, l2, l3)."""
         swin, fs, ss = L[L_W], L[L_FS], L[L_SS]
         ssize = SL_BUF + 2 * swin
         time = F[T_TIME]
-        s0f, s0s = F[fs:fs + ssize], S[ss:ss + SLOPE_S]
-        s1f, s1s = F[fs + ssize:fs + 2 * ssize], S[ss + SLOPE_S:ss + 2 * SLOPE_S]
-        s2f, s2s = F[fs + 2 * ssize:fs + 3 * ssize], S[ss + 2 * SLOPE_S:ss + 3 * SLOPE_S]
         r1_dot = 0.0
         if gps_valid:
-            r1_dot, ok = slope_update(s0f, s0s, swin, time, r1)
+            r1_dot, ok = slope_update_at(F, S, fs, ss, swin, time, r1)
             if not ok:
                 return False, 0.0, 0.0, 0.0, 0.0, 0.0
-        r2_dot, ok = slope_update(s1f, s1s, swin, time, r2)
+        r2_dot, ok = slope_update_at(F, S, fs + ssize, ss + SLOPE_S, swin, time, r2)
         if not ok:
             return False, 0.0, 0.0, 0.0, 0.0, 0.0
         if gps_valid:
-            _, ok = slope_update(s2f, s2s, swin, time, r3)
+            _, ok = slope_update_at(F, S, fs + 2 * ssize, ss + 2 * SLOPE_S, swin, time, r3)
             if not ok:
                 return False, 0.0, 0.0, 0.0, 0.0, 0.0
-        return True, r1_dot, r2_dot, s0f[SL_LEVEL], s1f[SL_LEVEL], s2f[SL_LEVEL]
+        return (True, r1_dot, r2_dot, F[fs + SL_LEVEL], F[fs + ssize + SL_LEVEL],
+                F[fs + 2 * ssize + SL_LEVEL])
 
     @njit
     def _fired_bits(p, g1, g2, g3):  # noqa: ANN001, ANN202
@@ -606,7 +626,7 @@ if AVAILABLE:
                 best_cos = cos
         return best
 
-    @njit
+    @njit_inline
     def decide(f, s, p, g1, g2, g3, r1, r1_dot, r2, r2_dot, dt, o1, o2, o3):  # noqa: ANN001, ANN202
         """:meth:`DecisionLogic.update` (hold, alarm, isolation, (48) return to normal) on the
         logic segment; returns R4."""
@@ -840,19 +860,17 @@ if AVAILABLE:
             g1, g2, g3 = g0f[G_STAT], g1f[G_STAT], g2f[G_STAT]
         else:  # GLRT (42) on the prewhitened residuals (Fig. 8)
             if gps_valid:
-                e = whiten(F[fw:fw + order], S[sw:sw + WH_S], P[pw:pw + order], r1)
+                e = whiten_at(F, S, P, fw, sw, pw, order, r1)
                 g1, ok = glrt_update(g0f, g0s, window, L[L_REFIT0] != 0, e, z, a)
                 if not ok:
                     return BAIL
-                e = whiten(F[fw + 2 * order:fw + 3 * order], S[sw + 2 * WH_S:sw + 3 * WH_S],
-                           P[pw + 2 * order:pw + 3 * order], r3)
+                e = whiten_at(F, S, P, fw + 2 * order, sw + 2 * WH_S, pw + 2 * order, order, r3)
                 g3, ok = glrt_update(g2f, g2s, window, L[L_REFIT0 + 2] != 0, e, z, a)
                 if not ok:
                     return BAIL
             else:  # the GPS detectors keep their last statistic
                 g1, g3 = g0f[G_STAT], g2f[G_STAT]
-            e = whiten(F[fw + order:fw + 2 * order], S[sw + WH_S:sw + 2 * WH_S],
-                       P[pw + order:pw + 2 * order], r2)
+            e = whiten_at(F, S, P, fw + order, sw + WH_S, pw + order, order, r2)
             g2, ok = glrt_update(g1f, g1s, window, L[L_REFIT0 + 1] != 0, e, z, a)
             if not ok:
                 return BAIL
