@@ -281,8 +281,7 @@ if AVAILABLE:
                     ds *= f
                     full = False
                 t = 1.0
-                # the line search's slack (its log is off the iteration's critical path)
-                slack = 1e-12 * (abs(_ll_value(lm, le)) + n)
+                slack = -1.0  # the line search's slack, taken at its first comparison
                 p_new = p
                 b_new = b
                 for _h in range(HALVINGS):
@@ -301,6 +300,8 @@ if AVAILABLE:
                         return p_new, b_new, True  # converged (see the docstring)
                     m_new, e_new, n_uw, n_w, n_pp, n_ss, n_ps = _loglik_and_slopes(
                         z, n, p_new, b_new)
+                    if slack < 0.0:  # (a converged step needs no log)
+                        slack = 1e-12 * (abs(_ll_value(lm, le)) + n)
                     if _not_worse(m_new, e_new, lm, le, slack):
                         accepted = True
                         break
@@ -378,18 +379,16 @@ if AVAILABLE:
         return m, e, s_w, s_h
 
     @njit
-    def _null_beta(z, n, b_start, floor):  # noqa: ANN001, ANN202
+    def _null_beta(z, n, b_start, floor, zabs):  # noqa: ANN001, ANN202
         """MLE of beta with x0 = 0 (scaled units), Newton in log beta (concave).
 
         As :func:`_newton`: one pass per trial point, and a full step of at most NULL_TOL
         (the last) is taken without evaluating it (along the Newton step of a concave
-        function the log-likelihood cannot drop beyond rounding)."""
+        function the log-likelihood cannot drop beyond rounding).  ``zabs``: the largest |z|
+        (from the sorted window's ends: no maximum per sample here)."""
         zeros = 0
-        zabs = 0.0
-        for i in range(n):
-            if z[i] * z[i] == 0.0:  # as the reference: z^2 == 0 counts as a zero
-                zeros += 1
-            zabs = max(zabs, abs(z[i]))
+        for i in range(n):  # as the reference: z^2 == 0 counts as a zero
+            zeros += z[i] * z[i] == 0.0
         if 2 * zeros > n:
             return floor
         bmax = max(zabs, floor)
@@ -405,7 +404,7 @@ if AVAILABLE:
             t = 1.0
             b_new = b
             nm, ne = cm, ce
-            slack = 1e-12 * (abs(_ll_value(cm, ce)) + n)
+            slack = -1.0  # taken at the line search's first comparison
             newton = False
             for _h in range(HALVINGS):
                 b_try = b * _exp_step(t * ds)
@@ -417,6 +416,8 @@ if AVAILABLE:
                         and size * size * size <= NULL_PREDICTED_TOL * last * last)):
                     return b_new  # the last step (see the docstring)
                 nm, ne, n_w, n_h = _null_loglik_and_slopes(z, n, b_new)
+                if slack < 0.0:
+                    slack = 1e-12 * (abs(_ll_value(cm, ce)) + n)
                 if _not_worse(nm, ne, cm, ce, slack):
                     break
                 t *= 0.5
@@ -536,6 +537,18 @@ if AVAILABLE:
         return _update_scaled(z, a, n, scale, xmin, xmax, x0_prev, beta_prev, refit)
 
     @njit
+    def _has_long_run(a, n):  # noqa: ANN001, ANN202
+        """Whether the sorted ``a[:n]`` holds a run of at least h = ceil(n / 2) equal values:
+        then some a[k] == a[k + h - 1].  Without one the longest run m has 2 m < n (n odd:
+        m <= (n - 1) / 2; n even: m <= n / 2 - 1), so the degenerate rules (2 m > n and
+        2 m == n) cannot apply.  One branch-free loop instead of the run count's branches."""
+        h = (n + 1) // 2
+        hits = 0
+        for k in range(n - h + 1):
+            hits += a[k] == a[k + h - 1]
+        return hits > 0
+
+    @njit
     def _update_scaled(z, a, n, scale, xmin, xmax, x0_prev, beta_prev, refit):  # noqa: ANN001, ANN202, C901
         """The update of :func:`glrt_update` after the power-of-two scaling: ``z`` the scaled
         window, ``a`` its sorted copy, ``xmin``/``xmax`` the window's extremes unscaled."""
@@ -546,17 +559,18 @@ if AVAILABLE:
         # degenerate rule: more than half the samples equal
         best_v = a[0]
         best_m = 1
-        run_v = a[0]
-        run_m = 1
-        for i in range(1, n):
-            if a[i] == run_v:
-                run_m += 1
-            else:
-                run_v = a[i]
-                run_m = 1
-            if run_m > best_m:
-                best_v = run_v
-                best_m = run_m
+        if _has_long_run(a, n):  # else 2 best_m < n: neither rule below applies
+            run_v = a[0]
+            run_m = 1
+            for i in range(1, n):
+                if a[i] == run_v:
+                    run_m += 1
+                else:
+                    run_v = a[i]
+                    run_m = 1
+                if run_m > best_m:
+                    best_v = run_v
+                    best_m = run_m
         status = -1
         p = 0.0
         b = 0.0
@@ -589,7 +603,7 @@ if AVAILABLE:
                 b = floor
         b2 = b * b
         if refit:
-            b0 = _null_beta(z, n, b, floor)
+            b0 = _null_beta(z, n, b, floor, max(abs(zmin), abs(zmax)))  # the largest |z|
             # (41) with beta_0 = argmax p(x; 0, beta)
             acc = n * math.log(b / b0)
             b02 = b0 * b0
