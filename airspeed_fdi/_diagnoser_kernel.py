@@ -218,7 +218,7 @@ if AVAILABLE:
     njit_inline = numba.njit(cache=True, nogil=True, inline="always")
 
     # -------------------------------------------------------------- small helpers
-    @njit_inline
+    @njit
     def round_ns(x):  # noqa: ANN001, ANN202
         """CPython's ``round(x, 9)`` -> (value, ok): the double nearest to N / 1e9, N the
         exact x 1e9 rounded to the nearest integer.  ok False near a tie or beyond 4e6 s."""
@@ -252,7 +252,7 @@ if AVAILABLE:
             w += TAU
         return w + TAU if w <= -PI else w
 
-    @njit_inline
+    @njit
     def inputs_ok(v_pitot, v_gps, psi_gps, theta, n_prop, alpha, h_p, v_max,  # noqa: ANN001, ANN202
                   n_max):
         """:func:`airspeed_fdi.diagnoser.inputs_ok`: finite and physically possible."""
@@ -264,7 +264,7 @@ if AVAILABLE:
                 and abs(theta) <= HALF_PI and abs(alpha) <= HALF_PI
                 and H_P_MIN <= h_p <= H_P_MAX)
 
-    @njit_inline
+    @njit
     def isa_density(h):  # noqa: ANN001, ANN202
         """:func:`airspeed_fdi.atmosphere.isa_density` (ISA, rho = p / (R T)), h checked."""
         if h <= H_TROPOPAUSE_M:
@@ -485,7 +485,7 @@ if AVAILABLE:
         f[G_STAT] = stat
         return stat, True
 
-    @njit_inline
+    @njit
     def _slope_recompute(F, fo, window, n, oldest):  # noqa: ANN001, ANN202
         """:meth:`SlopeEstimator._recompute` on the slope segment at ``F[fo:]``: the sums
         re-anchored at the time in slot ``oldest`` -> (t_ref, st, stt, sr, s_tr)."""

@@ -138,7 +138,7 @@ if AVAILABLE:
     njit_inline = numba.njit(cache=True, nogil=True, inline="always")
 
     # -------------------------------------------------------------- detectors
-    @njit
+    @njit_inline
     def gust_update(f, s, p, x):  # noqa: ANN001, ANN202
         """:meth:`GustIntensity.update` on first differences (v2 F/S/P segments)."""
         if s[VS_G_HAS_LAST] == 0:
@@ -163,7 +163,7 @@ if AVAILABLE:
         f[VF_G_STAT] = 0.5 * n_eff * (rho - 1.0 - math.log(rho)) if rho > 1.0 else 0.0
         f[VF_G_EST] = math.sqrt(power)
 
-    @njit
+    @njit_inline
     def gust_factor(f, p):  # noqa: ANN001, ANN202
         """:attr:`GustIntensity.factor` = max(1, P / sigma_ref^2)."""
         sigma = p[VP_G_SIGMA]
@@ -245,7 +245,7 @@ if AVAILABLE:
         s[MS_ONSET] = best
         f[MF_EST] = lb[best] / den[best]
 
-    @njit
+    @njit_inline
     def clog_update(f, s, p, w, x, y):  # noqa: ANN001, ANN202
         """:meth:`VarianceDrop.update` with ``reference = "external"`` (set_reference(y)),
         blocks, first differences and the reference clip; ``f``/``s``/``p`` the v2
@@ -408,7 +408,7 @@ if AVAILABLE:
         b = q2 * q2 + q2_dot * q2_dot
         return a if a > b else b
 
-    @njit
+    @njit_inline
     def decide_v2(f, s, p, g1, g2, g3, gc, r1, r1_dot, r2, r2_dot, dt, s0, s1, s2, a1, a2,  # noqa: ANN001, ANN202
                   a3):
         """:meth:`RayDecisionLogic.update` on the v2 segments (``s0..s2``: this sample's
@@ -557,7 +557,7 @@ if AVAILABLE:
         fj, sj, q = L[b], L[b + 1], L[b + 3]
         jump_reset(F[fj:fj + JF_WIN + q], S[sj:sj + 2], q)
 
-    @njit
+    @njit_inline
     def feed_course(f, s, w, hn, psi):  # noqa: ANN001, ANN202
         """:meth:`V2Channels.feed_course`: the unwrapped course into the turn gate's
         history (a ring of H - 2 after the EKF history, the newest at VS_COURSE_HEAD)."""
@@ -611,7 +611,7 @@ if AVAILABLE:
                 hi = x0 if x0 > hi else hi
         return (lo if lo < lo1 else lo1), (hi if hi > hi1 else hi1)
 
-    @njit
+    @njit_inline
     def closed_gates(f, s, p, L, w, hn):  # noqa: ANN001, ANN202
         """Bit k set: matched GLR k is under the turn gate and the course spans more than
         ``v2_turn_gate_rad`` over its window (:meth:`V2Channels._gated`).  The gated
@@ -642,7 +642,7 @@ if AVAILABLE:
                     bits |= 1 << k
         return bits
 
-    @njit
+    @njit_inline
     def channel(F, S, P, L, f, p, j, closed):  # noqa: ANN001, ANN202
         """:meth:`V2Channels.channel` -> (g, size [m/s]) of residual channel ``j``
         (``closed``: the bits of :func:`closed_gates`)."""
@@ -677,7 +677,7 @@ if AVAILABLE:
                     size = F[fj + JF_EST]
         return g, size, onset
 
-    @njit
+    @njit_inline
     def remember(f, s, w, hn, v_w, psi_w, a):  # noqa: ANN001, ANN202
         """:meth:`V2Channels.remember`: the EKF state into the history, a ring of H slots of
         3 floats (the newest at slot VS_H_HEAD: the head steps back over the oldest)."""
@@ -703,7 +703,7 @@ if AVAILABLE:
         i = h0 + 3 * slot
         return f[i], f[i + 1], f[i + 2]
 
-    @njit
+    @njit_inline
     def floated(F, L, f, p, closed):  # noqa: ANN001, ANN202
         """:meth:`V2Channels.statistics` into the floated slots of ``f``."""
         factor = gust_factor(f, p)
