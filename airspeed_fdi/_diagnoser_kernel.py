@@ -347,7 +347,7 @@ if AVAILABLE:
         f[E_P11], f[E_P12], f[E_P22] = p11, p12, p22
         return innov, True
 
-    @njit
+    @njit_inline
     def observer_update(f, s, p, v_pitot, theta, n, dt, rho, alpha, hold):  # noqa: ANN001, ANN202
         """:meth:`ThrustObserver.update` (32)-(37), RK4 sub-steps, on the observer segment.
 
@@ -801,16 +801,13 @@ if AVAILABLE:
         obs_gate = P[PT_OBS_GATE]
         obs_outside = obs_gate > 0.0 and abs(v_pitot - of[O_U_HAT]) > obs_gate
         hold_obs = ds[DS_HOLD_OBS] != 0 or (gating and obs_outside)
-        done = 1
-        while step_dt > MAX_SUBSTEP + dt:  # catch up on rejected samples in bounded steps
-            done = observer_update(of, os_, op, v_pitot, theta, n_prop, MAX_SUBSTEP, rho,
-                                   alpha, hold_obs)
-            if done != 1:
+        while True:  # catch up on rejected samples in bounded steps, then the last step
+            last = not step_dt > MAX_SUBSTEP + dt
+            done = observer_update(of, os_, op, v_pitot, theta, n_prop,
+                                   step_dt if last else MAX_SUBSTEP, rho, alpha, hold_obs)
+            if last or done != 1:
                 break
             step_dt -= MAX_SUBSTEP
-        if done == 1:
-            done = observer_update(of, os_, op, v_pitot, theta, n_prop, step_dt, rho, alpha,
-                                   hold_obs)
         if done == -1:
             return BAIL
         if done == 0:

@@ -557,7 +557,7 @@ if AVAILABLE:
         fj, sj, q = L[b], L[b + 1], L[b + 3]
         jump_reset(F[fj:fj + JF_WIN + q], S[sj:sj + 2], q)
 
-    @njit_inline
+    @njit
     def feed_course(f, s, w, hn, psi):  # noqa: ANN001, ANN202
         """:meth:`V2Channels.feed_course`: the unwrapped course into the turn gate's
         history (a ring of H - 2 after the EKF history, the newest at VS_COURSE_HEAD)."""
