@@ -194,7 +194,7 @@ except ImportError:  # pragma: no cover - exercised only without numba
 
 AVAILABLE = numba is not None and _glrt_kernel.AVAILABLE and _v2_kernel.AVAILABLE
 OK, BAIL = 0, 1  #: status of one sample: done, or handed back to the reference path
-SNAPSHOT_EVERY = 64  #: samples between the saved states of a trace run (see _run_samples)
+SNAPSHOT_EVERY = 256  #: samples between the saved states of a trace run (see _run_samples)
 HALF_PI = 0.5 * math.pi
 #: Table II fault directions of codes 1, 2, 3, taken from airspeed_fdi.decision (compile-time
 #: constants of the kernel: one table for both paths)
@@ -928,7 +928,8 @@ if AVAILABLE:
         handed back (the state as before it), or n.
 
         The state is saved every SNAPSHOT_EVERY samples, not before each (a copy of the whole
-        state per sample was ~10 % of a paper-scheme sample): when a sample bails, the last
+        state per sample was ~10 % of a paper-scheme sample; v2's 7,500 floats every 64
+        samples still 0.02 us a sample): when a sample bails, the last
         snapshot is restored and the samples since it are run again (the step is
         deterministic: the same state and outputs), then the bailing sample is handed back."""
         n = X.shape[1]

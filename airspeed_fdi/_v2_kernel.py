@@ -491,7 +491,7 @@ if AVAILABLE:
                 f[VF_NORMAL_HI] = math.nan
         return r4, rollback
 
-    @njit
+    @njit_inline
     def jump_update(f, s, p, q, x):  # noqa: ANN001, ANN202
         """:meth:`PersistentJump.update`: ``x`` into the window ``f[JF_WIN:JF_WIN + q]``
         (oldest first); once full, the statistic, size and onset (same operations, in the
