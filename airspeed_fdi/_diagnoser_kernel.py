@@ -696,7 +696,7 @@ if AVAILABLE:
         F[T_LAST + OUT_INPUT_OK] = 0.0
         return OK
 
-    @njit
+    @njit_inline
     def _step_v2(P, L, F, S, v_pitot, v_gps, psi_gps, gps_valid, r1, r2, r3, v_gps2air,  # noqa: ANN001, ANN202
                  v_thrust, dt, ef, of, ds):
         """:meth:`Diagnoser._step_v2` from the residuals on: gust factor, whitening and the
