@@ -8,7 +8,10 @@ residual vector (R1, R2, R3) [m/s] over those 10 s (what the ray isolation sees,
 wind EKF's roll-back by the drift's 60-s horizon) and over the 10 s before the alarm (before
 the roll-back), and |cos| of the first to the pitot, thrust and GPS rays of Table II.
 
-    .venv/bin/python examples/v2_drift_isolation.py [--flights 12] [--workers 2]
+    .venv/bin/python examples/v2_drift_isolation.py [--flights 12] [--workers 2] [--under-reading]
+
+``--under-reading`` adds pitot ramps of -4 and -6 m/s (both on the 4 m/s ramps' seeds; an
+icing pitot reads low), which the campaign does not fly.
 
 docs/v2-design.md section 9.6 gives what it printed: the 10 s before the alarm show the
 signatures cleanly (thrust loss (0, -e, -e), an absorbed over-reading ramp (0, +e, +e)); after
@@ -71,18 +74,22 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--flights", type=int, default=12, help="flights per fault and level")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--under-reading", action="store_true",
+                    help="also pitot ramps of -4 and -6 m/s (the 4 m/s ramps' seeds)")
     args = ap.parse_args()
-    jobs = [(kind, SEED0[kind] + i, level) for kind in ("thrust", "ramp4", "ramp6")
+    kinds = ["thrust", "ramp4", "ramp6"] + (["ramp-4", "ramp-6"] if args.under_reading else [])
+    jobs = [(kind, SEED0["ramp4" if kind.startswith("ramp-") else kind] + i, level)
+            for kind in kinds
             for level in ("light", "moderate") for i in range(args.flights)]
-    print("fault  level    seed delay[s] code | after the alarm (R1, R2, R3) [m/s] |cos| "
+    print("fault   level    seed delay[s] code | after the alarm (R1, R2, R3) [m/s] |cos| "
           "pitot thrust gps | 10 s before the alarm")
     with ProcessPoolExecutor(args.workers) as pool:
         for kind, seed, level, r in pool.map(one, jobs):
             if r is None:
-                print(f"{kind:6s} {level:8s} {seed}  no alarm")
+                print(f"{kind:7s} {level:8s} {seed}  no alarm")
                 continue
             a, b, c = r["after"], r["before"], cosines(r["after"])
-            print(f"{kind:6s} {level:8s} {seed} {r['delay']:7.1f} {r['code']:4d} | "
+            print(f"{kind:7s} {level:8s} {seed} {r['delay']:7.1f} {r['code']:4d} | "
                   f"({a[0]:+6.2f}, {a[1]:+6.2f}, {a[2]:+6.2f}) {c['pitot']:.2f} "
                   f"{c['thrust']:.2f} {c['gps']:.2f} | ({b[0]:+5.2f}, {b[1]:+5.2f}, {b[2]:+5.2f})")
 
