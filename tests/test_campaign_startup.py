@@ -236,3 +236,12 @@ def test_local_workers_are_forked_with_the_slowed_housekeeping():
         client.close()
         cluster.close()
     assert _housekeeping() == before
+
+
+def test_a_start_method_the_user_chose_for_dask_is_kept(monkeypatch):
+    """DASK_DISTRIBUTED__WORKER__MULTIPROCESSING_METHOD set (e.g. spawn, where the caller runs
+    threads that must not be forked): the local cluster leaves Dask's configuration alone."""
+    monkeypatch.setenv(engine.START_METHOD_ENV, "spawn")
+    assert engine.local_start_method() is None
+    monkeypatch.delenv(engine.START_METHOD_ENV)
+    assert engine.local_start_method() == engine.LOCAL_START_METHOD

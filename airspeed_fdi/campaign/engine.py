@@ -66,8 +66,18 @@ LOCAL_WORKER_CONFIG = {"distributed.worker.profile.enabled": False,
 #: of this process, its imports included: the cluster is up in 0.1-0.6 s instead of 1.6-3.2 s
 #: and shuts down in 0.06-0.12 s instead of 0.7-1.8 s on a loaded 2-core machine, see
 #: docs/campaigns.md "Start-up"), else Dask's default (``spawn``: a fresh interpreter that
-#: imports everything again; also what a nanny uses to restart a killed worker)
+#: imports everything again; also what a nanny uses to restart a killed worker).  A method
+#: the user chose for Dask (the environment variable :data:`START_METHOD_ENV`, e.g. ``spawn``
+#: where the calling process runs threads that must not be forked) is kept instead.
 LOCAL_START_METHOD: str | None = "fork" if sys.platform == "linux" else None
+#: Dask's own environment variable for ``distributed.worker.multiprocessing-method``
+START_METHOD_ENV = "DASK_DISTRIBUTED__WORKER__MULTIPROCESSING_METHOD"
+
+
+def local_start_method() -> str | None:
+    """The start method the local cluster sets: None (Dask's configuration decides) when the
+    user set :data:`START_METHOD_ENV`, else :data:`LOCAL_START_METHOD`."""
+    return None if os.environ.get(START_METHOD_ENV) else LOCAL_START_METHOD
 
 
 @dataclass
@@ -250,8 +260,9 @@ def connect(workers: int, scheduler: str | None, timeout_s: float = 10.0):
     # LOCAL_WORKER_CONFIG: no statistical profiler, slower idle housekeeping; the workers
     # forked (LOCAL_START_METHOD) while these settings hold, so they hold there too
     settings = dict(LOCAL_WORKER_CONFIG)
-    if LOCAL_START_METHOD is not None:
-        settings["distributed.worker.multiprocessing-method"] = LOCAL_START_METHOD
+    method = local_start_method()
+    if method is not None:
+        settings["distributed.worker.multiprocessing-method"] = method
     with dask.config.set(settings):
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                host="127.0.0.1", dashboard_address="127.0.0.1:0",
