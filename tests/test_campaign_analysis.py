@@ -10,7 +10,12 @@ import pytest
 from airspeed_fdi.campaign.evaluate import false_alarms, paper_comparison, smallest_detected
 from airspeed_fdi.campaign.runner import combined_score
 from airspeed_fdi.campaign.spec import CalibrateSpec, load_spec
-from airspeed_fdi.campaign.stats import binomial_ci, episode_maxima, poisson_rate_ci
+from airspeed_fdi.campaign.stats import (
+    binomial_ci,
+    episode_maxima,
+    poisson_rate_ci,
+    smallest_magnitude,
+)
 from airspeed_fdi.campaign.tasks import FlightTask
 
 
@@ -29,6 +34,27 @@ def test_smallest_detected_requires_every_larger_size():
     res = smallest_detected(groups, "m", "combined")
     assert res["smallest"] == 4.0
     assert [r["detected"] for r in res["by_size"]] == [20, 18, 19, 20]
+
+
+def test_smallest_detected_of_both_signs_is_a_magnitude_every_sign_reaches():
+    """Under- and over-reading ramps (-6, -4, 4, 6 m/s): the walk goes by magnitude, so a
+    -4 m/s size is not 'smaller' than 4; both signs must qualify from the magnitude on."""
+    hit, miss = [_hit(10, 11)], [_hit(10, None)]
+    groups = {-6.0: hit * 20, -4.0: hit * 3 + miss * 17, 4.0: hit * 20, 6.0: hit * 20}
+    assert smallest_detected(groups, "m", "combined")["smallest"] == 6.0
+    groups[-4.0] = hit * 20
+    assert smallest_detected(groups, "m", "combined")["smallest"] == 4.0
+    groups[-6.0] = hit * 15 + miss * 5  # one sign short at the largest magnitude
+    assert smallest_detected(groups, "m", "combined")["smallest"] is None
+    only_negative = {-6.0: hit * 20, -4.0: hit * 2 + miss * 18}
+    assert smallest_detected(only_negative, "m", "combined")["smallest"] == 6.0
+
+
+def test_smallest_magnitude_with_one_sign_is_the_old_walk():
+    p = {2.0: 1.0, 3.0: 0.9, 4.0: 0.95, 5.0: 1.0}
+    assert smallest_magnitude(p, 0.95) == 4.0
+    assert smallest_magnitude({}, 0.95) is None
+    assert smallest_magnitude({5.0: 0.5}, 0.95) is None
 
 
 def test_alarm_before_onset_is_not_a_detection():

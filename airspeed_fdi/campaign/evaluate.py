@@ -26,7 +26,7 @@ import numpy as np
 from airspeed_fdi.campaign.baselines import BASELINES
 from airspeed_fdi.campaign.levels import analyse_levels, fault_began, goal_table
 from airspeed_fdi.campaign.spec import EvaluateSpec
-from airspeed_fdi.campaign.stats import binomial_ci, poisson_rate_ci
+from airspeed_fdi.campaign.stats import binomial_ci, poisson_rate_ci, smallest_magnitude
 from airspeed_fdi.campaign.tasks import FlightTask, scheme_pairs
 from airspeed_fdi.faults import FAULT_NONE, FAULT_SHORT
 
@@ -145,8 +145,9 @@ def smallest_detected(groups: dict[float, list[dict]], method: str, detector: st
                       p_required: float = P_REQUIRED) -> dict[str, Any]:
     """Smallest size detected with >= p_required probability, it and every larger size.
 
-    ``groups`` maps fault size -> result dicts.  Returns the size (None if none qualifies),
-    and the detection fraction with its 95 % interval at every size.
+    ``groups`` maps fault size -> result dicts.  Returns the size (None if none qualifies;
+    a magnitude when sizes of both signs were flown: :func:`stats.smallest_magnitude`), and
+    the detection fraction with its 95 % interval at every size.
     """
     rows = []
     for size in sorted(groups):
@@ -154,12 +155,7 @@ def smallest_detected(groups: dict[float, list[dict]], method: str, detector: st
         p, lo, hi = binomial_ci(k, len(groups[size]))
         rows.append({"size": size, "detected": k, "flights": len(groups[size]),
                      "p": p, "ci95": [lo, hi]})
-    smallest = None
-    for row in reversed(rows):
-        if row["p"] >= p_required:
-            smallest = row["size"]
-        else:
-            break
+    smallest = smallest_magnitude({row["size"]: row["p"] for row in rows}, p_required)
     return {"smallest": smallest, "by_size": rows}
 
 

@@ -44,6 +44,7 @@ from airspeed_fdi.campaign.stats import (
     binomial_ci,
     poisson_rate_ci,
     poisson_upper,
+    smallest_magnitude,
     wilson_ci,
 )
 from airspeed_fdi.campaign.tasks import FAULT_CLASS, FlightTask
@@ -300,18 +301,14 @@ ROC_STEPS = (3.0, 5.0, 6.5)  #: step sizes whose ROC must lie above the baseline
 
 def _smallest(level: dict[str, Any], method: str, kind: str, slope: float | None
               ) -> tuple[float | None, dict[float, dict[str, Any]]]:
-    """Smallest size detected with >= 95 % whose larger sizes all are too, and P_D by size."""
+    """Smallest size detected with >= 95 % whose larger sizes all are too (a magnitude, both
+    signs counted: :func:`stats.smallest_magnitude`), and P_D by size."""
     rows = {}
     for g in level["groups"].values():
         if g["kind"] != kind or (slope is not None and not math.isclose(g["rate"] or 0, slope)):
             continue
         rows[float(g["magnitude"])] = g["methods"][method]["detected"]
-    smallest = None
-    for size in sorted(rows, reverse=True):
-        if rows[size]["p"] >= GOAL_P_STEP:
-            smallest = size
-        else:
-            break
+    smallest = smallest_magnitude({size: row["p"] for size, row in rows.items()}, GOAL_P_STEP)
     return smallest, rows
 
 

@@ -128,3 +128,22 @@ def poisson_upper(count: int, exposure: float, level: float = 0.95) -> float:
     if exposure <= 0.0:
         return math.nan
     return float(chi2.ppf(level, 2 * count + 2)) / 2 / exposure
+
+
+def smallest_magnitude(p_by_size: dict[float, float], required: float) -> float | None:
+    """The smallest fault magnitude |size| [unit of the sizes] from which every flown size,
+    of either sign, is detected with probability >= ``required``; None if the largest is not.
+
+    Magnitudes are walked from the largest down until one of the sizes of that magnitude
+    falls short.  With one sign only this is the smallest size whose larger sizes all
+    qualify (as a magnitude: an under-reading ramp of -6 m/s gives 6)."""
+    by_magnitude: dict[float, list[float]] = {}
+    for size, p in p_by_size.items():
+        by_magnitude.setdefault(abs(size), []).append(p)
+    smallest = None
+    for magnitude in sorted(by_magnitude, reverse=True):
+        if min(by_magnitude[magnitude]) >= required:
+            smallest = magnitude
+        else:
+            break
+    return smallest
