@@ -134,3 +134,15 @@ def test_campaign_file_unknown_key_names_file_and_key(tmp_path):
         load_spec("evaluate", path, {})
     spec = load_spec("evaluate", None, {"step_sizes": "1,2.5", "turbulence": "light"})
     assert spec.step_sizes == (1.0, 2.5) and spec.turbulence == ("light",)
+
+
+def test_a_value_that_is_not_a_number_names_its_key_and_origin(tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_text('[evaluate]\nseeds_per_size = "many"\n')
+    with pytest.raises(ValueError, match=r"c\.toml \[evaluate\]: seeds_per_size: .*'many'"):
+        load_spec("evaluate", path, {})
+    with pytest.raises(ValueError, match=r"^command line: ramp_sizes: .*'abc'"):
+        load_spec("evaluate", None, {"ramp_sizes": "4,abc"})
+    path.write_text("[evaluate]\nseeds_per_size = 3\n")  # the file is fine, the flag is not
+    with pytest.raises(ValueError, match=r"^command line: ramp_sizes: .*'x'"):
+        load_spec("evaluate", path, {"ramp_sizes": "x"})

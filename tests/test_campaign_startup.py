@@ -245,3 +245,18 @@ def test_a_start_method_the_user_chose_for_dask_is_kept(monkeypatch):
     assert engine.local_start_method() is None
     monkeypatch.delenv(engine.START_METHOD_ENV)
     assert engine.local_start_method() == engine.LOCAL_START_METHOD
+
+
+def test_a_local_cluster_that_cannot_start_is_a_user_error_naming_the_setting(monkeypatch):
+    """A start method Dask does not know (set by the user, kept by local_start_method): one
+    message naming --workers and the variable, not a traceback from the nanny."""
+    import dask
+
+    from airspeed_fdi.cli import UserError
+
+    monkeypatch.setenv(engine.START_METHOD_ENV, "bogus")
+    with dask.config.set({"distributed.worker.multiprocessing-method": "bogus"}):
+        with pytest.raises(UserError, match=r"--workers 1: the local Dask cluster did not "
+                                            r"start with DASK_DISTRIBUTED__WORKER__"
+                                            r"MULTIPROCESSING_METHOD='bogus'"):
+            engine.connect(1, None)

@@ -264,9 +264,15 @@ def connect(workers: int, scheduler: str | None, timeout_s: float = 10.0):
     if method is not None:
         settings["distributed.worker.multiprocessing-method"] = method
     with dask.config.set(settings):
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                               silence_logs=logging.ERROR)
+        try:
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                                   silence_logs=logging.ERROR)
+        except (RuntimeError, OSError, ValueError) as exc:
+            chosen = os.environ.get(START_METHOD_ENV)
+            hint = f" with {START_METHOD_ENV}={chosen!r}" if chosen else ""
+            raise _user_error(f"--workers {workers}: the local Dask cluster did not "
+                              f"start{hint} ({type(exc).__name__}: {exc})") from exc
     return Client(cluster)
 
 

@@ -103,7 +103,8 @@ class EvaluateSpec:
     scenario: dict[str, Any] = field(default_factory=dict)
 
 
-def _coerce(cls: type, values: dict[str, Any], source: str) -> Any:
+def _coerce(cls: type, values: dict[str, Any], source: str,
+            from_command_line: frozenset[str] = frozenset()) -> Any:
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(values) - set(fields))
     if unknown:
@@ -117,15 +118,19 @@ def _coerce(cls: type, values: dict[str, Any], source: str) -> Any:
             out[name] = {**DEFAULT_WINDOWS, **value} if name == "windows" else dict(value)
             continue
         default = fields[name].default
-        if isinstance(default, tuple):
-            if isinstance(value, str):
-                value = [v for v in value.split(",") if v.strip()]
-            kind = type(default[0]) if default else str
-            value = tuple(kind(v.strip()) if kind is str else kind(v) for v in value)
-        elif isinstance(default, bool):
-            value = bool(value)
-        elif isinstance(default, (int, float)) and not isinstance(default, bool):
-            value = type(default)(value)
+        try:
+            if isinstance(default, tuple):
+                if isinstance(value, str):
+                    value = [v for v in value.split(",") if v.strip()]
+                kind = type(default[0]) if default else str
+                value = tuple(kind(v.strip()) if kind is str else kind(v) for v in value)
+            elif isinstance(default, bool):
+                value = bool(value)
+            elif isinstance(default, (int, float)) and not isinstance(default, bool):
+                value = type(default)(value)
+        except (TypeError, ValueError) as exc:
+            where = "command line" if name in from_command_line else source
+            raise ValueError(f"{where}: {name}: {exc}") from exc
         out[name] = value
     spec = dataclasses.replace(cls(), **out)
     _validate(spec, source)
@@ -203,8 +208,9 @@ def load_spec(kind: str, path: str | Path | None, overrides: dict[str, Any]) -> 
                              "(use [calibrate] and [evaluate])")
         values.update(data.get(kind, {}))
         source = f"{path} [{kind}]"
-    values.update({k: v for k, v in overrides.items() if v is not None})
-    return _coerce(cls, values, source)
+    given = {k: v for k, v in overrides.items() if v is not None}
+    values.update(given)
+    return _coerce(cls, values, source, frozenset(given))
 
 
 def spec_dict(spec: Any) -> dict[str, Any]:
