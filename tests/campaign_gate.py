@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import functools
 import os
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -44,6 +46,31 @@ def wait_for(predicate: Any, timeout_s: float, what: str) -> None:
         if time.monotonic() > deadline:
             raise AssertionError(f"timed out after {timeout_s:g} s waiting for {what}")
         time.sleep(0.01)
+
+
+def kill_holder(gate: Path, seed: int, timeout_s: float
+                ) -> tuple[threading.Thread, list[int], list[BaseException]]:
+    """Start a thread that SIGKILLs the process holding flight ``seed`` (once its
+    ``held-<seed>`` appears in ``gate``) and then releases the gate.  Returns the thread, the
+    killed pids and the errors it met (a test asserts on both after joining it)."""
+    killed: list[int] = []
+    errors: list[BaseException] = []
+
+    def run() -> None:
+        try:
+            wait_for(lambda: (gate / f"held-{seed}").exists(), timeout_s,
+                     f"flight {seed} to start")
+            pid = int((gate / f"held-{seed}").read_text())
+            os.kill(pid, signal.SIGKILL)
+            killed.append(pid)
+        except BaseException as exc:  # noqa: BLE001 - reported by the test
+            errors.append(exc)
+        finally:
+            (gate / "release").write_text("")
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    return thread, killed, errors
 
 
 def main(gate_dir: str, hold: str, *argv: str) -> int:

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from campaign_gate import gated, wait_for
+from campaign_gate import gated, kill_holder
 from conftest import project_env
 
 from airspeed_fdi.campaign import store
@@ -138,22 +138,7 @@ def test_a_worker_killed_mid_run_loses_nothing(cluster, serial, tmp_path):
     re-runs its batch elsewhere, the run completes with the unkilled run's results."""
     gate = tmp_path / "gate"
     gate.mkdir()
-    killed: list[int] = []
-    errors: list[BaseException] = []
-
-    def kill_holder() -> None:
-        try:
-            wait_for(lambda: (gate / "held-3").exists(), RUN_TIMEOUT_S, "flight 3 to start")
-            pid = int((gate / "held-3").read_text())
-            os.kill(pid, signal.SIGKILL)
-            killed.append(pid)
-        except BaseException as exc:  # noqa: BLE001 - reported by the test
-            errors.append(exc)
-        finally:
-            (gate / "release").write_text("")
-
-    killer = threading.Thread(target=kill_holder, daemon=True)
-    killer.start()
+    killer, killed, errors = kill_holder(gate, 3, RUN_TIMEOUT_S)
     fn = functools.partial(gated, gate_dir=str(gate), hold=(3,))
     start = time.monotonic()
     run = run_campaign(_tasks(), tmp_path / "out", fn, scheduler=cluster, progress=False,

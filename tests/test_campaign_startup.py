@@ -7,14 +7,12 @@ import functools
 import json
 import os
 import shutil
-import signal
 import sys
-import threading
 import time
 
 import numpy as np
 import pytest
-from campaign_gate import gated, wait_for
+from campaign_gate import gated, kill_holder
 
 from airspeed_fdi.campaign import backend, engine, runner, store
 from airspeed_fdi.campaign.engine import run_campaign
@@ -181,22 +179,7 @@ def test_a_forked_local_worker_killed_mid_run_loses_nothing(tmp_path):
                           progress=False)
     gate = tmp_path / "gate"
     gate.mkdir()
-    killed: list[int] = []
-    errors: list[BaseException] = []
-
-    def kill_holder() -> None:
-        try:
-            wait_for(lambda: (gate / "held-3").exists(), RUN_TIMEOUT_S, "flight 3 to start")
-            pid = int((gate / "held-3").read_text())
-            os.kill(pid, signal.SIGKILL)
-            killed.append(pid)
-        except BaseException as exc:  # noqa: BLE001 - reported by the test
-            errors.append(exc)
-        finally:
-            (gate / "release").write_text("")
-
-    killer = threading.Thread(target=kill_holder, daemon=True)
-    killer.start()
+    killer, killed, errors = kill_holder(gate, 3, RUN_TIMEOUT_S)
     fn = functools.partial(gated, gate_dir=str(gate), hold=(3,))
     start = time.monotonic()
     run = run_campaign(tasks, tmp_path / "out", fn, workers=2, progress=False,
