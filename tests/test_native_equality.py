@@ -33,6 +33,18 @@ DT = 0.1
 FLIGHTS = ("fault_free", "pitot_step", "gps_bias", "pitot_clog", "thrust_loss")
 
 
+def assert_outputs_equal(got: dict, want: dict[str, np.ndarray], what: str = "") -> None:
+    """Every output of ``got`` (name -> values) equal to ``want``: reals within REL/ABS,
+    discrete outputs exactly (by value)."""
+    for name in OUTPUT_NAMES:
+        values = np.asarray(got[name])
+        msg = f"{what}: {name}" if what else name
+        if want[name].dtype.kind == "f":
+            np.testing.assert_allclose(values, want[name], rtol=REL, atol=ABS, err_msg=msg)
+        else:
+            np.testing.assert_array_equal(values, want[name], err_msg=msg)
+
+
 @pytest.fixture(scope="module")
 def core(tmp_path_factory: pytest.TempPathFactory) -> nc.NativeCore:
     try:
@@ -48,14 +60,8 @@ def compare(core: nc.NativeCore, config: DiagnoserConfig, tel: dict[str, np.ndar
     n = len(tel["v_pitot"])
     rows = [native.step(*(float(tel[k][i]) for k in INPUT_NAMES[:-1]),
                         bool(tel["gps_valid"][i]), DT) for i in range(n)]
-    for name in OUTPUT_NAMES:
-        got = np.array([r[name] for r in rows])
-        if want[name].dtype.kind == "f":
-            np.testing.assert_allclose(got, want[name], rtol=REL, atol=ABS,
-                                       err_msg=f"{what}: {name}")
-        else:
-            np.testing.assert_array_equal(got.astype(want[name].dtype), want[name],
-                                          err_msg=f"{what}: {name}")
+    assert_outputs_equal({name: [r[name] for r in rows] for name in OUTPUT_NAMES}, want,
+                         what)
     return want
 
 
@@ -70,11 +76,7 @@ def test_reference_flights(core: nc.NativeCore, flight: str, engine: str) -> Non
     assert want["alarm"].any() == (flight != "fault_free")
     # the whole trace in one C call gives the same record as sample by sample
     trace = nc.NativeDiagnoser(core, nc.core_values(core, CONFIG)).run(tel, DT)
-    for name in OUTPUT_NAMES:
-        if want[name].dtype.kind == "f":
-            np.testing.assert_allclose(trace[name], want[name], rtol=REL, atol=ABS)
-        else:
-            np.testing.assert_array_equal(trace[name], want[name])
+    assert_outputs_equal(trace, want)
 
 
 #: the persistent jump's threshold low enough that it leads R2 at the pitot step by far
@@ -159,13 +161,7 @@ def test_jump_threshold_retuned_mid_flight(core: nc.NativeCore, flight: str, fie
     with pytest.raises(ValueError, match=f"DiagnoserConfig.{field}: must be > 0"):
         native.retune({field: 0.0})
     native.retune({field: value})
-    got = native.run(tail, DT)
-    for name in OUTPUT_NAMES:
-        if want[name].dtype.kind == "f":
-            np.testing.assert_allclose(got[name], want[name], rtol=REL, atol=ABS,
-                                       err_msg=name)
-        else:
-            np.testing.assert_array_equal(got[name], want[name], err_msg=name)
+    assert_outputs_equal(native.run(tail, DT), want)
     untuned = Diagnoser(CONFIG).run(tel, DT)
     g = "g2" if field == "threshold_r2_jump" else "g3"
     assert not np.array_equal(want[g], untuned[g][k:])
@@ -332,15 +328,9 @@ def test_drift_flights_equal_the_objects(core: nc.NativeCore, drift_runs: dict,
     bit: the core sums Theta_uu in numpy's order)."""
     tel, want, stats, rows, table = drift_runs[flight]
     trace = nc.NativeDiagnoser(core, nc.core_values(core, DRIFT_PRESET)).run(tel, DT)
-    for name in OUTPUT_NAMES:
-        got = np.array([r[name] for r in rows])
-        for what, values in (("step", got), ("trace", trace[name])):
-            if want[name].dtype.kind == "f":
-                np.testing.assert_allclose(values, want[name], rtol=REL, atol=ABS,
-                                           err_msg=f"{flight} ({what}): {name}")
-            else:
-                np.testing.assert_array_equal(values.astype(want[name].dtype), want[name],
-                                              err_msg=f"{flight} ({what}): {name}")
+    assert_outputs_equal({name: [r[name] for r in rows] for name in OUTPUT_NAMES}, want,
+                         f"{flight} (step)")
+    assert_outputs_equal(trace, want, f"{flight} (trace)")
     assert list(stats) == list(v2_detector_names(DRIFT_PRESET))
     assert len(stats) == 12 and list(stats)[-1] == "r2.theta_drift"
     fed = ~np.isnan(stats["r2.theta_drift"])
@@ -405,13 +395,7 @@ def test_drift_threshold_retuned_mid_flight(core: nc.NativeCore, drift_runs: dic
                                          "be > 0"):
         native.retune({"threshold_r2_theta_drift": 0.0})
     native.retune({"threshold_r2_theta_drift": DRIFT["threshold_r2_theta_drift"]})
-    got = native.run(tail, DT)
-    for name in OUTPUT_NAMES:
-        if want[name].dtype.kind == "f":
-            np.testing.assert_allclose(got[name], want[name], rtol=REL, atol=ABS,
-                                       err_msg=name)
-        else:
-            np.testing.assert_array_equal(got[name], want[name], err_msg=name)
+    assert_outputs_equal(native.run(tail, DT), want)
     assert want["alarm"][RAMP_ALARM - k] and not want["alarm"][:RAMP_ALARM - k].any()
 
 

@@ -271,6 +271,31 @@ def test_built_with_the_drift_on_equals_the_library(tmp_path: Path) -> None:
     assert not Diagnoser(config.replace(v2_drift_horizon_s=0.0)).run(tel, DT)["alarm"].any()
 
 
+def _replays_from_its_state(drv: FmuDriver, rows: list[tuple[float, ...]], split: int,
+                            kind: str) -> list:
+    """Step ``rows[:split]``, save the FMU state (and serialize it), step the rest; then
+    restore each (the state, the deserialized copy) and step the rest again: the records
+    must be equal.  Returns the records after ``split``."""
+    for r in rows[:split]:
+        drv.step(r, True, DT)
+    state = drv.get_state()
+    blob = drv.serialize(state)
+    t0 = drv.time
+    first = []
+    for r in rows[split:]:
+        drv.step(r, True, DT)
+        first.append(drv.record())
+    for restore in (state, drv.deserialize(blob)):
+        drv.set_state(restore)
+        drv.time = t0
+        again = []
+        for r in rows[split:]:
+            drv.step(r, True, DT)
+            again.append(drv.record())
+        assert again == first, kind
+    return first
+
+
 def test_fmu_state_get_set_serialize(fmus: dict[str, Path],
                                      step_trace: dict[str, np.ndarray]) -> None:
     """Rewinding to a saved (or serialized and restored) state reproduces the same outputs
@@ -278,23 +303,7 @@ def test_fmu_state_get_set_serialize(fmus: dict[str, Path],
     for kind, path in fmus.items():
         drv = FmuDriver(path, {**V2, "settle_time": 10.0, "threshold_r2_jump": 0.05})
         rows = [tuple(float(step_trace[k][i]) for k in REAL_INPUTS) for i in range(400)]
-        for r in rows[:200]:
-            drv.step(r, True, DT)
-        state = drv.get_state()
-        blob = drv.serialize(state)
-        t0 = drv.time
-        first = []
-        for r in rows[200:]:
-            drv.step(r, True, DT)
-            first.append(drv.record())
-        for restore in (state, drv.deserialize(blob)):
-            drv.set_state(restore)
-            drv.time = t0
-            again = []
-            for r in rows[200:]:
-                drv.step(r, True, DT)
-                again.append(drv.record())
-            assert again == first, kind
+        _replays_from_its_state(drv, rows, 200, kind)
         drv.close()
 
 
@@ -309,23 +318,8 @@ def test_fmu_state_with_the_drift(fmus: dict[str, Path],
     rows = [tuple(float(step_trace[k][i]) for k in REAL_INPUTS) for i in range(400)]
     for kind, path in fmus.items():
         drv = FmuDriver(path, params)
-        for r in rows[:250]:  # fed from 100, the window of 60 full from 160
-            drv.step(r, True, DT)
-        state = drv.get_state()
-        blob = drv.serialize(state)
-        t0 = drv.time
-        first = []
-        for r in rows[250:]:
-            drv.step(r, True, DT)
-            first.append(drv.record())
-        for restore in (state, drv.deserialize(blob)):
-            drv.set_state(restore)
-            drv.time = t0
-            again = []
-            for r in rows[250:]:
-                drv.step(r, True, DT)
-                again.append(drv.record())
-            assert again == first, kind
+        # fed from sample 100, the window of 60 full from 160: the state is saved at 250
+        first = _replays_from_its_state(drv, rows, 250, kind)
         drv.close()
         off = run_fmu(path, {k: step_trace[k][:400] for k in REAL_INPUTS}, DT,
                       {**params, "v2_drift_horizon_s": 0.0})
