@@ -95,7 +95,9 @@ def test_no_alarm_on_the_fault_free_trace(preset: DiagnoserConfig) -> None:
     assert not out["alarm"].any()
 
 
-def _isolation_example():
+@pytest.fixture(scope="module")
+def example():
+    """examples/v2_drift_isolation.py, loaded once."""
     import importlib.util
     path = ROOT / "examples" / "v2_drift_isolation.py"
     spec = importlib.util.spec_from_file_location("v2_drift_isolation", path)
@@ -104,21 +106,20 @@ def _isolation_example():
     return module
 
 
-def test_the_isolation_example_ray_cosines_are_closed_form() -> None:
-    ex = _isolation_example()
-    c = ex.cosines([1.0, 1.0, 0.0])  # the pitot ray itself; 60 degrees from the others
+def test_the_isolation_example_ray_cosines_are_closed_form(example) -> None:
+    c = example.cosines([1.0, 1.0, 0.0])  # the pitot ray itself; 60 degrees from the others
     assert c["pitot"] == pytest.approx(1.0, abs=1e-12)
     assert c["thrust"] == pytest.approx(0.5, abs=1e-12)
     assert c["gps"] == pytest.approx(0.5, abs=1e-12)
-    assert ex.cosines([0.0, 0.0, 0.0]) == {"pitot": 0.0, "thrust": 0.0, "gps": 0.0}
+    assert example.cosines([0.0, 0.0, 0.0]) == {"pitot": 0.0, "thrust": 0.0, "gps": 0.0}
 
 
-def test_a_drift_alarm_on_a_6_m_s_ramp_design_flight_is_isolated_as_pitot() -> None:
+def test_a_drift_alarm_on_a_6_m_s_ramp_design_flight_is_isolated_as_pitot(example) -> None:
     """One design flight of examples/v2_drift_isolation.py (seed 7548, light): after the
     roll-back the mean residual vector lies on the pitot ray (docs/v2-design.md 9.6)."""
-    kind, seed, level, r = _isolation_example().one(("ramp6", 7548, "light"))
+    kind, seed, level, r = example.one(("ramp6", 7548, "light"))
     assert r is not None
     assert r["code"] == 1  # pitot
     assert 30.0 < r["delay"] < 71.0  # within the goal's 60 s after the ramp reached 6 m/s
-    assert _isolation_example().cosines(r["after"])["pitot"] > 0.95
+    assert example.cosines(r["after"])["pitot"] > 0.95
     assert abs(r["before"][0]) < 0.5  # before the roll-back the EKF had absorbed it: R1 ~ 0
